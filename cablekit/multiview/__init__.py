@@ -1,0 +1,1 @@
+"""cablekit.multiview"""
