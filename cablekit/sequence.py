@@ -265,8 +265,9 @@ class ActionSamples:
 def action_direction(positions: np.ndarray) -> np.ndarray:
     """First principal axis of an action's gripper positions, unit (3,).
 
-    The sign is chosen so that the largest displacement from the first
-    position is positive. Zero motion gives the x axis.
+    The sign is chosen so that the first swing is positive: of the
+    displacements from the first position, the earliest one of largest
+    magnitude is positive. Zero motion gives the x axis.
     """
     pts = np.asarray(positions, dtype=np.float64)
     centred = pts - pts.mean(axis=0)

@@ -1,0 +1,154 @@
+"""Image files: colour, depth and masks as PNG, PNG header checks, atomic writes.
+
+In memory images are RGB; on disk they are written as OpenCV writes them (BGR
+order inside the PNG, which image viewers show correctly). Depth is uint16
+millimetres on disk and float32 metres in memory (0 = missing).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import struct
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from cablekit.errors import FormatError, InputError
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+@dataclass(frozen=True)
+class PngHeader:
+    """What a PNG's IHDR chunk says: size, bits per channel and channel count."""
+
+    width: int
+    height: int
+    bit_depth: int
+    channels: int
+
+
+def read_png_header(path: Path) -> PngHeader:
+    """Read a PNG's size and format from its first 26 bytes, without decoding it.
+
+    Raises
+    ------
+    FormatError
+        When the file is missing, truncated or not a PNG.
+    """
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(26)
+    except OSError as exc:
+        raise FormatError(f"{path}: cannot read ({exc.strerror})") from None
+    if len(head) < 26 or head[:8] != PNG_SIGNATURE or head[12:16] != b"IHDR":
+        raise FormatError(f"{path}: not a PNG image")
+    width, height = struct.unpack(">II", head[16:24])
+    bit_depth, colour_type = head[24], head[25]
+    channels = {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}.get(colour_type)
+    if channels is None:
+        raise FormatError(f"{path}: unknown PNG colour type {colour_type}")
+    return PngHeader(width, height, bit_depth, channels)
+
+
+def _imread(path: Path, flags: int) -> np.ndarray:
+    image = cv2.imread(str(path), flags)
+    if image is None:
+        raise FormatError(f"{path}: unreadable or corrupt image")
+    return image
+
+
+def _imwrite(path: Path, image: np.ndarray) -> None:
+    with atomic_path(path) as tmp:
+        ok, buf = cv2.imencode(Path(path).suffix or ".png", image)
+        if not ok:
+            raise InputError(f"{path}: OpenCV could not encode an image of shape {image.shape}")
+        tmp.write_bytes(buf.tobytes())
+
+
+def read_image_rgb(path: Path) -> np.ndarray:
+    """Read a colour image as ``(H, W, 3)`` uint8 RGB (grey images are expanded)."""
+    image = _imread(path, cv2.IMREAD_COLOR)
+    if image.dtype != np.uint8:
+        raise FormatError(f"{path}: expected an 8-bit colour image, got {image.dtype}")
+    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+
+
+def write_image_rgb(path: Path, rgb: np.ndarray) -> None:
+    """Write an ``(H, W, 3)`` uint8 RGB image (atomically)."""
+    rgb = np.asarray(rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        raise InputError(
+            f"{path}: expected an (H, W, 3) uint8 RGB image, got {rgb.shape} {rgb.dtype}"
+        )
+    _imwrite(path, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+
+
+def read_mask(path: Path) -> np.ndarray:
+    """Read a mask PNG as ``(H, W)`` bool: any non-zero channel is True."""
+    image = _imread(path, cv2.IMREAD_UNCHANGED)
+    if image.ndim == 3:
+        image = image.max(axis=2)
+    return image > 0
+
+
+def write_mask(path: Path, mask: np.ndarray) -> None:
+    """Write an ``(H, W)`` bool mask as an 8-bit PNG (0 / 255)."""
+    mask = np.asarray(mask)
+    if mask.ndim != 2:
+        raise InputError(f"{path}: expected an (H, W) mask, got shape {mask.shape}")
+    _imwrite(path, np.where(mask, 255, 0).astype(np.uint8))
+
+
+def depth_to_millimetres(depth_m: np.ndarray) -> np.ndarray:
+    """Metric depth (float, metres; NaN or <= 0 missing) to uint16 millimetres (0 missing)."""
+    d = np.asarray(depth_m, dtype=np.float64)
+    mm = np.where(np.isfinite(d) & (d > 0), np.round(d * 1000.0), 0.0)
+    return np.clip(mm, 0, np.iinfo(np.uint16).max).astype(np.uint16)
+
+
+def read_depth(path: Path) -> np.ndarray:
+    """Read a uint16 millimetre depth PNG as ``(H, W)`` float32 metres (0 = missing)."""
+    image = _imread(path, cv2.IMREAD_UNCHANGED)
+    if image.dtype != np.uint16 or image.ndim != 2:
+        raise FormatError(
+            f"{path}: depth must be a 16-bit single-channel PNG, got {image.dtype} {image.shape}"
+        )
+    return image.astype(np.float32) / 1000.0
+
+
+def write_depth(path: Path, depth_m: np.ndarray) -> None:
+    """Write ``(H, W)`` metric depth as a uint16 millimetre PNG (atomically)."""
+    depth_m = np.asarray(depth_m)
+    if depth_m.ndim != 2:
+        raise InputError(f"{path}: expected an (H, W) depth image, got shape {depth_m.shape}")
+    _imwrite(path, depth_to_millimetres(depth_m))
+
+
+@contextlib.contextmanager
+def atomic_path(path: Path) -> Iterator[Path]:
+    """Yield a temporary path next to ``path``; rename it onto ``path`` on success.
+
+    On an exception the temporary file or folder is removed and ``path`` is
+    left as it was, so an interrupted write never leaves a half-written result.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    tmp = Path(tmp_name)
+    tmp.unlink()
+    try:
+        yield tmp
+        os.replace(tmp, path)
+    finally:
+        if tmp.is_dir():
+            shutil.rmtree(tmp, ignore_errors=True)
+        elif tmp.exists():
+            tmp.unlink()
