@@ -1,1 +1,148 @@
-"""cablekit.flow"""
+"""Dense optical flow estimators behind one protocol.
+
+Every estimator is a :class:`FlowEstimator`: ``estimator(target, image, index=None)``
+returns the ``(H, W, 2)`` float32 flow ``(du, dv)`` in pixels expressed in the
+target frame, ``I_image(p + flow(p)) ~ I_target(p)``; ``valid_mask(h, w)``
+says which pixels it estimates.
+
+=============  ===========================================================  =========
+name           method                                                       needs
+=============  ===========================================================  =========
+``dis``        OpenCV DIS, grayscale, ULTRAFAST preset, finest scale 0       (default)
+``farneback``  OpenCV Farneback
+``tvl1``       OpenCV-contrib dual TV-L1                                    ``contrib``
+``deepflow``   OpenCV-contrib DeepFlow                                      ``contrib``
+``rlof``       OpenCV-contrib dense RLOF                                    ``contrib``
+``raft``       torchvision RAFT from a local weights file (offline or GPU)  ``raft``
+``oracle``     ground-truth ``.flo`` files of a simulated sequence
+=============  ===========================================================  =========
+
+Examples
+--------
+>>> import numpy as np
+>>> from cablekit.flow import make_flow_estimator
+>>> rng = np.random.default_rng(0)
+>>> target = rng.integers(0, 255, (48, 64, 3), dtype=np.uint8)
+>>> flow = make_flow_estimator("dis")(target, target)
+>>> flow.shape, flow.dtype
+((48, 64, 2), dtype('float32'))
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from cablekit.errors import InputError
+from cablekit.flow.base import (
+    FlowEstimator,
+    endpoint_error,
+    opencv_threads,
+    resize_flow,
+    warp_by_flow,
+)
+from cablekit.flow.crop import CroppedFlow
+from cablekit.flow.opencv import (
+    CONTRIB_METHODS,
+    DIS_PRESETS,
+    ContribFlow,
+    DISConfig,
+    DISFlow,
+    FarnebackConfig,
+    FarnebackFlow,
+)
+from cablekit.flow.oracle import OracleFlow, ground_truth_flow_path
+from cablekit.flow.raft import RAFTConfig, RAFTFlow
+from cablekit.flow.visualize import flow_to_rgb
+
+#: Names :func:`make_flow_estimator` accepts, the default first.
+FLOW_METHODS = ("dis", "farneback", "tvl1", "deepflow", "rlof", "raft", "oracle")
+
+
+def _config(cls: type, method: str, options: dict[str, Any]) -> Any:
+    """Build a config dataclass from keyword options, naming any unknown one."""
+    fields = [f.name for f in dataclasses.fields(cls)]
+    unknown = sorted(set(options) - set(fields))
+    if unknown:
+        raise InputError(
+            f"flow {method}: unknown option {', '.join(unknown)}; expected {', '.join(fields)}"
+        )
+    try:
+        return cls(**options)
+    except TypeError as exc:  # a required option is missing
+        raise InputError(f"flow {method}: {exc}") from None
+
+
+def _only(method: str, options: dict[str, Any], allowed: tuple[str, ...]) -> None:
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        expected = ", ".join(allowed) if allowed else "none"
+        raise InputError(f"flow {method}: unknown option {', '.join(unknown)}; expected {expected}")
+
+
+def make_flow_estimator(name: str = "dis", **options: Any) -> FlowEstimator:
+    """Build a flow estimator by name.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`FLOW_METHODS`.
+    **options
+        ``dis``: the fields of :class:`DISConfig` (``preset``, ``finest_scale``,
+        ``upscale``, ``threads``); ``farneback``: those of
+        :class:`FarnebackConfig`; ``tvl1``, ``deepflow``, ``rlof``: ``threads``;
+        ``raft``: those of :class:`RAFTConfig` (``weights`` is required);
+        ``oracle``: ``sequence_dir`` (required).
+
+    Returns
+    -------
+    FlowEstimator
+
+    Raises
+    ------
+    InputError
+        Unknown name or option, bad value, missing RAFT weights file.
+    MissingDependencyError
+        The ``contrib`` or ``raft`` extra is needed and not installed.
+    """
+    if name == "dis":
+        return DISFlow(_config(DISConfig, name, options))
+    if name == "farneback":
+        return FarnebackFlow(_config(FarnebackConfig, name, options))
+    if name in CONTRIB_METHODS:
+        _only(name, options, ("threads",))
+        return ContribFlow(name, options.get("threads"))
+    if name == "raft":
+        if options.get("weights") is None:
+            raise InputError("flow raft: needs weights=PATH, a torchvision RAFT state-dict file")
+        return RAFTFlow(_config(RAFTConfig, name, options))
+    if name == "oracle":
+        _only(name, options, ("sequence_dir",))
+        if options.get("sequence_dir") is None:
+            raise InputError("flow oracle: needs sequence_dir=PATH, a simulated sequence folder")
+        return OracleFlow(options["sequence_dir"])
+    raise InputError(f"flow: expected one of {', '.join(FLOW_METHODS)}, got {name!r}")
+
+
+__all__ = [
+    "CONTRIB_METHODS",
+    "DIS_PRESETS",
+    "FLOW_METHODS",
+    "ContribFlow",
+    "CroppedFlow",
+    "DISConfig",
+    "DISFlow",
+    "FarnebackConfig",
+    "FarnebackFlow",
+    "FlowEstimator",
+    "OracleFlow",
+    "RAFTConfig",
+    "RAFTFlow",
+    "endpoint_error",
+    "flow_to_rgb",
+    "ground_truth_flow_path",
+    "make_flow_estimator",
+    "opencv_threads",
+    "resize_flow",
+    "warp_by_flow",
+]
