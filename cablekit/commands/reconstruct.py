@@ -1,0 +1,555 @@
+"""``cablekit reconstruct``: 3D cable shape and grasp from wrist-camera views (paper 001).
+
+Two uses of one sub-command:
+
+``cablekit reconstruct INPUT_DIR --out DIR``
+    Reads a multi-view folder (images, optional masks, ``cameras.json``; format
+    in :mod:`cablekit.io.multiview`), detects the cable in every view, estimates
+    the 3D spline and the grasp, and writes ``DIR/reconstruction.json``,
+    ``DIR/spline.json`` (degree, knots, control points), ``DIR/centerline.ply``,
+    ``DIR/shape.png`` (Fig. 3: 3D curve with XY / XZ projections) and
+    ``DIR/reprojection.png`` (Fig. 5: the 3D spline over a held-out view).
+
+``cablekit reconstruct study --out DIR``
+    The paper's Sec. IV-C/D study in simulation: linear vs circular trajectory,
+    n = 2, 5, 15, 50, 100 views, the paper's same-parameter correspondence and
+    epipolar matching with 2 px rejection; mean and max 3D error (mm) against the
+    ground truth and reprojection error (px). Writes ``study.json``,
+    ``study.csv``, ``study.md``, ``study.png`` (like Fig. 6), the figures of
+    the linear 15-view case and ``example_input/`` (a ready INPUT_DIR).
+
+A folder literally called ``study`` is passed as ``./study``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from cablekit.camera import Camera
+from cablekit.detect.mask import ColorThreshold
+from cablekit.errors import InputError
+from cablekit.io.multiview import (
+    RESULT_FILE,
+    MultiviewCapture,
+    check_output_folder,
+    output_folder,
+    read_multiview,
+    write_json,
+    write_multiview,
+    write_ply_polyline,
+)
+from cablekit.multiview.metrics import shape_error
+from cablekit.multiview.pipeline import (
+    Reconstruction,
+    ReconstructionConfig,
+    detect_views,
+    reconstruct,
+)
+from cablekit.multiview.shape import CORRESPONDENCES, ShapeConfig
+
+STUDY_MARKER = "study.json"
+PAPER_FIG6 = {"linear": {2: 4.8, 100: 2.8}}
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "reconstruct",
+        help="3D cable shape and grasp from wrist-camera views (or 'study')",
+        description="Estimate the 3D shape of a cable from calibrated views (multi-view paper, "
+        "Sec. II-III): 2D cable model per view, correspondence, ray triangulation, 3D B-spline, "
+        "reprojection error, grasp at the middle. 'cablekit reconstruct study --out DIR' runs the "
+        "paper's trajectory / number-of-views study in simulation instead.",
+        epilog="INPUT_DIR holds cameras.json and the images (see cablekit.io.multiview). "
+        "A folder literally named 'study' is given as ./study.",
+    )
+    p.add_argument("input", metavar="INPUT_DIR|study", help="multi-view folder, or 'study'")
+    p.add_argument("--out", type=Path, required=True, help="output folder (replaced if a result)")
+    g = p.add_argument_group("method")
+    g.add_argument(
+        "--correspondence",
+        choices=CORRESPONDENCES,
+        default="epipolar",
+        help="epipolar matching with rejection (default) or the paper's same parameters; "
+        "the other one is reported alongside",
+    )
+    g.add_argument("--samples", type=int, default=50, help="samples along the cable (default 50)")
+    g.add_argument("--control", type=int, default=10, help="3D spline control points (default 10)")
+    g.add_argument(
+        "--reject-px", type=float, default=2.0, help="rejection threshold (default 2 px)"
+    )
+    g.add_argument(
+        "--reference-view",
+        type=int,
+        default=None,
+        help="reference view of the matching, an index among the views used (default: middle)",
+    )
+    g.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    s = p.add_argument_group("study")
+    s.add_argument("--views", default="2,5,15,50,100", help="view counts (default 2,5,15,50,100)")
+    s.add_argument("--trajectories", default="linear,circular", help="default linear,circular")
+    s.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
+    s.add_argument(
+        "--masks",
+        choices=("truth", "threshold"),
+        default="truth",
+        help="cable masks from the simulator's segmentation (default) or a colour threshold",
+    )
+    s.add_argument(
+        "--pose-noise-mm",
+        type=float,
+        default=0.0,
+        help="calibration error: position noise per axis of every view, mm (default 0)",
+    )
+    s.add_argument(
+        "--trials",
+        type=int,
+        default=1,
+        help="calibration-noise draws averaged per row (default 1; only with noise)",
+    )
+    s.add_argument(
+        "--pose-noise-deg",
+        type=float,
+        default=0.0,
+        help="calibration error: rotation noise per axis of every view, degrees (default 0)",
+    )
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    config = config_from_args(args)
+    if args.input == "study":
+        return run_study(args, config)
+    return run_reconstruct(Path(args.input), args.out, config, not args.no_figures)
+
+
+def config_from_args(args: argparse.Namespace) -> ReconstructionConfig:
+    """The reconstruction settings named on the command line."""
+    for name in ("samples", "control"):
+        if getattr(args, name) < 4:
+            raise InputError(f"--{name}: expected at least 4, got {getattr(args, name)}")
+    if args.reject_px <= 0:
+        raise InputError(f"--reject-px: expected a positive number, got {args.reject_px}")
+    shape = ShapeConfig(
+        correspondence=args.correspondence,
+        n_samples=args.samples,
+        n_control=args.control,
+        reject_px=args.reject_px,
+        reference_view=args.reference_view,
+    )
+    return ReconstructionConfig(shape=shape)
+
+
+def other_method(config: ReconstructionConfig) -> ReconstructionConfig:
+    """The same settings with the other correspondence (to report both)."""
+    name = next(c for c in CORRESPONDENCES if c != config.shape.correspondence)
+    return replace(config, shape=replace(config.shape, correspondence=name))
+
+
+# --- reconstruct INPUT_DIR ----------------------------------------------------------------
+
+
+def summary_dict(result: Reconstruction, ground_truth: np.ndarray | None) -> dict:
+    """JSON-ready description of a reconstruction."""
+    est = result.estimate
+    out = {
+        "correspondence": est.correspondence,
+        "reprojection": est.summary.to_dict(),
+        "views_used": result.used_views.tolist(),
+        "views_rejected": result.used_views[~est.views_kept].tolist(),
+        "observations_used": int(est.used.sum()),
+        "observations_found": int(np.isfinite(est.observations).all(axis=2).sum()),
+        "grasp": est.grasp.to_dict(),
+        "spline_length_m": est.spline.length(),
+        "held_out": [
+            {
+                "view": int(i),
+                "mean_px": float(np.nanmean(e)) if np.isfinite(e).any() else None,
+                "max_px": float(np.nanmax(e)) if np.isfinite(e).any() else None,
+            }
+            for i, e in zip(result.held_out_views, result.held_out_errors, strict=True)
+        ],
+    }
+    if ground_truth is not None:
+        out["ground_truth"] = shape_error(est.spline, ground_truth).to_dict()
+    return out
+
+
+def run_reconstruct(input_dir: Path, out: Path, config: ReconstructionConfig, figures: bool) -> int:
+    """``cablekit reconstruct INPUT_DIR --out DIR``."""
+    check_output_folder(out, RESULT_FILE)
+    capture = read_multiview(input_dir)
+    if capture.cable_color is not None:
+        config = replace(
+            config, threshold=ColorThreshold(capture.cable_color, capture.color_tolerance)
+        )
+    print(f"reconstruct: {len(capture.cameras)} views from {input_dir}", file=sys.stderr)
+    models = detect_views(capture.images, capture.masks, config)
+    result = reconstruct(capture.cameras, models, capture.held_out, config)
+    alternative = reconstruct(capture.cameras, models, capture.held_out, other_method(config))
+    report = {
+        "input": str(input_dir),
+        "settings": {
+            "samples": config.shape.n_samples,
+            "control_points": config.shape.n_control,
+            "reject_px": config.shape.reject_px,
+        },
+        **summary_dict(result, capture.ground_truth),
+        "alternative": summary_dict(alternative, capture.ground_truth),
+    }
+    with output_folder(out, RESULT_FILE) as tmp:
+        write_json(tmp / "spline.json", result.estimate.spline.to_dict())
+        write_ply_polyline(tmp / "centerline.ply", result.estimate.spline.sample(200))
+        if figures:
+            plot_shape(tmp / "shape.png", result, capture.ground_truth)
+            view = figure_view(capture)
+            plot_reprojection(
+                tmp / "reprojection.png",
+                capture.images[view],
+                capture.cameras[view],
+                result,
+                {
+                    result.estimate.correspondence: result,
+                    alternative.estimate.correspondence: alternative,
+                },
+                view,
+            )
+        write_json(tmp / RESULT_FILE, report)
+    print_summary(report)
+    print(f"reconstruct: wrote {out}", file=sys.stderr)
+    return 0
+
+
+def figure_view(capture: MultiviewCapture) -> int:
+    """The view drawn in the reprojection figure: the first held-out one, else the last."""
+    held = np.flatnonzero(capture.held_out)
+    return int(held[0]) if held.size else len(capture.cameras) - 1
+
+
+def print_summary(report: dict) -> None:
+    """A few lines on stdout."""
+    rep = report["reprojection"]
+    print(
+        f"{report['correspondence']}: reprojection mean {rep['mean_px']:.3f} px, max "
+        f"{rep['max_px']:.3f} px over {rep['count']} samples; grasp at "
+        f"{np.round(report['grasp']['position'], 4).tolist()} m"
+    )
+    if "ground_truth" in report:
+        gt = report["ground_truth"]
+        print(f"  3D error vs ground truth: mean {gt['mean_mm']:.3f} mm, max {gt['max_mm']:.3f} mm")
+    alt = report["alternative"]
+    line = f"{alt['correspondence']}: reprojection mean {alt['reprojection']['mean_px']:.3f} px"
+    if "ground_truth" in alt:
+        line += f", 3D mean {alt['ground_truth']['mean_mm']:.3f} mm"
+    print(line)
+
+
+# --- figures --------------------------------------------------------------------------------
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_shape(path: Path, result: Reconstruction, ground_truth: np.ndarray | None) -> None:
+    """Fig. 3: the 3D spline, its XZ and XY projections, the grasp; the ground truth if known."""
+    plt = _pyplot()
+    est = result.estimate
+    q = est.spline.sample(300) * 1e3
+    g = est.grasp
+    fig = plt.figure(figsize=(13, 4.2))
+    ax = fig.add_subplot(1, 3, 1, projection="3d")
+    ax.plot(q[:, 0], q[:, 1], q[:, 2], "r-", lw=2, label="estimate")
+    if ground_truth is not None:
+        t = np.asarray(ground_truth) * 1e3
+        ax.plot(t[:, 0], t[:, 1], t[:, 2], "k--", lw=1, label="ground truth")
+    ax.scatter(*(g.position * 1e3), color="b", s=30, label="grasp (u = 0.5)")
+    ax.quiver(*(g.position * 1e3), *(g.axis * 20), color="b")
+    ax.set_box_aspect(tuple(np.maximum(np.ptp(q, axis=0), 0.2 * np.ptp(q[:, 0]))))
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_zlabel("z [mm]")
+    ax.legend(loc="upper left", fontsize=8)
+    for k, (a, b, name) in enumerate(((0, 2, "XZ"), (0, 1, "XY"))):
+        ax2 = fig.add_subplot(1, 3, 2 + k)
+        ax2.plot(q[:, a], q[:, b], "r-", lw=2)
+        if ground_truth is not None:
+            ax2.plot(t[:, a], t[:, b], "k--", lw=1)
+        ax2.plot(g.position[a] * 1e3, g.position[b] * 1e3, "bo")
+        ax2.set_xlabel("xyz"[a] + " [mm]")
+        ax2.set_ylabel("xyz"[b] + " [mm]")
+        ax2.set_title(f"{name} projection")
+        ax2.set_aspect("equal", adjustable="datalim")
+        ax2.grid(alpha=0.3)
+    fig.suptitle(f"3D cable shape ({est.correspondence}, {len(result.used_views)} views)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_reprojection(
+    path: Path,
+    image: np.ndarray,
+    camera: Camera,
+    result: Reconstruction,
+    methods: dict[str, Reconstruction],
+    view: int,
+) -> None:
+    """Fig. 5: the 3D splines projected over one view next to its detected 2D curve."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(8, 6.2))
+    ax.imshow(image)
+    c = result.models[view].curve.sample(400)
+    ax.plot(c[:, 0], c[:, 1], "g-", lw=3, alpha=0.6, label="detected 2D spline")
+    styles = {"epipolar": "r-", "same_parameter": "c--"}
+    for name, res in methods.items():
+        uv, _ = camera.project(res.estimate.spline.sample(400))
+        ax.plot(uv[:, 0], uv[:, 1], styles.get(name, "m-"), lw=1.2, label=f"3D spline, {name}")
+    held = "held-out view" if view in result.held_out_views.tolist() else "view"
+    ax.set_title(f"Reprojection over {held} {view}")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.set_axis_off()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_study(path: Path, rows: list[dict]) -> None:
+    """Fig. 6: reprojection and 3D error against the number of views, per trajectory and method."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    colors = {"linear": "tab:blue", "circular": "tab:orange"}
+    marks = {"epipolar": "o-", "same_parameter": "s--"}
+    for traj in sorted({r["trajectory"] for r in rows}):
+        for method in sorted({r["correspondence"] for r in rows}):
+            sel = [r for r in rows if r["trajectory"] == traj and r["correspondence"] == method]
+            n = [r["views"] for r in sel]
+            for ax, key in zip(axes, ("reproj_mean_px", "mean_3d_mm"), strict=True):
+                ax.plot(
+                    n,
+                    [r[key] for r in sel],
+                    marks[method],
+                    color=colors.get(traj),
+                    label=f"{traj}, {method}",
+                )
+    ref = PAPER_FIG6["linear"]
+    axes[0].plot(list(ref), list(ref.values()), "k*", ms=10, label="paper, linear (real robot)")
+    axes[0].set_ylabel("mean reprojection error [px]")
+    axes[1].set_ylabel("mean 3D error [mm]")
+    axes[1].axhline(0.5, color="gray", lw=0.8, ls=":", label="target 0.5 mm")
+    counts = sorted({r["views"] for r in rows} | set(ref))
+    for ax in axes:
+        ax.set_xscale("log")
+        ax.set_xticks(counts, [str(c) for c in counts])
+        ax.minorticks_off()
+        ax.set_xlabel("number of views n_p")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    fig.suptitle("Effect of trajectory and number of views (simulated racks, 640x480)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# --- study ----------------------------------------------------------------------------------
+
+
+def _int_list(text: str, name: str) -> list[int]:
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise InputError(f"--{name}: expected comma-separated integers, got {text!r}") from None
+    if not values or min(values) < 2:
+        raise InputError(f"--{name}: expected view counts >= 2, got {text!r}")
+    return values
+
+
+def study_row(
+    trajectory: str, n: int, result: Reconstruction, truth: np.ndarray, seconds: float
+) -> dict:
+    """One line of the study table."""
+    est = result.estimate
+    err = shape_error(est.spline, truth)
+    held = result.held_out_errors[0] if result.held_out_errors else np.array([np.nan])
+    return {
+        "trajectory": trajectory,
+        "views": n,
+        "correspondence": est.correspondence,
+        "mean_3d_mm": 1e3 * err.mean,
+        "max_3d_mm": 1e3 * err.maximum,
+        "coverage": err.coverage,
+        "reproj_mean_px": est.summary.mean,
+        "reproj_max_px": est.summary.maximum,
+        "paper_norm_px": est.summary.paper_norm,
+        "held_out_mean_px": float(np.nanmean(held)),
+        "views_kept": int(est.views_kept.sum()),
+        "observations_used": int(est.used.sum()),
+        "seconds": seconds,
+    }
+
+
+def average_rows(rows: list[dict]) -> dict:
+    """The mean of study rows over calibration-noise trials (with the spread of the 3D error)."""
+    out = dict(rows[0])
+    for key, value in rows[0].items():
+        if isinstance(value, int | float) and key != "views":
+            out[key] = float(np.mean([r[key] for r in rows]))
+    out["trials"] = len(rows)
+    out["mean_3d_mm_std"] = float(np.std([r["mean_3d_mm"] for r in rows]))
+    return out
+
+
+def _mean_3d(row: dict) -> str:
+    if row.get("trials", 1) > 1:
+        return f"{row['mean_3d_mm']:.3f} ± {row['mean_3d_mm_std']:.3f}"
+    return f"{row['mean_3d_mm']:.3f}"
+
+
+def study_table(rows: list[dict]) -> str:
+    """Markdown table of the study."""
+    head = (
+        "| trajectory | views | correspondence | 3D mean [mm] | 3D max [mm] | reproj. mean [px] "
+        "| reproj. max [px] | paper norm [px] | held-out view [px] | views kept |\n"
+        "| --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n"
+    )
+    lines = [
+        f"| {r['trajectory']} | {r['views']} | {r['correspondence']} | {_mean_3d(r)} | "
+        f"{r['max_3d_mm']:.3f} | {r['reproj_mean_px']:.3f} | {r['reproj_max_px']:.3f} | "
+        f"{r['paper_norm_px']:.4f} | {r['held_out_mean_px']:.3f} | {r['views_kept']:g} |"
+        for r in rows
+    ]
+    return head + "\n".join(lines) + "\n"
+
+
+def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
+    """``cablekit reconstruct study --out DIR``."""
+    from tqdm import tqdm
+
+    from cablekit.sim.rack import TRAJECTORIES, build_rack_scene, perturb_pose
+
+    check_output_folder(args.out, STUDY_MARKER)
+    counts = _int_list(args.views, "views")
+    trajectories = [t.strip() for t in args.trajectories.split(",") if t.strip()]
+    for t in trajectories:
+        if t not in TRAJECTORIES:
+            raise InputError(
+                f"--trajectories: expected names from {', '.join(TRAJECTORIES)}, got {t!r}"
+            )
+    if args.pose_noise_mm < 0 or args.pose_noise_deg < 0:
+        raise InputError("--pose-noise-mm, --pose-noise-deg: expected values >= 0")
+    if args.trials < 1:
+        raise InputError(f"--trials: expected at least 1, got {args.trials}")
+    noisy = args.pose_noise_mm > 0 or args.pose_noise_deg > 0
+    trials = args.trials if noisy else 1
+    scene = build_rack_scene(rng=np.random.default_rng(args.seed))
+    noise_rng = np.random.default_rng(args.seed + 1)
+    truth = scene.centerline()
+    held_view = scene.render(scene.held_out_pose())
+    threshold = ColorThreshold(tuple(int(255 * c) for c in scene.config.cable_rgba[:3]))
+    config = replace(config, threshold=threshold)
+    rows: list[dict] = []
+    examples: dict[str, Reconstruction] = {}
+    example_capture = None
+    bar = tqdm(total=len(trajectories) * sum(counts), desc="study", unit="view", file=sys.stderr)
+    try:
+        for traj in trajectories:
+            for n in counts:
+                views = [*scene.capture(scene.trajectory(traj).poses(n)), held_view]
+                bar.update(n)
+                masks = [v.mask if args.masks == "truth" else None for v in views]
+                models = detect_views([v.rgb for v in views], masks, config)
+                held = np.zeros(len(views), dtype=bool)
+                held[-1] = True
+                per_method: dict[str, list[dict]] = {}
+                for trial in range(trials):
+                    cameras = [
+                        v.camera.with_pose(
+                            perturb_pose(
+                                v.camera.world_T_camera,
+                                noise_rng,
+                                1e-3 * args.pose_noise_mm,
+                                np.deg2rad(args.pose_noise_deg),
+                            )
+                        )
+                        for v in views
+                    ]
+                    if trial == 0:
+                        first_cameras = cameras
+                    for cfg in (config, other_method(config)):
+                        t0 = time.perf_counter()
+                        result = reconstruct(cameras, models, held, cfg)
+                        row = study_row(traj, n, result, truth, time.perf_counter() - t0)
+                        per_method.setdefault(cfg.shape.correspondence, []).append(row)
+                        if traj == "linear" and n == 15 and trial == 0:
+                            examples[cfg.shape.correspondence] = result
+                rows.extend(average_rows(r) for r in per_method.values())
+                if traj == "linear" and n == 15:
+                    example_capture = MultiviewCapture(
+                        cameras=first_cameras,
+                        images=[v.rgb for v in views],
+                        masks=[v.mask for v in views],
+                        held_out=held,
+                        cable_color=threshold.color,
+                        color_tolerance=threshold.tolerance,
+                        ground_truth=truth,
+                    )
+    finally:
+        bar.close()
+        scene.close()
+    report = {
+        "scene": {
+            "seed": args.seed,
+            "image_size": [scene.config.width, scene.config.height],
+            "focal_length_px": scene.config.focal_length,
+            "camera_distance_m": scene.config.camera_distance,
+            "rack_spacing_m": scene.config.rack_spacing,
+            "cable_diameter_mm": 2e3 * scene.config.cable_radius,
+            "masks": args.masks,
+            "pose_noise_mm": args.pose_noise_mm,
+            "pose_noise_deg": args.pose_noise_deg,
+            "trials": trials,
+        },
+        "settings": {
+            "samples": config.shape.n_samples,
+            "control_points": config.shape.n_control,
+            "reject_px": config.shape.reject_px,
+        },
+        "paper_fig6_linear_px": {str(k): v for k, v in PAPER_FIG6["linear"].items()},
+        "rows": rows,
+    }
+    with output_folder(args.out, STUDY_MARKER) as tmp:
+        (tmp / "study.md").write_text(study_table(rows))
+        with open(tmp / "study.csv", "w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            writer.writeheader()
+            writer.writerows(rows)
+        if not args.no_figures:
+            plot_study(tmp / "study.png", rows)
+            if examples:
+                main = examples[config.shape.correspondence]
+                plot_shape(tmp / "shape_linear_15.png", main, truth)
+                plot_reprojection(
+                    tmp / "reprojection_linear_15.png",
+                    held_view.rgb,
+                    held_view.camera,
+                    main,
+                    examples,
+                    len(main.models) - 1,
+                )
+        if example_capture is not None:
+            write_multiview(tmp / "example_input", example_capture)
+        write_json(tmp / STUDY_MARKER, report)
+    print(study_table(rows), end="")
+    print(f"reconstruct study: wrote {args.out}", file=sys.stderr)
+    return 0

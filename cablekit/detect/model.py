@@ -1,0 +1,348 @@
+"""2D cable model of one image (Sec. II of the multi-view paper).
+
+mask -> MaskSLIC superpixels -> region adjacency graph with centroids ->
+terminals and ordered walk -> 2D B-spline through the walk. Beyond the paper,
+the spline is then pulled onto the middle of the mask (each sample moved to
+the midpoint of the mask's cross-section along the normal) and extended from
+the end superpixels' centroids to the cable tips or to the image border,
+which brings the centre line to a fraction of a pixel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+from scipy.interpolate import make_splprep
+
+from cablekit.detect.mask import MaskCleanup, clean_mask
+from cablekit.detect.spline import BSplineCurve, chord_length_parameters, fit_bspline
+from cablekit.detect.superpixels import (
+    RegionAdjacencyGraph,
+    SuperpixelConfig,
+    cable_width,
+    mask_superpixels,
+    region_adjacency_graph,
+)
+from cablekit.detect.walk import ordered_walk, terminals
+from cablekit.errors import InputError
+
+#: Background margin (pixels) kept around the mask's bounding box.
+CROP_MARGIN = 16
+
+
+@dataclass(frozen=True)
+class CableModelConfig:
+    """Settings of :func:`cable_model_2d`.
+
+    Attributes
+    ----------
+    cleanup : MaskCleanup
+    superpixels : SuperpixelConfig
+    smoothing_px : float
+        Expected scatter (pixels) of the walk's centroids around the centre line;
+        sets the smoothing of the first spline.
+    refine_iterations : int
+        Rounds of moving samples to the mask's cross-section midpoints (0 = the
+        paper's spline through the centroids only).
+    sample_spacing_px : float
+        Spacing of the refinement samples along the cable.
+    px_per_control : float
+        Cable length (pixels) per control point of the refined spline.
+    extend_ends : bool
+        Track the centre line from the end centroids to the cable tips.
+    """
+
+    cleanup: MaskCleanup = field(default_factory=MaskCleanup)
+    superpixels: SuperpixelConfig = field(default_factory=SuperpixelConfig)
+    smoothing_px: float = 1.0
+    refine_iterations: int = 2
+    sample_spacing_px: float = 2.0
+    px_per_control: float = 25.0
+    extend_ends: bool = True
+
+
+@dataclass(frozen=True)
+class CableModel2D:
+    """The 2D model of a cable in one image.
+
+    Attributes
+    ----------
+    curve : BSplineCurve
+        Centre line ``p(u)`` in pixels ``(u, v)``, ``u`` from one terminal (0) to the other (1).
+    graph : RegionAdjacencyGraph
+        Superpixels of the mask and their adjacency.
+    walk : (L,) int array
+        Graph nodes from one terminal to the other.
+    terminals : (K,) int array
+        Nodes with one neighbour.
+    width : float
+        Cable width in pixels.
+    mask : (H, W) bool array
+        The cleaned mask the model was built from.
+    """
+
+    curve: BSplineCurve
+    graph: RegionAdjacencyGraph
+    walk: np.ndarray
+    terminals: np.ndarray
+    width: float
+    mask: np.ndarray
+
+
+def spline_through_walk(centroids: np.ndarray, smoothing_px: float) -> BSplineCurve:
+    """Smoothing cubic B-spline through the walk's centroids (``scipy.interpolate``).
+
+    Parameters
+    ----------
+    centroids : (L, 2) float array
+        Ordered superpixel centroids ``(u, v)``; L >= 2.
+    smoothing_px : float
+        Expected scatter around the curve; the smoothing is ``L * smoothing_px^2``.
+    """
+    pts = np.asarray(centroids, dtype=np.float64)
+    if len(pts) < 2:
+        raise InputError(f"centroids: expected at least 2 points, got {len(pts)}")
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
+    pts = pts[keep]
+    if len(pts) < 4:
+        # too few nodes for a cubic: a straight segment resampled to 4 points
+        t = np.linspace(0.0, 1.0, 4)[:, None]
+        u = chord_length_parameters(pts)
+        pts = np.column_stack([np.interp(t[:, 0], u, pts[:, 0]), np.interp(t[:, 0], u, pts[:, 1])])
+    u = chord_length_parameters(pts)
+    spl, _ = make_splprep([pts[:, 0], pts[:, 1]], u=u, k=3, s=len(pts) * smoothing_px**2)
+    return BSplineCurve(spl.t, np.asarray(spl.c).reshape(len(spl.t) - 4, 2), 3)
+
+
+def cross_section_midpoints(
+    mask_float: np.ndarray, points: np.ndarray, normals: np.ndarray, half_length: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Midpoint of the mask's cross-section through each point along its normal.
+
+    The mask is sampled bilinearly along ``p + t n``, ``|t| <= half_length``; the
+    cross-section is the run of samples >= 0.5 containing ``t = 0``, its ends
+    found by linear interpolation of the 0.5 crossings.
+
+    Parameters
+    ----------
+    mask_float : (H, W) float array
+        Mask as 0.0 / 1.0.
+    points : (N, 2) float array
+        Points ``(u, v)`` near the centre line.
+    normals : (N, 2) float array
+        Unit normals of the centre line there.
+    half_length : float
+        Half the search length, pixels.
+
+    Returns
+    -------
+    midpoints : (N, 2) float array
+        NaN where the cross-section is not closed within the search (it touches
+        the image border or is too wide) or the point is outside the mask.
+    widths : (N,) float array
+        Cross-section length, pixels (NaN likewise).
+    """
+    step = 0.25
+    t = np.arange(-half_length, half_length + step / 2, step)
+    xy = points[:, None, :] + t[None, :, None] * normals[:, None, :]
+    vals = ndimage.map_coordinates(
+        mask_float, [xy[..., 1].ravel(), xy[..., 0].ravel()], order=1, cval=np.nan
+    ).reshape(xy.shape[:2])
+    inside = vals >= 0.5
+    centre = len(t) // 2
+    n = len(points)
+    mid = np.full((n, 2), np.nan)
+    widths = np.full(n, np.nan)
+    for k in range(n):
+        row = inside[k]
+        c = centre
+        if not row[c]:
+            near = np.flatnonzero(row)
+            if near.size == 0:
+                continue
+            c = int(near[np.argmin(np.abs(near - centre))])
+            if abs(c - centre) * step > 0.5 * half_length:
+                continue
+        left = c
+        while left > 0 and row[left - 1]:
+            left -= 1
+        right = c
+        while right < len(t) - 1 and row[right + 1]:
+            right += 1
+        if left == 0 or right == len(t) - 1:
+            continue
+        v = vals[k]
+        if not (np.isfinite(v[left - 1]) and np.isfinite(v[right + 1])):
+            continue
+        tl = t[left - 1] + step * (0.5 - v[left - 1]) / (v[left] - v[left - 1])
+        tr = t[right] + step * (v[right] - 0.5) / (v[right] - v[right + 1])
+        mid[k] = points[k] + 0.5 * (tl + tr) * normals[k]
+        widths[k] = tr - tl
+    return mid, widths
+
+
+def _normals(tangents: np.ndarray) -> np.ndarray:
+    return np.column_stack([-tangents[:, 1], tangents[:, 0]])
+
+
+def refine_centre_line(
+    curve: BSplineCurve, mask: np.ndarray, width: float, config: CableModelConfig
+) -> np.ndarray:
+    """Samples of the curve moved to the mask's cross-section midpoints, ``(M, 2)``.
+
+    Samples whose cross-section is not closed (at the image border) keep their
+    position on the curve; samples whose cross-section is much narrower or
+    wider than the cable (cut by an occluder or the cable's end, or merged with
+    another blob) are dropped.
+    """
+    n = max(8, int(curve.length() / config.sample_spacing_px))
+    u = np.linspace(0.0, 1.0, n)
+    pts = curve(u)
+    mid, widths = cross_section_midpoints(
+        mask.astype(np.float64), pts, _normals(curve.tangent(u)), max(2.0 * width, 6.0)
+    )
+    closed = np.isfinite(widths)
+    typical = float(np.median(widths[closed])) if closed.any() else width
+    good = closed & (widths >= 0.75 * typical) & (widths <= 1.5 * typical)
+    out = np.where(closed[:, None], mid, pts)
+    return out[good | ~closed]
+
+
+def track_to_tip(
+    mask_float: np.ndarray, start: np.ndarray, direction: np.ndarray, width: float
+) -> np.ndarray:
+    """Follow the centre line from ``start`` along ``direction`` to where the mask ends.
+
+    Steps of half a cable width, each re-centred on the cross-section midpoint
+    while the cross-section is a full cable width; from the last such point a
+    straight march along the direction finds where the mask (or the image) ends.
+
+    Returns
+    -------
+    (K, 2) float array of centre-line points after ``start``, the tip last (K may be 0).
+    """
+    h, w = mask_float.shape
+    step = max(0.5 * width, 1.0)
+    p = np.asarray(start, dtype=np.float64).copy()
+    d = np.asarray(direction, dtype=np.float64) / np.linalg.norm(direction)
+    out = []
+    for _ in range(int(4 * (h + w) / step)):
+        q = p + step * d
+        mid, wq = cross_section_midpoints(mask_float, q[None], _normals(d[None]), max(2 * width, 6))
+        if not (np.isfinite(mid[0]).all() and 0.75 * width <= wq[0] <= 1.5 * width):
+            break
+        q = mid[0]
+        d_new = q - p
+        if np.linalg.norm(d_new) > 1e-9:
+            d = 0.5 * d + 0.5 * d_new / np.linalg.norm(d_new)
+            d /= np.linalg.norm(d)
+        out.append(q)
+        p = q
+    # the tip: march on in fine steps until the mask or the image ends
+    s = np.arange(0.0, 4.0 * step + 0.25, 0.25)
+    ray = p[None, :] + s[:, None] * d[None, :]
+    vals = ndimage.map_coordinates(mask_float, [ray[:, 1], ray[:, 0]], order=1, cval=0.0)
+    in_img = (
+        (ray[:, 0] >= -0.5) & (ray[:, 0] <= w - 0.5) & (ray[:, 1] >= -0.5) & (ray[:, 1] <= h - 0.5)
+    )
+    ok = (vals >= 0.5) & in_img
+    last = int(np.argmin(ok)) - 1 if not ok.all() else len(s) - 1
+    if last > 0:
+        out.append(ray[last])
+    return np.asarray(out).reshape(-1, 2)
+
+
+def cable_model_2d(
+    mask: np.ndarray, image: np.ndarray | None = None, config: CableModelConfig | None = None
+) -> CableModel2D:
+    """The 2D cable model of Sec. II: superpixels, RAG, terminals, walk, 2D B-spline.
+
+    Parameters
+    ----------
+    mask : (H, W) bool array
+        Cable mask (ground truth, a colour threshold or a network).
+    image : (H, W, 3) uint8 array, optional
+        RGB image for the superpixels.
+    config : CableModelConfig, optional
+
+    Returns
+    -------
+    CableModel2D
+
+    Raises
+    ------
+    InputError
+        When the mask has no cable pixel.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> mask = np.zeros((60, 200), dtype=bool)
+    >>> mask[27:34, 20:180] = True
+    >>> model = cable_model_2d(mask)
+    >>> ends = np.sort([model.curve(0.0)[0, 0], model.curve(1.0)[0, 0]])
+    >>> bool(np.abs(ends - [19.5, 179.5]).max() < 1.0)  # the mask's edges
+    True
+    >>> round(model.width)
+    7
+    """
+    cfg = config or CableModelConfig()
+    m = clean_mask(mask, cfg.cleanup)
+    if not m.any():
+        raise InputError("mask: no cable pixel in the mask")
+    if image is not None and np.asarray(image).shape[:2] != m.shape:
+        raise InputError(f"image: expected size {m.shape}, got {np.asarray(image).shape[:2]}")
+    # work in the mask's bounding box (with a background margin): SLIC and the
+    # distance transform cost grows with the window, not with the cable
+    rows, cols = np.nonzero(m)
+    r0, r1 = max(rows.min() - CROP_MARGIN, 0), min(rows.max() + CROP_MARGIN + 1, m.shape[0])
+    c0, c1 = max(cols.min() - CROP_MARGIN, 0), min(cols.max() + CROP_MARGIN + 1, m.shape[1])
+    window = m[r0:r1, c0:c1]
+    crop = None if image is None else np.asarray(image)[r0:r1, c0:c1]
+    curve, graph, walk, width = _model_in_window(window, crop, cfg)
+    offset = np.array([c0, r0], dtype=np.float64)
+    labels = np.zeros(m.shape, dtype=graph.labels.dtype)
+    labels[r0:r1, c0:c1] = graph.labels
+    graph = RegionAdjacencyGraph(labels, graph.centroids + offset, graph.areas, graph.edges)
+    curve = BSplineCurve(curve.knots, curve.control_points + offset, curve.degree)
+    return CableModel2D(curve, graph, walk, terminals(graph), width, m)
+
+
+def _model_in_window(
+    m: np.ndarray, image: np.ndarray | None, cfg: CableModelConfig
+) -> tuple[BSplineCurve, RegionAdjacencyGraph, np.ndarray, float]:
+    """Superpixels, graph, walk and refined spline of a cleaned mask window."""
+    width = cable_width(m)
+    graph = region_adjacency_graph(mask_superpixels(m, image, cfg.superpixels))
+    walk = ordered_walk(graph)
+    pts = graph.centroids[walk]
+    if len(pts) < 2:
+        # one superpixel: its principal axis
+        rows, cols = np.nonzero(m)
+        xy = np.column_stack([cols, rows]).astype(np.float64)
+        c = xy.mean(axis=0)
+        axis = np.linalg.svd(xy - c, full_matrices=False)[2][0]
+        extent = np.abs((xy - c) @ axis).max() * 0.5
+        pts = np.stack([c - extent * axis, c + extent * axis])
+    curve = spline_through_walk(pts, cfg.smoothing_px)
+    mf = m.astype(np.float64)
+    for _ in range(cfg.refine_iterations):
+        refined = refine_centre_line(curve, m, width, cfg)
+        if cfg.extend_ends:
+            head = track_to_tip(
+                mf, refined[0], refined[0] - refined[min(3, len(refined) - 1)], width
+            )
+            tail = track_to_tip(
+                mf, refined[-1], refined[-1] - refined[max(-4, -len(refined))], width
+            )
+            refined = np.concatenate([head[::-1], refined, tail])
+        keep = np.concatenate([[True], np.linalg.norm(np.diff(refined, axis=0), axis=1) > 0.5])
+        refined = refined[keep]
+        length = float(np.linalg.norm(np.diff(refined, axis=0), axis=1).sum())
+        n_control = int(
+            np.clip(round(length / cfg.px_per_control) + 3, 4, max(4, len(refined) // 2))
+        )
+        curve = fit_bspline(refined, n_control=n_control)
+    return curve, graph, walk, width

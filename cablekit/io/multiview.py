@@ -1,0 +1,363 @@
+"""Multi-view input folders (images + cameras JSON) and reconstruction outputs.
+
+Input folder of ``cablekit reconstruct INPUT_DIR``::
+
+    INPUT_DIR/
+      cameras.json
+      <image files>          PNG or JPEG colour images, paths as named in cameras.json
+      <mask files>           optional PNG cable masks (> 0 = cable)
+
+``cameras.json``::
+
+    {
+      "format": "cablekit-multiview",
+      "version": 1,
+      "intrinsics": {                              # shared by all views (optional when
+        "camera_matrix": [[fx, 0, cx], [0, fy, cy], [0, 0, 1]],   # every view has its own)
+        "width": 640, "height": 480,
+        "distortion": [k1, k2, p1, p2, k3]         # optional, OpenCV model, zeros
+      },
+      "cable_color": [200, 40, 40],                # optional: RGB of the cable for the colour
+      "color_tolerance": 80,                       #   threshold of views without a mask
+      "views": [
+        {
+          "image": "images/view_000.png",          # relative to INPUT_DIR
+          "mask": "masks/view_000.png",            # optional
+          "world_T_camera": [[...4 rows...]],      # camera-to-world pose, metres; camera
+                                                   #   looks along +z, x right, y down
+          "held_out": false                        # optional: true = only for checking
+        }                                          #   (not used to reconstruct)
+      ],                                           # a view may also carry camera_matrix,
+                                                   #   width, height, distortion
+      "ground_truth_centerline": [[x, y, z], ...]  # optional, metres, ordered
+    }
+
+Every problem is reported as a :class:`~cablekit.errors.FormatError` naming the
+file and the key. Outputs (:func:`write_reconstruction_files`) go into a folder
+written under a temporary name and renamed when complete.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import shutil
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from cablekit.camera import Camera
+from cablekit.errors import CablekitError, FormatError
+from cablekit.io.images import read_image_rgb, read_mask, write_image_rgb, write_mask
+
+CAMERAS_FILE = "cameras.json"
+FORMAT_NAME = "cablekit-multiview"
+FORMAT_VERSION = 1
+RESULT_FILE = "reconstruction.json"
+
+
+@dataclass
+class MultiviewCapture:
+    """Views of one cable: images, optional masks, calibrated cameras.
+
+    Attributes
+    ----------
+    cameras : list of Camera
+        One per view, with its pose (``world_T_camera``).
+    images : list of (H, W, 3) uint8 arrays, RGB.
+    masks : list of (H, W) bool arrays or None
+        Cable mask per view, None where the colour threshold is to be used.
+    held_out : (n,) bool array
+        Views kept for checking only.
+    cable_color : (3,) tuple of int or None
+        RGB of the cable for the colour threshold.
+    color_tolerance : float
+    ground_truth : (M, 3) float array or None
+        True centre line, metres.
+    """
+
+    cameras: list[Camera]
+    images: list[np.ndarray]
+    masks: list[np.ndarray | None]
+    held_out: np.ndarray
+    cable_color: tuple[int, int, int] | None = None
+    color_tolerance: float = 80.0
+    ground_truth: np.ndarray | None = None
+
+
+def _matrix(value: object, shape: tuple[int, ...], where: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise FormatError(f"{where}: expected numbers of shape {shape}") from None
+    if arr.shape != shape or not np.all(np.isfinite(arr)):
+        raise FormatError(f"{where}: expected finite numbers of shape {shape}, got {arr.shape}")
+    return arr
+
+
+def _pose(value: object, where: str) -> np.ndarray:
+    T = _matrix(value, (4, 4), where)
+    R = T[:3, :3]
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
+        raise FormatError(f"{where}: the rotation part is not a rotation (orthonormal, det +1)")
+    if not np.allclose(T[3], [0, 0, 0, 1]):
+        raise FormatError(f"{where}: the last row must be [0, 0, 0, 1]")
+    return T
+
+
+def _camera(intr: dict, pose: np.ndarray, where: str) -> Camera:
+    for key in ("camera_matrix", "width", "height"):
+        if key not in intr:
+            raise FormatError(f"{where}: missing key {key!r}")
+    K = _matrix(intr["camera_matrix"], (3, 3), f"{where} camera_matrix")
+    try:
+        width, height = int(intr["width"]), int(intr["height"])
+    except (TypeError, ValueError):
+        raise FormatError(f"{where}: width and height must be integers") from None
+    dist = np.asarray(intr.get("distortion", [0.0] * 5), dtype=np.float64).ravel()
+    try:
+        return Camera(K, width, height, dist, pose)
+    except CablekitError as exc:
+        raise FormatError(f"{where}: {exc}") from None
+
+
+def _file(directory: Path, name: object, where: str) -> Path:
+    if not isinstance(name, str) or not name:
+        raise FormatError(f"{where}: expected a file name relative to {directory}")
+    path = directory / name
+    if not path.is_file():
+        raise FormatError(f"{where}: file {path} does not exist")
+    return path
+
+
+def _load_cameras_json(directory: Path) -> dict:
+    path = directory / CAMERAS_FILE
+    if not directory.is_dir():
+        raise FormatError(f"{directory}: not a folder")
+    if not path.is_file():
+        raise FormatError(
+            f"{directory}: no {CAMERAS_FILE} (see cablekit.io.multiview for the format)"
+        )
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise FormatError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise FormatError(f"{path}: expected a JSON object at the top level")
+    if data.get("format", FORMAT_NAME) != FORMAT_NAME:
+        raise FormatError(f"{path}: format is {data.get('format')!r}, expected {FORMAT_NAME!r}")
+    if int(data.get("version", FORMAT_VERSION)) > FORMAT_VERSION:
+        raise FormatError(f"{path}: version {data.get('version')} is newer than {FORMAT_VERSION}")
+    if not isinstance(data.get("views"), list) or not data["views"]:
+        raise FormatError(f"{path}: 'views' must be a non-empty list")
+    return data
+
+
+def read_multiview(directory: Path) -> MultiviewCapture:
+    """Read and validate a multi-view input folder (format in the module docstring).
+
+    Raises
+    ------
+    FormatError
+        For a missing or malformed ``cameras.json``, a missing image or mask, an
+        image whose size differs from its camera's, or fewer than 2 views to use.
+    """
+    directory = Path(directory)
+    data = _load_cameras_json(directory)
+    path = directory / CAMERAS_FILE
+    shared = data.get("intrinsics")
+    if shared is not None and not isinstance(shared, dict):
+        raise FormatError(f"{path} intrinsics: expected an object")
+    cameras, images, masks, held = [], [], [], []
+    for i, view in enumerate(data["views"]):
+        where = f"{path} views[{i}]"
+        if not isinstance(view, dict):
+            raise FormatError(f"{where}: expected an object")
+        if "world_T_camera" not in view:
+            raise FormatError(f"{where}: missing key 'world_T_camera'")
+        intr = dict(shared or {})
+        intr.update(
+            {k: view[k] for k in ("camera_matrix", "width", "height", "distortion") if k in view}
+        )
+        camera = _camera(intr, _pose(view["world_T_camera"], f"{where} world_T_camera"), where)
+        image_path = _file(directory, view.get("image"), f"{where} image")
+        image = read_image_rgb(image_path)
+        if image.shape[:2] != (camera.height, camera.width):
+            raise FormatError(
+                f"{image_path}: image is {image.shape[1]}x{image.shape[0]}, the camera of "
+                f"views[{i}] is {camera.width}x{camera.height}"
+            )
+        mask = None
+        if view.get("mask") is not None:
+            mask_path = _file(directory, view["mask"], f"{where} mask")
+            mask = read_mask(mask_path)
+            if mask.shape != image.shape[:2]:
+                raise FormatError(f"{mask_path}: mask size differs from the image's")
+        cameras.append(camera)
+        images.append(image)
+        masks.append(mask)
+        held.append(bool(view.get("held_out", False)))
+    held_out = np.asarray(held, dtype=bool)
+    if (~held_out).sum() < 2:
+        raise FormatError(
+            f"{path}: need at least 2 views that are not held out, got {(~held_out).sum()}"
+        )
+    color = data.get("cable_color")
+    if color is not None:
+        color = tuple(int(c) for c in _matrix(color, (3,), f"{path} cable_color"))
+    if any(m is None for m in masks) and color is None:
+        raise FormatError(
+            f"{path}: views without a mask need 'cable_color' for the colour threshold"
+        )
+    gt = data.get("ground_truth_centerline")
+    if gt is not None:
+        gt = np.asarray(gt, dtype=np.float64)
+        if gt.ndim != 2 or gt.shape[1] != 3 or len(gt) < 2 or not np.all(np.isfinite(gt)):
+            raise FormatError(f"{path} ground_truth_centerline: expected (M >= 2, 3) finite points")
+    return MultiviewCapture(
+        cameras=cameras,
+        images=images,
+        masks=masks,
+        held_out=held_out,
+        cable_color=color,
+        color_tolerance=float(data.get("color_tolerance", 80.0)),
+        ground_truth=gt,
+    )
+
+
+def check_output_folder(directory: Path, marker: str) -> None:
+    """Raise unless ``directory`` is absent, empty, or a result holding ``marker``."""
+    directory = Path(directory)
+    if directory.exists() and (
+        not directory.is_dir() or (any(directory.iterdir()) and not (directory / marker).is_file())
+    ):
+        raise FormatError(
+            f"{directory}: exists and is not a cablekit {marker} result; refusing to replace it"
+        )
+
+
+@contextlib.contextmanager
+def output_folder(directory: Path, marker: str) -> Iterator[Path]:
+    """A temporary folder renamed onto ``directory`` when the block succeeds.
+
+    An existing ``directory`` is replaced only when it holds ``marker`` (a result
+    of the same kind) or is empty; on an exception the temporary folder is removed.
+    """
+    directory = Path(directory)
+    check_output_folder(directory, marker)
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", suffix=".tmp", dir=directory.parent))
+    try:
+        yield tmp
+        if directory.exists():
+            old = directory.with_name(f".{directory.name}.old-{os.getpid()}")
+            os.replace(directory, old)
+            os.replace(tmp, directory)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, directory)
+    finally:
+        if tmp.exists():
+            shutil.rmtree(tmp, ignore_errors=True)
+
+
+def write_multiview(directory: Path, capture: MultiviewCapture) -> None:
+    """Write a capture as an input folder (``images/``, ``masks/``, ``cameras.json``), atomically."""
+    n = len(capture.cameras)
+    if len(capture.images) != n or len(capture.masks) != n or len(capture.held_out) != n:
+        raise FormatError(f"{directory}: cameras, images, masks and held_out must have {n} entries")
+    with output_folder(Path(directory), CAMERAS_FILE) as tmp:
+        (tmp / "images").mkdir()
+        views = []
+        for i, (cam, image, mask) in enumerate(
+            zip(capture.cameras, capture.images, capture.masks, strict=True)
+        ):
+            view = {
+                "image": f"images/view_{i:03d}.png",
+                "world_T_camera": cam.world_T_camera.tolist(),
+            }
+            write_image_rgb(tmp / view["image"], image)
+            if mask is not None:
+                (tmp / "masks").mkdir(exist_ok=True)
+                view["mask"] = f"masks/view_{i:03d}.png"
+                write_mask(tmp / view["mask"], mask)
+            if capture.held_out[i]:
+                view["held_out"] = True
+            if i and not _same_intrinsics(cam, capture.cameras[0]):
+                view.update({k: v for k, v in cam.to_dict().items() if k != "world_T_camera"})
+            views.append(view)
+        first = capture.cameras[0].to_dict()
+        data = {
+            "format": FORMAT_NAME,
+            "version": FORMAT_VERSION,
+            "intrinsics": {k: v for k, v in first.items() if k != "world_T_camera"},
+            "views": views,
+        }
+        if capture.cable_color is not None:
+            data["cable_color"] = list(capture.cable_color)
+            data["color_tolerance"] = capture.color_tolerance
+        if capture.ground_truth is not None:
+            data["ground_truth_centerline"] = np.asarray(capture.ground_truth).tolist()
+        (tmp / CAMERAS_FILE).write_text(json.dumps(data, indent=1))
+
+
+def _same_intrinsics(a: Camera, b: Camera) -> bool:
+    return (
+        a.width == b.width
+        and a.height == b.height
+        and np.array_equal(a.K, b.K)
+        and np.array_equal(a.distortion, b.distortion)
+    )
+
+
+def write_ply_polyline(path: Path, points: np.ndarray) -> None:
+    """Write ordered 3D points (metres) as an ASCII PLY polyline (vertices + edges)."""
+    pts = np.asarray(points, dtype=np.float64)
+    lines = [
+        "ply",
+        "format ascii 1.0",
+        "comment cablekit cable centre line, metres",
+        f"element vertex {len(pts)}",
+        "property float x",
+        "property float y",
+        "property float z",
+        f"element edge {max(len(pts) - 1, 0)}",
+        "property int vertex1",
+        "property int vertex2",
+        "end_header",
+    ]
+    lines += [f"{x:.7f} {y:.7f} {z:.7f}" for x, y, z in pts]
+    lines += [f"{i} {i + 1}" for i in range(len(pts) - 1)]
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+def read_ply_polyline(path: Path) -> np.ndarray:
+    """Read the vertices of a PLY written by :func:`write_ply_polyline`, ``(N, 3)``."""
+    try:
+        text = Path(path).read_text().splitlines()
+        n = int(next(line for line in text if line.startswith("element vertex")).split()[2])
+        start = text.index("end_header") + 1
+        return np.array([[float(v) for v in line.split()] for line in text[start : start + n]])
+    except (OSError, StopIteration, ValueError, IndexError):
+        raise FormatError(f"{path}: not a cablekit PLY polyline") from None
+
+
+def write_json(path: Path, data: dict) -> None:
+    """Write a JSON document (NaN and infinities become null)."""
+
+    def clean(v: object) -> object:
+        if isinstance(v, float) and not np.isfinite(v):
+            return None
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return [clean(x) for x in v]
+        if isinstance(v, np.generic):
+            return clean(v.item())
+        return v
+
+    Path(path).write_text(json.dumps(clean(data), indent=1))

@@ -1,0 +1,184 @@
+"""``cablekit reconstruct``: the multi-view input format, the pipeline, the CLI (no rendering)."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from cablekit.camera import Camera
+from cablekit.cli import main
+from cablekit.errors import FormatError
+from cablekit.io.multiview import (
+    CAMERAS_FILE,
+    MultiviewCapture,
+    read_multiview,
+    read_ply_polyline,
+    write_multiview,
+)
+from cablekit.multiview.metrics import shape_error
+from cablekit.multiview.pipeline import detect_views, reconstruct
+from cablekit.multiview.trajectory import LinearTrajectory, look_at, rotation_about_axis
+
+CAM = Camera.from_intrinsics(610.0, 610.0, 319.5, 239.5, 640, 480)
+RADIUS = 0.003
+
+
+def centre_line(n: int = 600) -> np.ndarray:
+    s = np.linspace(-0.1, 0.1, n)
+    return np.column_stack(
+        [s, 0.02 * np.cos(np.pi * s / 0.2), 0.2 - 0.03 * np.cos(np.pi * s / 0.2)]
+    )
+
+
+def tube_mask(camera: Camera, points: np.ndarray) -> np.ndarray:
+    """The image of a tube of radius RADIUS around the points, drawn segment by segment."""
+    uv, z = camera.project(points)
+    mask = np.zeros((camera.height, camera.width), np.uint8)
+    for a, b, za in zip(uv[:-1], uv[1:], z[:-1], strict=True):
+        r = camera.fx * RADIUS / za
+        pa, pb = np.round(a * 16).astype(int), np.round(b * 16).astype(int)
+        cv2.line(mask, tuple(pa), tuple(pb), 1, thickness=max(1, round(2 * r)), shift=4)
+    return mask.astype(bool)
+
+
+def synthetic_capture(n: int = 6, with_masks: bool = True) -> MultiviewCapture:
+    ref = look_at([0, 0, 0.48], [0, 0, 0.18], [0, 1, 0])
+    poses = list(LinearTrajectory(ref).poses(n))
+    poses.append(rotation_about_axis([0, 0, 0.18], [1, 0, 0], np.deg2rad(60)) @ ref)
+    truth = centre_line()
+    cams = [CAM.with_pose(T) for T in poses]
+    masks = [tube_mask(c, truth) for c in cams]
+    images = [
+        np.where(m[..., None], np.array([190, 40, 35], np.uint8), np.uint8(215)) for m in masks
+    ]
+    held = np.zeros(len(cams), dtype=bool)
+    held[-1] = True
+    return MultiviewCapture(
+        cameras=cams,
+        images=[im.astype(np.uint8) for im in images],
+        masks=masks if with_masks else [None] * len(cams),
+        held_out=held,
+        cable_color=(190, 40, 35),
+        ground_truth=truth,
+    )
+
+
+@pytest.fixture(scope="module")
+def input_dir(tmp_path_factory):
+    path = tmp_path_factory.mktemp("mv") / "capture"
+    write_multiview(path, synthetic_capture())
+    return path
+
+
+def test_write_read_round_trip(input_dir):
+    original = synthetic_capture()
+    back = read_multiview(input_dir)
+    assert len(back.cameras) == 7
+    np.testing.assert_allclose(back.cameras[3].world_T_camera, original.cameras[3].world_T_camera)
+    np.testing.assert_allclose(back.cameras[0].K, CAM.K)
+    np.testing.assert_array_equal(back.masks[2], original.masks[2])
+    np.testing.assert_array_equal(back.images[1], original.images[1])
+    assert back.held_out.tolist() == [False] * 6 + [True]
+    assert back.cable_color == (190, 40, 35)
+    np.testing.assert_allclose(back.ground_truth, original.ground_truth)
+
+
+def test_pipeline_on_drawn_tubes_is_sub_millimetre():
+    cap = synthetic_capture()
+    models = detect_views(cap.images, cap.masks)
+    result = reconstruct(cap.cameras, models, cap.held_out)
+    err = shape_error(result.estimate.spline, cap.ground_truth)
+    assert err.mean < 0.3e-3
+    assert result.estimate.summary.mean < 0.5
+    assert result.used_views.tolist() == [0, 1, 2, 3, 4, 5]
+    assert np.nanmean(result.held_out_errors[0]) < 1.0
+    np.testing.assert_allclose(result.estimate.grasp.position[0], 0.0, atol=2e-3)
+
+
+def test_colour_threshold_replaces_missing_masks():
+    cap = synthetic_capture(with_masks=False)
+    from cablekit.detect.mask import ColorThreshold
+    from cablekit.multiview.pipeline import ReconstructionConfig
+
+    cfg = ReconstructionConfig(threshold=ColorThreshold(cap.cable_color))
+    models = detect_views(cap.images, cap.masks, cfg)
+    result = reconstruct(cap.cameras, models, cap.held_out, cfg)
+    assert shape_error(result.estimate.spline, cap.ground_truth).mean < 0.3e-3
+
+
+def test_cli_reconstruct_writes_spline_ply_grasp_and_figures(input_dir, tmp_path, capsys):
+    out = tmp_path / "rec"
+    assert main(["reconstruct", str(input_dir), "--out", str(out)]) == 0
+    for name in (
+        "reconstruction.json",
+        "spline.json",
+        "centerline.ply",
+        "shape.png",
+        "reprojection.png",
+    ):
+        assert (out / name).is_file(), name
+    report = json.loads((out / "reconstruction.json").read_text())
+    assert report["correspondence"] == "epipolar"
+    assert report["alternative"]["correspondence"] == "same_parameter"
+    assert report["ground_truth"]["mean_mm"] < 0.3
+    assert report["reprojection"]["mean_px"] < 0.5
+    assert report["held_out"][0]["view"] == 6
+    spline = json.loads((out / "spline.json").read_text())
+    assert spline["degree"] == 3
+    assert len(spline["knots"]) == len(spline["control_points"]) + 4
+    ply = read_ply_polyline(out / "centerline.ply")
+    assert ply.shape == (200, 3)
+    assert abs(report["grasp"]["position"][0]) < 2e-3
+    assert "3D error vs ground truth" in capsys.readouterr().out
+    # a second run replaces the first result
+    assert main(["reconstruct", str(input_dir), "--out", str(out), "--no-figures"]) == 0
+    assert not (out / "shape.png").exists()
+
+
+def test_cli_refuses_to_overwrite_a_foreign_folder(input_dir, tmp_path, capsys):
+    out = tmp_path / "precious"
+    out.mkdir()
+    (out / "notes.txt").write_text("keep me")
+    assert main(["reconstruct", str(input_dir), "--out", str(out), "--no-figures"]) == 2
+    assert "refusing to replace" in capsys.readouterr().err
+    assert (out / "notes.txt").read_text() == "keep me"
+
+
+def _edit_cameras(src, dst, edit):
+    import shutil
+
+    shutil.copytree(src, dst)
+    data = json.loads((dst / CAMERAS_FILE).read_text())
+    edit(data)
+    (dst / CAMERAS_FILE).write_text(json.dumps(data))
+    return dst
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (
+            lambda d: d["views"][1].pop("world_T_camera"),
+            r"views\[1\]: missing key 'world_T_camera'",
+        ),
+        (lambda d: d["views"][0].update(world_T_camera=np.eye(4)[:3].tolist()), r"shape \(4, 4\)"),
+        (lambda d: d["views"][2]["world_T_camera"][0].__setitem__(0, 2.0), "not a rotation"),
+        (lambda d: d["views"][0].update(image="images/nope.png"), "does not exist"),
+        (lambda d: d["intrinsics"].update(width=320), "image is 640x480"),
+        (lambda d: d.update(views=d["views"][:1]), "at least 2 views"),
+        (lambda d: d.update(format="something-else"), "expected 'cablekit-multiview'"),
+        (lambda d: [v.pop("mask") for v in d["views"]] and d.pop("cable_color"), "cable_color"),
+    ],
+)
+def test_bad_input_folders_give_one_line_errors(input_dir, tmp_path, edit, message):
+    bad = _edit_cameras(input_dir, tmp_path / "bad", edit)
+    with pytest.raises(FormatError, match=message):
+        read_multiview(bad)
+
+
+def test_cli_bad_input_is_one_line_on_stderr(tmp_path, capsys):
+    assert main(["reconstruct", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("cablekit reconstruct: error:") and "\n" not in err
+    assert not (tmp_path / "o").exists()
