@@ -1,0 +1,297 @@
+"""``cablekit simulate {dataset,sequence,preview}``: simulated CMCor data from MuJoCo scenes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import shutil
+import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from cablekit.errors import InputError
+
+
+def _add_image_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--width", type=int, default=1280, help="image width (default 1280, the real dataset's)"
+    )
+    p.add_argument(
+        "--height", type=int, default=720, help="image height (default 720); intrinsics rescaled"
+    )
+    p.add_argument(
+        "--frames-per-period",
+        type=int,
+        default=60,
+        help="camera frames per motion period at 15 fps (default 60: ~400 images a sequence)",
+    )
+
+
+def _add_scene_options(p: argparse.ArgumentParser) -> None:
+    from cablekit.sim.scene import MOUNTS
+    from cablekit.sim.textures import BACKGROUNDS
+
+    p.add_argument("--seed", type=int, default=0, help="random seed of the scene (default 0)")
+    p.add_argument("--background", choices=BACKGROUNDS, default="wood")
+    p.add_argument(
+        "--mount", choices=MOUNTS, default="board", help="board (hoses) or frame (ropes)"
+    )
+    p.add_argument("--cables", type=int, default=3, help="number of cables, 1-6 (default 3)")
+    p.add_argument("--entangled", action="store_true", help="a tightly entangled hard case")
+    p.add_argument("--cable", type=int, default=0, help="the cable to grasp (default 0)")
+    p.add_argument(
+        "--vertex", type=int, default=None, help="cable vertex to grasp (default: the middle)"
+    )
+    _add_image_options(p)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "simulate",
+        help="simulate cable interaction sequences (CMCor format, with ground truth)",
+        description="MuJoCo task-board scenes: a gripper grasps a cable and moves it along and "
+        "across its axis (3 periods of +-0.02 m each); RGB-D at 15 fps, ground truth flow, masks "
+        "and centre lines.",
+    )
+    sub = p.add_subparsers(dest="simulate_command", metavar="WHAT")
+
+    d = sub.add_parser(
+        "dataset",
+        help="a whole dataset with validation/test splits (Table I mix)",
+        description="Writes DIR/motion_correlation_buffers/<seq>, the annotations and "
+        "multigrasp_sequences.json. Resumable: finished sequences are skipped.",
+    )
+    d.add_argument("--out", type=Path, required=True, help="dataset root folder")
+    d.add_argument("--validation", type=int, default=8, help="validation sequences (default 8)")
+    d.add_argument("--test", type=int, default=66, help="test sequences (default 66)")
+    d.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
+    d.add_argument("--jobs", type=int, default=1, help="parallel processes (default 1)")
+    d.add_argument(
+        "--flow-every",
+        type=int,
+        default=1,
+        help="write ground-truth flow for every n-th image (default 1; 0 = no flow files); "
+        "a 1280x720 .flo is 7.4 MB, ~3 GB per sequence",
+    )
+    _add_image_options(d)
+    d.set_defaults(func=run_dataset)
+
+    s = sub.add_parser(
+        "sequence",
+        help="one sequence",
+        description="Writes one CMCor sequence folder OUT (with OUT/ground_truth/); with "
+        "--split, OUT is a dataset root and the annotation is written too.",
+    )
+    s.add_argument("--out", type=Path, required=True, help="sequence folder (or dataset root)")
+    s.add_argument("--split", choices=("validation", "test"), default=None)
+    s.add_argument("--name", default="sim_0000", help="sequence name with --split")
+    s.add_argument("--flow-every", type=int, default=1, help="0 = no flow files (default 1)")
+    _add_scene_options(s)
+    s.set_defaults(func=run_sequence)
+
+    v = sub.add_parser(
+        "preview",
+        help="a PNG of the first and target images with the grasp marked",
+        description="From a written sequence (--sequence) or by simulating a scene.",
+    )
+    v.add_argument("--out", type=Path, required=True, help="PNG file to write")
+    v.add_argument("--sequence", type=Path, default=None, help="a simulated sequence folder")
+    _add_scene_options(v)
+    v.set_defaults(func=run_preview)
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+
+# --- helpers ------------------------------------------------------------------------------
+
+
+def _check_positive(name: str, value: int, minimum: int = 1) -> None:
+    if value < minimum:
+        raise InputError(f"--{name}: expected >= {minimum}, got {value}")
+
+
+def _texture_size(width: int) -> tuple[int, int]:
+    """Background texture size for an image width (no finer than the board appears)."""
+    w = min(1024, max(256, 2 * width))
+    return w, w * 3 // 4
+
+
+def _scene_config(args: argparse.Namespace):
+    from cablekit.sim.scene import SceneConfig
+
+    _check_positive("width", args.width, 16)
+    _check_positive("height", args.height, 16)
+    return SceneConfig(
+        width=args.width,
+        height=args.height,
+        background=args.background,
+        mount=args.mount,
+        cable_count=args.cables,
+        entangled=args.entangled,
+        texture_size=_texture_size(args.width),
+    )
+
+
+def _interaction(args: argparse.Namespace):
+    from cablekit.sim.interaction import InteractionConfig
+
+    _check_positive("frames-per-period", args.frames_per_period, 4)
+    return InteractionConfig(frames_per_period=args.frames_per_period)
+
+
+def _ground_truth(flow_every: int):
+    from cablekit.sim.writer import GroundTruthConfig
+
+    if flow_every < 0:
+        raise InputError(f"--flow-every: expected >= 0, got {flow_every}")
+    return GroundTruthConfig(flow=flow_every > 0, flow_every=max(flow_every, 1))
+
+
+def _simulate_scene(args: argparse.Namespace):
+    """Build, settle and record the scene the options describe; returns (scene, recording)."""
+    from cablekit.sim.interaction import make_grasp, record_interaction
+    from cablekit.sim.scene import build_scene
+
+    scene = build_scene(_scene_config(args), np.random.default_rng(args.seed))
+    if not 0 <= args.cable < len(scene.cables):
+        raise InputError(f"--cable: expected 0..{len(scene.cables) - 1}, got {args.cable}")
+    vertex = scene.config.segments // 2 if args.vertex is None else args.vertex
+    scene.settle()
+    grasp = make_grasp(scene, args.cable, vertex)
+    return scene, record_interaction(scene, grasp, _interaction(args))
+
+
+def estimated_bytes(config, sequences: int) -> float:
+    """Rough disk use of ``sequences`` simulated sequences (PNGs ~1 byte/pixel, .flo 8)."""
+    frames = (
+        config.interaction.approach_frames
+        + config.interaction.grasp_frames
+        + config.interaction.actions * config.interaction.frames_per_action
+        + config.interaction.release_frames
+        + config.interaction.retract_frames
+        + 1
+    )
+    pixels = config.scene.width * config.scene.height
+    flows = frames / config.ground_truth.flow_every if config.ground_truth.flow else 0
+    return sequences * pixels * (1.0 * frames + 8.0 * flows)
+
+
+def _check_disk_space(out: Path, sequences: int, config) -> None:
+    need = estimated_bytes(config, sequences)
+    probe = out
+    while not probe.exists():
+        probe = probe.parent
+    free = shutil.disk_usage(probe).free
+    if need > 0.95 * free:
+        raise InputError(
+            f"--out {out}: {sequences} sequences need about {need / 1e9:.0f} GB, only "
+            f"{free / 1e9:.0f} GB free; write fewer flow files (--flow-every 10 or 0) or "
+            "smaller images (--width/--height)"
+        )
+
+
+# --- sub-commands -------------------------------------------------------------------------
+
+
+def run_dataset(args: argparse.Namespace) -> int:
+    from cablekit.sim.dataset import (
+        DatasetConfig,
+        dataset_jobs,
+        pending_jobs,
+        run_job,
+        write_dataset_index,
+    )
+    from cablekit.sim.scene import SceneConfig
+
+    _check_positive("jobs", args.jobs)
+    _check_positive("width", args.width, 16)
+    _check_positive("height", args.height, 16)
+    config = DatasetConfig(
+        validation=args.validation,
+        test=args.test,
+        seed=args.seed,
+        scene=SceneConfig(
+            width=args.width, height=args.height, texture_size=_texture_size(args.width)
+        ),
+        interaction=_interaction(args),
+        ground_truth=_ground_truth(args.flow_every),
+    )
+    jobs = dataset_jobs(config)
+    todo = pending_jobs(args.out, jobs)
+    _check_disk_space(args.out, len(todo), config)
+    skipped = len(jobs) - len(todo)
+    if skipped:
+        print(f"{skipped} of {len(jobs)} sequences already complete, skipped", file=sys.stderr)
+    with tqdm(total=len(jobs), initial=skipped, unit="seq", desc="simulate") as bar:
+        if args.jobs == 1:
+            for job in todo:
+                run_job(args.out, job)
+                bar.update(1)
+        else:
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(args.jobs, mp_context=context) as pool:
+                futures = [pool.submit(run_job, args.out, job) for job in todo]
+                for future in as_completed(futures):
+                    future.result()
+                    bar.update(1)
+    write_dataset_index(args.out, jobs)
+    print(f"wrote {len(jobs)} sequences to {args.out}")
+    return 0
+
+
+def run_sequence(args: argparse.Namespace) -> int:
+    from cablekit.sim.writer import write_recording
+
+    ground_truth = _ground_truth(args.flow_every)
+    scene, recording = _simulate_scene(args)
+    try:
+        if args.split is None:
+            path, annotation = args.out, None
+        else:
+            path = args.out / "motion_correlation_buffers" / args.name
+            annotation = (args.out, args.split)
+        with tqdm(total=len(recording), unit="img", desc="render") as bar:
+            write_recording(
+                path,
+                scene,
+                recording,
+                ground_truth,
+                annotation,
+                progress=lambda n: bar.update(n - bar.n),
+            )
+    finally:
+        scene.close()
+    print(f"wrote {len(recording)} images to {path}")
+    return 0
+
+
+def run_preview(args: argparse.Namespace) -> int:
+    from cablekit.io import read_sequence, write_image_rgb
+    from cablekit.sim.preview import preview_image
+
+    if args.sequence is not None:
+        sequence = read_sequence(args.sequence)
+        report = args.sequence / "ground_truth" / "cables.json"
+        if not report.is_file():
+            raise InputError(f"--sequence: {report} is missing (not a simulated sequence?)")
+        grasp_point = np.asarray(json.loads(report.read_text())["grasp"]["position"], float)
+        image = preview_image(
+            sequence[0].rgb, sequence.target_frame().rgb, sequence.camera, grasp_point
+        )
+    else:
+        args.frames_per_period = min(args.frames_per_period, 8)
+        scene, recording = _simulate_scene(args)
+        try:
+            scene.set_state(recording.states[0])
+            first = scene.render(segmentation=False).rgb
+            scene.set_state(recording.states[-1])
+            target = scene.render(segmentation=False).rgb
+            image = preview_image(first, target, scene.camera, recording.grasp.position)
+        finally:
+            scene.close()
+    write_image_rgb(args.out, image)
+    print(f"wrote {args.out}")
+    return 0

@@ -1,0 +1,234 @@
+"""A simulated CMCor dataset: a scenario mix like Table I of the MCor paper.
+
+``8`` cable configurations over the ``4`` backgrounds (plain wood, bushes,
+printed cables, printed hoses), mostly hoses on task boards and some ropes on
+frames, ``2-6`` cables each and a share of tightly entangled hard cases.
+Sequences are spread round-robin over the configurations (the first
+``validation`` ones form the validation split, one per configuration), each
+grasps one cable of its configuration at a random free vertex; sequences on
+the same cable form a multi-grasp group. Everything is deterministic from the
+seed, and each sequence is an independent :class:`SequenceJob`, so they can
+run in parallel processes and a run can be resumed (finished sequences are
+skipped, see :func:`pending_jobs`).
+"""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from cablekit.errors import InputError
+from cablekit.io import (
+    BUFFERS_DIR,
+    annotation_path,
+    is_complete_sequence,
+    write_multigrasp,
+)
+from cablekit.sim.interaction import InteractionConfig, make_grasp, record_interaction
+from cablekit.sim.scene import SceneConfig, build_scene
+from cablekit.sim.textures import BACKGROUNDS
+from cablekit.sim.writer import GroundTruthConfig, write_recording
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """What a simulated dataset contains.
+
+    Parameters
+    ----------
+    validation, test : int
+        Sequences per split (Table I: 8 and 66).
+    seed : int
+        Everything is drawn from it.
+    configurations : int
+        Cable configurations (Table I: 8).
+    rope_configurations : int
+        How many of them are ropes on a frame (Table I: 6 of 27 cables are ropes).
+    entangled_configurations : int
+        How many are tightly entangled hard cases.
+    scene : SceneConfig
+        Image size and physics; background, mount, cable count and
+        entanglement are set per configuration.
+    interaction : InteractionConfig
+    ground_truth : GroundTruthConfig
+    """
+
+    validation: int = 8
+    test: int = 66
+    seed: int = 0
+    configurations: int = 8
+    rope_configurations: int = 2
+    entangled_configurations: int = 2
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    interaction: InteractionConfig = field(default_factory=InteractionConfig)
+    ground_truth: GroundTruthConfig = field(default_factory=GroundTruthConfig)
+
+    def __post_init__(self) -> None:
+        if self.validation < 0 or self.test < 0 or self.validation + self.test == 0:
+            raise InputError(
+                f"dataset: expected non-negative split sizes, not both 0, got "
+                f"{self.validation} and {self.test}"
+            )
+        if self.configurations < 1:
+            raise InputError(f"configurations: expected >= 1, got {self.configurations}")
+        if not 0 <= self.rope_configurations <= self.configurations:
+            raise InputError("rope_configurations: expected 0..configurations")
+        if not 0 <= self.entangled_configurations <= self.configurations:
+            raise InputError("entangled_configurations: expected 0..configurations")
+
+
+@dataclass(frozen=True)
+class SequenceJob:
+    """Everything needed to simulate and write one sequence (picklable).
+
+    Parameters
+    ----------
+    name : str
+        Sequence folder name.
+    split : str
+        ``validation`` or ``test``.
+    configuration : int
+        Index of the cable configuration.
+    scene : SceneConfig
+    scene_seed : int
+        Seed of the configuration's scene (shared by its sequences).
+    cable, vertex : int
+        The grasp.
+    interaction : InteractionConfig
+    ground_truth : GroundTruthConfig
+    """
+
+    name: str
+    split: str
+    configuration: int
+    scene: SceneConfig
+    scene_seed: int
+    cable: int
+    vertex: int
+    interaction: InteractionConfig
+    ground_truth: GroundTruthConfig
+
+
+def configuration_scenes(config: DatasetConfig) -> list[tuple[SceneConfig, int]]:
+    """The cable configurations: ``(scene config, scene seed)`` each.
+
+    Backgrounds cycle through Table I's four; ropes and entangled cases are
+    placed at seeded random configurations; 2-6 cables each.
+    """
+    rng = np.random.default_rng([config.seed, 0])
+    n = config.configurations
+    ropes = set(rng.choice(n, config.rope_configurations, replace=False).tolist())
+    entangled = set(rng.choice(n, config.entangled_configurations, replace=False).tolist())
+    out = []
+    for k in range(n):
+        count = int(rng.integers(4, 7)) if k in entangled else int(rng.integers(2, 6))
+        scene = replace(
+            config.scene,
+            background=BACKGROUNDS[k % len(BACKGROUNDS)],
+            mount="frame" if k in ropes else "board",
+            cable_count=count,
+            entangled=k in entangled,
+        )
+        out.append((scene, int(rng.integers(2**31))))
+    return out
+
+
+def dataset_jobs(config: DatasetConfig) -> list[SequenceJob]:
+    """All sequences of the dataset, in a fixed order (validation first)."""
+    scenes = configuration_scenes(config)
+    rng = np.random.default_rng([config.seed, 1])
+    total = config.validation + config.test
+    jobs = []
+    visits = [0] * len(scenes)
+    for i in range(total):
+        k = i % len(scenes)
+        scene, seed = scenes[k]
+        cable = (visits[k] + int(seed % 7)) % scene.cable_count
+        visits[k] += 1
+        n = scene.segments
+        vertex = int(rng.integers(round(0.2 * n), round(0.8 * n) + 1))
+        split = "validation" if i < config.validation else "test"
+        jobs.append(
+            SequenceJob(
+                name=f"sim_c{k}_{i:03d}",
+                split=split,
+                configuration=k,
+                scene=scene,
+                scene_seed=seed,
+                cable=cable,
+                vertex=vertex,
+                interaction=config.interaction,
+                ground_truth=config.ground_truth,
+            )
+        )
+    return jobs
+
+
+def multigrasp_groups(jobs: list[SequenceJob]) -> list[list[str]]:
+    """Sequences recorded on the same cable of the same configuration, by first appearance."""
+    groups: dict[tuple[int, int], list[str]] = {}
+    for job in jobs:
+        groups.setdefault((job.configuration, job.cable), []).append(job.name)
+    return [names for names in groups.values() if len(names) > 1]
+
+
+def sequence_path(root: Path, job: SequenceJob) -> Path:
+    return Path(root) / BUFFERS_DIR / job.name
+
+
+def is_job_done(root: Path, job: SequenceJob) -> bool:
+    """Whether the sequence folder is complete and its annotation exists."""
+    path = sequence_path(root, job)
+    if not is_complete_sequence(path):
+        return False
+    folder = annotation_path(root, job.split, job.name, 0).parent
+    return folder.is_dir() and any(folder.glob("cable_mask_*.png"))
+
+
+def pending_jobs(root: Path, jobs: list[SequenceJob]) -> list[SequenceJob]:
+    """Jobs still to run; removes left-overs of interrupted runs (hidden temporary folders).
+
+    Do not run two dataset commands on the same folder at once.
+    """
+    buffers = Path(root) / BUFFERS_DIR
+    pending = [j for j in jobs if not is_job_done(root, j)]
+    if buffers.is_dir():
+        for job in jobs:
+            for tmp in buffers.glob(f".{job.name}.*.tmp"):
+                shutil.rmtree(tmp, ignore_errors=True)
+    return pending
+
+
+def run_job(root: Path, job: SequenceJob) -> str:
+    """Simulate and write one sequence with its annotation; returns its name.
+
+    Runs in a worker process: builds the configuration's scene from its seed,
+    settles it, grasps, records the interaction and writes the sequence.
+    """
+    folder = annotation_path(root, job.split, job.name, 0).parent
+    if folder.is_dir():
+        for stale in folder.glob("cable_mask_*.png"):
+            stale.unlink()
+    scene = build_scene(job.scene, np.random.default_rng(job.scene_seed))
+    try:
+        scene.settle()
+        grasp = make_grasp(scene, job.cable, job.vertex, job.interaction.actions)
+        recording = record_interaction(scene, grasp, job.interaction)
+        write_recording(
+            sequence_path(root, job),
+            scene,
+            recording,
+            job.ground_truth,
+            annotation=(Path(root), job.split),
+        )
+    finally:
+        scene.close()
+    return job.name
+
+
+def write_dataset_index(root: Path, jobs: list[SequenceJob]) -> None:
+    """Write ``multigrasp_sequences.json`` for the dataset's jobs."""
+    write_multigrasp(Path(root) / "multigrasp_sequences.json", multigrasp_groups(jobs))
