@@ -1,0 +1,129 @@
+"""``cablekit explore --out DIR``: closed-loop multi-grasp exploration in simulation.
+
+Builds one random task-board scene per explored cable, grasps the initial
+segment, runs both actions, segments with MCor, proposes the next grasp with
+Algorithm 1 over the accumulated votes, checks reachability and repeats
+(:mod:`cablekit.sim.explore`). ``DIR`` becomes a CMCor dataset (one sequence per
+grasp, annotations, ``multigrasp_sequences.json``) with ``exploration/``
+records and a ``report/`` (Tables VII, VIII, Fig. 5 and Fig. 6 analogues).
+A rerun with the same options resumes: finished cables are kept.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from cablekit.errors import InputError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``explore`` sub-command."""
+    p = subparsers.add_parser(
+        "explore",
+        help="explore simulated cables with multiple automatically proposed grasps",
+        description="Closed-loop multi-grasp exploration in simulation (MCor paper, Sec. III-C "
+        "and V-B): per cable, grasp the initial segment, run both actions, segment with MCor, "
+        "propose the next reachable grasp, repeat. Writes a CMCor dataset with "
+        "multigrasp_sequences.json and a report (Tables VII, VIII, Fig. 5, Fig. 6).",
+    )
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output dataset folder")
+    p.add_argument("--cables", type=int, default=16, metavar="N", help="cables to explore (16)")
+    p.add_argument("--grasps", type=int, default=5, metavar="N", help="grasps per cable (5)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (0)")
+    p.add_argument("--width", type=int, default=640, metavar="PX", help="image width (640)")
+    p.add_argument("--height", type=int, default=360, metavar="PX", help="image height (360)")
+    p.add_argument(
+        "--flow",
+        choices=("dis", "oracle"),
+        default="oracle",
+        help="flow for MCor: ground truth (oracle, default) or OpenCV DIS on the board crop",
+    )
+    p.add_argument(
+        "--frames-per-period",
+        type=int,
+        default=20,
+        metavar="N",
+        help="camera frames per action period (20; the paper's robot: 60)",
+    )
+    p.add_argument(
+        "--max-proposals",
+        type=int,
+        default=30,
+        metavar="N",
+        help="proposals tried per grasp before giving up on a cable (30)",
+    )
+    p.add_argument("--report-only", action="store_true", help="only (re)write the report of DIR")
+    p.add_argument(
+        "--no-resume", action="store_true", help="explore every cable again, even finished ones"
+    )
+    p.set_defaults(func=run)
+
+
+def _config(args: argparse.Namespace):
+    from cablekit.sim.explore import ExploreConfig
+    from cablekit.sim.interaction import InteractionConfig
+
+    if args.width < 64 or args.height < 36:
+        raise InputError(
+            f"--width/--height: expected at least 64x36, got {args.width}x{args.height}"
+        )
+    return ExploreConfig(
+        cables=args.cables,
+        max_grasps=args.grasps,
+        seed=args.seed,
+        width=args.width,
+        height=args.height,
+        flow=args.flow,
+        interaction=InteractionConfig(frames_per_period=args.frames_per_period),
+        max_proposals=args.max_proposals,
+    )
+
+
+def _print_summary(summary: dict) -> None:
+    rows = {(r["grasps"], r["threshold"]): r for r in summary["table_viii"]}
+    print(
+        f"explored {summary['cables']} cables ({summary['hoses']} hoses, {summary['ropes']} "
+        f"ropes), {summary['grasps']} grasps"
+    )
+    for key, label in ((("first", 1), "1st grasp @ 1"), (("all", 2), "all grasps @ 2")):
+        if key in rows:
+            r = rows[key]
+            print(
+                f"  {label}: R {r['recall']:.3f}  P {r['precision']:.3f}  "
+                f"F_0.4 {r['f_beta']:.3f}  IoU {r['iou']:.3f}"
+            )
+    t = summary["table_vii"]["all"]
+    print(
+        f"  proposals: {sum(t.values())} (correct & reachable {t['correct_reachable']}, "
+        f"correct & unreachable {t['correct_unreachable']}, wrong cable {t['wrong_cable']}, "
+        f"background {t['background']})"
+    )
+    s = summary["spline"]
+    print(f"  spline endpoints matched: {s['matched']} of {s['checked']} cables with >= 3 grasps")
+    print(f"  report: {summary['report_dir']}/multigrasp.md")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Explore, write the dataset and the report; returns the exit status."""
+    from cablekit.sim.explore import explore, write_exploration_report
+
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"--out: {args.out} exists and is not a folder")
+    if not args.report_only:
+        config = _config(args)
+        with tqdm(total=config.cables, desc="explore", unit="cable", file=sys.stderr) as bar:
+
+            def progress(done: int, message: str) -> None:
+                bar.set_postfix_str(message, refresh=False)
+                bar.update(done - bar.n)
+
+            explore(args.out, config, progress, resume=not args.no_resume)
+    report_dir = args.out / "report"
+    summary = write_exploration_report(args.out, report_dir)
+    summary["report_dir"] = str(report_dir)
+    _print_summary(summary)
+    return 0
