@@ -1,1 +1,79 @@
-"""cablekit.interactive"""
+"""Interactive cable segmentation: MSeg, MCor, the no-gripper ablation, votes, streaming.
+
+The MCor paper (Holesovsky et al., RA-L 2025), Sec. III-A/B, Tables II, III, VI:
+
+* :class:`SegmentationConfig` - every threshold (Table II, Table III rows via ``from_beta``);
+* :class:`ActionAccumulator` - exact per-pixel moments of one action (Eq. 1-4);
+* :class:`ActionResult` - c0, c1, R^2, flow-std and MSeg count images of one action;
+  :func:`mcor_mask`, :func:`mseg_mask`, :func:`flowstd_mask` threshold them cheaply;
+* :func:`vote_image`, :func:`union`, :func:`intersection`, :class:`VoteAccumulator`;
+* :class:`SegmentationSession` - the two-stage streaming pipeline (flow || correlation);
+  :func:`segment_sequence` runs it on a whole :class:`~cablekit.sequence.Sequence`.
+"""
+
+from cablekit.interactive.config import TABLE_III, SegmentationConfig
+from cablekit.interactive.moments import (
+    ActionAccumulator,
+    ActionMoments,
+    finalize_moments,
+    linear_fit,
+    moving_pixels,
+    principal_flow_direction,
+    project_moments,
+)
+from cablekit.interactive.pipeline import (
+    DEPTH_MODES,
+    MetricDepth,
+    SegmentationSession,
+    SessionOptions,
+    metric_depth_for,
+    segment_sequence,
+)
+from cablekit.interactive.result import (
+    METHODS,
+    ActionResult,
+    SegmentationResult,
+    StageTimings,
+    VoteAccumulator,
+    action_mask,
+    flowstd_mask,
+    intersection,
+    mcor_mask,
+    mseg_mask,
+    multi_grasp_votes,
+    union,
+    vote_image,
+    vote_overlay,
+)
+
+__all__ = [
+    "DEPTH_MODES",
+    "METHODS",
+    "TABLE_III",
+    "ActionAccumulator",
+    "ActionMoments",
+    "ActionResult",
+    "MetricDepth",
+    "SegmentationConfig",
+    "SegmentationResult",
+    "SegmentationSession",
+    "SessionOptions",
+    "StageTimings",
+    "VoteAccumulator",
+    "action_mask",
+    "finalize_moments",
+    "flowstd_mask",
+    "intersection",
+    "linear_fit",
+    "mcor_mask",
+    "metric_depth_for",
+    "moving_pixels",
+    "mseg_mask",
+    "multi_grasp_votes",
+    "principal_flow_direction",
+    "project_moments",
+    "segment_sequence",
+    "union",
+    "vote_image",
+    "vote_overlay",
+]

@@ -1,0 +1,224 @@
+"""Benchmark of the MCor correlation stage and of the two-stage pipeline (MCor paper, Table VI).
+
+1. Correlation stage alone, one 1280 x 720 flow per frame with ~5% moving
+   pixels (in step with the gripper) plus sub-pixel noise everywhere, one core:
+   ms per frame of cablekit, of the clarity-first oracle (tests/mcor_oracle.py)
+   and of a re-implementation of the original online variant (psi re-estimated
+   per frame, full-image sums; DESIGN.md's ~70 ms reference), the ratios, and
+   the peak memory of each (tracemalloc).
+2. Whole pipeline (DIS flow + correlation) on synthetic cable sequences at
+   640 x 480 and 1280 x 720: frames/s of each stage alone and of the pipeline
+   run sequentially and with the two stages in two threads (two cores).
+
+Run: ``.venv/bin/python benchmarks/bench_mcor.py [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from mcor_oracle import OracleAccumulator, OriginalOnlineMCor
+
+from cablekit.flow import make_flow_estimator
+from cablekit.interactive import (
+    ActionAccumulator,
+    MetricDepth,
+    SegmentationConfig,
+    SessionOptions,
+    segment_sequence,
+)
+from cablekit.sequence import in_memory_sequence
+
+F, Z = 644.86, 1.0  # CMCor focal length (px) and gripper depth (m)
+
+
+def correlation_frames(n: int, shape=(720, 1280), moving=0.05, seed=0):
+    """``n`` flows with a band of ``moving`` of the pixels in step with a triangle gripper wave."""
+    rng = np.random.default_rng(seed)
+    h, w = shape
+    t = np.linspace(0, 3, n)
+    d_g = 0.02 * np.interp(t % 1, [0, 0.25, 0.5, 0.75, 1], [0, 1, 0, -1, 0])
+    d_g[1:] = np.where(np.abs(d_g[1:]) < 0.004, 0.004, d_g[1:])  # every frame moves > tau_n
+    rows = round(float(moving * h))
+    top = (h - rows) // 2
+    flows = []
+    for k in range(n):
+        flow = rng.normal(0.0, 0.1, (h, w, 2)).astype(np.float32)
+        flow[top : top + rows, :, 0] += np.float32(0.6 * d_g[k] * F / Z)
+        flow[top : top + rows, :, 1] -= np.float32(0.3 * d_g[k] * F / Z)
+        flows.append(flow)
+    return flows, d_g
+
+
+def time_accumulator(make, flows, d_g, frames: int) -> tuple[float, float, float, float]:
+    """(median ms/frame, mean ms/frame, finish ms, peak MiB) over the first ``frames`` frames."""
+    tracemalloc.start()
+    acc = make()
+    acc.add(flows[0], d_g[0], Z / F)
+    times = []
+    for k in range(1, frames):
+        t0 = time.perf_counter()
+        acc.add(flows[k], d_g[k], Z / F)
+        times.append(time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    acc.result() if hasattr(acc, "result") else acc.finish()
+    finish = time.perf_counter() - t0
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return 1e3 * float(np.median(times)), 1e3 * float(np.mean(times)), 1e3 * finish, peak / 2**20
+
+
+def bench_correlation(quick: bool) -> None:
+    cv2.setNumThreads(1)
+    n = 31 if quick else 61
+    flows, d_g = correlation_frames(n)
+    shape = flows[0].shape[:2]
+    moving = (np.linalg.norm(flows[5] - flows[0], axis=2) > 0.67).mean()
+    print(
+        f"\n== correlation stage, {shape[1]}x{shape[0]}, {100 * moving:.1f}% moving pixels, one core"
+    )
+    rows = [
+        ("cablekit", lambda: ActionAccumulator(0, shape, SegmentationConfig()), n),
+        ("oracle (plain numpy)", lambda: OracleAccumulator(shape), 6 if quick else 11),
+        ("original online variant", lambda: OriginalOnlineMCor(shape), 4 if quick else 8),
+    ]
+    results = {}
+    for name, make, frames in rows:
+        med, mean, finish, peak = time_accumulator(make, flows, d_g, frames)
+        results[name] = med
+        print(f"{name:26s} {med:8.2f} ms/frame (mean {mean:7.2f}), finish {finish:7.1f} ms, "
+              f"peak {peak:7.1f} MiB ({frames - 1} frames)")  # fmt: skip
+    ours = results["cablekit"]
+    cov = np.tile(np.array([[2.0, 0.5], [0.5, 1.0]]), (*shape, 1, 1))
+    t0 = time.perf_counter()
+    np.linalg.eigh(cov)
+    eigh_ms = 1e3 * (time.perf_counter() - t0)
+    print(
+        f"  (of the original variant's time, one batched np.linalg.eigh of all pixels: {eigh_ms:.0f} ms)"
+    )
+    print(f"speed-up vs oracle:                  {results['oracle (plain numpy)'] / ours:6.1f}x")
+    print(f"speed-up vs original online variant: {results['original online variant'] / ours:6.1f}x")
+    print(f"speed-up vs DESIGN.md's ~70 ms for the original on this machine: {70.0 / ours:6.1f}x")
+    print(f"target <= 3.5 ms/frame: {'met' if ours <= 3.5 else 'NOT met'} ({ours:.2f} ms)")
+
+
+def pipeline_sequence(size: tuple[int, int]):
+    from synthetic import SyntheticSpec, synthetic_frames
+
+    w, h = size
+    spec = SyntheticSpec(size=size, focal=0.5 * w, thickness=max(8, w // 40), step=0.004, periods=2)
+    frames, _, metadata = synthetic_frames(spec, with_flows=False)
+    for f in frames:
+        f.depth = None
+    return in_memory_sequence(f"synthetic_{w}x{h}", frames, metadata), spec
+
+
+def bench_pipeline(quick: bool) -> None:
+    print("\n== whole pipeline: flow (DIS ultrafast, 1 OpenCV thread) || correlation, two threads")
+    cv2.setNumThreads(1)
+    sys.setswitchinterval(0.0005)  # as `cablekit segment` does: quick GIL hand-over
+    flows = {
+        "DIS finest scale 0 (cablekit default)": {"threads": 1},
+        "DIS finest scale 2 (OpenCV preset)": {"threads": 1, "finest_scale": None},
+    }
+    for size in [(640, 480), (1280, 720)]:
+        sequence, spec = pipeline_sequence(size)
+        if quick:
+            frames = [sequence[i] for i in [*range(0, 40), len(sequence) - 1]]
+            for i, f in enumerate(frames):
+                f.index = i
+            sequence = in_memory_sequence(sequence.name, frames, sequence.metadata)
+        metric = MetricDepth(spec.focal, spec.depth)
+        for label, options in flows.items():
+            flow = make_flow_estimator("dis", **options)
+            cpu0 = time.process_time()
+            seq_run = segment_sequence(
+                sequence, flow, None, metric, options=SessionOptions(threaded=False)
+            )
+            cpu1 = time.process_time()
+            par_run = segment_sequence(
+                sequence, flow, None, metric, options=SessionOptions(threaded=True)
+            )
+            cpu2 = time.process_time()
+            s, p = seq_run.timings, par_run.timings
+            n = s.frames
+            flow_ms, corr_ms = 1e3 * s.flow / n, 1e3 * s.correlation / n
+            seq_ms, par_ms = 1e3 * s.wall / n, 1e3 * p.wall / n
+            hidden = (seq_ms - par_ms) / max(min(flow_ms, corr_ms), 1e-9)
+            print(f"{size[0]}x{size[1]}, {label}, {n} frames:")
+            print(f"   stages alone: flow {flow_ms:6.1f} ms, correlation {corr_ms:5.2f} ms per frame "
+                  f"(slower stage {1e3 / max(flow_ms, corr_ms):5.1f} frames/s, "
+                  f"sum {1e3 / (flow_ms + corr_ms):5.1f} frames/s)")  # fmt: skip
+            print(f"   sequential {seq_ms:6.1f} ms = {1e3 / seq_ms:5.1f} frames/s; two threads "
+                  f"{par_ms:6.1f} ms = {1e3 / par_ms:5.1f} frames/s; share of the faster stage "
+                  f"hidden by the overlap: {100 * hidden:4.0f}%")  # fmt: skip
+            print(f"   cores busy on average (process CPU time / wall): sequential "
+                  f"{(cpu1 - cpu0) / s.wall:4.2f}, two threads {(cpu2 - cpu1) / p.wall:4.2f}")  # fmt: skip
+
+
+class WaitingFlow:
+    """A GPU-like flow stage: waits ``seconds`` with the GIL released, returns stored flows."""
+
+    name = "gpu-stand-in"
+
+    def __init__(self, flows: list[np.ndarray], seconds: float) -> None:
+        self.flows, self.seconds = flows, seconds
+
+    def __call__(self, target, image, *, index=None):
+        time.sleep(self.seconds)
+        return self.flows[int(index) % len(self.flows)]
+
+
+def bench_gpu_like_pipeline(quick: bool) -> None:
+    """The paper's set-up (Table VI): flow on a GPU, correlation on a CPU core."""
+    print("\n== pipeline with a GPU-like flow stage (20 ms wait, GIL released) || correlation")
+    sys.setswitchinterval(0.0005)
+    flows, _ = correlation_frames(8)
+    sequence, spec = pipeline_sequence((1280, 720))
+    if quick:
+        frames = [sequence[i] for i in [*range(0, 40), len(sequence) - 1]]
+        for i, f in enumerate(frames):
+            f.index = i
+        sequence = in_memory_sequence(sequence.name, frames, sequence.metadata)
+    flow = WaitingFlow(flows, 0.020)
+    metric = MetricDepth(spec.focal, spec.depth)
+    runs = {}
+    for threaded in (False, True):
+        result = segment_sequence(
+            sequence, flow, None, metric, options=SessionOptions(threaded=threaded)
+        )
+        runs[threaded] = result.timings
+    s, p = runs[False], runs[True]
+    n = s.frames
+    flow_ms, corr_ms = 1e3 * s.flow / n, 1e3 * s.correlation / n
+    print(f"1280x720, {n} frames: flow {flow_ms:5.1f} ms + correlation {corr_ms:4.2f} ms per frame; "
+          f"sequential {1e3 * s.wall / n:5.1f} ms ({n / s.wall:4.1f} frames/s), two threads "
+          f"{1e3 * p.wall / n:5.1f} ms ({n / p.wall:4.1f} frames/s): total ~ the slower stage")  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer frames")
+    parser.add_argument("--skip-pipeline", action="store_true")
+    args = parser.parse_args()
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    print(f"cores available: {os.cpu_count()} (load average {load}: other processes slow "
+          f"every figure alike; compare the ratios), numpy {np.__version__}, OpenCV {cv2.__version__}")  # fmt: skip
+    bench_correlation(args.quick)
+    if not args.skip_pipeline:
+        bench_gpu_like_pipeline(args.quick)
+        bench_pipeline(args.quick)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,164 @@
+"""``cablekit segment SEQUENCE_DIR --out DIR``: interactive segmentation of a sequence.
+
+Runs MSeg, MCor and the no-gripper ablation in one pass (they share the
+accumulators) through the two-stage pipeline (flow || correlation) and writes
+the result folder described in :mod:`cablekit.io.results`: per-action float
+images (all methods), masks and vote image of ``--method``, an overlay of the
+votes on the target image, and ``result.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from cablekit.errors import InputError
+from cablekit.interactive import (
+    DEPTH_MODES,
+    METHODS,
+    TABLE_III,
+    SegmentationConfig,
+    SessionOptions,
+    metric_depth_for,
+    segment_sequence,
+    vote_overlay,
+)
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``segment`` sub-command."""
+    from cablekit.flow import FLOW_METHODS
+
+    p = subparsers.add_parser(
+        "segment",
+        help="segment the grasped cable of a sequence (MCor, MSeg, no-gripper ablation)",
+        description="Segment the grasped, moved cable in the target (last) image of a CMCor "
+        "sequence by correlating gripper motion with optical flow (MCor), by counting moving "
+        "frames (MSeg), or by the flow standard deviation (flowstd, the no-gripper ablation). "
+        "All float images are stored, so thresholds can be changed later.",
+    )
+    p.add_argument("sequence", type=Path, metavar="SEQUENCE_DIR", help="a CMCor sequence folder")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="result folder")
+    p.add_argument("--method", choices=METHODS, default="mcor", help="masks to draw (mcor)")
+    p.add_argument("--flow", choices=FLOW_METHODS, default="dis", help="flow estimator (dis)")
+    p.add_argument("--weights", type=Path, metavar="PATH", help="RAFT state-dict (--flow raft)")
+    p.add_argument("--threads", type=int, metavar="N", help="OpenCV threads of the flow stage")
+    p.add_argument("--no-crop", action="store_true", help="ignore the sequence's crop")
+    p.add_argument(
+        "--beta",
+        type=float,
+        default=0.4,
+        help=f"Table III row for tau_s, c0_min, R2_min: one of {sorted(TABLE_III)} (0.4)",
+    )
+    t = p.add_argument_group("thresholds (override --beta's row / Table II)")
+    t.add_argument("--c0-min", type=float, metavar="C", help="MCor |c0| threshold")
+    t.add_argument("--r2-min", type=float, metavar="R2", help="MCor R^2 threshold")
+    t.add_argument("--tau-s", type=float, metavar="S", help="MSeg relative count threshold")
+    t.add_argument("--std-min", type=float, metavar="M", help="flowstd threshold, metres")
+    t.add_argument("--tau-n", type=float, metavar="PX", help="noise suppression, pixels (0.67)")
+    t.add_argument("--tau-m", type=float, metavar="PX", help="MSeg motion threshold, px (2.0)")
+    t.add_argument("--delta-g", type=float, metavar="M", help="gripper sample step, m (0.001)")
+    p.add_argument(
+        "--depth",
+        choices=DEPTH_MODES,
+        default="gripper",
+        help="Z of Eq. 3: the gripper depth (default, as in the paper) or per-pixel depth",
+    )
+    p.add_argument("--gripper-depth", type=float, metavar="M", help="override the gripper depth")
+    p.add_argument(
+        "--sequential", action="store_true", help="run flow and correlation in one thread"
+    )
+    p.set_defaults(func=run)
+
+
+def config_from_args(args: argparse.Namespace) -> SegmentationConfig:
+    """The thresholds: the ``--beta`` row of Table III, then any explicit flag."""
+    base = SegmentationConfig.from_beta(args.beta)
+    return base.with_thresholds(
+        c0_min=args.c0_min,
+        r2_min=args.r2_min,
+        tau_s=args.tau_s,
+        std_min=args.std_min,
+        tau_n=args.tau_n,
+        tau_m=args.tau_m,
+        delta_g=args.delta_g,
+    )
+
+
+def make_estimator(args: argparse.Namespace, sequence: Any) -> Any:
+    """The flow estimator of ``--flow``, cropped to the sequence's crop unless ``--no-crop``."""
+    from cablekit.flow import CroppedFlow, make_flow_estimator
+
+    options: dict[str, Any] = {}
+    if args.weights is not None:
+        if args.flow != "raft":
+            raise InputError(f"--weights: does not apply to --flow {args.flow}")
+        options["weights"] = args.weights
+    if args.threads is not None:
+        if args.flow in ("raft", "oracle"):
+            raise InputError(f"--threads: does not apply to --flow {args.flow}")
+        options["threads"] = args.threads
+    if args.flow == "oracle":
+        options["sequence_dir"] = args.sequence
+    estimator = make_flow_estimator(args.flow, **options)
+    crop = sequence.metadata.crop
+    if crop is not None and not args.no_crop and args.flow != "oracle":
+        estimator = CroppedFlow(estimator, crop)
+    return estimator
+
+
+def run(args: argparse.Namespace) -> int:
+    """Segment one sequence and write its result folder; returns the exit status."""
+    from cablekit.io import read_sequence
+    from cablekit.io.results import check_result_directory, write_segmentation_result
+    from cablekit.sequence import split_actions
+
+    check_result_directory(args.out)
+    config = config_from_args(args)
+    sequence = read_sequence(args.sequence)
+    metric = metric_depth_for(sequence, args.depth, gripper_depth=args.gripper_depth)
+    estimator = make_estimator(args, sequence)
+    total = sum(len(s) for s in split_actions(sequence, config.delta_g))
+    # The two stages hand the GIL back and forth; a short switch interval keeps the flow
+    # thread from waiting up to 5 ms behind the correlation thread (process-wide, restored).
+    previous = sys.getswitchinterval()
+    sys.setswitchinterval(min(previous, 0.0005))
+    try:
+        with tqdm(
+            total=total, desc=f"segment {sequence.name}", unit="frame", file=sys.stderr
+        ) as bar:
+            result = segment_sequence(
+                sequence,
+                estimator,
+                config,
+                metric,
+                progress=lambda done: bar.update(done - bar.n),
+                options=SessionOptions(threaded=not args.sequential),
+            )
+    finally:
+        sys.setswitchinterval(previous)
+    votes = result.votes(args.method)
+    target = sequence.target_frame()
+    overlay = vote_overlay(target.rgb, votes, sequence.grasped_segment, len(result.actions))
+    write_segmentation_result(
+        args.out,
+        result,
+        args.method,
+        overlay=overlay,
+        extra={"sequence_dir": str(args.sequence), "beta": args.beta},
+    )
+    timings = result.timings
+    counts = ", ".join(
+        f"action {a.action}: {int(m.sum())} px"
+        for a, m in zip(result.actions, result.masks(args.method), strict=True)
+    )
+    print(
+        f"segmented {sequence.name} ({args.method}, {result.flow} flow, {timings.frames} frames, "
+        f"{timings.frames_per_second():.1f} frames/s): {counts or 'no actions'}; "
+        f"union {int((votes >= 1).sum())} px -> {args.out}"
+    )
+    return 0

@@ -1,0 +1,432 @@
+"""Exact per-pixel moments of MSeg and MCor (MCor paper, Eq. 1-4; DESIGN.md).
+
+Per action ``a`` and pixel ``p`` the relative flow ``r_k = phi_ak - phi_a1``
+(Eq. 1) is noise-suppressed (``r := 0`` where ``|r| <= tau_n``), turned into
+metres, ``m_k = r_k Z / f`` (Eq. 3 before the projection), and accumulated as
+
+* ``sum m``      (2 values, stored as one complex number ``u + i v``),
+* ``sum m m^T``  (3 values, stored as ``sum |m|^2`` and the complex ``sum m^2``),
+* ``sum m d_g``  (2 values, complex),
+
+plus the per-action scalars ``N_a``, ``sum d_g`` and ``sum d_g^2`` (the same for
+every pixel, so never stored as images) and the MSeg count ``S_a`` (Eq. 1).
+A static pixel adds zeros, so a frame only touches the pixels where
+``|r| > min(tau_n, tau_m)``.
+
+The projection onto any unit direction ``psi`` then has exact moments
+(``sum f = psi . sum m``, ``sum f^2 = psi^T (sum m m^T) psi``,
+``sum f d_g = psi . sum m d_g``), so the principal flow direction is chosen
+once, at the end, from the full scatter; the fit (Eq. 4) is exact and
+independent of the frame order. The complex encoding makes the 2 x 2 algebra
+closed-form: for the centred second moment ``C``, ``(C_xx - C_yy) + 2i C_xy``
+is the complex centred mean of ``m^2`` and its argument is twice the angle of
+the principal axis.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from cablekit.errors import InputError
+from cablekit.interactive.config import SegmentationConfig
+from cablekit.interactive.result import ActionResult
+
+#: Relative size below which a centred sum of squares counts as zero (round-off).
+_ROUND_OFF = 1e-9
+
+
+def _as_flow(flow: np.ndarray, shape: tuple[int, int] | None, name: str) -> np.ndarray:
+    """Validate an ``(H, W, 2)`` flow and return it as C-contiguous float32."""
+    arr = np.asarray(flow)
+    if arr.ndim != 3 or arr.shape[2] != 2:
+        raise InputError(f"{name}: expected an (H, W, 2) flow array, got shape {arr.shape}")
+    if shape is not None and arr.shape[:2] != shape:
+        raise InputError(f"{name}: expected flow of size {shape}, got {arr.shape[:2]}")
+    return np.ascontiguousarray(arr, dtype=np.float32)
+
+
+def _as_complex(flow: np.ndarray) -> np.ndarray:
+    """View a contiguous ``(H, W, 2)`` float32 flow as ``(H*W,)`` complex64 ``du + i dv``."""
+    return flow.reshape(-1, 2).view(np.complex64).reshape(-1)
+
+
+@dataclass
+class _Scratch:
+    """Full-image buffers reused by :func:`moving_pixels` (no allocation per frame)."""
+
+    absdiff: np.ndarray
+    above: np.ndarray
+
+    @classmethod
+    def for_shape(cls, shape: tuple[int, int]) -> _Scratch:
+        h, w = shape
+        return cls(np.empty((h, w, 2), np.float32), np.empty((h, 2 * w), np.uint8))
+
+
+def moving_pixels(
+    flow: np.ndarray,
+    reference: np.ndarray,
+    threshold: float,
+    scratch: _Scratch | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Pixels whose relative flow exceeds a threshold (Eq. 1 / noise suppression of Eq. 3).
+
+    Parameters
+    ----------
+    flow, reference : (H, W, 2) float32 C-contiguous arrays
+        ``phi_ak`` and ``phi_a1``, pixels. NaN counts as no motion.
+    threshold : float
+        Pixels; selected where ``|phi_ak - phi_a1| > threshold``.
+    scratch : optional reusable buffers
+
+    Returns
+    -------
+    indices : (n,) int64 array
+        Flat (row-major) indices of the selected pixels, ascending.
+    relative_flow : (n,) complex64 array
+        ``r = phi_ak - phi_a1`` there, as ``du + i dv``.
+    """
+    h, w = flow.shape[:2]
+    buffers = scratch if scratch is not None else _Scratch.for_shape((h, w))
+    # Cheap necessary condition on the whole image: max(|du|, |dv|) > threshold / sqrt(2).
+    cv2.absdiff(flow, reference, dst=buffers.absdiff)
+    cv2.compare(
+        buffers.absdiff.reshape(h, 2 * w),
+        float(threshold) / np.sqrt(2.0) * (1.0 - 1e-6),
+        cv2.CMP_GT,
+        dst=buffers.above,
+    )
+    candidates = np.flatnonzero(buffers.above.view(np.uint16).reshape(-1) != 0)
+    r = _as_complex(flow).take(candidates) - _as_complex(reference).take(candidates)
+    keep = (r.real * r.real + r.imag * r.imag) > np.float32(threshold) ** 2
+    return candidates[keep], r[keep]
+
+
+@dataclass
+class ActionMoments:
+    """The exact per-pixel moments of one action (see the module docstring).
+
+    All images are flat ``(H*W,)`` arrays in row-major pixel order; flow values
+    are metric (metres, Eq. 3 before projection).
+
+    Parameters
+    ----------
+    shape : (H, W)
+    n : int
+        ``N_a``, samples so far (the reference included).
+    sum_g, sum_gg : float
+        ``sum d_g`` (m) and ``sum d_g^2`` (m^2) over the samples (Eq. 2).
+    sum_m : (H*W,) complex128
+        ``sum m`` (m).
+    sum_m2 : (H*W,) complex128
+        ``sum m^2`` as complex squares (m^2).
+    sum_mg : (H*W,) complex128
+        ``sum m d_g`` (m^2).
+    abs2_and_count : (H*W,) complex128
+        ``sum |m|^2`` (m^2) in the real part and the MSeg count ``S_a`` of
+        Eq. 1 (frames with ``|r| > tau_m``) in the imaginary part: one
+        scatter-add updates both. Read them as :attr:`sum_abs2` and
+        :attr:`mseg_count`.
+    """
+
+    shape: tuple[int, int]
+    n: int = 0
+    sum_g: float = 0.0
+    sum_gg: float = 0.0
+    sum_m: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
+    sum_m2: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
+    sum_mg: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
+    abs2_and_count: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        size = self.shape[0] * self.shape[1]
+        if self.sum_m is None:
+            self.sum_m = np.zeros(size, np.complex128)
+            self.sum_m2 = np.zeros(size, np.complex128)
+            self.sum_mg = np.zeros(size, np.complex128)
+            self.abs2_and_count = np.zeros(size, np.complex128)
+
+    @property
+    def sum_abs2(self) -> np.ndarray:
+        """``sum |m|^2`` (m^2), (H*W,) float64 view."""
+        return self.abs2_and_count.real
+
+    @property
+    def mseg_count(self) -> np.ndarray:
+        """``S_a`` of Eq. 1, (H*W,) float64 view (whole numbers)."""
+        return self.abs2_and_count.imag
+
+    def add_scalars(self, d_g: float) -> None:
+        """Count one sample and its gripper displacement ``d_g`` (m, Eq. 2)."""
+        self.n += 1
+        self.sum_g += d_g
+        self.sum_gg += d_g * d_g
+
+    def add_pixels(
+        self, indices: np.ndarray, metric_flow: np.ndarray, d_g: float, counted: np.ndarray | float
+    ) -> None:
+        """Add one sample at unique pixels.
+
+        Parameters
+        ----------
+        indices : (n,) int flat pixel indices, unique
+        metric_flow : (n,) complex128 ``m`` (m), 0 where noise-suppressed
+        d_g : float gripper displacement (m)
+        counted : (n,) bool or 1.0, pixels with ``|r| > tau_m`` (Eq. 1)
+        """
+        self.sum_m[indices] += metric_flow
+        self.sum_m2[indices] += metric_flow * metric_flow
+        both = np.empty(len(indices), np.complex128)
+        both.real = metric_flow.real**2 + metric_flow.imag**2
+        both.imag = counted
+        self.abs2_and_count[indices] += both
+        if d_g != 0.0:
+            self.sum_mg[indices] += metric_flow * d_g
+
+
+class ActionAccumulator:
+    """Streams the flows of one action into :class:`ActionMoments`.
+
+    The first sample added is the action's reference ``phi_a1`` (k = 1); it
+    adds only to ``N_a`` and the gripper sums. Every later sample touches only
+    the pixels whose relative flow exceeds ``min(tau_n, tau_m)``.
+
+    Parameters
+    ----------
+    action : int
+        Action id.
+    shape : (H, W)
+        Image size in pixels.
+    config : SegmentationConfig
+        ``tau_n`` and ``tau_m`` are used while accumulating.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> acc = ActionAccumulator(0, (4, 5), SegmentationConfig())
+    >>> acc.add(np.zeros((4, 5, 2), np.float32), 0.0, 1.0)
+    >>> acc.add(np.full((4, 5, 2), 3.0, np.float32), 0.01, 1.0)
+    >>> acc.moments.n, acc.moments.mseg_count.reshape(4, 5)[0, 0]
+    (2, np.float64(1.0))
+    """
+
+    def __init__(self, action: int, shape: tuple[int, int], config: SegmentationConfig) -> None:
+        self.action = int(action)
+        self.shape = (int(shape[0]), int(shape[1]))
+        self.config = config
+        self.moments = ActionMoments(self.shape)
+        self.reference: np.ndarray | None = None
+        self._scratch = _Scratch.for_shape(self.shape)
+        self.indices: list[int] = []
+
+    def add(
+        self,
+        flow: np.ndarray,
+        d_g: float,
+        metric_scale: float | np.ndarray,
+        index: int | None = None,
+    ) -> None:
+        """Add one sample (Eq. 1-3).
+
+        Parameters
+        ----------
+        flow : (H, W, 2) float array
+            ``phi_ak``, from the target image to image k, pixels.
+        d_g : float
+            Gripper displacement of the sample along the action direction, m (Eq. 2).
+        metric_scale : float or (H, W) float array
+            ``Z / f`` in metres per pixel: the gripper depth over the focal
+            length, or the per-pixel depth ``Z_ak(p) / f`` (Eq. 3).
+        index : int, optional
+            Image index of the sample, recorded in the result.
+        """
+        d_g = float(d_g)
+        if not np.isfinite(d_g):
+            raise InputError(f"gripper displacement: expected a finite number, got {d_g}")
+        flow = _as_flow(flow, self.shape, "flow")
+        if self.reference is None:
+            self.reference = flow.copy()
+            self._count(d_g, index)
+            return
+        cfg = self.config
+        threshold = min(cfg.tau_n, cfg.tau_m)
+        indices, r = moving_pixels(flow, self.reference, threshold, self._scratch)
+        abs2 = r.real * r.real + r.imag * r.imag
+        # MSeg count S_a (Eq. 1): frames with |r| > tau_m.
+        counted = 1.0 if cfg.tau_m == threshold else abs2 > np.float32(cfg.tau_m) ** 2
+        m = _metric(r, indices, metric_scale)
+        # Noise suppression (Sec. III-B): only |r| > tau_n enters MCor.
+        if cfg.tau_n > threshold:
+            m[abs2 <= np.float32(cfg.tau_n) ** 2] = 0.0
+        self.moments.add_pixels(indices, m, d_g, counted)
+        self._count(d_g, index)
+
+    def _count(self, d_g: float, index: int | None) -> None:
+        self.moments.add_scalars(d_g)
+        if index is not None:
+            self.indices.append(int(index))
+
+    def result(self) -> ActionResult:
+        """The action's c0, c1, R^2, flow-std and MSeg count images (Eq. 1, 4)."""
+        return finalize_moments(self.moments, self.action, tuple(self.indices))
+
+
+def _metric(r: np.ndarray, indices: np.ndarray, metric_scale: float | np.ndarray) -> np.ndarray:
+    """Eq. 3 before the projection: ``m = r Z / f`` at the selected pixels, complex128."""
+    m = r.astype(np.complex128)
+    if np.ndim(metric_scale) == 0:
+        scale = float(metric_scale)  # type: ignore[arg-type]
+        if not np.isfinite(scale) or scale <= 0:
+            raise InputError(f"metric scale: expected a positive Z / f, got {scale}")
+        m *= scale
+    else:
+        scale = np.asarray(metric_scale, dtype=np.float64).reshape(-1).take(indices)
+        if not np.isfinite(scale).all():
+            raise InputError("metric scale: expected finite Z / f at every moving pixel")
+        m *= scale
+    return m
+
+
+def principal_flow_direction(moments: ActionMoments, pixels: np.ndarray) -> np.ndarray:
+    """``psi_a(p)``: unit principal axis of the scatter of ``m`` (Sec. III-B), complex.
+
+    The axis of the largest eigenvalue of the centred 2 x 2 covariance; its
+    sign is chosen so that the flow grows with the gripper displacement
+    (``psi . cov(m, d_g) >= 0``), which makes ``c0 >= 0``. An isotropic or
+    empty scatter gives the x axis.
+
+    Parameters
+    ----------
+    moments : ActionMoments
+    pixels : (n,) int array of flat pixel indices
+
+    Returns
+    -------
+    (n,) complex128 array of unit directions ``psi_x + i psi_y``.
+    """
+    n = moments.n
+    mean = moments.sum_m[pixels] / n
+    centred_square = moments.sum_m2[pixels] / n - mean * mean  # (Cxx - Cyy) + 2i Cxy
+    psi = np.exp(0.5j * np.angle(centred_square))
+    cov_mg = moments.sum_mg[pixels] - moments.sum_m[pixels] * (moments.sum_g / n)
+    flip = (psi.real * cov_mg.real + psi.imag * cov_mg.imag) < 0
+    psi[flip] = -psi[flip]
+    return psi
+
+
+@dataclass(frozen=True)
+class ProjectedMoments:
+    """Moments of ``d_phi = m . psi`` (Eq. 3) at some pixels, from :func:`project_moments`.
+
+    ``sum_f`` (m), ``sum_ff`` (m^2), ``sum_fg`` (m^2): (n,) float64 arrays.
+    """
+
+    sum_f: np.ndarray
+    sum_ff: np.ndarray
+    sum_fg: np.ndarray
+
+
+def project_moments(
+    moments: ActionMoments, pixels: np.ndarray, psi: np.ndarray
+) -> ProjectedMoments:
+    """Exact moments of the projection ``d_phi = m . psi`` (Eq. 3) from the stored sums.
+
+    ``sum f = psi . sum m``, ``sum f d_g = psi . sum m d_g`` and
+    ``sum f^2 = psi^T (sum m m^T) psi = (sum |m|^2 + Re(conj(psi)^2 sum m^2)) / 2``.
+    """
+    conj = np.conj(psi)
+    sum_f = (conj * moments.sum_m[pixels]).real
+    sum_fg = (conj * moments.sum_mg[pixels]).real
+    sum_ff = 0.5 * (moments.sum_abs2[pixels] + (conj * conj * moments.sum_m2[pixels]).real)
+    return ProjectedMoments(sum_f, np.maximum(sum_ff, 0.0), sum_fg)
+
+
+def gripper_variance(moments: ActionMoments) -> float | None:
+    """``sum (d_g - mean d_g)^2`` (m^2), or None when the gripper did not move (< 1 um std)."""
+    n = moments.n
+    if n < 2:
+        return None
+    s_gg = moments.sum_gg - moments.sum_g * moments.sum_g / n
+    if s_gg <= n * 1e-12 or s_gg <= _ROUND_OFF * moments.sum_gg:
+        return None
+    return s_gg
+
+
+def linear_fit(
+    projected: ProjectedMoments, moments: ActionMoments, s_gg: float | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Eq. 4: least-squares ``d_phi = c0 d_g + c1``, its ``R^2``, and ``std(d_phi)``.
+
+    Parameters
+    ----------
+    projected : ProjectedMoments
+        Moments of ``d_phi`` at n pixels.
+    moments : ActionMoments
+        For ``N_a`` and the gripper sums.
+    s_gg : float or None
+        Centred gripper sum of squares (:func:`gripper_variance`); None when
+        the gripper did not move, which leaves c0, c1 and R^2 undefined (NaN).
+
+    Returns
+    -------
+    c0 : (n,) slope (dimensionless), c1 : (n,) offset (m),
+    r2 : (n,) coefficient of determination in [0, 1], NaN where ``d_phi`` or
+    ``d_g`` is constant, flow_std : (n,) population std of ``d_phi`` (m).
+    """
+    n = moments.n
+    s_ff = projected.sum_ff - projected.sum_f * projected.sum_f / n
+    tiny = s_ff <= _ROUND_OFF * projected.sum_ff
+    s_ff = np.where(tiny, 0.0, s_ff)
+    flow_std = np.sqrt(s_ff / n)
+    nan = np.full(s_ff.shape, np.nan)
+    if s_gg is None:
+        return nan, nan.copy(), nan.copy(), flow_std
+    s_fg = projected.sum_fg - projected.sum_f * (moments.sum_g / n)
+    c0 = s_fg / s_gg
+    c1 = (projected.sum_f - c0 * moments.sum_g) / n
+    r2 = np.full(s_ff.shape, np.nan)
+    np.divide(s_fg * s_fg, s_gg * s_ff, out=r2, where=~tiny)
+    return c0, c1, np.clip(r2, 0.0, 1.0, out=r2), flow_std
+
+
+def finalize_moments(
+    moments: ActionMoments, action: int, indices: tuple[int, ...] = ()
+) -> ActionResult:
+    """Turn an action's moments into its result images (Eq. 1, 3, 4).
+
+    Untouched pixels (static: every relative flow was suppressed) get
+    ``c0 = c1 = 0``, ``R^2 = NaN`` (a constant has no coefficient of
+    determination) and ``flow_std = 0``; when the gripper did not move
+    (one-sample action, zero motion) c0, c1 and R^2 are NaN everywhere.
+
+    Returns
+    -------
+    ActionResult with (H, W) float32 images.
+    """
+    h, w = moments.shape
+    size = h * w
+    s_gg = gripper_variance(moments)
+    base = 0.0 if s_gg is not None else np.nan
+    c0 = np.full(size, base, np.float32)
+    c1 = np.full(size, base, np.float32)
+    r2 = np.full(size, np.nan, np.float32)
+    flow_std = np.zeros(size, np.float32)
+    if moments.n > 0:
+        pixels = np.flatnonzero(moments.sum_abs2)
+        psi = principal_flow_direction(moments, pixels)
+        projected = project_moments(moments, pixels, psi)
+        fit_c0, fit_c1, fit_r2, fit_std = linear_fit(projected, moments, s_gg)
+        c0[pixels], c1[pixels], r2[pixels], flow_std[pixels] = fit_c0, fit_c1, fit_r2, fit_std
+    return ActionResult(
+        action=int(action),
+        n_samples=int(moments.n),
+        c0=c0.reshape(h, w),
+        c1=c1.reshape(h, w),
+        r2=r2.reshape(h, w),
+        flow_std=flow_std.reshape(h, w),
+        mseg_count=moments.mseg_count.astype(np.float32).reshape(h, w),
+        indices=tuple(int(i) for i in indices),
+    )

@@ -1,0 +1,311 @@
+"""Segmentation results, masks and vote images (MCor paper, Sec. III, III-A, III-B, V-B).
+
+An :class:`ActionResult` holds one action's float images (c0, c1, R^2,
+flow-std, MSeg count). Turning them into masks is a cheap comparison, so the
+evaluation can search grids of thresholds over stored results without
+recomputing flow:
+
+* MSeg (Eq. 1): ``S_a(p) > tau_s N_a`` (:func:`mseg_mask`);
+* MCor (Eq. 4): ``|c0| > c0_min`` and ``R^2 > R2_min`` (:func:`mcor_mask`);
+* no-gripper ablation: ``std(d_phi) > std_min`` (:func:`flowstd_mask`).
+
+The vote image ``V(p) = sum_a M_a(p)`` (:func:`vote_image`); "union" is
+``V >= 1`` and "intersection" ``V == A`` (:func:`union`, :func:`intersection`);
+:class:`VoteAccumulator` adds unit votes over the actions of several grasps
+(Table VIII).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cablekit.errors import InputError
+
+#: The three interactive segmentation methods (``--method`` of ``cablekit segment``).
+METHODS = ("mcor", "mseg", "flowstd")
+
+
+@dataclass
+class ActionResult:
+    """Float images of one action; every image is (H, W) float32, NaN where undefined.
+
+    Parameters
+    ----------
+    action : int
+        Action id.
+    n_samples : int
+        ``N_a``, samples after delta_g sub-sampling (the reference included).
+    c0 : (H, W) float32
+        Slope of Eq. 4 (dimensionless, >= 0: the principal flow direction is
+        oriented along the gripper motion). NaN when the gripper did not move.
+    c1 : (H, W) float32
+        Offset of Eq. 4, metres.
+    r2 : (H, W) float32
+        Coefficient of determination of Eq. 4 in [0, 1]; NaN where the
+        projected flow is constant (static pixels) or the gripper did not move.
+    flow_std : (H, W) float32
+        Population standard deviation of ``d_phi`` (Eq. 3), metres.
+    mseg_count : (H, W) float32
+        ``S_a`` of Eq. 1: samples with ``|phi_ak - phi_a1| > tau_m``.
+    indices : tuple of int
+        Image indices of the samples (may be empty).
+    """
+
+    action: int
+    n_samples: int
+    c0: np.ndarray
+    c1: np.ndarray
+    r2: np.ndarray
+    flow_std: np.ndarray
+    mseg_count: np.ndarray
+    indices: tuple[int, ...] = ()
+
+    #: Names of the float images, in storage order.
+    IMAGES = ("c0", "c1", "r2", "flow_std", "mseg_count")
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return tuple(self.c0.shape)  # type: ignore[return-value]
+
+
+@dataclass
+class StageTimings:
+    """Seconds spent per stage of a run (Table VI), summed over frames.
+
+    ``read`` (loading frames), ``flow`` (stage 1), ``correlation`` (stage 2),
+    ``wall`` (first frame to result), ``frames`` (samples processed).
+    """
+
+    read: float = 0.0
+    flow: float = 0.0
+    correlation: float = 0.0
+    wall: float = 0.0
+    frames: int = 0
+
+    def frames_per_second(self) -> float:
+        return self.frames / self.wall if self.wall > 0 else 0.0
+
+    def to_dict(self) -> dict[str, float]:
+        per = max(self.frames, 1)
+        return {
+            "read_s": self.read,
+            "flow_s": self.flow,
+            "correlation_s": self.correlation,
+            "wall_s": self.wall,
+            "frames": self.frames,
+            "flow_ms_per_frame": 1e3 * self.flow / per,
+            "correlation_ms_per_frame": 1e3 * self.correlation / per,
+            "frames_per_second": self.frames_per_second(),
+        }
+
+
+@dataclass
+class SegmentationResult:
+    """All actions of one sequence, in the target image frame.
+
+    Parameters
+    ----------
+    sequence : str
+        Sequence name.
+    image_size : (width, height)
+    actions : list of ActionResult
+    config : SegmentationConfig
+        Thresholds used while accumulating (tau_n, tau_m, delta_g) and the
+        default mask thresholds.
+    target_index : int
+        Image index of the target image, -1 when unknown.
+    depth_mode : str
+        ``"gripper"`` or ``"pixel"`` (Eq. 3).
+    flow : str
+        Name of the flow estimator.
+    timings : StageTimings
+    """
+
+    sequence: str
+    image_size: tuple[int, int]
+    actions: list[ActionResult]
+    config: object
+    target_index: int = -1
+    depth_mode: str = "gripper"
+    flow: str = ""
+    timings: StageTimings = field(default_factory=StageTimings)
+
+    def masks(self, method: str, config: object | None = None) -> list[np.ndarray]:
+        """Per-action masks ``M_a`` of one method (thresholds from ``config`` or the stored one)."""
+        cfg = config if config is not None else self.config
+        return [action_mask(a, method, cfg) for a in self.actions]
+
+    def votes(self, method: str, config: object | None = None) -> np.ndarray:
+        """Vote image ``V`` of one method (``(H, W)`` uint16)."""
+        w, h = self.image_size
+        return vote_image(self.masks(method, config), (h, w))
+
+
+def _greater(image: np.ndarray, threshold: float) -> np.ndarray:
+    """``image > threshold`` with NaN counting as False, without warnings."""
+    out = np.zeros(image.shape, bool)
+    np.greater(image, threshold, out=out, where=~np.isnan(image))
+    return out
+
+
+def mcor_mask(result: ActionResult, c0_min: float, r2_min: float) -> np.ndarray:
+    """MCor motion mask (Sec. III-B): ``|c0| > c0_min`` and ``R^2 > R2_min``, (H, W) bool."""
+    return _greater(np.abs(result.c0), c0_min) & _greater(result.r2, r2_min)
+
+
+def mseg_mask(result: ActionResult, tau_s: float) -> np.ndarray:
+    """MSeg motion mask (Eq. 1): ``S_a(p) > tau_s N_a``, (H, W) bool."""
+    return _greater(result.mseg_count, tau_s * result.n_samples)
+
+
+def flowstd_mask(result: ActionResult, std_min: float) -> np.ndarray:
+    """No-gripper ablation mask: ``std(d_phi) > std_min`` (metres), (H, W) bool."""
+    return _greater(result.flow_std, std_min)
+
+
+def action_mask(result: ActionResult, method: str, config: object) -> np.ndarray:
+    """The mask of ``method`` (one of :data:`METHODS`) with the thresholds of ``config``."""
+    if method == "mcor":
+        return mcor_mask(result, config.c0_min, config.r2_min)  # type: ignore[attr-defined]
+    if method == "mseg":
+        return mseg_mask(result, config.tau_s)  # type: ignore[attr-defined]
+    if method == "flowstd":
+        return flowstd_mask(result, config.std_min)  # type: ignore[attr-defined]
+    raise InputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+
+
+def vote_image(masks: Iterable[np.ndarray], shape: tuple[int, int] | None = None) -> np.ndarray:
+    """``V(p) = sum_a M_a(p)`` (Sec. III), (H, W) uint16.
+
+    Parameters
+    ----------
+    masks : iterable of (H, W) bool arrays
+    shape : (H, W), optional
+        Size of the result when ``masks`` is empty.
+    """
+    votes: np.ndarray | None = None if shape is None else np.zeros(shape, np.uint16)
+    for mask in masks:
+        m = np.asarray(mask, dtype=bool)
+        if votes is None:
+            votes = np.zeros(m.shape, np.uint16)
+        if m.shape != votes.shape:
+            raise InputError(f"masks: expected all of size {votes.shape}, got {m.shape}")
+        votes += m
+    if votes is None:
+        raise InputError("masks: expected at least one mask or a shape")
+    return votes
+
+
+def union(votes: np.ndarray) -> np.ndarray:
+    """Union of the action masks: ``V >= 1``."""
+    return np.asarray(votes) >= 1
+
+
+def intersection(votes: np.ndarray, n_actions: int) -> np.ndarray:
+    """Intersection of the action masks: ``V == A`` (all actions vote); empty for ``A = 0``."""
+    if n_actions <= 0:
+        return np.zeros(np.shape(votes), bool)
+    return np.asarray(votes) >= n_actions
+
+
+class VoteAccumulator:
+    """Multi-grasp vote image (Sec. V-B, Table VIII): each action of each grasp adds a unit vote.
+
+    All results must be in the same image frame (same size).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> acc = VoteAccumulator()
+    >>> acc.add_masks([np.eye(2, dtype=bool), np.ones((2, 2), bool)])
+    >>> acc.votes.tolist(), acc.n_actions
+    ([[2, 1], [1, 2]], 2)
+    """
+
+    def __init__(self) -> None:
+        self.votes: np.ndarray | None = None
+        self.n_actions = 0
+
+    def add_masks(self, masks: Iterable[np.ndarray]) -> None:
+        for mask in masks:
+            m = np.asarray(mask, dtype=bool)
+            if self.votes is None:
+                self.votes = np.zeros(m.shape, np.uint16)
+            if m.shape != self.votes.shape:
+                raise InputError(
+                    f"masks: expected every grasp's masks of size {self.votes.shape}, got {m.shape}"
+                )
+            self.votes += m
+            self.n_actions += 1
+
+    def add_result(
+        self, result: SegmentationResult, method: str, config: object | None = None
+    ) -> None:
+        """Add every action of one grasp (sequence)."""
+        self.add_masks(result.masks(method, config))
+
+    def at_least(self, threshold: int) -> np.ndarray:
+        """Pixels with at least ``threshold`` votes (the action threshold of Table VIII)."""
+        if self.votes is None:
+            raise InputError("votes: nothing accumulated yet")
+        return self.votes >= threshold
+
+
+def multi_grasp_votes(
+    results: Iterable[SegmentationResult], method: str, config: object | None = None
+) -> tuple[np.ndarray, int]:
+    """Vote image over several grasps of one cable and the number of actions that voted."""
+    acc = VoteAccumulator()
+    for r in results:
+        acc.add_result(r, method, config)
+    if acc.votes is None:
+        raise InputError("results: expected at least one segmentation result with actions")
+    return acc.votes, acc.n_actions
+
+
+def vote_overlay(
+    target_rgb: np.ndarray,
+    votes: np.ndarray,
+    grasp_mask: np.ndarray | None = None,
+    max_votes: int | None = None,
+) -> np.ndarray:
+    """The target image with votes in shades of green (like Fig. 4) and the grasp marked.
+
+    Parameters
+    ----------
+    target_rgb : (H, W, 3) uint8
+    votes : (H, W) int
+        ``V(p)``; brighter green for more votes.
+    grasp_mask : (H, W) bool, optional
+        The grasped segment; its outline is drawn in red and its centroid marked "+".
+    max_votes : int, optional
+        Votes mapped to the brightest green (default: the maximum of ``votes``).
+
+    Returns
+    -------
+    (H, W, 3) uint8 RGB image.
+    """
+    import cv2
+
+    rgb = np.asarray(target_rgb, dtype=np.uint8)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.shape[:2] != np.shape(votes):
+        raise InputError(
+            f"target image: expected (H, W, 3) matching votes {np.shape(votes)}, got {rgb.shape}"
+        )
+    out = (0.6 * rgb).astype(np.uint8)
+    top = max(int(max_votes or 0), int(np.max(votes, initial=0)), 1)
+    voted = votes > 0
+    level = votes[voted].astype(np.float32) / top
+    green = np.stack([40 * (1 - level), 110 + 145 * level, 40 * (1 - level)], axis=1)
+    out[voted] = (0.25 * rgb[voted] + 0.75 * green).astype(np.uint8)
+    if grasp_mask is not None and np.any(grasp_mask):
+        g = np.asarray(grasp_mask, dtype=np.uint8)
+        contours, _ = cv2.findContours(g, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+        cv2.drawContours(out, contours, -1, (255, 40, 40), 1)
+        rows, cols = np.nonzero(g)
+        centre = (round(float(cols.mean())), round(float(rows.mean())))
+        cv2.drawMarker(out, centre, (255, 40, 40), cv2.MARKER_CROSS, 15, 2)
+    return out

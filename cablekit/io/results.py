@@ -1,0 +1,297 @@
+"""The segmentation result folder written by ``cablekit segment`` (read and write).
+
+Layout (``A`` = action id, two digits or more)::
+
+    <out>/
+      result.json              parameters, per-action counts, timings (below)
+      action_AA.npz            float images of action A, lossless (numpy .npz, deflate):
+                               c0, c1, r2, flow_std, mseg_count, each (H, W) float32,
+                               NaN where undefined; plus indices (N_a,) int64
+      mask_action_AA.png       M_a of the chosen method, 8-bit 0 / 255
+      votes.png                V(p) = sum_a M_a(p), 8-bit grey (the vote count itself)
+      overlay.png              the target image with the votes in shades of green
+                               (optional; written by the command)
+
+``result.json`` keys: ``format`` (``"cablekit-segmentation"``), ``version`` (1),
+``sequence``, ``image_size`` ([w, h]), ``target_index``, ``method``,
+``flow``, ``depth_mode``, ``parameters`` (every field of
+:class:`~cablekit.interactive.SegmentationConfig`), ``actions`` (list of
+``{action, n_samples, file, mask, mask_pixels}``), ``votes``
+(``{file, max, union_pixels, intersection_pixels}``), ``timings``
+(seconds per stage and frames/s) and ``extra`` (anything the writer adds).
+
+Every float image of every method is stored, so thresholds can be searched
+later (``--method`` only chooses which masks are drawn). The folder is written
+under a temporary name and renamed into place when complete.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from cablekit.errors import FormatError, InputError
+from cablekit.interactive.config import SegmentationConfig
+from cablekit.interactive.result import (
+    METHODS,
+    ActionResult,
+    SegmentationResult,
+    StageTimings,
+    intersection,
+    union,
+)
+from cablekit.io.images import read_image_rgb, read_mask, write_image_rgb, write_mask
+
+RESULT_FILE = "result.json"
+RESULT_FORMAT = "cablekit-segmentation"
+RESULT_VERSION = 1
+VOTES_FILE = "votes.png"
+OVERLAY_FILE = "overlay.png"
+
+
+def action_file(action: int) -> str:
+    """``action_AA.npz``: the float images of one action."""
+    return f"action_{int(action):02d}.npz"
+
+
+def mask_file(action: int) -> str:
+    """``mask_action_AA.png``: the mask of one action."""
+    return f"mask_action_{int(action):02d}.png"
+
+
+def _json_safe(value: object) -> object:
+    """Replace non-finite floats by None so the JSON is standard."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def write_action_images(path: Path, result: ActionResult) -> None:
+    """Write one action's float images losslessly (compressed ``.npz``, float32)."""
+    arrays = {name: np.asarray(getattr(result, name), np.float32) for name in ActionResult.IMAGES}
+    arrays["indices"] = np.asarray(result.indices, np.int64)
+    with open(path, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+
+
+def read_action_images(path: Path, action: int, n_samples: int) -> ActionResult:
+    """Read one ``action_AA.npz`` back into an :class:`ActionResult`."""
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            images = {name: data[name].astype(np.float32) for name in ActionResult.IMAGES}
+            indices = tuple(int(i) for i in data["indices"]) if "indices" in data else ()
+    except (OSError, ValueError, KeyError) as exc:
+        raise FormatError(f"{path}: not a cablekit action image file ({exc})") from None
+    shapes = {a.shape for a in images.values()}
+    if len(shapes) != 1 or len(next(iter(shapes))) != 2:
+        raise FormatError(f"{path}: expected (H, W) images of one size, got {sorted(shapes)}")
+    return ActionResult(action=action, n_samples=n_samples, indices=indices, **images)
+
+
+def _atomic_directory(directory: Path) -> tuple[Path, Path]:
+    directory.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", suffix=".tmp", dir=directory.parent))
+    return directory, tmp
+
+
+def check_result_directory(directory: Path) -> None:
+    """Raise :class:`InputError` unless ``directory`` can receive a result folder.
+
+    It may be missing, empty, or an older result (it is then replaced); a file
+    or a folder holding anything else is refused.
+    """
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        raise InputError(f"{directory}: exists and is not a folder")
+    if directory.is_dir() and not (directory / RESULT_FILE).is_file() and any(directory.iterdir()):
+        raise InputError(
+            f"{directory}: exists and is not a cablekit segmentation result; refusing to replace it"
+        )
+
+
+def _move_into_place(tmp: Path, directory: Path) -> None:
+    """Rename the finished temporary folder onto ``directory`` (replacing an old result)."""
+    check_result_directory(directory)
+    if directory.exists():
+        old = directory.with_name(f".{directory.name}.old-{os.getpid()}")
+        os.replace(directory, old)
+        os.replace(tmp, directory)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(tmp, directory)
+
+
+def write_segmentation_result(
+    directory: Path,
+    result: SegmentationResult,
+    method: str,
+    overlay: np.ndarray | None = None,
+    extra: dict | None = None,
+) -> Path:
+    """Write a result folder (module docstring): float images, masks, votes, overlay, JSON.
+
+    Parameters
+    ----------
+    directory : Path
+        The folder to create (an older result there is replaced).
+    result : SegmentationResult
+    method : str
+        ``mcor``, ``mseg`` or ``flowstd``: which masks and votes to write;
+        the thresholds are those of ``result.config``.
+    overlay : (H, W, 3) uint8 RGB, optional
+    extra : dict, optional
+        JSON-serialisable additions stored under ``extra``.
+
+    Returns
+    -------
+    The folder path.
+    """
+    if method not in METHODS:
+        raise InputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    directory, tmp = _atomic_directory(Path(directory))
+    try:
+        masks = result.masks(method)
+        votes = result.votes(method)
+        actions = []
+        for action, mask in zip(result.actions, masks, strict=True):
+            write_action_images(tmp / action_file(action.action), action)
+            write_mask(tmp / mask_file(action.action), mask)
+            actions.append(
+                {
+                    "action": action.action,
+                    "n_samples": action.n_samples,
+                    "indices": list(action.indices),
+                    "file": action_file(action.action),
+                    "mask": mask_file(action.action),
+                    "mask_pixels": int(mask.sum()),
+                }
+            )
+        write_mask_votes(tmp / VOTES_FILE, votes)
+        if overlay is not None:
+            write_image_rgb(tmp / OVERLAY_FILE, overlay)
+        cfg = result.config
+        doc = {
+            "format": RESULT_FORMAT,
+            "version": RESULT_VERSION,
+            "sequence": result.sequence,
+            "image_size": list(result.image_size),
+            "target_index": result.target_index,
+            "method": method,
+            "flow": result.flow,
+            "depth_mode": result.depth_mode,
+            "parameters": cfg.to_dict() if hasattr(cfg, "to_dict") else {},
+            "actions": actions,
+            "votes": {
+                "file": VOTES_FILE,
+                "max": int(votes.max(initial=0)),
+                "union_pixels": int(union(votes).sum()),
+                "intersection_pixels": int(intersection(votes, len(masks)).sum()),
+            },
+            "overlay": OVERLAY_FILE if overlay is not None else None,
+            "timings": result.timings.to_dict(),
+            "extra": extra or {},
+        }
+        (tmp / RESULT_FILE).write_text(json.dumps(_json_safe(doc), indent=2))
+        _move_into_place(tmp, directory)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return directory
+
+
+def write_mask_votes(path: Path, votes: np.ndarray) -> None:
+    """Write a vote image as an 8-bit grey PNG holding the vote counts (clipped at 255)."""
+    if not cv2.imwrite(str(path), np.clip(np.asarray(votes), 0, 255).astype(np.uint8)):
+        raise InputError(f"{path}: could not write the vote image")
+
+
+def read_votes(path: Path) -> np.ndarray:
+    """Read ``votes.png`` back as (H, W) uint16 vote counts."""
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None or image.ndim != 2:
+        raise FormatError(f"{path}: expected a single-channel vote PNG")
+    return image.astype(np.uint16)
+
+
+def _load_result_json(directory: Path) -> dict:
+    path = directory / RESULT_FILE
+    if not path.is_file():
+        raise FormatError(f"{directory}: not a segmentation result ({RESULT_FILE} is missing)")
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise FormatError(f"{path}: unreadable JSON ({exc})") from None
+    if not isinstance(doc, dict) or doc.get("format") != RESULT_FORMAT:
+        raise FormatError(f"{path}: expected format {RESULT_FORMAT!r}")
+    if int(doc.get("version", 0)) > RESULT_VERSION:
+        raise FormatError(f"{path}: version {doc.get('version')} is newer than {RESULT_VERSION}")
+    return doc
+
+
+def read_result_json(directory: Path) -> dict:
+    """The parsed ``result.json`` of a result folder."""
+    return _load_result_json(Path(directory))
+
+
+def read_segmentation_result(directory: Path) -> SegmentationResult:
+    """Read a result folder written by :func:`write_segmentation_result`.
+
+    Raises
+    ------
+    FormatError
+        Missing or malformed ``result.json`` or action image files.
+    """
+    directory = Path(directory)
+    doc = _load_result_json(directory)
+    try:
+        actions = [
+            read_action_images(directory / a["file"], int(a["action"]), int(a["n_samples"]))
+            for a in doc["actions"]
+        ]
+        w, h = (int(v) for v in doc["image_size"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise FormatError(f"{directory / RESULT_FILE}: missing or bad key ({exc})") from None
+    for a in actions:
+        if a.shape != (h, w):
+            raise FormatError(
+                f"{directory}: action {a.action} images are {a.shape}, expected {(h, w)}"
+            )
+    timings = doc.get("timings") or {}
+    return SegmentationResult(
+        sequence=str(doc.get("sequence", "")),
+        image_size=(w, h),
+        actions=actions,
+        config=SegmentationConfig.from_dict(doc.get("parameters") or {}),
+        target_index=int(doc.get("target_index", -1)),
+        depth_mode=str(doc.get("depth_mode", "gripper")),
+        flow=str(doc.get("flow", "")),
+        timings=StageTimings(
+            read=float(timings.get("read_s") or 0.0),
+            flow=float(timings.get("flow_s") or 0.0),
+            correlation=float(timings.get("correlation_s") or 0.0),
+            wall=float(timings.get("wall_s") or 0.0),
+            frames=int(timings.get("frames") or 0),
+        ),
+    )
+
+
+def read_action_masks(directory: Path) -> list[np.ndarray]:
+    """The stored per-action masks (of the method the folder was written with)."""
+    doc = _load_result_json(Path(directory))
+    return [read_mask(Path(directory) / a["mask"]) for a in doc["actions"]]
+
+
+def read_overlay(directory: Path) -> np.ndarray:
+    """The stored overlay image, (H, W, 3) uint8 RGB."""
+    return read_image_rgb(Path(directory) / OVERLAY_FILE)

@@ -1,0 +1,146 @@
+"""``cablekit segment`` end to end on a synthetic CMCor sequence, and the result folder format."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from synthetic import write_synthetic_sequence
+
+from cablekit.cli import main
+from cablekit.errors import FormatError
+from cablekit.interactive import SegmentationConfig, intersection, union
+from cablekit.io import read_image_rgb, read_mask
+from cablekit.io.results import (
+    RESULT_FILE,
+    read_action_masks,
+    read_result_json,
+    read_segmentation_result,
+    read_votes,
+)
+
+
+def precision(mask: np.ndarray, truth: np.ndarray) -> float:
+    return float((mask & truth).sum() / max(mask.sum(), 1))
+
+
+@pytest.fixture(scope="module")
+def sequence(tmp_path_factory):
+    root = tmp_path_factory.mktemp("segment")
+    return write_synthetic_sequence(root / "synthetic_seq", ground_truth_flow=True, depth=True)
+
+
+@pytest.fixture(scope="module")
+def dis_result(sequence, tmp_path_factory):
+    out = tmp_path_factory.mktemp("out") / "mcor"
+    assert main(["segment", str(sequence.path), "--out", str(out)]) == 0
+    return out
+
+
+def test_segment_mcor_is_precise_mseg_is_not(sequence, dis_result, capsys):
+    result = read_segmentation_result(dis_result)
+    moved, perturbed = sequence.moved, sequence.perturbed
+    assert len(result.actions) == 2 and result.flow == "dis"
+    mcor = result.votes("mcor")
+    mseg = result.votes("mseg")
+    # MCor: the intersection is precise; the union nearly so (DIS bleeds into the background
+    # that the cable sweeps over during the perpendicular action).
+    assert precision(intersection(mcor, 2), moved) >= 0.9
+    assert precision(union(mcor), moved) >= 0.85
+    assert (union(mcor) & moved).sum() >= 0.8 * moved.sum()
+    assert (union(mcor) & perturbed).sum() <= 0.01 * perturbed.sum()
+    # MSeg also segments the perturbed cable: much lower precision.
+    assert (union(mseg) & perturbed).sum() >= 0.5 * perturbed.sum()
+    assert precision(union(mseg), moved) <= 0.6
+    assert precision(union(mseg), moved) < precision(union(mcor), moved) - 0.25
+
+
+def test_segment_with_oracle_flow_is_exact(sequence, tmp_path):
+    out = tmp_path / "oracle"
+    assert main(["segment", str(sequence.path), "--flow", "oracle", "--out", str(out)]) == 0
+    result = read_segmentation_result(out)
+    mcor = result.votes("mcor")
+    assert precision(union(mcor), sequence.moved) == 1.0
+    assert (union(mcor) & sequence.moved).sum() >= 0.97 * sequence.moved.sum()
+    assert precision(union(result.votes("mseg")), sequence.moved) < 0.6
+    assert precision(union(result.votes("flowstd")), sequence.moved) < 0.6
+
+
+def test_result_folder_contents(sequence, dis_result):
+    doc = read_result_json(dis_result)
+    assert doc["format"] == "cablekit-segmentation" and doc["method"] == "mcor"
+    assert doc["parameters"] == SegmentationConfig().to_dict()
+    assert doc["image_size"] == [256, 192] and doc["target_index"] == sequence.n_frames - 1
+    assert doc["timings"]["frames"] == sum(a["n_samples"] for a in doc["actions"])
+    assert doc["timings"]["frames_per_second"] > 0
+    result = read_segmentation_result(dis_result)
+    masks = read_action_masks(dis_result)
+    for a, mask, entry in zip(result.actions, masks, doc["actions"], strict=True):
+        assert a.c0.dtype == np.float32 and a.c0.shape == (192, 256)
+        np.testing.assert_array_equal(mask, result.masks("mcor")[a.action])
+        assert entry["mask_pixels"] == int(mask.sum())
+        assert len(a.indices) == a.n_samples
+    votes = read_votes(dis_result / "votes.png")
+    np.testing.assert_array_equal(votes, result.votes("mcor"))
+    assert doc["votes"]["union_pixels"] == int((votes >= 1).sum())
+    overlay = read_image_rgb(dis_result / "overlay.png")
+    assert overlay.shape == (192, 256, 3)
+    assert not list(dis_result.parent.glob(".*tmp"))  # no temporary folder left
+
+
+def test_float_images_allow_rethresholding_without_flow(sequence, dis_result, tmp_path):
+    """A second run with other thresholds writes the same float images, other masks."""
+    out = tmp_path / "strict"
+    code = main(["segment", str(sequence.path), "--out", str(out), "--flow", "oracle",
+                 "--method", "mseg", "--tau-s", "0.9", "--beta", "0.3"])  # fmt: skip
+    assert code == 0
+    doc = json.loads((out / RESULT_FILE).read_text())
+    assert doc["parameters"]["tau_s"] == 0.9 and doc["parameters"]["c0_min"] == 0.36
+    result = read_segmentation_result(out)
+    np.testing.assert_array_equal(read_mask(out / "mask_action_00.png"), result.masks("mseg")[0])
+    lenient = result.masks("mseg", SegmentationConfig(tau_s=0.1))[0]
+    assert lenient.sum() > result.masks("mseg")[0].sum()
+
+
+def test_pixel_depth_mode_matches_gripper_depth_on_flat_board(sequence, tmp_path):
+    out = tmp_path / "pixel"
+    assert main(["segment", str(sequence.path), "--flow", "oracle", "--depth", "pixel",
+                 "--out", str(out)]) == 0  # fmt: skip
+    gripper = tmp_path / "gripper"
+    assert main(["segment", str(sequence.path), "--flow", "oracle", "--out", str(gripper)]) == 0
+    a = read_segmentation_result(out)
+    b = read_segmentation_result(gripper)
+    assert a.depth_mode == "pixel"
+    np.testing.assert_allclose(a.actions[0].c0, b.actions[0].c0, rtol=1e-5, equal_nan=True)
+
+
+def test_segment_errors_are_one_line(tmp_path, capsys, sequence):
+    assert main(["segment", str(tmp_path / "missing"), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("cablekit segment: error:") and err.count("\n") == 1
+    assert main(["segment", str(sequence.path), "--out", str(tmp_path / "o"), "--beta", "0.7"]) == 2
+    assert "Table III" in capsys.readouterr().err
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["segment", str(sequence.path), "--out", str(blocker)]) == 2
+    assert "not a folder" in capsys.readouterr().err
+    with pytest.raises(FormatError, match=r"result\.json"):
+        read_segmentation_result(tmp_path)
+
+
+def test_output_folder_is_replaced_atomically(sequence, tmp_path, capsys):
+    out = tmp_path / "res"
+    args = ["segment", str(sequence.path), "--flow", "oracle", "--out", str(out)]
+    assert main(args) == 0
+    (out / "stale.txt").write_text("old")
+    assert main([*args, "--method", "flowstd"]) == 0  # an older result is replaced whole
+    assert not (out / "stale.txt").exists()
+    assert read_result_json(out)["method"] == "flowstd"
+    other = tmp_path / "precious"
+    other.mkdir()
+    (other / "notes.txt").write_text("keep me")
+    assert main(["segment", str(sequence.path), "--flow", "oracle", "--out", str(other)]) == 2
+    assert "refusing to replace" in capsys.readouterr().err
+    assert (other / "notes.txt").read_text() == "keep me"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
