@@ -25,7 +25,9 @@ from cablekit.io.cmcor import (
 )
 from cablekit.io.flo import read_flo, write_flo
 from cablekit.io.images import (
+    atomic_directory,
     atomic_path,
+    move_into_place,
     read_depth,
     read_image_rgb,
     read_mask,
@@ -46,8 +48,10 @@ __all__ = [
     "CMCorDataset",
     "SequenceWriter",
     "annotation_path",
+    "atomic_directory",
     "atomic_path",
     "is_complete_sequence",
+    "move_into_place",
     "parse_actions_file",
     "read_annotation",
     "read_depth",

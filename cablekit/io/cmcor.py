@@ -33,6 +33,7 @@ import numpy as np
 from cablekit.errors import FormatError, InputError
 from cablekit.io.images import (
     atomic_path,
+    move_into_place,
     read_depth,
     read_image_rgb,
     read_mask,
@@ -419,9 +420,7 @@ class SequenceWriter:
             raise InputError(f"{self.path}: a sequence needs at least one frame")
         data = actions_file_dict(self.metadata, np.array(self._actions), np.array(self._positions))
         (self.directory / ACTIONS_FILE).write_text(json.dumps(data))
-        if self.path.exists():
-            shutil.rmtree(self.path)
-        os.replace(self.directory, self.path)
+        move_into_place(self.directory, self.path)
 
     def abort(self) -> None:
         """Remove the temporary folder; nothing is left behind."""

@@ -131,24 +131,50 @@ def write_depth(path: Path, depth_m: np.ndarray) -> None:
     _imwrite(path, depth_to_millimetres(depth_m))
 
 
+def move_into_place(tmp: Path, path: Path) -> None:
+    """Rename ``tmp`` onto ``path``; an existing folder there is swapped out, then removed."""
+    path = Path(path)
+    if path.is_dir():
+        old = path.with_name(f".{path.name}.old-{os.getpid()}")
+        os.replace(path, old)
+        os.replace(tmp, path)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(tmp, path)
+
+
+def _temporary_name(path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    os.unlink(tmp_name)
+    return Path(tmp_name)
+
+
 @contextlib.contextmanager
 def atomic_path(path: Path) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; rename it onto ``path`` on success.
 
-    On an exception the temporary file or folder is removed and ``path`` is
-    left as it was, so an interrupted write never leaves a half-written result.
+    The caller creates a file (or a folder) at the yielded path. On an
+    exception it is removed and ``path`` is left as it was, so an interrupted
+    write never leaves a half-written result; an existing folder at ``path`` is
+    replaced only once the new one is complete.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    tmp.unlink()
+    tmp = _temporary_name(path)
     try:
         yield tmp
-        os.replace(tmp, path)
+        move_into_place(tmp, path)
     finally:
         if tmp.is_dir():
             shutil.rmtree(tmp, ignore_errors=True)
         elif tmp.exists():
             tmp.unlink()
+
+
+@contextlib.contextmanager
+def atomic_directory(path: Path) -> Iterator[Path]:
+    """Like :func:`atomic_path`, for a folder: yields a new empty temporary folder."""
+    with atomic_path(path) as tmp:
+        tmp.mkdir()
+        yield tmp

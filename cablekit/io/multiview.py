@@ -41,9 +41,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
-import shutil
-import tempfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,7 +49,13 @@ import numpy as np
 
 from cablekit.camera import Camera
 from cablekit.errors import CablekitError, FormatError
-from cablekit.io.images import read_image_rgb, read_mask, write_image_rgb, write_mask
+from cablekit.io.images import (
+    atomic_directory,
+    read_image_rgb,
+    read_mask,
+    write_image_rgb,
+    write_mask,
+)
 
 CAMERAS_FILE = "cameras.json"
 FORMAT_NAME = "cablekit-multiview"
@@ -249,20 +252,8 @@ def output_folder(directory: Path, marker: str) -> Iterator[Path]:
     """
     directory = Path(directory)
     check_output_folder(directory, marker)
-    directory.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", suffix=".tmp", dir=directory.parent))
-    try:
+    with atomic_directory(directory) as tmp:
         yield tmp
-        if directory.exists():
-            old = directory.with_name(f".{directory.name}.old-{os.getpid()}")
-            os.replace(directory, old)
-            os.replace(tmp, directory)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            os.replace(tmp, directory)
-    finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
 
 
 def write_multiview(directory: Path, capture: MultiviewCapture) -> None:

@@ -29,9 +29,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import shutil
-import tempfile
 from pathlib import Path
 
 import cv2
@@ -47,7 +44,13 @@ from cablekit.interactive.result import (
     intersection,
     union,
 )
-from cablekit.io.images import read_image_rgb, read_mask, write_image_rgb, write_mask
+from cablekit.io.images import (
+    atomic_directory,
+    read_image_rgb,
+    read_mask,
+    write_image_rgb,
+    write_mask,
+)
 
 RESULT_FILE = "result.json"
 RESULT_FORMAT = "cablekit-segmentation"
@@ -99,12 +102,6 @@ def read_action_images(path: Path, action: int, n_samples: int) -> ActionResult:
     return ActionResult(action=action, n_samples=n_samples, indices=indices, **images)
 
 
-def _atomic_directory(directory: Path) -> tuple[Path, Path]:
-    directory.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", suffix=".tmp", dir=directory.parent))
-    return directory, tmp
-
-
 def check_result_directory(directory: Path) -> None:
     """Raise :class:`InputError` unless ``directory`` can receive a result folder.
 
@@ -118,18 +115,6 @@ def check_result_directory(directory: Path) -> None:
         raise InputError(
             f"{directory}: exists and is not a cablekit segmentation result; refusing to replace it"
         )
-
-
-def _move_into_place(tmp: Path, directory: Path) -> None:
-    """Rename the finished temporary folder onto ``directory`` (replacing an old result)."""
-    check_result_directory(directory)
-    if directory.exists():
-        old = directory.with_name(f".{directory.name}.old-{os.getpid()}")
-        os.replace(directory, old)
-        os.replace(tmp, directory)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(tmp, directory)
 
 
 def write_segmentation_result(
@@ -159,8 +144,9 @@ def write_segmentation_result(
     """
     if method not in METHODS:
         raise InputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
-    directory, tmp = _atomic_directory(Path(directory))
-    try:
+    directory = Path(directory)
+    check_result_directory(directory)
+    with atomic_directory(directory) as tmp:
         masks = result.masks(method)
         votes = result.votes(method)
         actions = []
@@ -203,10 +189,6 @@ def write_segmentation_result(
             "extra": extra or {},
         }
         (tmp / RESULT_FILE).write_text(json.dumps(_json_safe(doc), indent=2))
-        _move_into_place(tmp, directory)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return directory
 
 
