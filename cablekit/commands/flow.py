@@ -12,13 +12,13 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
+from cablekit.commands.common import add_flow_arguments, flow_estimator_from_args
 from cablekit.errors import InputError
-from cablekit.flow import DIS_PRESETS, FLOW_METHODS, CroppedFlow, flow_to_rgb, make_flow_estimator
+from cablekit.flow import flow_to_rgb
 from cablekit.io import read_sequence, write_flo, write_image_rgb
 
 #: Default spacing of the chosen frames when neither --frames nor --every is given.
@@ -36,9 +36,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("sequence", type=Path, metavar="SEQUENCE_DIR", help="a CMCor sequence folder")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument(
-        "--flow", default="dis", choices=FLOW_METHODS, help="flow estimator (default: dis)"
-    )
+    add_flow_arguments(p)
     which = p.add_mutually_exclusive_group()
     which.add_argument(
         "--frames", metavar="I,J,...", help="comma-separated image indices (default: --every 10)"
@@ -52,39 +50,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--flow-only", action="store_true", help="write the flow coding alone")
     p.add_argument("--save-flo", action="store_true", help="also write flow_DDDDDDDD.flo files")
-    p.add_argument(
-        "--no-crop", action="store_true", help="ignore the sequence's crop and scale factor"
-    )
-    dis = p.add_argument_group("dis options")
-    dis.add_argument("--preset", choices=tuple(DIS_PRESETS), help="DIS preset (ultrafast)")
-    dis.add_argument(
-        "--finest-scale",
-        type=_finest_scale,
-        metavar="N|preset",
-        help="DIS finest pyramid level, or 'preset' for the preset's own (default 0)",
-    )
-    dis.add_argument("--upscale", type=float, metavar="F", help="resize images by F first (1)")
-    dis.add_argument(
-        "--patch-stride", type=int, metavar="PX", help="DIS patch stride (preset's: 4)"
-    )
-    p.add_argument(
-        "--threads", type=int, metavar="N", help="OpenCV threads (default: OpenCV's choice)"
-    )
-    raft = p.add_argument_group("raft options")
-    raft.add_argument("--weights", type=Path, metavar="PATH", help="RAFT state-dict file")
-    raft.add_argument("--device", help="torch device for RAFT (default: cpu)")
     p.set_defaults(func=run)
-
-
-def _finest_scale(text: str) -> int | str:
-    if text == "preset":
-        return text
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected a pyramid level or 'preset', got {text!r}"
-        ) from None
 
 
 def parse_frames(text: str, count: int) -> list[int]:
@@ -111,36 +77,6 @@ def chosen_frames(args: argparse.Namespace, count: int) -> list[int]:
     return list(range(0, count, every))
 
 
-def estimator_options(args: argparse.Namespace) -> dict[str, Any]:
-    """Keyword options of :func:`make_flow_estimator` from the command line."""
-    given = {
-        "preset": args.preset,
-        "finest_scale": args.finest_scale,
-        "upscale": args.upscale,
-        "patch_stride": args.patch_stride,
-        "weights": args.weights,
-        "device": args.device,
-    }
-    allowed = {
-        "dis": ("preset", "finest_scale", "upscale", "patch_stride"),
-        "raft": ("weights", "device"),
-    }.get(args.flow, ())
-    options: dict[str, Any] = {}
-    for key, value in given.items():
-        if value is None:
-            continue
-        if key not in allowed:
-            raise InputError(f"--{key.replace('_', '-')}: does not apply to --flow {args.flow}")
-        options[key] = None if value == "preset" else value
-    if args.threads is not None:
-        if args.flow in ("raft", "oracle"):
-            raise InputError(f"--threads: does not apply to --flow {args.flow}")
-        options["threads"] = args.threads
-    if args.flow == "oracle":
-        options["sequence_dir"] = args.sequence
-    return options
-
-
 def side_by_side(frame: np.ndarray, coding: np.ndarray) -> np.ndarray:
     """The frame and its flow coding next to each other, ``(H, 2W, 3)`` uint8."""
     return np.concatenate([frame, coding], axis=1)
@@ -159,10 +95,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--max-magnitude: expected a positive number, got {args.max_magnitude}")
     sequence = read_sequence(args.sequence)
     indices = chosen_frames(args, len(sequence))
-    estimator = make_flow_estimator(args.flow, **estimator_options(args))
-    crop = sequence.metadata.crop
-    if crop is not None and not args.no_crop and args.flow != "oracle":
-        estimator = CroppedFlow(estimator, crop)
+    estimator = flow_estimator_from_args(args, sequence, args.sequence)
     check_output_dir(args.out)
     target = sequence.target_frame().rgb
     height, width = target.shape[:2]

@@ -12,11 +12,10 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
 
 from tqdm import tqdm
 
-from cablekit.errors import InputError
+from cablekit.commands.common import add_flow_arguments, flow_estimator_from_args
 from cablekit.interactive import (
     DEPTH_MODES,
     METHODS,
@@ -31,8 +30,6 @@ from cablekit.interactive import (
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``segment`` sub-command."""
-    from cablekit.flow import FLOW_METHODS
-
     p = subparsers.add_parser(
         "segment",
         help="segment the grasped cable of a sequence (MCor, MSeg, no-gripper ablation)",
@@ -44,10 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("sequence", type=Path, metavar="SEQUENCE_DIR", help="a CMCor sequence folder")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="result folder")
     p.add_argument("--method", choices=METHODS, default="mcor", help="masks to draw (mcor)")
-    p.add_argument("--flow", choices=FLOW_METHODS, default="dis", help="flow estimator (dis)")
-    p.add_argument("--weights", type=Path, metavar="PATH", help="RAFT state-dict (--flow raft)")
-    p.add_argument("--threads", type=int, metavar="N", help="OpenCV threads of the flow stage")
-    p.add_argument("--no-crop", action="store_true", help="ignore the sequence's crop")
+    add_flow_arguments(p)
     p.add_argument(
         "--beta",
         type=float,
@@ -89,28 +83,6 @@ def config_from_args(args: argparse.Namespace) -> SegmentationConfig:
     )
 
 
-def make_estimator(args: argparse.Namespace, sequence: Any) -> Any:
-    """The flow estimator of ``--flow``, cropped to the sequence's crop unless ``--no-crop``."""
-    from cablekit.flow import CroppedFlow, make_flow_estimator
-
-    options: dict[str, Any] = {}
-    if args.weights is not None:
-        if args.flow != "raft":
-            raise InputError(f"--weights: does not apply to --flow {args.flow}")
-        options["weights"] = args.weights
-    if args.threads is not None:
-        if args.flow in ("raft", "oracle"):
-            raise InputError(f"--threads: does not apply to --flow {args.flow}")
-        options["threads"] = args.threads
-    if args.flow == "oracle":
-        options["sequence_dir"] = args.sequence
-    estimator = make_flow_estimator(args.flow, **options)
-    crop = sequence.metadata.crop
-    if crop is not None and not args.no_crop and args.flow != "oracle":
-        estimator = CroppedFlow(estimator, crop)
-    return estimator
-
-
 def run(args: argparse.Namespace) -> int:
     """Segment one sequence and write its result folder; returns the exit status."""
     from cablekit.io import read_sequence
@@ -121,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
     config = config_from_args(args)
     sequence = read_sequence(args.sequence)
     metric = metric_depth_for(sequence, args.depth, gripper_depth=args.gripper_depth)
-    estimator = make_estimator(args, sequence)
+    estimator = flow_estimator_from_args(args, sequence, args.sequence)
     total = sum(len(s) for s in split_actions(sequence, config.delta_g))
     # The two stages hand the GIL back and forth; a short switch interval keeps the flow
     # thread from waiting up to 5 ms behind the correlation thread (process-wide, restored).

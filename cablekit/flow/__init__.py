@@ -31,6 +31,7 @@ Examples
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 from typing import Any
 
 from cablekit.errors import InputError
@@ -54,6 +55,7 @@ from cablekit.flow.opencv import (
 from cablekit.flow.oracle import OracleFlow, ground_truth_flow_path
 from cablekit.flow.raft import RAFTConfig, RAFTFlow
 from cablekit.flow.visualize import flow_to_rgb
+from cablekit.sequence import ImageCrop
 
 #: Names :func:`make_flow_estimator` accepts, the default first.
 FLOW_METHODS = ("dis", "farneback", "tvl1", "deepflow", "rlof", "raft", "oracle")
@@ -124,6 +126,32 @@ def make_flow_estimator(name: str = "dis", **options: Any) -> FlowEstimator:
     raise InputError(f"flow: expected one of {', '.join(FLOW_METHODS)}, got {name!r}")
 
 
+def sequence_flow_estimator(
+    name: str,
+    sequence_dir: Path,
+    crop: ImageCrop | None = None,
+    **options: Any,
+) -> FlowEstimator:
+    """The flow estimator for one sequence: the oracle reads that sequence's ground truth,
+    the others run on its crop (``crop_origin``, ``crop_size``, ``scale_factor``) when given.
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`FLOW_METHODS`.
+    sequence_dir : Path
+        The sequence folder (only the oracle uses it).
+    crop : ImageCrop or None
+        The sequence's flow crop; None runs on the whole image.
+    **options
+        As for :func:`make_flow_estimator`.
+    """
+    if name == "oracle":
+        return make_flow_estimator(name, sequence_dir=sequence_dir, **options)
+    estimator = make_flow_estimator(name, **options)
+    return CroppedFlow(estimator, crop) if crop is not None else estimator
+
+
 __all__ = [
     "CONTRIB_METHODS",
     "DIS_PRESETS",
@@ -144,5 +172,6 @@ __all__ = [
     "make_flow_estimator",
     "opencv_threads",
     "resize_flow",
+    "sequence_flow_estimator",
     "warp_by_flow",
 ]

@@ -1,0 +1,94 @@
+"""Command-line pieces shared by several sub-commands (not a sub-command itself)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from cablekit.errors import InputError
+from cablekit.flow import DIS_PRESETS, FLOW_METHODS, FlowEstimator, sequence_flow_estimator
+from cablekit.sequence import Sequence
+
+#: The estimator options each ``--flow`` method accepts from the command line.
+FLOW_OPTIONS = {
+    "dis": ("preset", "finest_scale", "upscale", "patch_stride", "threads"),
+    "farneback": ("threads",),
+    "tvl1": ("threads",),
+    "deepflow": ("threads",),
+    "rlof": ("threads",),
+    "raft": ("weights", "device"),
+    "oracle": (),
+}
+
+
+def _finest_scale(text: str) -> int | str:
+    if text == "preset":
+        return text
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected a pyramid level or 'preset', got {text!r}"
+        ) from None
+
+
+def add_flow_arguments(p: argparse.ArgumentParser) -> None:
+    """Add ``--flow`` and the estimator options to a sub-command's parser."""
+    p.add_argument(
+        "--flow",
+        default="dis",
+        choices=FLOW_METHODS,
+        help="optical flow (default dis; oracle = the simulator's ground truth)",
+    )
+    p.add_argument(
+        "--no-crop", action="store_true", help="ignore the sequence's crop and scale factor"
+    )
+    p.add_argument(
+        "--threads", type=int, metavar="N", help="OpenCV threads of the flow (default: OpenCV's)"
+    )
+    dis = p.add_argument_group("dis options")
+    dis.add_argument("--preset", choices=tuple(DIS_PRESETS), help="DIS preset (ultrafast)")
+    dis.add_argument(
+        "--finest-scale",
+        type=_finest_scale,
+        metavar="N|preset",
+        help="DIS finest pyramid level, or 'preset' for the preset's own (default 0)",
+    )
+    dis.add_argument("--upscale", type=float, metavar="F", help="resize images by F first (1)")
+    dis.add_argument(
+        "--patch-stride", type=int, metavar="PX", help="DIS patch stride (preset's: 4)"
+    )
+    raft = p.add_argument_group("raft options (offline or GPU use)")
+    raft.add_argument("--weights", type=Path, metavar="PATH", help="RAFT state-dict file")
+    raft.add_argument("--device", help="torch device for RAFT (default: cpu)")
+
+
+def flow_options(args: argparse.Namespace) -> dict[str, Any]:
+    """Keyword options of :func:`cablekit.flow.make_flow_estimator` from the command line."""
+    allowed = FLOW_OPTIONS[args.flow]
+    options: dict[str, Any] = {}
+    for key in (
+        "preset",
+        "finest_scale",
+        "upscale",
+        "patch_stride",
+        "threads",
+        "weights",
+        "device",
+    ):
+        value = getattr(args, key)
+        if value is None:
+            continue
+        if key not in allowed:
+            raise InputError(f"--{key.replace('_', '-')}: does not apply to --flow {args.flow}")
+        options[key] = None if value == "preset" else value
+    return options
+
+
+def flow_estimator_from_args(
+    args: argparse.Namespace, sequence: Sequence, sequence_dir: Path
+) -> FlowEstimator:
+    """The ``--flow`` estimator for a sequence, on its crop unless ``--no-crop``."""
+    crop = None if args.no_crop else sequence.metadata.crop
+    return sequence_flow_estimator(args.flow, sequence_dir, crop, **flow_options(args))
