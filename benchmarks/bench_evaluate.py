@@ -1,0 +1,231 @@
+"""Paper-scale simulated benchmark of the evaluation protocol (paper 000, Sec. V, Tables III/IV).
+
+1. Simulates a CMCor-layout dataset (default 8 validation + 66 test sequences,
+   640x360, ``cablekit simulate dataset``) unless ``--data`` already holds one;
+2. evaluates it with each flow estimator (default DIS and the oracle, i.e. the
+   simulator's ground-truth flow, which separates flow errors from algorithm
+   errors) with ``run_evaluation`` (cached and resumable under ``--out``);
+3. prints the Table III and Table IV analogues side by side with the paper's
+   rows, and the paper's qualitative claims;
+4. times the threshold search against a naive per-grid-point mask evaluation
+   on the same validation data (ratio measured in this run).
+
+Usage::
+
+    .venv/bin/python benchmarks/bench_evaluate.py --out /tmp/bench_eval \
+        [--data DIR] [--validation 8 --test 66 --width 640 --height 360 --seed 0] \
+        [--flows dis,oracle] [--jobs 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def simulate(data: Path, args: argparse.Namespace) -> None:
+    from cablekit.cli import main
+
+    if args.skip_simulate:
+        return
+    cmd = ["simulate", "dataset", "--out", str(data), "--validation", str(args.validation)]
+    cmd += ["--test", str(args.test), "--seed", str(args.seed), "--jobs", str(args.jobs)]
+    if args.width:
+        cmd += ["--width", str(args.width), "--height", str(args.height)]
+    t = time.perf_counter()
+    rc = main(cmd)
+    if rc != 0:
+        raise SystemExit(f"simulate failed with status {rc}")
+    print(f"simulated {data} in {time.perf_counter() - t:.0f} s: cablekit {' '.join(cmd)}")
+
+
+def side_by_side(reports: dict) -> str:
+    from cablekit.evaluate.protocol import PAPER_TABLE_IV
+    from cablekit.evaluate.report import markdown_table
+
+    flows = list(reports)
+    keys = []
+    for r in next(iter(reports.values())).table_iv:
+        keys.append((r.method, r.beta, r.combine, r.label))
+    rows = []
+    for method, beta, combine, label in keys:
+        line = [label, f"{beta:g}"]
+        for flow in flows:
+            m = next(
+                r.metrics
+                for r in reports[flow].table_iv
+                if (r.method, r.beta, r.combine) == (method, beta, combine)
+            )
+            line.append(f"{m.recall:.3f} / {m.precision:.3f} / {m.f_beta:.3f} / {m.iou:.3f}")
+        paper = PAPER_TABLE_IV.get((method, beta, combine))
+        line.append("–" if paper is None else " / ".join(f"{v:.3f}" for v in paper))
+        rows.append(line)
+    header = ["Method", "β", *[f"{f}: R / P / F_β / IoU" for f in flows], "paper"]
+    return markdown_table(header, rows)
+
+
+def search_speed(data: Path, out: Path, flow: str) -> str:
+    """Fast search vs. naive mask evaluation at a sample of grid points, same data."""
+    from cablekit.commands.evaluate import EvaluationOptions, _load_scores
+    from cablekit.evaluate.metrics import confusion, union_mask
+    from cablekit.evaluate.scores import method_masks
+    from cablekit.evaluate.search import SearchGrids, search_thresholds
+    from cablekit.io import CMCorDataset
+
+    dataset = CMCorDataset(data)
+    options = EvaluationOptions(flow=flow)
+    scores = [_load_scores(dataset, n, out, options)[0] for n in dataset.split_names("validation")]
+    t = time.perf_counter()
+    search_thresholds(scores, methods=("mcor",))
+    fast = time.perf_counter() - t
+    grids = SearchGrids()
+    n_points = len(grids.c0_min) * len(grids.r2_min)
+    sample = 20
+    t = time.perf_counter()
+    for c0 in grids.c0_min[:sample]:
+        for s in scores:
+            confusion(
+                union_mask(method_masks(s, "mcor", {"c0_min": c0, "r2_min": 0.5})), s.ground_truth
+            )
+    naive = (time.perf_counter() - t) / sample * n_points
+    h, w = scores[0].shape
+    return (
+        f"MCor threshold search, {len(scores)} validation sequences {w}x{h}, "
+        f"{len(grids.c0_min)}x{len(grids.r2_min)} grid, 4 betas: {fast:.2f} s; naive masks at "
+        f"every grid point (extrapolated from {sample}): {naive:.0f} s; ratio {naive / fast:.0f}x"
+    )
+
+
+def false_positive_breakdown(data: Path, out: Path, report, flow: str) -> str:
+    """Where the false positives of each method's union (beta-0.4 thresholds) lie, on the test
+    split of a simulated dataset: on other cables (ground_truth/instance_mask_CC.png), in the
+    region the arm covered in at least half of the action images (arm_*.png), or elsewhere."""
+    import json
+
+    from cablekit.commands.evaluate import EvaluationOptions, _load_scores
+    from cablekit.evaluate.metrics import union_mask
+    from cablekit.evaluate.report import markdown_table
+    from cablekit.evaluate.scores import method_masks
+    from cablekit.io import CMCorDataset, parse_actions_file, read_mask
+
+    dataset = CMCorDataset(data)
+    options = EvaluationOptions(flow=flow)
+    thresholds = {r["beta"]: r for r in report.table_iii}[0.4]
+    keys = {"mseg": ("tau_s",), "flowstd": ("std_min",), "mcor": ("c0_min", "r2_min")}
+    totals = {m: np.zeros(4) for m in keys}  # tp, fp on other cables, fp on arm region, fp other
+    moved = []
+    for name in dataset.split_names("test"):
+        seq_dir = dataset.sequence_dir(name)
+        gt_dir = seq_dir / "ground_truth"
+        info = json.loads((gt_dir / "cables.json").read_text())
+        grasped = info["grasp"]["cable"]
+        moved.append(
+            sum(
+                1
+                for c in info["cables"]
+                if not c["grasped"] and (c.get("max_displacement") or 0) > 0.005
+            )
+        )
+        scores = _load_scores(dataset, name, out, options)[0]
+        others = np.zeros(scores.shape, bool)
+        for c in info["cables"]:
+            path = gt_dir / f"instance_mask_{c['id']:02d}.png"
+            if c["id"] != grasped and path.is_file():
+                others |= read_mask(path)
+        actions = parse_actions_file(seq_dir / "actions_gripper.json").actions
+        idx = np.flatnonzero(actions >= 0)[::4]
+        arm = np.zeros(scores.shape, np.float32)
+        n_arm = 0
+        for i in idx:
+            path = seq_dir / f"arm_{i:08d}.png"
+            if path.is_file():
+                arm += read_mask(path)
+                n_arm += 1
+        arm_region = arm >= 0.5 * max(n_arm, 1)
+        gt = scores.ground_truth
+        for m, names in keys.items():
+            th = {k: thresholds[k] for k in names}
+            pred = union_mask(method_masks(scores, m, th))
+            fp = pred & ~gt
+            totals[m] += [
+                np.count_nonzero(pred & gt),
+                np.count_nonzero(fp & others),
+                np.count_nonzero(fp & ~others & arm_region),
+                np.count_nonzero(fp & ~others & ~arm_region),
+            ]
+    rows = []
+    for m, t in totals.items():
+        pred = t.sum()
+        rows.append([m, f"{int(pred)}"] + [f"{100 * v / max(pred, 1):.1f}%" for v in t])
+    table = markdown_table(
+        [
+            "method (β 0.4, union)",
+            "predicted px",
+            "on grasped cable (TP)",
+            "FP other cables",
+            "FP arm region",
+            "FP elsewhere",
+        ],
+        rows,
+    )
+    return (
+        f"{table}\n\nTest sequences with a non-grasped cable moved > 5 mm: "
+        f"{sum(1 for k in moved if k)}/{len(moved)} (mean {np.mean(moved):.2f} cables)"
+    )
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--data", type=Path, help="dataset folder (default OUT/dataset)")
+    p.add_argument("--skip-simulate", action="store_true", help="use --data as it is")
+    p.add_argument("--validation", type=int, default=8)
+    p.add_argument("--test", type=int, default=66)
+    p.add_argument("--width", type=int, default=640)
+    p.add_argument("--height", type=int, default=360)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--flows", default="dis,oracle")
+    p.add_argument("--panels", type=int, default=None)
+    args = p.parse_args()
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from cablekit.commands.evaluate import EvaluationOptions, run_evaluation
+    from cablekit.evaluate.report import table_iii_markdown
+
+    data = args.data or args.out / "dataset"
+    simulate(data, args)
+    reports = {}
+    for flow in args.flows.split(","):
+        t = time.perf_counter()
+        options = EvaluationOptions(
+            flow=flow,
+            jobs=args.jobs,
+            panels=args.panels,
+            command=f"benchmarks/bench_evaluate.py (flow {flow})",
+        )
+        reports[flow] = run_evaluation(data, args.out / f"eval_{flow}", options)
+        print(f"\n## flow {flow}: evaluated in {time.perf_counter() - t:.0f} s")
+        print(f"report: {reports[flow].report_path}\n")
+        print(table_iii_markdown(reports[flow].table_iii))
+        for claim, holds in reports[flow].claims:
+            print(f"- {claim}: {'holds' if holds else 'does NOT hold'}")
+    print("\n## Table IV analogue, all flows, paper beside\n")
+    print(side_by_side(reports))
+    for flow in reports:
+        print(f"\n## Where the predicted pixels lie ({flow} flow, test split)\n")
+        try:
+            print(false_positive_breakdown(data, args.out / f"eval_{flow}", reports[flow], flow))
+        except (OSError, KeyError) as exc:
+            print(f"(not a simulated dataset with ground_truth/: {exc})")
+    print()
+    print(search_speed(data, args.out / f"eval_{next(iter(reports))}", next(iter(reports))))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,280 @@
+"""The evaluation protocol of paper 000, Sec. V: validation search, test metrics, tables.
+
+1. :func:`~cablekit.evaluate.search.search_thresholds` on the validation split
+   chooses, per method and beta, the thresholds maximising the mean F-beta of
+   the union of the two actions (Table III).
+2. :func:`evaluate_sequence` applies every chosen threshold set to one test
+   sequence and records the confusion counts of the union and of the
+   intersection (one sequence at a time, so a large test split never has to
+   be in memory).
+3. :func:`table_iv` averages the per-sequence metrics (Table IV);
+   :func:`table_iii` lists the chosen thresholds; :func:`table_vi` the mean
+   runtime per image of each stage (Table VI);
+4. :func:`multigrasp_confusions` / :func:`table_viii`: votes of several grasps of one
+   cable at action thresholds (Table VIII).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cablekit.errors import InputError
+from cablekit.evaluate.metrics import (
+    Confusion,
+    SegmentationMetrics,
+    confusion,
+    intersection_mask,
+    mean_metrics,
+    metrics_from_confusion,
+    union_mask,
+    vote_threshold_confusions,
+)
+from cablekit.evaluate.scores import METHOD_LABELS, METHODS, SequenceScores, method_masks
+from cablekit.evaluate.search import ThresholdChoice
+
+#: Ways of combining the per-action masks of one sequence.
+COMBINES = ("union", "intersection")
+
+#: Table IV of paper 000 (test split, real data): (method, beta, combine) -> (R, P, F_beta, IoU).
+PAPER_TABLE_IV: dict[tuple[str, float, str], tuple[float, float, float, float]] = {
+    ("mseg", 1.0, "union"): (0.6831, 0.4296, 0.4796, 0.3369),
+    ("flowstd", 1.0, "union"): (0.7224, 0.4033, 0.4697, 0.3284),
+    ("mcor", 1.0, "union"): (0.6197, 0.5472, 0.5521, 0.4031),
+    ("mseg", 0.5, "union"): (0.5825, 0.4803, 0.4702, 0.3323),
+    ("flowstd", 0.5, "union"): (0.6749, 0.4310, 0.4383, 0.3282),
+    ("mcor", 0.5, "union"): (0.5446, 0.6615, 0.6127, 0.4218),
+    ("mseg", 0.4, "union"): (0.5825, 0.4803, 0.4721, 0.3323),
+    ("flowstd", 0.4, "union"): (0.6598, 0.4372, 0.4388, 0.3266),
+    ("mcor", 0.4, "union"): (0.4941, 0.7743, 0.6888, 0.4292),
+    ("mseg", 0.3, "union"): (0.5825, 0.4803, 0.4747, 0.3323),
+    ("flowstd", 0.3, "union"): (0.6515, 0.4399, 0.4395, 0.3252),
+    ("mcor", 0.3, "union"): (0.3577, 0.9002, 0.7584, 0.3441),
+    ("mseg", 0.4, "intersection"): (0.2176, 0.4291, 0.2680, 0.1275),
+    ("flowstd", 0.4, "intersection"): (0.2634, 0.4016, 0.2829, 0.1455),
+    ("mcor", 0.4, "intersection"): (0.1613, 0.9412, 0.4787, 0.1592),
+    ("mseg", 0.3, "intersection"): (0.2176, 0.4291, 0.2913, 0.1275),
+    ("flowstd", 0.3, "intersection"): (0.2543, 0.3990, 0.2961, 0.1408),
+    ("mcor", 0.3, "intersection"): (0.0533, 0.9751, 0.2966, 0.0533),
+}
+
+#: Table III of paper 000: beta -> {threshold: value} (the ablation's std threshold is not given).
+PAPER_TABLE_III: dict[float, dict[str, float]] = {
+    1.0: {"tau_s": 0.31, "c0_min": 0.17, "r2_min": 0.66},
+    0.5: {"tau_s": 0.47, "c0_min": 0.20, "r2_min": 0.77},
+    0.4: {"tau_s": 0.47, "c0_min": 0.18, "r2_min": 0.86},
+    0.3: {"tau_s": 0.47, "c0_min": 0.36, "r2_min": 0.92},
+}
+
+
+@dataclass
+class SequenceEvaluation:
+    """Confusion counts of one sequence for every (method, beta, combine).
+
+    Attributes
+    ----------
+    name : str
+    confusions : dict (method, beta, combine) -> Confusion
+    """
+
+    name: str
+    confusions: dict[tuple[str, float, str], Confusion] = field(default_factory=dict)
+
+    def metrics(self, key: tuple[str, float, str]) -> SegmentationMetrics:
+        return metrics_from_confusion(self.confusions[key], key[1])
+
+
+def evaluate_sequence(
+    scores: SequenceScores, choices: dict[tuple[str, float], ThresholdChoice]
+) -> SequenceEvaluation:
+    """Confusions of the union and intersection of one sequence at every chosen threshold set."""
+    out = SequenceEvaluation(scores.name)
+    for (method, beta), choice in choices.items():
+        masks = method_masks(scores, method, choice.thresholds)
+        gt = scores.ground_truth
+        out.confusions[(method, beta, "union")] = confusion(union_mask(masks), gt)
+        out.confusions[(method, beta, "intersection")] = confusion(intersection_mask(masks), gt)
+    return out
+
+
+@dataclass(frozen=True)
+class TableIVRow:
+    """One row of the Table IV analogue: mean test metrics of one method, beta and combination."""
+
+    method: str
+    beta: float
+    combine: str
+    metrics: SegmentationMetrics
+    n_sequences: int
+    n_empty: int
+
+    @property
+    def label(self) -> str:
+        return f"{METHOD_LABELS.get(self.method, self.method)} {'∪' if self.combine == 'union' else '∩'}"
+
+    def as_dict(self) -> dict:
+        paper = PAPER_TABLE_IV.get((self.method, self.beta, self.combine))
+        return {
+            "method": self.method,
+            "beta": self.beta,
+            "combine": self.combine,
+            **self.metrics.as_dict(),
+            "n_sequences": self.n_sequences,
+            "n_empty_predictions": self.n_empty,
+            "paper": None
+            if paper is None
+            else dict(zip(("recall", "precision", "f_beta", "iou"), paper, strict=True)),
+        }
+
+
+def table_iv(
+    evaluations: list[SequenceEvaluation],
+    betas: Iterable[float],
+    methods: Iterable[str] = METHODS,
+) -> list[TableIVRow]:
+    """Table IV analogue: mean over sequences, ordered like the paper (union per beta, then
+    intersection per beta; methods MSeg, ablation, MCor within each beta)."""
+    rows = []
+    methods = [m for m in ("mseg", "flowstd", "mcor") if m in tuple(methods)]
+    for combine in COMBINES:
+        for beta in betas:
+            for method in methods:
+                key = (method, float(beta), combine)
+                cs = [e.confusions[key] for e in evaluations if key in e.confusions]
+                if not cs:
+                    continue
+                rows.append(
+                    TableIVRow(
+                        method,
+                        float(beta),
+                        combine,
+                        mean_metrics(cs, float(beta)),
+                        len(cs),
+                        sum(c.predicted == 0 for c in cs),
+                    )
+                )
+    return rows
+
+
+def table_iii(choices: dict[tuple[str, float], ThresholdChoice]) -> list[dict]:
+    """Table III analogue: per beta, the chosen thresholds of each method and the paper's values."""
+    betas = sorted({beta for _, beta in choices}, reverse=True)
+    rows = []
+    for beta in betas:
+        row: dict = {"beta": beta}
+        for method in METHODS:
+            choice = choices.get((method, beta))
+            if choice is None:
+                continue
+            row.update(choice.thresholds)
+            row[f"{method}_validation_f_beta"] = choice.validation.f_beta
+        paper = PAPER_TABLE_III.get(beta)
+        row["paper"] = None if paper is None else dict(paper)
+        rows.append(row)
+    return rows
+
+
+@dataclass(frozen=True)
+class StageRuntime:
+    """Mean seconds per processed image of one stage over all sequences (Table VI)."""
+
+    stage: str
+    seconds_per_image: float
+    total_seconds: float
+    images: int
+
+
+def table_vi(timings: list[dict]) -> list[StageRuntime]:
+    """Table VI analogue from per-sequence timing dicts.
+
+    Parameters
+    ----------
+    timings : list of dict
+        Per sequence, ``{"frames": int, "flow_s": float, "correlation_s": float,
+        "wall_s": float, "read_s": float}`` (the ``timings`` of a segmentation
+        result.json). Total seconds over total images, per stage; "pipeline" is
+        the wall time of the two concurrent stages.
+    """
+    images = int(sum(int(t.get("frames", 0)) for t in timings))
+    stages = (
+        ("stage 1: optical flow", "flow_s"),
+        ("stage 2: motion correlation", "correlation_s"),
+        ("reading images", "read_s"),
+        ("pipeline, two parallel stages (wall)", "wall_s"),
+    )
+    out = []
+    for label, key in stages:
+        total = float(sum(float(t.get(key, 0.0)) for t in timings))
+        out.append(StageRuntime(label, total / images if images else 0.0, total, images))
+    return out
+
+
+#: Table VIII of paper 000 (MCor, beta-0.4 thresholds, 16 cables): label -> (R, P, F_0.4, IoU).
+PAPER_TABLE_VIII: dict[str, tuple[float, float, float, float]] = {
+    "1st grasp @ 1": (0.5382, 0.8134, 0.7444, 0.4728),
+    "All grasps @ 1": (0.7394, 0.6857, 0.6829, 0.5461),
+    "1st grasp @ 2": (0.1817, 0.9213, 0.5112, 0.1797),
+    "All grasps @ 2": (0.4778, 0.8814, 0.7548, 0.4471),
+    "All grasps @ 3": (0.2269, 0.9347, 0.5152, 0.2211),
+    "All grasps @ 4": (0.1137, 0.9791, 0.2990, 0.1123),
+}
+
+
+def multigrasp_confusions(
+    grasp_masks: list[np.ndarray],
+    ground_truths: list[np.ndarray],
+    thresholds: tuple[int, ...] = (1, 2, 3, 4),
+) -> dict[str, Confusion]:
+    """Table VIII rows of one cable: votes of the first grasp and of all grasps at action thresholds.
+
+    Parameters
+    ----------
+    grasp_masks : list of (A, H, W) bool
+        Per grasp (sequence, in grasp order), the per-action masks; every action of every
+        grasp adds one unit vote.
+    ground_truths : list of (H, W) bool
+        The annotation of each grasp's target image: "1st grasp" rows are scored against the
+        first, "All grasps" rows against the last (the image the robot would act on; the same
+        rule as :mod:`cablekit.evaluate.multigrasp`).
+    thresholds : tuple of int
+        Action thresholds t (V(p) >= t).
+
+    Returns
+    -------
+    dict label -> Confusion, labels like "1st grasp @ 2" and "All grasps @ 3"
+    """
+    if len(grasp_masks) != len(ground_truths) or not grasp_masks:
+        raise InputError(
+            "grasp_masks, ground_truths: expected one mask stack and one annotation per grasp"
+        )
+    first = np.asarray(grasp_masks[0]).sum(axis=0)
+    every = np.sum([np.asarray(m).sum(axis=0) for m in grasp_masks], axis=0)
+    out = {}
+    for t in thresholds:
+        if t <= grasp_masks[0].shape[0]:
+            out[f"1st grasp @ {t}"] = vote_threshold_confusions(first, ground_truths[0], [t])[0]
+        out[f"All grasps @ {t}"] = vote_threshold_confusions(every, ground_truths[-1], [t])[0]
+    return out
+
+
+def table_viii(per_cable: list[dict[str, Confusion]], beta: float = 0.4) -> list[dict]:
+    """Table VIII analogue: mean over cables of each row of :func:`multigrasp_confusions`."""
+    labels: list[str] = []
+    for c in per_cable:
+        labels += [k for k in c if k not in labels]
+    order = sorted(labels, key=lambda s: (int(s.split("@")[1]), not s.startswith("1st")))
+    rows = []
+    for label in order:
+        cs = [c[label] for c in per_cable if label in c]
+        m = mean_metrics(cs, beta)
+        rows.append(
+            {
+                "label": label,
+                **m.as_dict(),
+                "n_cables": len(cs),
+                "paper": PAPER_TABLE_VIII.get(label),
+            }
+        )
+    return rows
