@@ -224,15 +224,10 @@ def read_cached_result(path: Path):
 
 
 def make_flow(name: str, sequence, sequence_dir: Path):
-    """The flow estimator of one sequence: the oracle reads its ground truth; any other
-    estimator runs on the sequence's crop (CMCor ``crop_*`` / ``scale_factor``) when it has one."""
-    from cablekit.flow import CroppedFlow, make_flow_estimator
+    """The flow estimator of one sequence (see :func:`cablekit.flow.sequence_flow_estimator`)."""
+    from cablekit.flow import sequence_flow_estimator
 
-    if name == "oracle":
-        return make_flow_estimator("oracle", sequence_dir=sequence_dir)
-    estimator = make_flow_estimator(name)
-    crop = sequence.metadata.crop
-    return CroppedFlow(estimator, crop) if crop is not None else estimator
+    return sequence_flow_estimator(name, sequence_dir, sequence.metadata.crop)
 
 
 @dataclass(frozen=True)
