@@ -5,7 +5,10 @@
    ms per frame of cablekit, of the clarity-first oracle (tests/mcor_oracle.py)
    and of a re-implementation of the original online variant (psi re-estimated
    per frame, full-image sums; DESIGN.md's ~70 ms reference), the ratios, and
-   the peak memory of each (tracemalloc).
+   the peak memory of each (tracemalloc); and cablekit with arm masks (an arm
+   blob covering ~8% of the image moving with the gripper: samples excluded
+   there, per-pixel corrections), plus the cost of dilating one arm mask
+   (done in the flow stage).
 2. Whole pipeline (DIS flow + correlation) on synthetic cable sequences at
    640 x 480 and 1280 x 720: frames/s of each stage alone and of the pipeline
    run sequentially and with the two stages in two threads (two cores).
@@ -37,6 +40,7 @@ from cablekit.interactive import (
     SessionOptions,
     segment_sequence,
 )
+from cablekit.interactive.moments import arm_invalid_mask
 from cablekit.sequence import in_memory_sequence
 
 F, Z = 644.86, 1.0  # CMCor focal length (px) and gripper depth (m)
@@ -60,15 +64,32 @@ def correlation_frames(n: int, shape=(720, 1280), moving=0.05, seed=0):
     return flows, d_g
 
 
-def time_accumulator(make, flows, d_g, frames: int) -> tuple[float, float, float, float]:
+def arm_masks(n: int, d_g: np.ndarray, shape=(720, 1280), cover=0.08) -> list[np.ndarray]:
+    """Invalid-sample masks of an arm: a ``cover`` share of the image, moving with ``d_g``."""
+    h, w = shape
+    side = round(float(np.sqrt(cover * h * w)))
+    out = []
+    for k in range(n):
+        x0 = int(w // 2 - side // 2 + d_g[k] * F / Z)
+        arm = np.zeros(shape, bool)
+        arm[h - side :, x0 : x0 + side] = True
+        out.append(arm_invalid_mask(arm, 4))
+    return out
+
+
+def time_accumulator(
+    make, flows, d_g, frames: int, invalid: list[np.ndarray] | None = None
+) -> tuple[float, float, float, float]:
     """(median ms/frame, mean ms/frame, finish ms, peak MiB) over the first ``frames`` frames."""
     tracemalloc.start()
     acc = make()
-    acc.add(flows[0], d_g[0], Z / F)
+    extra = {} if invalid is None else {"invalid": invalid[0]}
+    acc.add(flows[0], d_g[0], Z / F, **extra)
     times = []
     for k in range(1, frames):
+        extra = {} if invalid is None else {"invalid": invalid[k]}
         t0 = time.perf_counter()
-        acc.add(flows[k], d_g[k], Z / F)
+        acc.add(flows[k], d_g[k], Z / F, **extra)
         times.append(time.perf_counter() - t0)
     t0 = time.perf_counter()
     acc.result() if hasattr(acc, "result") else acc.finish()
@@ -99,6 +120,22 @@ def bench_correlation(quick: bool) -> None:
         print(f"{name:26s} {med:8.2f} ms/frame (mean {mean:7.2f}), finish {finish:7.1f} ms, "
               f"peak {peak:7.1f} MiB ({frames - 1} frames)")  # fmt: skip
     ours = results["cablekit"]
+    invalid = arm_masks(n, d_g, shape)
+    arm_cfg = SegmentationConfig(use_arm_masks=True)
+    med, mean, finish, peak = time_accumulator(
+        lambda: ActionAccumulator(0, shape, arm_cfg), flows, d_g, n, invalid
+    )
+    print(f"{'cablekit + arm masks':26s} {med:8.2f} ms/frame (mean {mean:7.2f}), finish {finish:7.1f} ms, "
+          f"peak {peak:7.1f} MiB ({n - 1} frames; arm {100 * invalid[1].mean():.1f}% of the image "
+          f"after 4 px dilation)")  # fmt: skip
+    arm = np.zeros(shape, bool)
+    arm[400:, 500:800] = True
+    t0 = time.perf_counter()
+    for _ in range(20):
+        arm_invalid_mask(arm, 4)
+    dilate_ms = 1e3 * (time.perf_counter() - t0) / 20
+    print(f"  arm masks / without: {med / ours:5.2f}x; dilating one arm mask (flow stage): "
+          f"{dilate_ms:.2f} ms")  # fmt: skip
     cov = np.tile(np.array([[2.0, 0.5], [0.5, 1.0]]), (*shape, 1, 1))
     t0 = time.perf_counter()
     np.linalg.eigh(cov)

@@ -2,6 +2,9 @@
 
 * :func:`pixel_oracle` - one pixel, straight from Eq. 1-4 of the MCor paper
   (``np.cov``, ``np.linalg.eigh``, ``np.polyfit``, ``R^2 = 1 - SS_res / SS_tot``).
+  With ``valid`` (per-sample validity, e.g. arm masks) the invalid samples are
+  simply dropped before Eq. 1-4; a pixel invalid in the reference sample, or with
+  too few valid samples, is undefined (NaN).
 * :class:`OracleAccumulator` - the same per-equation algorithm over whole images in
   plain numpy (float64, every pixel every frame, batched ``eigh`` at the end); the
   benchmark times it against cablekit.
@@ -30,6 +33,7 @@ class PixelFit:
     r2: float
     flow_std: float
     mseg_count: int
+    n_valid: int = -1
 
 
 def pixel_oracle(
@@ -38,6 +42,8 @@ def pixel_oracle(
     scale: np.ndarray | float,
     tau_n: float = 0.67,
     tau_m: float = 2.0,
+    valid: np.ndarray | None = None,
+    min_valid: tuple[float, float] = (3.0, 0.25),
 ) -> PixelFit:
     """MSeg count and MCor fit of one pixel.
 
@@ -46,45 +52,67 @@ def pixel_oracle(
     flows : (N, 2) flow phi_ak(p) of samples k = 1..N (pixels); sample 0 is the reference.
     d_g : (N,) gripper displacement (m, Eq. 2).
     scale : Z / f per sample (m / px), scalar or (N,).
+    valid : (N,) bool, optional
+        Per-sample validity: invalid samples are dropped. Reference invalid, or
+        (with some sample dropped) fewer than ``max(min_valid[0], min_valid[1] N)``
+        valid samples: every output NaN.
     """
     flows = np.asarray(flows, dtype=np.float64)
     d_g = np.asarray(d_g, dtype=np.float64)
+    scale = np.broadcast_to(np.asarray(scale, dtype=np.float64), (len(d_g),))
+    if valid is not None:
+        valid = np.asarray(valid, dtype=bool)
+        n_all = len(d_g)
+        if not valid[0] or (
+            not valid.all() and valid.sum() < max(min_valid[0], min_valid[1] * n_all)
+        ):
+            nan = float("nan")
+            return PixelFit(nan, nan, nan, nan, -1, int(valid.sum()))
+        flows, d_g, scale = flows[valid], d_g[valid], scale[valid]
     n = len(d_g)
     r = flows - flows[0]  # relative flow, Eq. 1
     magnitude = np.linalg.norm(r, axis=1)
     mseg_count = int(np.sum(magnitude > tau_m))  # Eq. 1
     r[magnitude <= tau_n] = 0.0  # noise suppression
-    m = r * np.broadcast_to(np.asarray(scale, dtype=np.float64), (n,))[:, None]  # Eq. 3, metres
+    m = r * scale[:, None]  # Eq. 3, metres
     cov = np.cov(m.T, bias=True)
     eigenvalues, eigenvectors = np.linalg.eigh(cov)
     psi = eigenvectors[:, np.argmax(eigenvalues)]
     d_phi = m @ psi  # Eq. 3
     flow_std = float(np.std(d_phi))
     if n < 2 or np.std(d_g) < 1e-6:
-        return PixelFit(np.nan, np.nan, np.nan, flow_std, mseg_count)
+        return PixelFit(np.nan, np.nan, np.nan, flow_std, mseg_count, n)
     c0, c1 = np.polyfit(d_g, d_phi, 1)  # Eq. 4
     if c0 < 0:  # orient psi along the gripper motion
         c0, c1, d_phi = -c0, -c1, -d_phi
     ss_tot = float(np.sum((d_phi - d_phi.mean()) ** 2))
     ss_res = float(np.sum((d_phi - (c0 * d_g + c1)) ** 2))
     r2 = 1.0 - ss_res / ss_tot if ss_tot > 1e-18 else np.nan
-    return PixelFit(float(c0), float(c1), r2, flow_std, mseg_count)
+    return PixelFit(float(c0), float(c1), r2, flow_std, mseg_count, n)
 
 
 def image_oracle(
-    flows: np.ndarray, d_g: np.ndarray, scales: np.ndarray | float, tau_n: float, tau_m: float
+    flows: np.ndarray,
+    d_g: np.ndarray,
+    scales: np.ndarray | float,
+    tau_n: float,
+    tau_m: float,
+    valid: np.ndarray | None = None,
 ) -> dict[str, np.ndarray]:
     """:func:`pixel_oracle` at every pixel of ``(N, H, W, 2)`` flows (a Python loop).
 
-    ``scales``: scalar, or ``(N, H, W)`` per-pixel Z / f.
+    ``scales``: scalar, or ``(N, H, W)`` per-pixel Z / f; ``valid``: optional
+    ``(N, H, W)`` bool per-sample validity (then ``n_valid`` is also returned).
     """
     flows = np.asarray(flows, dtype=np.float64)
     n, h, w = flows.shape[:3]
     scales = np.broadcast_to(np.asarray(scales, dtype=np.float64), (n, h, w))
-    out = {k: np.zeros((h, w)) for k in ("c0", "c1", "r2", "flow_std", "mseg_count")}
+    keys = ("c0", "c1", "r2", "flow_std", "mseg_count", "n_valid")
+    out = {k: np.zeros((h, w)) for k in keys}
     for i in range(h):
         for j in range(w):
-            fit = pixel_oracle(flows[:, i, j], d_g, scales[:, i, j], tau_n, tau_m)
+            v = None if valid is None else valid[:, i, j]
+            fit = pixel_oracle(flows[:, i, j], d_g, scales[:, i, j], tau_n, tau_m, v)
             for k in out:
                 out[k][i, j] = getattr(fit, k)
     return out

@@ -2,7 +2,10 @@
 
 1. Segments (MSeg, MCor and the no-gripper ablation in one pass) every annotated
    sequence that has no cached result yet, under
-   ``DIR/segmentation/<flow>-<depth>/<sequence>/`` (resumable; ``--jobs N`` processes);
+   ``DIR/segmentation/<flow>-<depth>[-arm|-armauto]/<sequence>/`` (resumable;
+   ``--jobs N`` processes; ``--arm-masks on|auto`` excludes arm-covered samples,
+   see :class:`~cablekit.interactive.SegmentationConfig`; the default ``off`` is
+   the paper's formulation);
 2. searches the thresholds on the validation split (Table III);
 3. evaluates the test split with the thresholds of every beta, union and
    intersection (Table IV), and the runtimes per stage (Table VI);
@@ -28,13 +31,22 @@ import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cablekit.errors import FormatError, InputError
 
+if TYPE_CHECKING:
+    from cablekit.interactive.config import SegmentationConfig
+
 #: Flow estimators the command accepts (those that need no extra option).
 FLOW_CHOICES = ("dis", "farneback", "oracle", "tvl1", "deepflow", "rlof")
+
+#: ``--arm-masks`` values, the ``use_arm_masks`` they give and their cache folder suffix.
+ARM_MASK_CHOICES = ("off", "on", "auto")
+_ARM_MASK_VALUES = {"off": False, "on": True, "auto": None}
+_ARM_MASK_SUFFIX = {"off": "", "on": "-arm", "auto": "-armauto"}
 
 
 @dataclass(frozen=True)
@@ -53,6 +65,11 @@ class EvaluationOptions:
         F-beta weights of the threshold search (Table III).
     depth : str
         Eq. 3 depth: "gripper" (the paper's experiments) or "pixel".
+    arm_masks : str
+        "off" (default: the paper's formulation), "on" (exclude samples where the
+        dilated arm mask covers a pixel; every sequence needs arm masks) or "auto"
+        (on for sequences with arm masks and without ``poor_arm_masks``). Part of
+        the cache key.
     panels : int or None
         Fig. 4-style panels to draw (validation then test sequences); None: all.
     progress : bool
@@ -66,6 +83,7 @@ class EvaluationOptions:
     methods: tuple[str, ...] = ("mseg", "flowstd", "mcor")
     betas: tuple[float, ...] = (1.0, 0.5, 0.4, 0.3)
     depth: str = "gripper"
+    arm_masks: str = "off"
     panels: int | None = None
     progress: bool = True
     command: str = ""
@@ -122,6 +140,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="depth of Eq. 3 (default gripper)",
     )
     p.add_argument(
+        "--arm-masks",
+        default="off",
+        choices=ARM_MASK_CHOICES,
+        help="exclude arm-covered samples: off (default, the paper's formulation), on, or auto "
+        "(when a sequence has arm masks and poor_arm_masks is not set)",
+    )
+    p.add_argument(
         "--panels",
         type=int,
         default=None,
@@ -145,7 +170,7 @@ def _command_line(args: argparse.Namespace) -> str:
     """The full command line equivalent to the parsed arguments (recorded in the report)."""
     parts = ["cablekit", "evaluate", str(args.dataset_dir), "--out", str(args.out)]
     parts += ["--flow", args.flow, "--jobs", str(args.jobs), "--methods", args.methods]
-    parts += ["--betas", args.betas, "--depth", args.depth]
+    parts += ["--betas", args.betas, "--depth", args.depth, "--arm-masks", args.arm_masks]
     if args.panels is not None:
         parts += ["--panels", str(args.panels)]
     return " ".join(shlex.quote(p) for p in parts)
@@ -170,6 +195,7 @@ def run(args: argparse.Namespace) -> int:
         methods=methods,
         betas=betas,
         depth=args.depth,
+        arm_masks=args.arm_masks,
         panels=args.panels,
         progress=not args.quiet,
         command=_command_line(args),
@@ -183,15 +209,28 @@ def run(args: argparse.Namespace) -> int:
 # --- segmentation cache -----------------------------------------------------------------------
 
 
-def cache_dir(out_dir: Path, flow: str, depth: str, sequence: str) -> Path:
-    """Folder of the cached segmentation result of one sequence."""
-    return Path(out_dir) / "segmentation" / f"{flow}-{depth}" / sequence
+def cache_dir(out_dir: Path, flow: str, depth: str, sequence: str, arm_masks: str = "off") -> Path:
+    """Folder of the cached segmentation result of one sequence:
+    ``segmentation/<flow>-<depth>[-arm|-armauto]/<sequence>`` (``arm_masks`` off / on / auto)."""
+    if arm_masks not in _ARM_MASK_SUFFIX:
+        raise InputError(
+            f"arm masks: expected one of {', '.join(ARM_MASK_CHOICES)}, got {arm_masks!r}"
+        )
+    name = f"{flow}-{depth}{_ARM_MASK_SUFFIX[arm_masks]}"
+    return Path(out_dir) / "segmentation" / name / sequence
+
+
+def evaluation_config(arm_masks: str = "off") -> SegmentationConfig:
+    """The accumulation config of the evaluation (Table II; ``use_arm_masks`` of ``arm_masks``)."""
+    from cablekit.interactive.config import SegmentationConfig
+
+    return SegmentationConfig(use_arm_masks=_ARM_MASK_VALUES[arm_masks])
 
 
 def _cache_is_current(path: Path, options: EvaluationOptions) -> bool:
     """Whether ``path`` holds a finished result of the same flow, depth and accumulation
-    parameters (tau_n, tau_m, delta_g: the mask thresholds do not matter)."""
-    from cablekit.interactive.config import SegmentationConfig
+    parameters (tau_n, tau_m, delta_g, the arm mask choice and, where masks were used,
+    their margin and validity limits: the mask thresholds do not matter)."""
     from cablekit.io.results import read_result_json
 
     if not (path / "result.json").is_file():
@@ -200,12 +239,23 @@ def _cache_is_current(path: Path, options: EvaluationOptions) -> bool:
         doc = read_result_json(path)
     except FormatError:
         return False
-    wanted = SegmentationConfig()
+    wanted = evaluation_config(options.arm_masks)
     params = doc.get("parameters") or {}
-    same = all(
-        abs(float(params.get(k, float("nan"))) - getattr(wanted, k)) < 1e-12
-        for k in ("tau_n", "tau_m", "delta_g")
-    )
+    keys = ["tau_n", "tau_m", "delta_g"]
+    used = params.get("use_arm_masks") or False  # results written before arm masks: False
+    if wanted.use_arm_masks is not None and bool(used) != wanted.use_arm_masks:
+        return False
+    if used:
+        keys += ["arm_margin", "min_valid_samples", "min_valid_fraction"]
+        if bool(params.get("arm_follow_flow")) != wanted.arm_follow_flow:
+            return False
+    try:
+        same = all(
+            abs(float(params.get(k, float("nan"))) - float(getattr(wanted, k))) < 1e-12
+            for k in keys
+        )
+    except (TypeError, ValueError):
+        return False
     return same and doc.get("flow") == options.flow and doc.get("depth_mode") == options.depth
 
 
@@ -238,20 +288,22 @@ class SegmentJob:
     out_path: Path
     flow: str
     depth: str
+    arm_masks: str = "off"
 
 
 def _segment_job(job: SegmentJob, progress=None) -> str:
     """Segment one sequence and write its result (runs in a worker process)."""
-    from cablekit.interactive.config import SegmentationConfig
     from cablekit.interactive.pipeline import metric_depth_for, segment_sequence
     from cablekit.io import read_sequence
 
     sequence = read_sequence(job.sequence_dir)
     flow = make_flow(job.flow, sequence, job.sequence_dir)
     metric = metric_depth_for(sequence, job.depth)
-    result = segment_sequence(
-        sequence, flow, SegmentationConfig(), metric=metric, progress=progress
-    )
+    config = evaluation_config(job.arm_masks)
+    try:
+        result = segment_sequence(sequence, flow, config, metric=metric, progress=progress)
+    except InputError as exc:
+        raise InputError(f"sequence {sequence.name}: {exc}") from None
     result.flow = job.flow
     result.depth_mode = job.depth
     write_cached_result(job.out_path, result)
@@ -270,9 +322,10 @@ def segment_missing(dataset, names: list[str], out_dir: Path, options: Evaluatio
     jobs = [
         SegmentJob(
             dataset.sequence_dir(n),
-            cache_dir(out_dir, options.flow, options.depth, n),
+            cache_dir(out_dir, options.flow, options.depth, n, options.arm_masks),
             options.flow,
             options.depth,
+            options.arm_masks,
         )
         for n in names
     ]
@@ -323,7 +376,7 @@ def segment_missing(dataset, names: list[str], out_dir: Path, options: Evaluatio
 def _load_scores(dataset, name: str, out_dir: Path, options: EvaluationOptions):
     from cablekit.evaluate.scores import scores_from_result
 
-    path = cache_dir(out_dir, options.flow, options.depth, name)
+    path = cache_dir(out_dir, options.flow, options.depth, name, options.arm_masks)
     result = read_cached_result(path)
     annotation = dataset.annotation(name)
     if annotation is None:
@@ -603,6 +656,7 @@ def run_evaluation(
         "dataset": str(Path(dataset_dir).resolve()),
         "flow": options.flow,
         "depth": options.depth,
+        "arm_masks": options.arm_masks,
         "validation": validation,
         "test": test,
         "table_iii": t3,
@@ -649,6 +703,7 @@ def run_evaluation(
         f"- dataset: `{Path(dataset_dir).resolve()}` ({len(validation)} validation, "
         f"{len(test)} test sequences)",
         f"- flow: `{options.flow}`, depth of Eq. 3: `{options.depth}`, "
+        f"arm masks: `{options.arm_masks}`, "
         f"sequences segmented in this run: {ran}",
         "- versions: " + ", ".join(f"{k} {v}" for k, v in versions.items()),
         "- seconds: " + ", ".join(f"{k} {v:.1f}" for k, v in seconds.items()),

@@ -5,6 +5,12 @@ accumulators) through the two-stage pipeline (flow || correlation) and writes
 the result folder described in :mod:`cablekit.io.results`: per-action float
 images (all methods), masks and vote image of ``--method``, an overlay of the
 votes on the target image, and ``result.json``.
+
+``--arm-masks auto`` (default) excludes, per sample, the pixels the robot arm
+covers (its arm mask dilated by ``--arm-margin`` pixels) when the sequence has
+arm masks and its metadata does not flag ``poor_arm_masks``; ``on`` forces it
+(an error without masks), ``off`` is the paper's formulation. The resolved
+choice is stored in ``result.json`` (``parameters.use_arm_masks``).
 """
 
 from __future__ import annotations
@@ -64,15 +70,36 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--gripper-depth", type=float, metavar="M", help="override the gripper depth")
     p.add_argument(
+        "--arm-masks",
+        choices=ARM_MASK_CHOICES,
+        default="auto",
+        help="exclude arm-covered samples: auto (default: when the sequence has arm masks and "
+        "poor_arm_masks is not set), on, off (the paper's formulation)",
+    )
+    p.add_argument(
+        "--arm-margin",
+        type=float,
+        metavar="PX",
+        help="dilation of the arm masks, pixels (4)",
+    )
+    p.add_argument(
         "--sequential", action="store_true", help="run flow and correlation in one thread"
     )
     p.set_defaults(func=run)
 
 
+#: ``--arm-masks`` values and the ``use_arm_masks`` they give (None = auto).
+ARM_MASK_CHOICES = ("auto", "on", "off")
+ARM_MASK_VALUES = {"auto": None, "on": True, "off": False}
+
+
 def config_from_args(args: argparse.Namespace) -> SegmentationConfig:
     """The thresholds: the ``--beta`` row of Table III, then any explicit flag."""
-    base = SegmentationConfig.from_beta(args.beta)
+    base = SegmentationConfig.from_beta(
+        args.beta, use_arm_masks=ARM_MASK_VALUES[getattr(args, "arm_masks", "auto")]
+    )
     return base.with_thresholds(
+        arm_margin=getattr(args, "arm_margin", None),
         c0_min=args.c0_min,
         r2_min=args.r2_min,
         tau_s=args.tau_s,
@@ -121,7 +148,11 @@ def run(args: argparse.Namespace) -> int:
         result,
         args.method,
         overlay=overlay,
-        extra={"sequence_dir": str(args.sequence), "beta": args.beta},
+        extra={
+            "sequence_dir": str(args.sequence),
+            "beta": args.beta,
+            "arm_masks": args.arm_masks,
+        },
     )
     timings = result.timings
     counts = ", ".join(
@@ -129,7 +160,8 @@ def run(args: argparse.Namespace) -> int:
         for a, m in zip(result.actions, result.masks(args.method), strict=True)
     )
     print(
-        f"segmented {sequence.name} ({args.method}, {result.flow} flow, {timings.frames} frames, "
+        f"segmented {sequence.name} ({args.method}, {result.flow} flow, arm masks "
+        f"{'on' if getattr(result.config, 'use_arm_masks', False) else 'off'}, {timings.frames} frames, "
         f"{timings.frames_per_second():.1f} frames/s): {counts or 'no actions'}; "
         f"union {int((votes >= 1).sum())} px -> {args.out}"
     )

@@ -3,7 +3,9 @@
 The MCor paper (Holesovsky et al., RA-L 2025), Sec. III-A/B, Tables II, III, VI:
 
 * :class:`SegmentationConfig` - every threshold (Table II, Table III rows via ``from_beta``);
-* :class:`ActionAccumulator` - exact per-pixel moments of one action (Eq. 1-4);
+* :class:`ActionAccumulator` - exact per-pixel moments of one action (Eq. 1-4), with
+  optional per-sample validity (:func:`arm_invalid_mask`: samples where the robot arm
+  covers a pixel are excluded; ``SegmentationConfig.use_arm_masks``);
 * :class:`ActionResult` - c0, c1, R^2, flow-std and MSeg count images of one action;
   :func:`mcor_mask`, :func:`mseg_mask`, :func:`flowstd_mask` threshold them cheaply;
 * :func:`vote_image`, :func:`union`, :func:`intersection`, :class:`VoteAccumulator`;
@@ -15,6 +17,8 @@ from cablekit.interactive.config import TABLE_III, SegmentationConfig
 from cablekit.interactive.moments import (
     ActionAccumulator,
     ActionMoments,
+    SampleSums,
+    arm_invalid_mask,
     finalize_moments,
     linear_fit,
     moving_pixels,
@@ -54,6 +58,7 @@ __all__ = [
     "ActionMoments",
     "ActionResult",
     "MetricDepth",
+    "SampleSums",
     "SegmentationConfig",
     "SegmentationResult",
     "SegmentationSession",
@@ -61,6 +66,7 @@ __all__ = [
     "StageTimings",
     "VoteAccumulator",
     "action_mask",
+    "arm_invalid_mask",
     "finalize_moments",
     "flowstd_mask",
     "intersection",

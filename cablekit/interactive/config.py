@@ -5,6 +5,17 @@ MSeg (Eq. 1), MCor (Eq. 2-4) and the no-gripper ablation. The defaults are
 Table II and the ``beta = 0.4`` row of Table III (the parameters the paper used
 for Fig. 4 and the multi-grasp experiment); :meth:`SegmentationConfig.from_beta`
 picks another row of Table III.
+
+Arm masks (not in the paper): the robot arm moves with the gripper, so the
+flow of background pixels it covers in image k correlates with ``d_g``. With
+``use_arm_masks`` a sample ``(a, k)`` is excluded at a target pixel ``p`` that
+the (dilated) arm mask of image k covers; a pixel covered in the action's
+reference image is undefined for that action (see
+:mod:`cablekit.interactive.moments`). ``use_arm_masks = None`` ("auto") uses
+the masks when the sequence has them and its metadata does not flag
+``poor_arm_masks``; ``False``, the dataclass default (DESIGN.md: defaults are
+the paper's), is the paper's formulation. The commands (``cablekit segment``,
+``cablekit evaluate``) default to "auto".
 """
 
 from __future__ import annotations
@@ -49,6 +60,23 @@ class SegmentationConfig:
         projected metric flow ``d_phi``, metres. Not given by the paper; the
         default 0.003 m is ~2 px at 1 m with the CMCor camera (a cable moved
         +-10 px by a triangle wave has a std of ~6 px).
+    use_arm_masks : bool or None
+        Exclude arm-covered samples (True), never (False, the default: the
+        paper's formulation, Eq. 1-4 as written), or None ("auto": when the
+        sequence has arm masks and ``poor_arm_masks`` is not True; resolved by
+        :meth:`resolve_arm_masks`). Not in the paper.
+    arm_margin : float
+        Dilation radius of the arm mask, pixels (default 4): flow errors
+        spread a few pixels around the arm's edge.
+    arm_follow_flow : bool
+        Also exclude a sample where the dilated arm mask of image k covers
+        ``p + phi_ak(p)`` (the point p is matched to), not only ``p``.
+    min_valid_samples : float
+        A pixel with excluded samples is undefined (NaN) for an action when
+        fewer than ``max(min_valid_samples, min_valid_fraction * N_a)`` of its
+        samples are valid (default 3).
+    min_valid_fraction : float
+        See ``min_valid_samples`` (default 0.25, in [0, 1]).
     """
 
     delta_g: float = 0.001
@@ -58,17 +86,34 @@ class SegmentationConfig:
     c0_min: float = 0.18
     r2_min: float = 0.86
     std_min: float = 0.003
+    use_arm_masks: bool | None = False
+    arm_margin: float = 4.0
+    arm_follow_flow: bool = False
+    min_valid_samples: float = 3.0
+    min_valid_fraction: float = 0.25
 
     def __post_init__(self) -> None:
+        for name in _FLAGS:
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, bool | np.bool_):
+                raise InputError(f"{name}: expected True, False or None, got {value!r}")
+        if self.arm_follow_flow is None:
+            raise InputError("arm_follow_flow: expected True or False, got None")
         for f in fields(self):
+            if f.name in _FLAGS:
+                continue
             value = getattr(self, f.name)
             if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
                 raise InputError(f"{f.name}: expected a finite non-negative number, got {value!r}")
         if self.tau_s > 1:
             raise InputError(f"tau_s: expected a value in [0, 1], got {self.tau_s}")
+        if self.min_valid_fraction > 1:
+            raise InputError(
+                f"min_valid_fraction: expected a value in [0, 1], got {self.min_valid_fraction}"
+            )
 
     @classmethod
-    def from_beta(cls, beta: float, **overrides: float) -> SegmentationConfig:
+    def from_beta(cls, beta: float, **overrides: float | bool | None) -> SegmentationConfig:
         """The Table III row optimising ``F_beta`` (``beta`` in 1.0, 0.5, 0.4, 0.3).
 
         Parameters
@@ -96,10 +141,51 @@ class SegmentationConfig:
         """A copy with the given fields replaced; ``None`` values are ignored."""
         return replace(self, **{k: v for k, v in changes.items() if v is not None})
 
-    def to_dict(self) -> dict[str, float]:
-        return {f.name: float(getattr(self, f.name)) for f in fields(self)}
+    def resolve_arm_masks(
+        self, has_arm_masks: bool, poor_arm_masks: bool | None = None
+    ) -> SegmentationConfig:
+        """A copy with ``use_arm_masks`` decided (True or False) for one sequence.
+
+        ``None`` ("auto") becomes True when the sequence has arm masks and
+        ``poor_arm_masks`` is not True; an explicit value is kept.
+
+        Raises
+        ------
+        InputError
+            ``use_arm_masks`` is True but the sequence has no arm masks.
+        """
+        if self.use_arm_masks is None:
+            return replace(self, use_arm_masks=bool(has_arm_masks) and poor_arm_masks is not True)
+        if self.use_arm_masks and not has_arm_masks:
+            raise InputError("use_arm_masks: requested, but the sequence has no arm masks")
+        return replace(self, use_arm_masks=bool(self.use_arm_masks))
+
+    def to_dict(self) -> dict[str, float | bool | None]:
+        """Every field: floats, and the flags as bool (``use_arm_masks``: None = auto)."""
+        out: dict[str, float | bool | None] = {}
+        for f in fields(self):
+            value = getattr(self, f.name)
+            out[f.name] = (
+                (None if value is None else bool(value)) if f.name in _FLAGS else float(value)
+            )
+        return out
 
     @classmethod
     def from_dict(cls, data: dict) -> SegmentationConfig:
+        """Inverse of :meth:`to_dict`; unknown keys are ignored, missing ones take defaults.
+
+        A result written before arm masks existed has no ``use_arm_masks``
+        key and reads as False (the paper's formulation, which it used).
+        """
         names = {f.name for f in fields(cls)}
-        return cls(**{k: float(v) for k, v in data.items() if k in names})
+        values: dict = {}
+        for k, v in data.items():
+            if k not in names:
+                continue
+            values[k] = (None if v is None else bool(v)) if k in _FLAGS else float(v)
+        values.setdefault("use_arm_masks", False)
+        return cls(**values)
+
+
+#: Fields of :class:`SegmentationConfig` that are flags, not numbers.
+_FLAGS = ("use_arm_masks", "arm_follow_flow")

@@ -21,6 +21,16 @@ independent of the frame order. The complex encoding makes the 2 x 2 algebra
 closed-form: for the centred second moment ``C``, ``(C_xx - C_yy) + 2i C_xy``
 is the complex centred mean of ``m^2`` and its argument is twice the angle of
 the principal axis.
+
+Per-sample validity (arm masks, not in the paper). A sample may be marked
+invalid at some pixels (:func:`arm_invalid_mask`: where the dilated arm mask
+of image k covers p). There it adds nothing to the sums of ``m`` and to
+``S_a``, and its ``1``, ``d_g`` and ``d_g^2`` are added to per-pixel
+correction images (touched only on the invalid pixels) that are subtracted
+from the scalar sums at the end: the fit stays exact for the valid samples.
+A pixel invalid in the reference image (k = 1) is undefined for the action
+(``r = phi_ak - phi_a1`` has no meaning there), and so is a pixel with fewer
+than ``max(min_valid_samples, min_valid_fraction N_a)`` valid samples.
 """
 
 from __future__ import annotations
@@ -130,6 +140,12 @@ class ActionMoments:
         Eq. 1 (frames with ``|r| > tau_m``) in the imaginary part: one
         scatter-add updates both. Read them as :attr:`sum_abs2` and
         :attr:`mseg_count`.
+    excluded_count : (H*W,) float64 or None
+        Invalid samples per pixel (arm masks); None while there is none.
+    excluded_g : (H*W,) complex128 or None
+        ``sum d_g + i sum d_g^2`` of the invalid samples per pixel (m, m^2).
+    reference_invalid : (H*W,) bool or None
+        Pixels invalid in the reference sample (undefined for the action).
     """
 
     shape: tuple[int, int]
@@ -140,6 +156,9 @@ class ActionMoments:
     sum_m2: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
     sum_mg: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
     abs2_and_count: np.ndarray = field(default=None, repr=False)  # type: ignore[assignment]
+    excluded_count: np.ndarray | None = field(default=None, repr=False)
+    excluded_g: np.ndarray | None = field(default=None, repr=False)
+    reference_invalid: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         size = self.shape[0] * self.shape[1]
@@ -186,13 +205,101 @@ class ActionMoments:
         if d_g != 0.0:
             self.sum_mg[indices] += metric_flow * d_g
 
+    def exclude_pixels(self, indices: np.ndarray, d_g: float) -> None:
+        """Record one sample as invalid at unique pixels: add ``1, d_g, d_g^2`` to the corrections.
+
+        Parameters
+        ----------
+        indices : (n,) int flat pixel indices, unique
+        d_g : float gripper displacement of the sample (m)
+        """
+        if self.excluded_count is None:
+            size = self.shape[0] * self.shape[1]
+            self.excluded_count = np.zeros(size, np.float64)
+            self.excluded_g = np.zeros(size, np.complex128)
+        self.excluded_count[indices] += 1.0
+        self.excluded_g[indices] += complex(d_g, d_g * d_g)  # type: ignore[index]
+
+    def sample_sums(self, pixels: np.ndarray) -> SampleSums:
+        """``N_a(p)``, ``sum d_g`` and ``sum d_g^2`` over the valid samples at ``pixels``.
+
+        Scalars when no sample was excluded anywhere, else (n,) float64 arrays.
+        """
+        if self.excluded_count is None:
+            return SampleSums(float(self.n), self.sum_g, self.sum_gg)
+        g = self.excluded_g[pixels]  # type: ignore[index]
+        return SampleSums(
+            self.n - self.excluded_count[pixels], self.sum_g - g.real, self.sum_gg - g.imag
+        )
+
+
+@dataclass(frozen=True)
+class SampleSums:
+    """Count, ``sum d_g`` (m) and ``sum d_g^2`` (m^2) of the valid samples (Eq. 2, 4).
+
+    Each is a float (the same for every pixel) or an (n,) float64 array (per
+    pixel, after excluding invalid samples).
+    """
+
+    n: float | np.ndarray
+    sum_g: float | np.ndarray
+    sum_gg: float | np.ndarray
+
+
+def arm_invalid_mask(
+    arm_mask: np.ndarray, margin: float, flow: np.ndarray | None = None
+) -> np.ndarray:
+    """Target pixels at which a sample is invalid because the robot arm covers them.
+
+    The arm mask of image k, dilated by ``margin`` pixels (a disc), looked up at
+    p; with ``flow`` also at ``p + phi_ak(p)`` (nearest pixel; outside the image
+    counts as uncovered).
+
+    Parameters
+    ----------
+    arm_mask : (H, W) bool
+        True on the robot arm in image k.
+    margin : float
+        Dilation radius, pixels (0: none).
+    flow : (H, W, 2) float, optional
+        ``phi_ak`` (pixels, target frame).
+
+    Returns
+    -------
+    (H, W) bool, True where sample k is invalid.
+    """
+    mask = np.asarray(arm_mask)
+    if mask.ndim != 2:
+        raise InputError(f"arm mask: expected an (H, W) array, got shape {mask.shape}")
+    covered = np.ascontiguousarray(mask != 0).view(np.uint8)  # 0 / 1
+    radius = round(float(margin))
+    if radius > 0:
+        kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+        covered = cv2.dilate(covered, kernel)
+    if flow is not None:
+        f = _as_flow(flow, mask.shape, "flow")
+        h, w = mask.shape
+        grid_x, grid_y = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+        warped = cv2.remap(
+            covered,
+            grid_x + f[..., 0],
+            grid_y + f[..., 1],
+            cv2.INTER_NEAREST,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=0,
+        )
+        covered = covered | warped
+    return covered.view(bool)
+
 
 class ActionAccumulator:
     """Streams the flows of one action into :class:`ActionMoments`.
 
     The first sample added is the action's reference ``phi_a1`` (k = 1); it
     adds only to ``N_a`` and the gripper sums. Every later sample touches only
-    the pixels whose relative flow exceeds ``min(tau_n, tau_m)``.
+    the pixels whose relative flow exceeds ``min(tau_n, tau_m)``, and, when
+    given an ``invalid`` mask (arm masks), the correction images at its
+    invalid pixels.
 
     Parameters
     ----------
@@ -228,6 +335,7 @@ class ActionAccumulator:
         d_g: float,
         metric_scale: float | np.ndarray,
         index: int | None = None,
+        invalid: np.ndarray | None = None,
     ) -> None:
         """Add one sample (Eq. 1-3).
 
@@ -242,18 +350,38 @@ class ActionAccumulator:
             length, or the per-pixel depth ``Z_ak(p) / f`` (Eq. 3).
         index : int, optional
             Image index of the sample, recorded in the result.
+        invalid : (H, W) bool array, optional
+            Target pixels where this sample is invalid (e.g. :func:`arm_invalid_mask`);
+            it contributes nothing there. On the reference sample they make the
+            pixels undefined for the whole action.
         """
         d_g = float(d_g)
         if not np.isfinite(d_g):
             raise InputError(f"gripper displacement: expected a finite number, got {d_g}")
         flow = _as_flow(flow, self.shape, "flow")
+        flat_invalid = None
+        if invalid is not None:
+            flat_invalid = np.asarray(invalid, dtype=bool)
+            if flat_invalid.shape != self.shape:
+                raise InputError(
+                    f"invalid: expected a mask of size {self.shape}, got {flat_invalid.shape}"
+                )
+            flat_invalid = flat_invalid.reshape(-1)
         if self.reference is None:
             self.reference = flow.copy()
+            if flat_invalid is not None and flat_invalid.any():
+                self.moments.reference_invalid = flat_invalid.copy()
             self._count(d_g, index)
             return
         cfg = self.config
         threshold = min(cfg.tau_n, cfg.tau_m)
         indices, r = moving_pixels(flow, self.reference, threshold, self._scratch)
+        if flat_invalid is not None:
+            excluded = np.flatnonzero(flat_invalid)
+            if len(excluded):
+                keep = ~flat_invalid[indices]
+                indices, r = indices[keep], r[keep]
+                self.moments.exclude_pixels(excluded, d_g)
         abs2 = r.real * r.real + r.imag * r.imag
         # MSeg count S_a (Eq. 1): frames with |r| > tau_m.
         counted = 1.0 if cfg.tau_m == threshold else abs2 > np.float32(cfg.tau_m) ** 2
@@ -271,7 +399,14 @@ class ActionAccumulator:
 
     def result(self) -> ActionResult:
         """The action's c0, c1, R^2, flow-std and MSeg count images (Eq. 1, 4)."""
-        return finalize_moments(self.moments, self.action, tuple(self.indices))
+        return finalize_moments(
+            self.moments, self.action, tuple(self.indices), _validity_limits(self.config)
+        )
+
+
+def _validity_limits(config: SegmentationConfig) -> tuple[float, float]:
+    """``(min_valid_samples, min_valid_fraction)`` of a config."""
+    return float(config.min_valid_samples), float(config.min_valid_fraction)
 
 
 def _metric(r: np.ndarray, indices: np.ndarray, metric_scale: float | np.ndarray) -> np.ndarray:
@@ -290,7 +425,9 @@ def _metric(r: np.ndarray, indices: np.ndarray, metric_scale: float | np.ndarray
     return m
 
 
-def principal_flow_direction(moments: ActionMoments, pixels: np.ndarray) -> np.ndarray:
+def principal_flow_direction(
+    moments: ActionMoments, pixels: np.ndarray, sums: SampleSums | None = None
+) -> np.ndarray:
     """``psi_a(p)``: unit principal axis of the scatter of ``m`` (Sec. III-B), complex.
 
     The axis of the largest eigenvalue of the centred 2 x 2 covariance; its
@@ -302,16 +439,20 @@ def principal_flow_direction(moments: ActionMoments, pixels: np.ndarray) -> np.n
     ----------
     moments : ActionMoments
     pixels : (n,) int array of flat pixel indices
+    sums : SampleSums, optional
+        Valid-sample count and gripper sums at ``pixels`` (default
+        ``moments.sample_sums(pixels)``).
 
     Returns
     -------
     (n,) complex128 array of unit directions ``psi_x + i psi_y``.
     """
-    n = moments.n
+    sums = sums if sums is not None else moments.sample_sums(pixels)
+    n = sums.n
     mean = moments.sum_m[pixels] / n
     centred_square = moments.sum_m2[pixels] / n - mean * mean  # (Cxx - Cyy) + 2i Cxy
     psi = np.exp(0.5j * np.angle(centred_square))
-    cov_mg = moments.sum_mg[pixels] - moments.sum_m[pixels] * (moments.sum_g / n)
+    cov_mg = moments.sum_mg[pixels] - moments.sum_m[pixels] * (sums.sum_g / n)
     flip = (psi.real * cov_mg.real + psi.imag * cov_mg.imag) < 0
     psi[flip] = -psi[flip]
     return psi
@@ -355,8 +496,21 @@ def gripper_variance(moments: ActionMoments) -> float | None:
     return s_gg
 
 
+def pixel_gripper_variance(sums: SampleSums) -> np.ndarray:
+    """Per-pixel :func:`gripper_variance` over the valid samples: (n,) float64, NaN where the
+    valid samples' gripper did not move (< 1 um std) or fewer than 2 are valid."""
+    n = np.asarray(sums.n, dtype=np.float64)
+    safe_n = np.maximum(n, 1.0)
+    s_gg = sums.sum_gg - sums.sum_g * sums.sum_g / safe_n
+    still = (n < 2) | (s_gg <= n * 1e-12) | (s_gg <= _ROUND_OFF * sums.sum_gg)
+    return np.where(still, np.nan, s_gg)
+
+
 def linear_fit(
-    projected: ProjectedMoments, moments: ActionMoments, s_gg: float | None
+    projected: ProjectedMoments,
+    moments: ActionMoments,
+    s_gg: float | np.ndarray | None,
+    sums: SampleSums | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Eq. 4: least-squares ``d_phi = c0 d_g + c1``, its ``R^2``, and ``std(d_phi)``.
 
@@ -365,10 +519,14 @@ def linear_fit(
     projected : ProjectedMoments
         Moments of ``d_phi`` at n pixels.
     moments : ActionMoments
-        For ``N_a`` and the gripper sums.
-    s_gg : float or None
-        Centred gripper sum of squares (:func:`gripper_variance`); None when
-        the gripper did not move, which leaves c0, c1 and R^2 undefined (NaN).
+        For ``N_a`` and the gripper sums (when ``sums`` is not given).
+    s_gg : float, (n,) float array or None
+        Centred gripper sum of squares (:func:`gripper_variance`, or
+        :func:`pixel_gripper_variance` per pixel, NaN where undefined); None
+        when the gripper did not move, which leaves c0, c1 and R^2 undefined (NaN).
+    sums : SampleSums, optional
+        Valid-sample count and gripper sums at the n pixels (default: the
+        action's scalars).
 
     Returns
     -------
@@ -376,7 +534,8 @@ def linear_fit(
     r2 : (n,) coefficient of determination in [0, 1], NaN where ``d_phi`` or
     ``d_g`` is constant, flow_std : (n,) population std of ``d_phi`` (m).
     """
-    n = moments.n
+    sums = sums if sums is not None else SampleSums(float(moments.n), moments.sum_g, moments.sum_gg)
+    n = sums.n
     s_ff = projected.sum_ff - projected.sum_f * projected.sum_f / n
     tiny = s_ff <= _ROUND_OFF * projected.sum_ff
     s_ff = np.where(tiny, 0.0, s_ff)
@@ -384,16 +543,19 @@ def linear_fit(
     nan = np.full(s_ff.shape, np.nan)
     if s_gg is None:
         return nan, nan.copy(), nan.copy(), flow_std
-    s_fg = projected.sum_fg - projected.sum_f * (moments.sum_g / n)
+    s_fg = projected.sum_fg - projected.sum_f * (sums.sum_g / n)
     c0 = s_fg / s_gg
-    c1 = (projected.sum_f - c0 * moments.sum_g) / n
+    c1 = (projected.sum_f - c0 * sums.sum_g) / n
     r2 = np.full(s_ff.shape, np.nan)
-    np.divide(s_fg * s_fg, s_gg * s_ff, out=r2, where=~tiny)
+    np.divide(s_fg * s_fg, s_gg * s_ff, out=r2, where=~tiny & np.isfinite(s_gg))
     return c0, c1, np.clip(r2, 0.0, 1.0, out=r2), flow_std
 
 
 def finalize_moments(
-    moments: ActionMoments, action: int, indices: tuple[int, ...] = ()
+    moments: ActionMoments,
+    action: int,
+    indices: tuple[int, ...] = (),
+    min_valid: tuple[float, float] = (3.0, 0.25),
 ) -> ActionResult:
     """Turn an action's moments into its result images (Eq. 1, 3, 4).
 
@@ -402,9 +564,26 @@ def finalize_moments(
     determination) and ``flow_std = 0``; when the gripper did not move
     (one-sample action, zero motion) c0, c1 and R^2 are NaN everywhere.
 
+    Pixels with excluded samples (arm masks) are fitted on their valid samples
+    only; ``mseg_count`` there is ``S_a(p) N_a / N_a(p)`` (the count of the
+    valid samples scaled to the action's ``N_a``, so ``mseg_count > tau_s N_a``
+    is Eq. 1 with the pixel's valid count ``N_a(p)``). A pixel invalid in the
+    reference sample, or with fewer than ``max(min_valid[0], min_valid[1] N_a)``
+    valid samples, is undefined: NaN in every image (never masked).
+
+    Parameters
+    ----------
+    moments : ActionMoments
+    action : int
+    indices : tuple of int
+        Image indices of the samples.
+    min_valid : (float, float)
+        ``(min_valid_samples, min_valid_fraction)`` of :class:`SegmentationConfig`.
+
     Returns
     -------
-    ActionResult with (H, W) float32 images.
+    ActionResult with (H, W) float32 images; ``valid_count`` (``N_a(p)``) is
+    set when samples were excluded.
     """
     h, w = moments.shape
     size = h * w
@@ -414,12 +593,23 @@ def finalize_moments(
     c1 = np.full(size, base, np.float32)
     r2 = np.full(size, np.nan, np.float32)
     flow_std = np.zeros(size, np.float32)
+    mseg = moments.mseg_count.astype(np.float32)
+    valid_count = None
     if moments.n > 0:
-        pixels = np.flatnonzero(moments.sum_abs2)
-        psi = principal_flow_direction(moments, pixels)
+        pixel_s_gg: float | np.ndarray | None = s_gg
+        if moments.excluded_count is None:
+            pixels = np.flatnonzero(moments.sum_abs2)
+        else:
+            pixels = np.flatnonzero((moments.sum_abs2 != 0) | (moments.excluded_count != 0))
+        sums = moments.sample_sums(pixels)
+        if moments.excluded_count is not None:
+            pixel_s_gg = pixel_gripper_variance(sums)
+        psi = principal_flow_direction(moments, pixels, sums)
         projected = project_moments(moments, pixels, psi)
-        fit_c0, fit_c1, fit_r2, fit_std = linear_fit(projected, moments, s_gg)
+        fit_c0, fit_c1, fit_r2, fit_std = linear_fit(projected, moments, pixel_s_gg, sums)
         c0[pixels], c1[pixels], r2[pixels], flow_std[pixels] = fit_c0, fit_c1, fit_r2, fit_std
+        if moments.excluded_count is not None or moments.reference_invalid is not None:
+            valid_count = _apply_validity(moments, (c0, c1, r2, flow_std, mseg), min_valid)
     return ActionResult(
         action=int(action),
         n_samples=int(moments.n),
@@ -427,6 +617,31 @@ def finalize_moments(
         c1=c1.reshape(h, w),
         r2=r2.reshape(h, w),
         flow_std=flow_std.reshape(h, w),
-        mseg_count=moments.mseg_count.astype(np.float32).reshape(h, w),
+        mseg_count=mseg.reshape(h, w),
         indices=tuple(int(i) for i in indices),
+        valid_count=None if valid_count is None else valid_count.reshape(h, w),
     )
+
+
+def _apply_validity(
+    moments: ActionMoments, images: tuple[np.ndarray, ...], min_valid: tuple[float, float]
+) -> np.ndarray:
+    """Rescale the MSeg count by ``N_a / N_a(p)`` and set undefined pixels to NaN in ``images``
+    (flat float32: c0, c1, r2, flow_std, mseg_count, modified in place); returns ``N_a(p)``."""
+    n = moments.n
+    valid_count = np.full(moments.mseg_count.shape, np.float32(n), np.float32)
+    undefined = np.zeros(valid_count.shape, bool)
+    if moments.excluded_count is not None:
+        touched = np.flatnonzero(moments.excluded_count)
+        n_p = n - moments.excluded_count[touched]
+        valid_count[touched] = n_p
+        mseg = images[4]
+        mseg[touched] = mseg[touched] * (n / np.maximum(n_p, 1.0))
+        limit = max(float(min_valid[0]), float(min_valid[1]) * n)
+        undefined[touched[n_p < limit]] = True
+    if moments.reference_invalid is not None:
+        undefined |= moments.reference_invalid
+    for image in images:
+        image[undefined] = np.nan
+    valid_count[undefined] = np.nan
+    return valid_count

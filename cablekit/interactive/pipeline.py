@@ -25,6 +25,13 @@ Two ways to feed a :class:`SegmentationSession`:
     action, ~660 MB at 1280 x 720 (use a crop or a smaller image to reduce
     it). With the target known (a), memory is independent of the sequence
     length: the queues hold at most ``queue_size`` frames and flows each.
+
+Arm masks: with ``config.use_arm_masks`` True (or None, "auto", in a session:
+whenever a frame carries ``arm_mask``), stage 1 also dilates the frame's arm
+mask (:func:`~cablekit.interactive.moments.arm_invalid_mask`) and stage 2
+excludes the sample at the covered pixels. :func:`segment_sequence` resolves
+"auto" from the sequence (its first kept frame has an arm mask and the
+metadata does not flag ``poor_arm_masks``).
 """
 
 from __future__ import annotations
@@ -39,7 +46,7 @@ import numpy as np
 
 from cablekit.errors import CablekitError, InputError
 from cablekit.interactive.config import SegmentationConfig
-from cablekit.interactive.moments import ActionAccumulator
+from cablekit.interactive.moments import ActionAccumulator, arm_invalid_mask
 from cablekit.interactive.result import ActionResult, SegmentationResult, StageTimings
 from cablekit.sequence import (
     ActionSamples,
@@ -189,6 +196,18 @@ class _Sample:
 
 
 @dataclass
+class _FlowSample:
+    """A sample after stage 1: its flow, Eq. 3 scale and invalid pixels (or None)."""
+
+    action: int
+    d_g: float
+    flow: np.ndarray
+    scale: object
+    index: int
+    invalid: np.ndarray | None = None
+
+
+@dataclass
 class _OnlineAction:
     """Online bookkeeping of one action before its direction is known."""
 
@@ -215,6 +234,9 @@ class SegmentationSession:
         Eq. 3 depth and focal length.
     config : SegmentationConfig, optional
         Thresholds (defaults: Table II and the beta = 0.4 row of Table III).
+        ``use_arm_masks`` True or None: a frame's ``arm_mask`` (when it has
+        one) excludes the sample where the dilated mask covers a pixel;
+        False ignores arm masks (the paper's formulation).
     target : Frame, optional
         The target image when known first (offline); otherwise call
         :meth:`set_target` when it arrives.
@@ -428,29 +450,36 @@ class SegmentationSession:
         if self.options.threaded:
             self._put(self._flow_queue, sample)
         else:
-            self._correlate(*self._compute_flow(sample))
+            self._correlate(self._compute_flow(sample))
 
-    def _compute_flow(self, sample: _Sample) -> tuple[int, float, np.ndarray, object, int]:
-        """Stage 1: flow from the target to the sample's image and its Eq. 3 scale."""
+    def _compute_flow(self, sample: _Sample) -> _FlowSample:
+        """Stage 1: flow from the target to the sample's image, its Eq. 3 scale and, with arm
+        masks, the pixels where the sample is invalid."""
         t0 = time.perf_counter()
         assert self._target is not None
-        flow = self.flow(self._target.rgb, sample.frame.rgb, index=int(sample.frame.index))
-        scale = self.metric.scale(sample.frame.depth)
+        frame = sample.frame
+        flow = self.flow(self._target.rgb, frame.rgb, index=int(frame.index))
+        scale = self.metric.scale(frame.depth)
+        invalid = None
+        if self.config.use_arm_masks is not False and frame.arm_mask is not None:
+            cfg = self.config
+            invalid = arm_invalid_mask(
+                frame.arm_mask, cfg.arm_margin, flow if cfg.arm_follow_flow else None
+            )
         self.timings.flow += time.perf_counter() - t0
-        return sample.action, sample.d_g, flow, scale, int(sample.frame.index)
+        return _FlowSample(sample.action, sample.d_g, flow, scale, int(frame.index), invalid)
 
-    def _correlate(
-        self, action: int, d_g: float, flow: np.ndarray, scale: object, index: int
-    ) -> None:
+    def _correlate(self, item: _FlowSample) -> None:
         """Stage 2: add one flow to its action's moments (a new action closes the previous)."""
         t0 = time.perf_counter()
         acc = self._accumulator
+        action = item.action
         if acc is None or acc.action != action:
             if action in {r.action for r in self._results}:
                 raise InputError(f"action {action}: its frames must arrive contiguously")
             self._finish_action()
-            acc = self._accumulator = ActionAccumulator(action, flow.shape[:2], self.config)
-        acc.add(flow, d_g, scale, index)  # type: ignore[arg-type]
+            acc = self._accumulator = ActionAccumulator(action, item.flow.shape[:2], self.config)
+        acc.add(item.flow, item.d_g, item.scale, item.index, item.invalid)  # type: ignore[arg-type]
         self.timings.correlation += time.perf_counter() - t0
         self.timings.frames += 1
 
@@ -495,7 +524,7 @@ class SegmentationSession:
             if self._error is not None:
                 continue
             try:
-                self._correlate(*item)
+                self._correlate(item)
             except BaseException as exc:
                 self._error = self._error or exc
 
@@ -562,7 +591,13 @@ def segment_sequence(
 
     Returns
     -------
-    SegmentationResult, one ActionResult per action in order of appearance.
+    SegmentationResult, one ActionResult per action in order of appearance;
+    its ``config`` has ``use_arm_masks`` resolved to True or False.
+
+    Raises
+    ------
+    InputError
+        ``config.use_arm_masks`` is True but the sequence has no arm masks.
     """
     cfg = config if config is not None else SegmentationConfig()
     metric = metric if metric is not None else metric_depth_for(sequence)
@@ -570,17 +605,27 @@ def segment_sequence(
     t0 = time.perf_counter()
     target = sequence.target_frame()
     read = time.perf_counter() - t0
-    session = SegmentationSession(flow, metric, cfg, target=target, plan=plan, options=options)
+    session: SegmentationSession | None = None
     done = 0
     for samples in plan:
         for index in samples.indices.tolist():
             t0 = time.perf_counter()
             frame = sequence[int(index)]
             read += time.perf_counter() - t0
+            if session is None:
+                cfg = cfg.resolve_arm_masks(
+                    frame.arm_mask is not None, sequence.metadata.poor_arm_masks
+                )
+                session = SegmentationSession(
+                    flow, metric, cfg, target=target, plan=plan, options=options
+                )
             session.add_frame(frame)
             done += 1
             if progress is not None:
                 progress(done)
+    if session is None:  # no action sample at all
+        cfg = cfg.resolve_arm_masks(cfg.use_arm_masks is True, sequence.metadata.poor_arm_masks)
+        session = SegmentationSession(flow, metric, cfg, target=target, plan=plan, options=options)
     result = session.result(sequence.name)
     result.timings.read = read
     return result

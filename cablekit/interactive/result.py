@@ -49,9 +49,16 @@ class ActionResult:
     flow_std : (H, W) float32
         Population standard deviation of ``d_phi`` (Eq. 3), metres.
     mseg_count : (H, W) float32
-        ``S_a`` of Eq. 1: samples with ``|phi_ak - phi_a1| > tau_m``.
+        ``S_a`` of Eq. 1: samples with ``|phi_ak - phi_a1| > tau_m``. Where
+        arm masks excluded samples, the valid samples' count scaled by
+        ``N_a / N_a(p)``, so that ``mseg_count > tau_s N_a`` is Eq. 1 with the
+        pixel's valid count (NaN where undefined).
     indices : tuple of int
         Image indices of the samples (may be empty).
+    valid_count : (H, W) float32 or None
+        ``N_a(p)``, the valid samples per pixel (NaN where undefined), when
+        arm masks excluded samples; None otherwise (every pixel has ``N_a``).
+        Not stored in result folders (recomputed from nothing: informative only).
     """
 
     action: int
@@ -62,6 +69,7 @@ class ActionResult:
     flow_std: np.ndarray
     mseg_count: np.ndarray
     indices: tuple[int, ...] = ()
+    valid_count: np.ndarray | None = None
 
     #: Names of the float images, in storage order.
     IMAGES = ("c0", "c1", "r2", "flow_std", "mseg_count")
