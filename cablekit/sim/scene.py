@@ -33,6 +33,7 @@ import numpy as np
 
 from cablekit.camera import Camera
 from cablekit.errors import InputError
+from cablekit.multiview.trajectory import look_at
 from cablekit.sim.cables import (
     CABLE_CONAFFINITY,
     FINGER_CONTYPE,
@@ -205,20 +206,6 @@ class GripperPose:
     opening: float = 0.07
 
 
-def look_at(position: np.ndarray, target: np.ndarray, up: np.ndarray | None = None) -> np.ndarray:
-    """Camera-to-world pose at ``position`` looking at ``target`` (+z forward, y down)."""
-    up = np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, float)
-    forward = np.asarray(target, float) - np.asarray(position, float)
-    forward /= np.linalg.norm(forward)
-    right = np.cross(forward, up)
-    right /= np.linalg.norm(right)
-    down = np.cross(forward, right)
-    pose = np.eye(4)
-    pose[:3, :3] = np.column_stack([right, down, forward])
-    pose[:3, 3] = position
-    return pose
-
-
 def scene_camera(config: SceneConfig, rng: np.random.Generator) -> Camera:
     """The static camera: real intrinsics rescaled, ~``camera_distance`` from the board.
 
@@ -235,7 +222,12 @@ def scene_camera(config: SceneConfig, rng: np.random.Generator) -> Camera:
     K = intrinsics.K.copy()
     K[0, 0] *= config.zoom
     K[1, 1] *= config.zoom
-    return Camera(K, config.width, config.height, world_T_camera=look_at(position, target))
+    return Camera(
+        K,
+        config.width,
+        config.height,
+        world_T_camera=look_at(position, target, up=np.array([0.0, 0.0, 1.0])),
+    )
 
 
 # --- cables -----------------------------------------------------------------------------
