@@ -21,7 +21,6 @@ function (used by ``make demo``).
 from __future__ import annotations
 
 import argparse
-import csv
 import datetime
 import json
 import platform
@@ -36,6 +35,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from cablekit.errors import FormatError, InputError
+from cablekit.io import write_csv
 
 if TYPE_CHECKING:
     from cablekit.interactive.config import SegmentationConfig
@@ -454,19 +454,6 @@ def _panel(dataset, scores, choices, fig_dir: Path, split: str) -> Path:
     return path
 
 
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    if not rows:
-        path.write_text("")
-        return
-    keys: list[str] = []
-    for r in rows:
-        keys += [k for k in r if k not in keys]
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=keys)
-        w.writeheader()
-        w.writerows(rows)
-
-
 def _summary_figures(counts, choices, table4_dicts, fig_dir: Path, options) -> list[Path]:
     from cablekit.evaluate.figures import f_beta_surface, table_iv_bars
 
@@ -632,8 +619,8 @@ def run_evaluation(
     summary_figs = _summary_figures(counts, choices, t4_dicts, fig_dir, options)
 
     # files
-    _write_csv(out_dir / "table_iii.csv", table_iii_csv_rows(t3, options.flow))
-    _write_csv(out_dir / "table_iv.csv", table_iv_csv_rows(t4, options.flow))
+    write_csv(out_dir / "table_iii.csv", table_iii_csv_rows(t3, options.flow))
+    write_csv(out_dir / "table_iv.csv", table_iv_csv_rows(t4, options.flow))
     per_seq = []
     for e in evaluations:
         for (method, beta, combine), c in e.confusions.items():
@@ -650,7 +637,7 @@ def run_evaluation(
                     **{k: v for k, v in m.as_dict().items() if k != "beta"},
                 }
             )
-    _write_csv(out_dir / "per_sequence.csv", per_seq)
+    write_csv(out_dir / "per_sequence.csv", per_seq)
     versions = _versions()
     results = {
         "dataset": str(Path(dataset_dir).resolve()),

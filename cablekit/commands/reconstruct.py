@@ -24,7 +24,6 @@ A folder literally called ``study`` is passed as ``./study``.
 from __future__ import annotations
 
 import argparse
-import csv
 import sys
 import time
 from dataclasses import replace
@@ -35,6 +34,7 @@ import numpy as np
 from cablekit.camera import Camera
 from cablekit.detect.mask import ColorThreshold
 from cablekit.errors import InputError
+from cablekit.io import write_csv
 from cablekit.io.multiview import (
     RESULT_FILE,
     MultiviewCapture,
@@ -530,10 +530,7 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
     }
     with output_folder(args.out, STUDY_MARKER) as tmp:
         (tmp / "study.md").write_text(study_table(rows))
-        with open(tmp / "study.csv", "w", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
+        write_csv(tmp / "study.csv", rows)
         if not args.no_figures:
             plot_study(tmp / "study.png", rows)
             if examples:

@@ -36,6 +36,7 @@ from cablekit.io.images import (
     write_image_rgb,
     write_mask,
 )
+from cablekit.io.tables import write_csv
 
 __all__ = [
     "ACTIONS_FILE",
@@ -62,6 +63,7 @@ __all__ = [
     "read_png_header",
     "read_sequence",
     "write_annotation",
+    "write_csv",
     "write_depth",
     "write_flo",
     "write_image_rgb",

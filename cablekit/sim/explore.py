@@ -75,6 +75,7 @@ from cablekit.io import (
     read_annotation,
     read_mask,
     read_sequence,
+    write_csv,
     write_image_rgb,
     write_mask,
     write_multigrasp,
@@ -1161,16 +1162,6 @@ def multigrasp_picture(root: Path, record: CableExploration, cable, check) -> np
     return np.hstack([left, right])
 
 
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    import csv
-
-    with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
-        if rows:
-            writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
-            writer.writeheader()
-            writer.writerows(rows)
-
-
 def _metrics_dict(m) -> dict:
     return {k: round(float(v), 4) for k, v in m.as_dict().items()}
 
@@ -1209,8 +1200,8 @@ def write_exploration_report(
         registered = [_registered(root, r, c, flow) for r, c in zip(records, cables, strict=True)]
         rows_reg = mg.table_viii(registered, config.beta)
         curve_reg = mg.grasp_curve(registered, config.curve_threshold, config.beta)
-        _write_csv(report_dir / "table_viii_registered.csv", mg.table_viii_csv_rows(rows_reg))
-        _write_csv(report_dir / "fig5_grasps_registered.csv", mg.grasp_curve_csv_rows(curve_reg))
+        write_csv(report_dir / "table_viii_registered.csv", mg.table_viii_csv_rows(rows_reg))
+        write_csv(report_dir / "fig5_grasps_registered.csv", mg.grasp_curve_csv_rows(curve_reg))
     checks = {c.name: c for c in mg.spline_checks(cables, config.min_spline_grasps, config.spline)}
     pictures = []
     for record, cable in zip(records, cables, strict=True):
@@ -1222,9 +1213,9 @@ def write_exploration_report(
     fig = mg.grasp_curve_figure(curve, config.curve_threshold)
     with atomic_path(report_dir / "fig5_grasps.png") as tmp:
         fig.savefig(tmp, format="png")
-    _write_csv(report_dir / "table_vii.csv", mg.table_vii_csv_rows(counts))
-    _write_csv(report_dir / "table_viii.csv", mg.table_viii_csv_rows(rows))
-    _write_csv(report_dir / "fig5_grasps.csv", mg.grasp_curve_csv_rows(curve))
+    write_csv(report_dir / "table_vii.csv", mg.table_vii_csv_rows(counts))
+    write_csv(report_dir / "table_viii.csv", mg.table_viii_csv_rows(rows))
+    write_csv(report_dir / "fig5_grasps.csv", mg.grasp_curve_csv_rows(curve))
     reasons: dict[str, int] = {}
     for r in records:
         for p in r.proposals:
