@@ -177,9 +177,6 @@ def _command_line(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    import matplotlib
-
-    matplotlib.use("Agg")
     methods = _parse_list(args.methods, "methods", str)
     bad = [m for m in methods if m not in ("mseg", "flowstd", "mcor")]
     if bad:

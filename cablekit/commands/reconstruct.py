@@ -34,6 +34,7 @@ import numpy as np
 from cablekit.camera import Camera
 from cablekit.detect.mask import ColorThreshold
 from cablekit.errors import InputError
+from cablekit.evaluate.figures import new_figure
 from cablekit.io import write_csv
 from cablekit.io.multiview import (
     RESULT_FILE,
@@ -253,22 +254,12 @@ def print_summary(report: dict) -> None:
 # --- figures --------------------------------------------------------------------------------
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def plot_shape(path: Path, result: Reconstruction, ground_truth: np.ndarray | None) -> None:
     """Fig. 3: the 3D spline, its XZ and XY projections, the grasp; the ground truth if known."""
-    plt = _pyplot()
     est = result.estimate
     q = est.spline.sample(300) * 1e3
     g = est.grasp
-    fig = plt.figure(figsize=(13, 4.2))
+    fig = new_figure(13, 4.2)
     ax = fig.add_subplot(1, 3, 1, projection="3d")
     ax.plot(q[:, 0], q[:, 1], q[:, 2], "r-", lw=2, label="estimate")
     if ground_truth is not None:
@@ -295,7 +286,6 @@ def plot_shape(path: Path, result: Reconstruction, ground_truth: np.ndarray | No
     fig.suptitle(f"3D cable shape ({est.correspondence}, {len(result.used_views)} views)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def plot_reprojection(
@@ -307,8 +297,8 @@ def plot_reprojection(
     view: int,
 ) -> None:
     """Fig. 5: the 3D splines projected over one view next to its detected 2D curve."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(8, 6.2))
+    fig = new_figure(8, 6.2)
+    ax = fig.subplots()
     ax.imshow(image)
     c = result.models[view].curve.sample(400)
     ax.plot(c[:, 0], c[:, 1], "g-", lw=3, alpha=0.6, label="detected 2D spline")
@@ -322,13 +312,12 @@ def plot_reprojection(
     ax.set_axis_off()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def plot_study(path: Path, rows: list[dict]) -> None:
     """Fig. 6: reprojection and 3D error against the number of views, per trajectory and method."""
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    fig = new_figure(12, 4.5)
+    axes = fig.subplots(1, 2)
     colors = {"linear": "tab:blue", "circular": "tab:orange"}
     marks = {"epipolar": "o-", "same_parameter": "s--"}
     for traj in sorted({r["trajectory"] for r in rows}):
@@ -359,7 +348,6 @@ def plot_study(path: Path, rows: list[dict]) -> None:
     fig.suptitle("Effect of trajectory and number of views (simulated racks, 640x480)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 # --- study ----------------------------------------------------------------------------------

@@ -12,11 +12,12 @@ import numpy as np
 from cablekit.errors import InputError
 
 
-def _new_figure(width: float, height: float):
+def new_figure(width: float, height: float, dpi: int = 100):
+    """A matplotlib Figure of ``width x height`` inches with the Agg canvas (no pyplot)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(width, height), dpi=100)
+    fig = Figure(figsize=(width, height), dpi=dpi)
     FigureCanvasAgg(fig)
     return fig
 
@@ -124,7 +125,7 @@ def sequence_panel(
         grasp_uv = (grasp_uv[0] - cols.start, grasp_uv[1] - rows.start)
     h, w = ground_truth.shape
     n = 2 + len(votes)
-    fig = _new_figure(3.2 * n, 3.2 * h / w + 0.7)
+    fig = new_figure(3.2 * n, 3.2 * h / w + 0.7)
     axes = fig.subplots(1, n)
     max_votes = max([int(np.max(v, initial=0)) for v in votes.values()] + [2])
     panels = [
@@ -164,7 +165,7 @@ def f_beta_surface(
     chosen : dict beta -> (c0_min, R2_min)
     title : str
     """
-    fig = _new_figure(5.5, 4.2)
+    fig = new_figure(5.5, 4.2)
     ax = fig.subplots()
     im = ax.imshow(
         mean_f.T,
@@ -202,7 +203,7 @@ def table_iv_bars(rows: list[dict], beta: float, title: str):
     title : str
     """
     chosen = [r for r in rows if r["beta"] == beta and r["combine"] == "union"]
-    fig = _new_figure(6.0, 3.4)
+    fig = new_figure(6.0, 3.4)
     ax = fig.subplots()
     keys = ("recall", "precision", "f_beta", "iou")
     width = 0.8 / max(len(chosen), 1)

@@ -419,9 +419,9 @@ def grasp_curve_figure(points: Sequence[GraspCurvePoint], threshold: int = 2):
     Returns a :class:`matplotlib.figure.Figure` (Agg canvas attached); the
     paper's all-grasps values at threshold 2 are drawn as dotted lines.
     """
-    from cablekit.evaluate.figures import _new_figure
+    from cablekit.evaluate.figures import new_figure
 
-    fig = _new_figure(5.0, 3.4)
+    fig = new_figure(5.0, 3.4)
     ax = fig.add_subplot(1, 1, 1)
     g = [p.grasps for p in points]
     beta = points[0].carried.beta if points else 0.4
