@@ -12,6 +12,13 @@
 2. Whole pipeline (DIS flow + correlation) on synthetic cable sequences at
    640 x 480 and 1280 x 720: frames/s of each stage alone and of the pipeline
    run sequentially and with the two stages in two threads (two cores).
+3. The pipeline at the paper's ROI, as ``cablekit segment`` runs it: 1280 x 720
+   images, flow on the simulated task board's crop scaled 1.5x, photometric
+   check on, against DESIGN.md's target of >= 15 frames/s on two cores.
+
+The correlation stage is also timed with the photometric consistency check
+(:mod:`cablekit.interactive.photometric`), where the moving samples pass and
+where they all fail.
 
 Run: ``.venv/bin/python benchmarks/bench_mcor.py [--quick]``.
 """
@@ -32,8 +39,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from mcor_oracle import OracleAccumulator, OriginalOnlineMCor
 
-from cablekit.flow import make_flow_estimator
+from cablekit.flow import CroppedFlow, make_flow_estimator
 from cablekit.interactive import (
+    PHOTOMETRIC_MAX,
     ActionAccumulator,
     MetricDepth,
     SegmentationConfig,
@@ -41,7 +49,7 @@ from cablekit.interactive import (
     segment_sequence,
 )
 from cablekit.interactive.moments import arm_invalid_mask
-from cablekit.sequence import in_memory_sequence
+from cablekit.sequence import ImageCrop, in_memory_sequence
 
 F, Z = 644.86, 1.0  # CMCor focal length (px) and gripper depth (m)
 
@@ -77,17 +85,29 @@ def arm_masks(n: int, d_g: np.ndarray, shape=(720, 1280), cover=0.08) -> list[np
     return out
 
 
+def photometric_targets(shape=(720, 1280)) -> dict[str, np.ndarray]:
+    """Target images for the photometric check (image k = the target): a smooth ramp, where
+    the moving samples pass, and random texture, where they all fail (worst case)."""
+    h, w = shape
+    ramp = np.broadcast_to((np.arange(w) // 5 % 256).astype(np.uint8)[None, :, None], (h, w, 3))
+    noise = np.random.default_rng(1).integers(0, 256, (h, w, 3), np.uint8)
+    return {"smooth image, samples pass": np.ascontiguousarray(ramp), "texture, all fail": noise}
+
+
 def time_accumulator(
-    make, flows, d_g, frames: int, invalid: list[np.ndarray] | None = None
+    make, flows, d_g, frames: int, per_frame: dict[str, list] | None = None
 ) -> tuple[float, float, float, float]:
-    """(median ms/frame, mean ms/frame, finish ms, peak MiB) over the first ``frames`` frames."""
+    """(median ms/frame, mean ms/frame, finish ms, peak MiB) over the first ``frames`` frames.
+
+    ``per_frame``: keyword arguments of ``add`` with one value per frame (``invalid``, ``image``).
+    """
     tracemalloc.start()
     acc = make()
-    extra = {} if invalid is None else {"invalid": invalid[0]}
-    acc.add(flows[0], d_g[0], Z / F, **extra)
+    per_frame = per_frame or {}
+    acc.add(flows[0], d_g[0], Z / F, **{k: v[0] for k, v in per_frame.items()})
     times = []
     for k in range(1, frames):
-        extra = {} if invalid is None else {"invalid": invalid[k]}
+        extra = {name: values[k] for name, values in per_frame.items()}
         t0 = time.perf_counter()
         acc.add(flows[k], d_g[k], Z / F, **extra)
         times.append(time.perf_counter() - t0)
@@ -123,7 +143,7 @@ def bench_correlation(quick: bool) -> None:
     invalid = arm_masks(n, d_g, shape)
     arm_cfg = SegmentationConfig(use_arm_masks=True)
     med, mean, finish, peak = time_accumulator(
-        lambda: ActionAccumulator(0, shape, arm_cfg), flows, d_g, n, invalid
+        lambda: ActionAccumulator(0, shape, arm_cfg), flows, d_g, n, {"invalid": invalid}
     )
     print(f"{'cablekit + arm masks':26s} {med:8.2f} ms/frame (mean {mean:7.2f}), finish {finish:7.1f} ms, "
           f"peak {peak:7.1f} MiB ({n - 1} frames; arm {100 * invalid[1].mean():.1f}% of the image "
@@ -136,6 +156,14 @@ def bench_correlation(quick: bool) -> None:
     dilate_ms = 1e3 * (time.perf_counter() - t0) / 20
     print(f"  arm masks / without: {med / ours:5.2f}x; dilating one arm mask (flow stage): "
           f"{dilate_ms:.2f} ms")  # fmt: skip
+    photometric = SegmentationConfig(photometric_max=PHOTOMETRIC_MAX)
+    for label, target in photometric_targets(shape).items():
+        images = {"image": [target] * n}
+        med_p, mean_p, finish_p, peak_p = time_accumulator(
+            lambda t=target: ActionAccumulator(0, shape, photometric, t), flows, d_g, n, images
+        )
+        print(f"{'cablekit + photometric':26s} {med_p:8.2f} ms/frame (mean {mean_p:7.2f}), finish "
+              f"{finish_p:7.1f} ms, peak {peak_p:7.1f} MiB ({label}; {med_p / ours:4.2f}x)")  # fmt: skip
     cov = np.tile(np.array([[2.0, 0.5], [0.5, 1.0]]), (*shape, 1, 1))
     t0 = time.perf_counter()
     np.linalg.eigh(cov)
@@ -160,6 +188,44 @@ def pipeline_sequence(size: tuple[int, int]):
     return in_memory_sequence(f"synthetic_{w}x{h}", frames, metadata), spec
 
 
+def short_sequence(sequence, quick: bool):
+    """The first 40 frames and the target with ``quick``, else the whole sequence."""
+    if not quick:
+        return sequence
+    frames = [sequence[i] for i in [*range(0, 40), len(sequence) - 1]]
+    for i, f in enumerate(frames):
+        f.index = i
+    return in_memory_sequence(sequence.name, frames, sequence.metadata)
+
+
+def time_pipeline(sequence, flow, metric, config, label: str) -> float:
+    """Run the pipeline sequentially and in two threads; print both; return two-thread frames/s."""
+    cpu0 = time.process_time()
+    seq_run = segment_sequence(
+        sequence, flow, config, metric, options=SessionOptions(threaded=False)
+    )
+    cpu1 = time.process_time()
+    par_run = segment_sequence(
+        sequence, flow, config, metric, options=SessionOptions(threaded=True)
+    )
+    cpu2 = time.process_time()
+    s, p = seq_run.timings, par_run.timings
+    n = s.frames
+    flow_ms, corr_ms = 1e3 * s.flow / n, 1e3 * s.correlation / n
+    seq_ms, par_ms = 1e3 * s.wall / n, 1e3 * p.wall / n
+    hidden = (seq_ms - par_ms) / max(min(flow_ms, corr_ms), 1e-9)
+    print(f"{label}, {n} frames:")
+    print(f"   stages alone: flow {flow_ms:6.1f} ms, correlation {corr_ms:5.2f} ms per frame "
+          f"(slower stage {1e3 / max(flow_ms, corr_ms):5.1f} frames/s, "
+          f"sum {1e3 / (flow_ms + corr_ms):5.1f} frames/s)")  # fmt: skip
+    print(f"   sequential {seq_ms:6.1f} ms = {1e3 / seq_ms:5.1f} frames/s; two threads "
+          f"{par_ms:6.1f} ms = {1e3 / par_ms:5.1f} frames/s; share of the faster stage "
+          f"hidden by the overlap: {100 * hidden:4.0f}%")  # fmt: skip
+    print(f"   cores busy on average (process CPU time / wall): sequential "
+          f"{(cpu1 - cpu0) / s.wall:4.2f}, two threads {(cpu2 - cpu1) / p.wall:4.2f}")  # fmt: skip
+    return 1e3 / par_ms
+
+
 def bench_pipeline(quick: bool) -> None:
     print("\n== whole pipeline: flow (DIS ultrafast, 1 OpenCV thread) || correlation, two threads")
     cv2.setNumThreads(1)
@@ -170,37 +236,48 @@ def bench_pipeline(quick: bool) -> None:
     }
     for size in [(640, 480), (1280, 720)]:
         sequence, spec = pipeline_sequence(size)
-        if quick:
-            frames = [sequence[i] for i in [*range(0, 40), len(sequence) - 1]]
-            for i, f in enumerate(frames):
-                f.index = i
-            sequence = in_memory_sequence(sequence.name, frames, sequence.metadata)
+        sequence = short_sequence(sequence, quick)
         metric = MetricDepth(spec.focal, spec.depth)
         for label, options in flows.items():
             flow = make_flow_estimator("dis", **options)
-            cpu0 = time.process_time()
-            seq_run = segment_sequence(
-                sequence, flow, None, metric, options=SessionOptions(threaded=False)
-            )
-            cpu1 = time.process_time()
-            par_run = segment_sequence(
-                sequence, flow, None, metric, options=SessionOptions(threaded=True)
-            )
-            cpu2 = time.process_time()
-            s, p = seq_run.timings, par_run.timings
-            n = s.frames
-            flow_ms, corr_ms = 1e3 * s.flow / n, 1e3 * s.correlation / n
-            seq_ms, par_ms = 1e3 * s.wall / n, 1e3 * p.wall / n
-            hidden = (seq_ms - par_ms) / max(min(flow_ms, corr_ms), 1e-9)
-            print(f"{size[0]}x{size[1]}, {label}, {n} frames:")
-            print(f"   stages alone: flow {flow_ms:6.1f} ms, correlation {corr_ms:5.2f} ms per frame "
-                  f"(slower stage {1e3 / max(flow_ms, corr_ms):5.1f} frames/s, "
-                  f"sum {1e3 / (flow_ms + corr_ms):5.1f} frames/s)")  # fmt: skip
-            print(f"   sequential {seq_ms:6.1f} ms = {1e3 / seq_ms:5.1f} frames/s; two threads "
-                  f"{par_ms:6.1f} ms = {1e3 / par_ms:5.1f} frames/s; share of the faster stage "
-                  f"hidden by the overlap: {100 * hidden:4.0f}%")  # fmt: skip
-            print(f"   cores busy on average (process CPU time / wall): sequential "
-                  f"{(cpu1 - cpu0) / s.wall:4.2f}, two threads {(cpu2 - cpu1) / p.wall:4.2f}")  # fmt: skip
+            time_pipeline(sequence, flow, metric, None, f"{size[0]}x{size[1]}, {label}")
+
+
+def board_roi(width: int = 1280, height: int = 720, scale: float = 1.5) -> ImageCrop:
+    """The simulated task board's crop (``cablekit simulate``'s camera, seed 0), scaled 1.5x."""
+    from cablekit.sim.scene import SceneConfig, board_crop, scene_camera
+
+    camera = scene_camera(SceneConfig(width=width, height=height), np.random.default_rng(0))
+    x, y, w, h = board_crop(camera)
+    return ImageCrop((x, y), (w, h), scale)
+
+
+def bench_roi_pipeline(quick: bool) -> None:
+    """DESIGN.md's target: >= 15 frames/s at the paper's ROI (task board crop, scaled 1.5x)
+    on two cores, run as ``cablekit segment`` runs it (photometric check on)."""
+    roi = board_roi()
+    sw, sh = round(roi.size[0] * roi.scale_factor), round(roi.size[1] * roi.scale_factor)
+    print(f"\n== pipeline at the paper's ROI: 1280x720 images, board crop {roi.size[0]}x"
+          f"{roi.size[1]} at {roi.origin} scaled {roi.scale_factor:g}x = {sw}x{sh} px of flow; "
+          f"photometric check {PHOTOMETRIC_MAX:g}; two threads")  # fmt: skip
+    sys.setswitchinterval(0.0005)
+    sequence, spec = pipeline_sequence((1280, 720))
+    sequence = short_sequence(sequence, quick)
+    metric = MetricDepth(spec.focal, spec.depth)
+    config = SegmentationConfig.from_beta(0.4, photometric_max=PHOTOMETRIC_MAX)
+    flows = {
+        "DIS default, OpenCV threads 2": {"threads": 2},
+        "DIS default, OpenCV threads 1": {"threads": 1},
+        "DIS default with patch stride 6, OpenCV threads 2": {"threads": 2, "patch_stride": 6},
+    }
+    rates = {}
+    for label, options in flows.items():
+        flow = CroppedFlow(make_flow_estimator("dis", **options), roi)
+        rates[label] = time_pipeline(sequence, flow, metric, config, f"ROI, {label}")
+    best = max(rates, key=rates.get)
+    print(f"target >= 15 frames/s at the ROI: {'met' if rates[best] >= 15 else 'NOT met'} "
+          f"({rates[best]:.1f} frames/s, {best}); the default flow (cablekit segment, OpenCV's "
+          f"threads): {rates['DIS default, OpenCV threads 2']:.1f} frames/s")  # fmt: skip
 
 
 class WaitingFlow:
@@ -222,11 +299,7 @@ def bench_gpu_like_pipeline(quick: bool) -> None:
     sys.setswitchinterval(0.0005)
     flows, _ = correlation_frames(8)
     sequence, spec = pipeline_sequence((1280, 720))
-    if quick:
-        frames = [sequence[i] for i in [*range(0, 40), len(sequence) - 1]]
-        for i, f in enumerate(frames):
-            f.index = i
-        sequence = in_memory_sequence(sequence.name, frames, sequence.metadata)
+    sequence = short_sequence(sequence, quick)
     flow = WaitingFlow(flows, 0.020)
     metric = MetricDepth(spec.focal, spec.depth)
     runs = {}
@@ -255,6 +328,7 @@ def main() -> None:
     if not args.skip_pipeline:
         bench_gpu_like_pipeline(args.quick)
         bench_pipeline(args.quick)
+        bench_roi_pipeline(args.quick)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ from synthetic import write_synthetic_sequence
 
 from cablekit.cli import main
 from cablekit.errors import FormatError
-from cablekit.interactive import SegmentationConfig, intersection, union
+from cablekit.interactive import PHOTOMETRIC_MAX, SegmentationConfig, intersection, union
 from cablekit.io import read_image_rgb, read_mask
 from cablekit.io.results import (
     RESULT_FILE,
@@ -44,16 +44,43 @@ def test_segment_mcor_is_precise_mseg_is_not(sequence, dis_result, capsys):
     assert len(result.actions) == 2 and result.flow == "dis"
     mcor = result.votes("mcor")
     mseg = result.votes("mseg")
-    # MCor: the intersection is precise; the union nearly so (DIS bleeds into the background
-    # that the cable sweeps over during the perpendicular action).
-    assert precision(intersection(mcor, 2), moved) >= 0.9
-    assert precision(union(mcor), moved) >= 0.85
-    assert (union(mcor) & moved).sum() >= 0.8 * moved.sum()
+    assert result.config.photometric_max == PHOTOMETRIC_MAX  # the command's default
+    assert precision(union(mcor), moved) >= 0.9
+    assert precision(intersection(mcor, 2), moved) >= 0.95
+    assert (union(mcor) & moved).sum() >= 0.95 * moved.sum()
     assert (union(mcor) & perturbed).sum() <= 0.01 * perturbed.sum()
     # MSeg also segments the perturbed cable: much lower precision.
     assert (union(mseg) & perturbed).sum() >= 0.5 * perturbed.sum()
     assert precision(union(mseg), moved) <= 0.6
     assert precision(union(mseg), moved) < precision(union(mcor), moved) - 0.25
+
+
+def test_photometric_check_removes_the_swept_background(sequence, dis_result, tmp_path):
+    """Without the check (the paper's formulation) DIS copies the cable's motion into the
+    background it sweeps over during the perpendicular action: the union loses precision."""
+    out = tmp_path / "paper"
+    assert main(["segment", str(sequence.path), "--out", str(out), "--photometric-max", "off"]) == 0
+    paper = read_segmentation_result(out)
+    assert paper.config.photometric_max is None
+    assert json.loads((out / RESULT_FILE).read_text())["parameters"]["photometric_max"] is None
+    checked = read_segmentation_result(dis_result)
+    moved = sequence.moved
+    p_paper = precision(union(paper.votes("mcor")), moved)
+    p_checked = precision(union(checked.votes("mcor")), moved)
+    assert 0.8 < p_paper < p_checked - 0.02
+    assert precision(intersection(paper.votes("mcor"), 2), moved) >= 0.9
+    swept = union(paper.votes("mcor")) & ~union(checked.votes("mcor"))
+    assert (swept & moved).sum() <= 0.2 * swept.sum()  # what the check removed is background
+
+
+def test_photometric_max_flag_rejects_bad_values(sequence, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(
+            ["segment", str(sequence.path), "--out", str(tmp_path / "x"), "--photometric-max", "-3"]
+        )
+    assert exc.value.code == 2
+    assert "expected a non-negative number or 'off', got '-3'" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
 
 
 def test_segment_with_oracle_flow_is_exact(sequence, tmp_path):
@@ -70,7 +97,7 @@ def test_segment_with_oracle_flow_is_exact(sequence, tmp_path):
 def test_result_folder_contents(sequence, dis_result):
     doc = read_result_json(dis_result)
     assert doc["format"] == "cablekit-segmentation" and doc["method"] == "mcor"
-    assert doc["parameters"] == SegmentationConfig().to_dict()
+    assert doc["parameters"] == SegmentationConfig(photometric_max=PHOTOMETRIC_MAX).to_dict()
     assert doc["image_size"] == [256, 192] and doc["target_index"] == sequence.n_frames - 1
     assert doc["timings"]["frames"] == sum(a["n_samples"] for a in doc["actions"])
     assert doc["timings"]["frames_per_second"] > 0

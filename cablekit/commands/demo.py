@@ -33,7 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Simulate a small benchmark, evaluate MSeg/MCor on it, explore one cable with "
         "several grasps, and reconstruct a cable in 3D from a wrist camera.",
     )
-    p.add_argument("--out", type=Path, default=Path("demo_out"), help="output folder (default demo_out)")
+    p.add_argument(
+        "--out", type=Path, default=Path("demo_out"), help="output folder (default demo_out)"
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of every simulated scene (default 0)")
     p.add_argument("--jobs", type=int, default=2, help="parallel processes (default 2)")
     p.add_argument(
@@ -76,7 +78,9 @@ def run(args: argparse.Namespace) -> int:
     commands = demo_commands(args.out, args.seed, args.jobs)
     unknown = [s for s in steps if s not in commands]
     if unknown or not steps:
-        raise CablekitError(f"--steps: expected a subset of {','.join(commands)}, got {args.steps!r}")
+        raise CablekitError(
+            f"--steps: expected a subset of {','.join(commands)}, got {args.steps!r}"
+        )
     start = time.perf_counter()
     for step in steps:
         for line in commands[step]:

@@ -2,9 +2,10 @@
 
 1. Segments (MSeg, MCor and the no-gripper ablation in one pass) every annotated
    sequence that has no cached result yet, under
-   ``DIR/segmentation/<flow>-<depth>[-arm|-armauto]/<sequence>/`` (resumable;
-   ``--jobs N`` processes; ``--arm-masks on|auto`` excludes arm-covered samples,
-   see :class:`~cablekit.interactive.SegmentationConfig`; the default ``off`` is
+   ``DIR/segmentation/<flow>-<depth>[-arm|-armauto][-pcV]/<sequence>/`` (resumable;
+   ``--jobs N`` processes; ``--arm-masks on|auto`` excludes arm-covered samples
+   and ``--photometric-max V`` photometrically inconsistent ones, see
+   :class:`~cablekit.interactive.SegmentationConfig`; the defaults, off, are
    the paper's formulation);
 2. searches the thresholds on the validation split (Table III);
 3. evaluates the test split with the thresholds of every beta, union and
@@ -70,6 +71,9 @@ class EvaluationOptions:
         dilated arm mask covers a pixel; every sequence needs arm masks) or "auto"
         (on for sequences with arm masks and without ``poor_arm_masks``). Part of
         the cache key.
+    photometric_max : float or None
+        Photometric consistency check (``SegmentationConfig.photometric_max``);
+        None (default) is off, the paper's formulation. Part of the cache key.
     panels : int or None
         Fig. 4-style panels to draw (validation then test sequences); None: all.
     progress : bool
@@ -84,6 +88,7 @@ class EvaluationOptions:
     betas: tuple[float, ...] = (1.0, 0.5, 0.4, 0.3)
     depth: str = "gripper"
     arm_masks: str = "off"
+    photometric_max: float | None = None
     panels: int | None = None
     progress: bool = True
     command: str = ""
@@ -147,6 +152,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(when a sequence has arm masks and poor_arm_masks is not set)",
     )
     p.add_argument(
+        "--photometric-max",
+        type=float,
+        default=None,
+        metavar="V",
+        help="exclude moving samples whose flow-matched colour differs by more than V (0-255) "
+        "from the target's (default off, the paper's formulation; cablekit segment has it on)",
+    )
+    p.add_argument(
         "--panels",
         type=int,
         default=None,
@@ -171,6 +184,8 @@ def _command_line(args: argparse.Namespace) -> str:
     parts = ["cablekit", "evaluate", str(args.dataset_dir), "--out", str(args.out)]
     parts += ["--flow", args.flow, "--jobs", str(args.jobs), "--methods", args.methods]
     parts += ["--betas", args.betas, "--depth", args.depth, "--arm-masks", args.arm_masks]
+    if args.photometric_max is not None:
+        parts += ["--photometric-max", f"{args.photometric_max:g}"]
     if args.panels is not None:
         parts += ["--panels", str(args.panels)]
     return " ".join(shlex.quote(p) for p in parts)
@@ -186,6 +201,10 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--betas: expected positive numbers")
     if args.jobs < 1:
         raise InputError(f"--jobs: expected at least 1, got {args.jobs}")
+    if args.photometric_max is not None and not args.photometric_max >= 0:
+        raise InputError(
+            f"--photometric-max: expected a non-negative number, got {args.photometric_max}"
+        )
     options = EvaluationOptions(
         flow=args.flow,
         jobs=args.jobs,
@@ -193,6 +212,7 @@ def run(args: argparse.Namespace) -> int:
         betas=betas,
         depth=args.depth,
         arm_masks=args.arm_masks,
+        photometric_max=args.photometric_max,
         panels=args.panels,
         progress=not args.quiet,
         command=_command_line(args),
@@ -206,22 +226,43 @@ def run(args: argparse.Namespace) -> int:
 # --- segmentation cache -----------------------------------------------------------------------
 
 
-def cache_dir(out_dir: Path, flow: str, depth: str, sequence: str, arm_masks: str = "off") -> Path:
+def cache_dir(
+    out_dir: Path,
+    flow: str,
+    depth: str,
+    sequence: str,
+    arm_masks: str = "off",
+    photometric_max: float | None = None,
+) -> Path:
     """Folder of the cached segmentation result of one sequence:
-    ``segmentation/<flow>-<depth>[-arm|-armauto]/<sequence>`` (``arm_masks`` off / on / auto)."""
+    ``segmentation/<flow>-<depth>[-arm|-armauto][-pcV]/<sequence>`` (``arm_masks``
+    off / on / auto; ``V`` the photometric threshold when the check is on)."""
     if arm_masks not in _ARM_MASK_SUFFIX:
         raise InputError(
             f"arm masks: expected one of {', '.join(ARM_MASK_CHOICES)}, got {arm_masks!r}"
         )
     name = f"{flow}-{depth}{_ARM_MASK_SUFFIX[arm_masks]}"
+    if photometric_max is not None:
+        name += f"-pc{photometric_max:g}"
     return Path(out_dir) / "segmentation" / name / sequence
 
 
-def evaluation_config(arm_masks: str = "off") -> SegmentationConfig:
-    """The accumulation config of the evaluation (Table II; ``use_arm_masks`` of ``arm_masks``)."""
+def _options_cache_dir(out_dir: Path, options: EvaluationOptions, sequence: str) -> Path:
+    return cache_dir(
+        out_dir, options.flow, options.depth, sequence, options.arm_masks, options.photometric_max
+    )
+
+
+def evaluation_config(
+    arm_masks: str = "off", photometric_max: float | None = None
+) -> SegmentationConfig:
+    """The accumulation config of the evaluation (Table II; ``use_arm_masks`` of
+    ``arm_masks``; the photometric check off unless ``photometric_max`` is given)."""
     from cablekit.interactive.config import SegmentationConfig
 
-    return SegmentationConfig(use_arm_masks=_ARM_MASK_VALUES[arm_masks])
+    return SegmentationConfig(
+        use_arm_masks=_ARM_MASK_VALUES[arm_masks], photometric_max=photometric_max
+    )
 
 
 def _cache_is_current(path: Path, options: EvaluationOptions) -> bool:
@@ -236,8 +277,10 @@ def _cache_is_current(path: Path, options: EvaluationOptions) -> bool:
         doc = read_result_json(path)
     except FormatError:
         return False
-    wanted = evaluation_config(options.arm_masks)
+    wanted = evaluation_config(options.arm_masks, options.photometric_max)
     params = doc.get("parameters") or {}
+    if params.get("photometric_max") != wanted.photometric_max:
+        return False
     keys = ["tau_n", "tau_m", "delta_g"]
     used = params.get("use_arm_masks") or False  # results written before arm masks: False
     if wanted.use_arm_masks is not None and bool(used) != wanted.use_arm_masks:
@@ -286,6 +329,7 @@ class SegmentJob:
     flow: str
     depth: str
     arm_masks: str = "off"
+    photometric_max: float | None = None
 
 
 def _segment_job(job: SegmentJob, progress=None) -> str:
@@ -296,7 +340,7 @@ def _segment_job(job: SegmentJob, progress=None) -> str:
     sequence = read_sequence(job.sequence_dir)
     flow = make_flow(job.flow, sequence, job.sequence_dir)
     metric = metric_depth_for(sequence, job.depth)
-    config = evaluation_config(job.arm_masks)
+    config = evaluation_config(job.arm_masks, job.photometric_max)
     try:
         result = segment_sequence(sequence, flow, config, metric=metric, progress=progress)
     except InputError as exc:
@@ -319,10 +363,11 @@ def segment_missing(dataset, names: list[str], out_dir: Path, options: Evaluatio
     jobs = [
         SegmentJob(
             dataset.sequence_dir(n),
-            cache_dir(out_dir, options.flow, options.depth, n, options.arm_masks),
+            _options_cache_dir(out_dir, options, n),
             options.flow,
             options.depth,
             options.arm_masks,
+            options.photometric_max,
         )
         for n in names
     ]
@@ -373,7 +418,7 @@ def segment_missing(dataset, names: list[str], out_dir: Path, options: Evaluatio
 def _load_scores(dataset, name: str, out_dir: Path, options: EvaluationOptions):
     from cablekit.evaluate.scores import scores_from_result
 
-    path = cache_dir(out_dir, options.flow, options.depth, name, options.arm_masks)
+    path = _options_cache_dir(out_dir, options, name)
     result = read_cached_result(path)
     annotation = dataset.annotation(name)
     if annotation is None:

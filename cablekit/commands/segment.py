@@ -11,6 +11,11 @@ covers (its arm mask dilated by ``--arm-margin`` pixels) when the sequence has
 arm masks and its metadata does not flag ``poor_arm_masks``; ``on`` forces it
 (an error without masks), ``off`` is the paper's formulation. The resolved
 choice is stored in ``result.json`` (``parameters.use_arm_masks``).
+
+``--photometric-max V`` (default :data:`~cablekit.interactive.config.PHOTOMETRIC_MAX`)
+excludes moving samples whose flow-matched colour in image k differs by more
+than V from the target's (occlusions: background the moved cable sweeps over;
+see :mod:`cablekit.interactive.photometric`); ``off`` is the paper's formulation.
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from cablekit.commands.common import add_flow_arguments, flow_estimator_from_arg
 from cablekit.interactive import (
     DEPTH_MODES,
     METHODS,
+    PHOTOMETRIC_MAX,
     TABLE_III,
     SegmentationConfig,
     SessionOptions,
@@ -83,9 +89,31 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="dilation of the arm masks, pixels (4)",
     )
     p.add_argument(
+        "--photometric-max",
+        type=_photometric_max,
+        default=PHOTOMETRIC_MAX,
+        metavar="V|off",
+        help="exclude moving samples whose flow-matched colour differs by more than V (RGB, "
+        f"0-255) from the target's: occlusions (default {PHOTOMETRIC_MAX:g}; off: the paper's "
+        "formulation)",
+    )
+    p.add_argument(
         "--sequential", action="store_true", help="run flow and correlation in one thread"
     )
     p.set_defaults(func=run)
+
+
+def _photometric_max(text: str) -> float | None:
+    """``--photometric-max``: a non-negative number or ``off`` (None)."""
+    if text.strip().lower() == "off":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a non-negative number or 'off', got {text!r}")
+    return value
 
 
 #: ``--arm-masks`` values and the ``use_arm_masks`` they give (None = auto).
@@ -96,7 +124,9 @@ ARM_MASK_VALUES = {"auto": None, "on": True, "off": False}
 def config_from_args(args: argparse.Namespace) -> SegmentationConfig:
     """The thresholds: the ``--beta`` row of Table III, then any explicit flag."""
     base = SegmentationConfig.from_beta(
-        args.beta, use_arm_masks=ARM_MASK_VALUES[getattr(args, "arm_masks", "auto")]
+        args.beta,
+        use_arm_masks=ARM_MASK_VALUES[getattr(args, "arm_masks", "auto")],
+        photometric_max=getattr(args, "photometric_max", PHOTOMETRIC_MAX),
     )
     return base.with_thresholds(
         arm_margin=getattr(args, "arm_margin", None),
@@ -159,9 +189,11 @@ def run(args: argparse.Namespace) -> int:
         f"action {a.action}: {int(m.sum())} px"
         for a, m in zip(result.actions, result.masks(args.method), strict=True)
     )
+    photometric = "off" if config.photometric_max is None else f"{config.photometric_max:g}"
     print(
         f"segmented {sequence.name} ({args.method}, {result.flow} flow, arm masks "
-        f"{'on' if getattr(result.config, 'use_arm_masks', False) else 'off'}, {timings.frames} frames, "
+        f"{'on' if getattr(result.config, 'use_arm_masks', False) else 'off'}, photometric check "
+        f"{photometric}, {timings.frames} frames, "
         f"{timings.frames_per_second():.1f} frames/s): {counts or 'no actions'}; "
         f"union {int((votes >= 1).sum())} px -> {args.out}"
     )

@@ -35,6 +35,11 @@ TABLE_III: dict[float, tuple[float, float, float]] = {
 }
 
 
+#: ``photometric_max`` of ``cablekit segment`` (RGB difference, 0-255; chosen on the
+#: simulated validation split, see the README).
+PHOTOMETRIC_MAX: float = 30.0
+
+
 @dataclass(frozen=True)
 class SegmentationConfig:
     """Every threshold of MSeg, MCor and the no-gripper ablation.
@@ -77,6 +82,13 @@ class SegmentationConfig:
         samples are valid (default 3).
     min_valid_fraction : float
         See ``min_valid_samples`` (default 0.25, in [0, 1]).
+    photometric_max : float or None
+        Photometric consistency check (not in the paper; see
+        :mod:`cablekit.interactive.photometric`): a moving sample whose
+        flow-matched colour in image k differs from the target's by more than
+        this (any RGB channel, 0-255) is excluded at that pixel, like an
+        arm-covered one. None (the default: the paper's formulation) turns
+        the check off; ``cablekit segment`` uses :data:`PHOTOMETRIC_MAX`.
     """
 
     delta_g: float = 0.001
@@ -91,6 +103,7 @@ class SegmentationConfig:
     arm_follow_flow: bool = False
     min_valid_samples: float = 3.0
     min_valid_fraction: float = 0.25
+    photometric_max: float | None = None
 
     def __post_init__(self) -> None:
         for name in _FLAGS:
@@ -100,9 +113,9 @@ class SegmentationConfig:
         if self.arm_follow_flow is None:
             raise InputError("arm_follow_flow: expected True or False, got None")
         for f in fields(self):
-            if f.name in _FLAGS:
-                continue
             value = getattr(self, f.name)
+            if f.name in _FLAGS or (f.name in _OPTIONAL and value is None):
+                continue
             if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
                 raise InputError(f"{f.name}: expected a finite non-negative number, got {value!r}")
         if self.tau_s > 1:
@@ -165,9 +178,7 @@ class SegmentationConfig:
         out: dict[str, float | bool | None] = {}
         for f in fields(self):
             value = getattr(self, f.name)
-            out[f.name] = (
-                (None if value is None else bool(value)) if f.name in _FLAGS else float(value)
-            )
+            out[f.name] = _field_value(f.name, value)
         return out
 
     @classmethod
@@ -182,10 +193,19 @@ class SegmentationConfig:
         for k, v in data.items():
             if k not in names:
                 continue
-            values[k] = (None if v is None else bool(v)) if k in _FLAGS else float(v)
+            values[k] = _field_value(k, v)
         values.setdefault("use_arm_masks", False)
         return cls(**values)
 
 
 #: Fields of :class:`SegmentationConfig` that are flags, not numbers.
 _FLAGS = ("use_arm_masks", "arm_follow_flow")
+#: Number fields that may be None (off).
+_OPTIONAL = ("photometric_max",)
+
+
+def _field_value(name: str, value: object) -> float | bool | None:
+    """A field's value as stored in JSON: flags as bool, numbers as float, None kept."""
+    if value is None:
+        return None
+    return bool(value) if name in _FLAGS else float(value)  # type: ignore[arg-type]

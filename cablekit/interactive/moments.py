@@ -42,6 +42,7 @@ import numpy as np
 
 from cablekit.errors import InputError
 from cablekit.interactive.config import SegmentationConfig
+from cablekit.interactive.photometric import photometric_mismatch
 from cablekit.interactive.result import ActionResult
 
 #: Relative size below which a centred sum of squares counts as zero (round-off).
@@ -320,10 +321,17 @@ class ActionAccumulator:
     (2, np.float64(1.0))
     """
 
-    def __init__(self, action: int, shape: tuple[int, int], config: SegmentationConfig) -> None:
+    def __init__(
+        self,
+        action: int,
+        shape: tuple[int, int],
+        config: SegmentationConfig,
+        target: np.ndarray | None = None,
+    ) -> None:
         self.action = int(action)
         self.shape = (int(shape[0]), int(shape[1]))
         self.config = config
+        self.target = target
         self.moments = ActionMoments(self.shape)
         self.reference: np.ndarray | None = None
         self._scratch = _Scratch.for_shape(self.shape)
@@ -336,6 +344,7 @@ class ActionAccumulator:
         metric_scale: float | np.ndarray,
         index: int | None = None,
         invalid: np.ndarray | None = None,
+        image: np.ndarray | None = None,
     ) -> None:
         """Add one sample (Eq. 1-3).
 
@@ -354,6 +363,11 @@ class ActionAccumulator:
             Target pixels where this sample is invalid (e.g. :func:`arm_invalid_mask`);
             it contributes nothing there. On the reference sample they make the
             pixels undefined for the whole action.
+        image : (H, W, 3) array, optional
+            Image k (RGB). With ``config.photometric_max`` and the ``target``
+            given at construction, moving samples that fail
+            :func:`~cablekit.interactive.photometric.photometric_mismatch` are
+            excluded like ``invalid`` ones (not on the reference sample).
         """
         d_g = float(d_g)
         if not np.isfinite(d_g):
@@ -382,6 +396,11 @@ class ActionAccumulator:
                 keep = ~flat_invalid[indices]
                 indices, r = indices[keep], r[keep]
                 self.moments.exclude_pixels(excluded, d_g)
+        if cfg.photometric_max is not None and image is not None and self.target is not None:
+            fails = photometric_mismatch(self.target, image, flow, indices, cfg.photometric_max)
+            if fails.any():
+                self.moments.exclude_pixels(indices[fails], d_g)
+                indices, r = indices[~fails], r[~fails]
         abs2 = r.real * r.real + r.imag * r.imag
         # MSeg count S_a (Eq. 1): frames with |r| > tau_m.
         counted = 1.0 if cfg.tau_m == threshold else abs2 > np.float32(cfg.tau_m) ** 2

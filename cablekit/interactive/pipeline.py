@@ -205,6 +205,7 @@ class _FlowSample:
     scale: object
     index: int
     invalid: np.ndarray | None = None
+    image: np.ndarray | None = None
 
 
 @dataclass
@@ -467,7 +468,8 @@ class SegmentationSession:
                 frame.arm_mask, cfg.arm_margin, flow if cfg.arm_follow_flow else None
             )
         self.timings.flow += time.perf_counter() - t0
-        return _FlowSample(sample.action, sample.d_g, flow, scale, int(frame.index), invalid)
+        image = frame.rgb if self.config.photometric_max is not None else None
+        return _FlowSample(sample.action, sample.d_g, flow, scale, int(frame.index), invalid, image)
 
     def _correlate(self, item: _FlowSample) -> None:
         """Stage 2: add one flow to its action's moments (a new action closes the previous)."""
@@ -478,8 +480,13 @@ class SegmentationSession:
             if action in {r.action for r in self._results}:
                 raise InputError(f"action {action}: its frames must arrive contiguously")
             self._finish_action()
-            acc = self._accumulator = ActionAccumulator(action, item.flow.shape[:2], self.config)
-        acc.add(item.flow, item.d_g, item.scale, item.index, item.invalid)  # type: ignore[arg-type]
+            acc = self._accumulator = ActionAccumulator(
+                action,
+                item.flow.shape[:2],
+                self.config,
+                self._target.rgb,  # type: ignore[union-attr]
+            )
+        acc.add(item.flow, item.d_g, item.scale, item.index, item.invalid, item.image)  # type: ignore[arg-type]
         self.timings.correlation += time.perf_counter() - t0
         self.timings.frames += 1
 

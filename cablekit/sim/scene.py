@@ -230,6 +230,22 @@ def scene_camera(config: SceneConfig, rng: np.random.Generator) -> Camera:
     )
 
 
+def board_crop(camera: Camera) -> tuple[int, int, int, int]:
+    """The task board's bounding box in a camera's image ``(x, y, w, h)`` (px), clipped to it.
+
+    The region of interest that the flow sees (the paper cropped its images to
+    the task board).
+    """
+    hx, hz = BOARD_HALF
+    c = BOARD_CENTER
+    corners = np.array([[c[0] + sx * hx, c[1], c[2] + sz * hz] for sx in (-1, 1) for sz in (-1, 1)])
+    uv, _ = camera.project(corners)
+    x0, y0 = np.floor(np.clip(uv.min(axis=0), 0, None)).astype(int)
+    x1 = int(min(np.ceil(uv[:, 0].max()), camera.width))
+    y1 = int(min(np.ceil(uv[:, 1].max()), camera.height))
+    return int(x0), int(y0), max(1, x1 - int(x0)), max(1, y1 - int(y0))
+
+
 # --- cables -----------------------------------------------------------------------------
 
 
@@ -719,16 +735,7 @@ class TaskBoardScene:
 
     def board_crop(self) -> tuple[int, int, int, int]:
         """The board's bounding box in the image ``(x, y, w, h)``, clipped to the image."""
-        hx, hz = BOARD_HALF
-        c = BOARD_CENTER
-        corners = np.array(
-            [[c[0] + sx * hx, c[1], c[2] + sz * hz] for sx in (-1, 1) for sz in (-1, 1)]
-        )
-        uv, _ = self.camera.project(corners)
-        x0, y0 = np.floor(np.clip(uv.min(axis=0), 0, None)).astype(int)
-        x1 = int(min(np.ceil(uv[:, 0].max()), self.camera.width))
-        y1 = int(min(np.ceil(uv[:, 1].max()), self.camera.height))
-        return int(x0), int(y0), max(1, x1 - int(x0)), max(1, y1 - int(y0))
+        return board_crop(self.camera)
 
     def close(self) -> None:
         """Free the renderer's GL resources."""
