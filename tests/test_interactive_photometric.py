@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 import pytest
 from mcor_oracle import image_oracle
@@ -10,26 +9,32 @@ from test_interactive import SCALE, in_step_flow, triangle_displacement
 
 from cablekit.errors import InputError
 from cablekit.interactive import ActionAccumulator, SegmentationConfig, mcor_mask
-from cablekit.interactive.photometric import photometric_mismatch, sample_bilinear
+from cablekit.interactive.photometric import photometric_mismatch, remap_points
 
 CHECK = SegmentationConfig.from_beta(1.0, photometric_max=30.0)  # c0 > 0.17, R^2 > 0.66
 
 
-def test_sample_bilinear_matches_opencv_remap():
+def bilinear(image: np.ndarray, x: float, y: float) -> np.ndarray:
+    """Clarity-first bilinear interpolation at one point inside the image."""
+    x0, y0 = min(int(x), image.shape[1] - 2), min(int(y), image.shape[0] - 2)
+    fx, fy = x - x0, y - y0
+    im = image.astype(np.float64)
+    top = (1 - fx) * im[y0, x0] + fx * im[y0, x0 + 1]
+    bottom = (1 - fx) * im[y0 + 1, x0] + fx * im[y0 + 1, x0 + 1]
+    return (1 - fy) * top + fy * bottom
+
+
+def test_remap_points_is_bilinear_interpolation():
     rng = np.random.default_rng(0)
     image = rng.integers(0, 256, (9, 11, 3), np.uint8)
-    x = rng.uniform(0, 10, 50)
-    y = rng.uniform(0, 8, 50)
+    x = rng.uniform(0, 10, 3000)
+    y = rng.uniform(0, 8, 3000)  # > one row of 1024 maps
     x[:3], y[:3] = [0.0, 10.0, 10.0], [0.0, 8.0, 3.25]  # on the border, exactly
-    ours = sample_bilinear(image, x, y)
-    ref = cv2.remap(
-        image.astype(np.float32),
-        x.astype(np.float32)[None],
-        y.astype(np.float32)[None],
-        cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_REPLICATE,
-    )[0]
-    np.testing.assert_allclose(ours, ref, atol=0.02)  # OpenCV's 5-bit weights
+    ours = remap_points(image, x, y)
+    expected = np.array([bilinear(image, a, b) for a, b in zip(x, y, strict=True)])
+    assert ours.shape == (3000, 3) and ours.dtype == np.uint8
+    assert np.abs(ours - expected).max() <= 1.0  # rounding to uint8 (and OpenCV weights)
+    assert np.abs(ours - expected).mean() < 0.3
 
 
 def test_mismatch_true_shift_passes_wrong_flow_and_outside_fail():

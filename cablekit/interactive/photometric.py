@@ -20,6 +20,7 @@ not tested: they add nothing to the flow sums, and the reference defines
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from cablekit.errors import InputError
@@ -35,40 +36,36 @@ def _as_rgb(image: np.ndarray, shape: tuple[int, int], name: str) -> np.ndarray:
     return arr
 
 
-def sample_bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Bilinear samples of an image at points inside it.
+#: Width of the rows the sample points are remapped in (OpenCV maps stay well below 32767).
+_REMAP_WIDTH = 1024
+
+
+def remap_points(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Bilinear samples of an image at scattered points (OpenCV ``remap``, 5-bit weights).
 
     Parameters
     ----------
-    image : (H, W, C) array
+    image : (H, W, C) uint8 array
     x, y : (n,) float arrays
-        Column and row coordinates, pixels, with ``0 <= x <= W - 1`` and
-        ``0 <= y <= H - 1``.
+        Column and row coordinates, pixels; points outside take the nearest
+        border pixel.
 
     Returns
     -------
-    (n, C) float32 array.
+    (n, C) uint8 array.
 
     Examples
     --------
-    >>> img = np.arange(12, dtype=np.float32).reshape(3, 4, 1)
-    >>> sample_bilinear(img, np.array([1.5]), np.array([0.5]))
-    array([[3.5]], dtype=float32)
+    >>> img = np.arange(12, dtype=np.uint8).reshape(3, 4, 1).repeat(3, axis=2)
+    >>> remap_points(img, np.array([1.5]), np.array([0.5]))[:, 0]
+    array([4], dtype=uint8)
     """
-    h, w = image.shape[:2]
-    x0 = np.minimum(x.astype(np.int64), w - 2) if w > 1 else np.zeros(len(x), np.int64)
-    y0 = np.minimum(y.astype(np.int64), h - 2) if h > 1 else np.zeros(len(y), np.int64)
-    x1, y1 = np.minimum(x0 + 1, w - 1), np.minimum(y0 + 1, h - 1)
-    fx = (x - x0).astype(np.float32)[:, None]
-    fy = (y - y0).astype(np.float32)[:, None]
-    flat = image.reshape(h * w, -1)
-
-    def at(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        return flat[rows * w + cols].astype(np.float32)
-
-    top = at(y0, x0) * (1 - fx) + at(y0, x1) * fx
-    bottom = at(y1, x0) * (1 - fx) + at(y1, x1) * fx
-    return top * (1 - fy) + bottom * fy
+    n = len(x)
+    pad = -n % _REMAP_WIDTH
+    map_x = np.pad(x.astype(np.float32), (0, pad)).reshape(-1, _REMAP_WIDTH)
+    map_y = np.pad(y.astype(np.float32), (0, pad)).reshape(-1, _REMAP_WIDTH)
+    out = cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return out.reshape(-1, image.shape[2])[:n]
 
 
 def photometric_mismatch(
@@ -82,14 +79,14 @@ def photometric_mismatch(
 
     The sample at target pixel ``p`` fails when ``p + phi(p)`` lies outside
     image k or when ``max_c |I_k(p + phi(p))_c - I_target(p)_c| > max_difference``
-    (bilinear interpolation in image k).
+    (bilinear interpolation in image k, OpenCV's 5-bit weights).
 
     Parameters
     ----------
-    target : (H, W, 3) uint8 or float array
-        Target image (RGB, 0-255).
-    image : (H, W, 3) array
-        Image k (RGB, 0-255).
+    target : (H, W, 3) uint8 array
+        Target image (RGB).
+    image : (H, W, 3) uint8 array
+        Image k (RGB).
     flow : (H, W, 2) float array
         ``phi_ak`` from the target to image k, pixels.
     indices : (n,) int array
@@ -113,15 +110,14 @@ def photometric_mismatch(
     target = _as_rgb(target, shape, "target image")
     image = _as_rgb(image, shape, "image")
     indices = np.asarray(indices, dtype=np.int64)
+    if len(indices) == 0:
+        return np.zeros(0, bool)
     rows, cols = np.divmod(indices, w)
-    f = flow.reshape(-1, 2)[indices]
-    x = cols + f[:, 0].astype(np.float64)
-    y = rows + f[:, 1].astype(np.float64)
+    f = np.ascontiguousarray(flow, dtype=np.float32).reshape(-1).view(np.complex64)[indices]
+    x = cols + f.real
+    y = rows + f.imag
     inside = (x >= 0) & (x <= w - 1) & (y >= 0) & (y <= h - 1)
-    fails = ~inside
-    if inside.any():
-        matched = sample_bilinear(image, x[inside], y[inside])
-        reference = target.reshape(-1, 3)[indices[inside]].astype(np.float32)
-        diff = np.abs(matched - reference).max(axis=1)
-        fails[inside] = diff > np.float32(max_difference)
-    return fails
+    matched = remap_points(np.ascontiguousarray(image, dtype=np.uint8), x, y)
+    diff = cv2.absdiff(matched, target.reshape(-1, 3)[indices].astype(np.uint8, copy=False))
+    largest = np.maximum(np.maximum(diff[:, 0], diff[:, 1]), diff[:, 2])
+    return ~inside | (largest > max_difference)
