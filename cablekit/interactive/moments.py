@@ -22,10 +22,11 @@ closed-form: for the centred second moment ``C``, ``(C_xx - C_yy) + 2i C_xy``
 is the complex centred mean of ``m^2`` and its argument is twice the angle of
 the principal axis.
 
-Per-sample validity (arm masks, not in the paper). A sample may be marked
-invalid at some pixels (:func:`arm_invalid_mask`: where the dilated arm mask
-of image k covers p). There it adds nothing to the sums of ``m`` and to
-``S_a``, and its ``1``, ``d_g`` and ``d_g^2`` are added to per-pixel
+Per-sample validity (not in the paper). A sample may be marked invalid at
+some pixels: where the dilated arm mask of image k covers p
+(:func:`arm_invalid_mask`), or, for a moving sample, where its flow breaks
+brightness constancy (:mod:`cablekit.interactive.photometric`). There it adds
+nothing to the sums of ``m`` and to ``S_a``, and its ``1``, ``d_g`` and ``d_g^2`` are added to per-pixel
 correction images (touched only on the invalid pixels) that are subtracted
 from the scalar sums at the end: the fit stays exact for the valid samples.
 A pixel invalid in the reference image (k = 1) is undefined for the action
@@ -309,7 +310,9 @@ class ActionAccumulator:
     shape : (H, W)
         Image size in pixels.
     config : SegmentationConfig
-        ``tau_n`` and ``tau_m`` are used while accumulating.
+        ``tau_n``, ``tau_m`` and ``photometric_max`` are used while accumulating.
+    target : (H, W, 3) uint8 array, optional
+        The target image, for the photometric check (``config.photometric_max``).
 
     Examples
     --------

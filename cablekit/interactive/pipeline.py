@@ -32,6 +32,11 @@ mask (:func:`~cablekit.interactive.moments.arm_invalid_mask`) and stage 2
 excludes the sample at the covered pixels. :func:`segment_sequence` resolves
 "auto" from the sequence (its first kept frame has an arm mask and the
 metadata does not flag ``poor_arm_masks``).
+
+Photometric check: with ``config.photometric_max`` set, stage 2 also tests each
+moving sample's flow against the colours of the target and of image k
+(:mod:`cablekit.interactive.photometric`); the stage 1 hand-over then carries
+the frame's image as well (a reference, not a copy).
 """
 
 from __future__ import annotations
