@@ -57,8 +57,9 @@ class ActionResult:
         Image indices of the samples (may be empty).
     valid_count : (H, W) float32 or None
         ``N_a(p)``, the valid samples per pixel (NaN where undefined), when
-        arm masks excluded samples; None otherwise (every pixel has ``N_a``).
-        Not stored in result folders (recomputed from nothing: informative only).
+        samples were excluded (arm masks, photometric check); None otherwise
+        (every pixel has ``N_a``). Informative: the other images already
+        account for it.
     """
 
     action: int

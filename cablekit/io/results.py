@@ -6,7 +6,9 @@ Layout (``A`` = action id, two digits or more)::
       result.json              parameters, per-action counts, timings (below)
       action_AA.npz            float images of action A, lossless (numpy .npz, deflate):
                                c0, c1, r2, flow_std, mseg_count, each (H, W) float32,
-                               NaN where undefined; plus indices (N_a,) int64
+                               NaN where undefined; plus indices (N_a,) int64 and, when
+                               samples were excluded (arm masks, photometric check),
+                               valid_count (H, W) float32, N_a(p)
       mask_action_AA.png       M_a of the chosen method, 8-bit 0 / 255
       votes.png                V(p) = sum_a M_a(p), 8-bit grey (the vote count itself)
       overlay.png              the target image with the votes in shades of green
@@ -84,6 +86,8 @@ def write_action_images(path: Path, result: ActionResult) -> None:
     """Write one action's float images losslessly (compressed ``.npz``, float32)."""
     arrays = {name: np.asarray(getattr(result, name), np.float32) for name in ActionResult.IMAGES}
     arrays["indices"] = np.asarray(result.indices, np.int64)
+    if result.valid_count is not None:
+        arrays["valid_count"] = np.asarray(result.valid_count, np.float32)
     with open(path, "wb") as fh:
         np.savez_compressed(fh, **arrays)
 
@@ -94,12 +98,15 @@ def read_action_images(path: Path, action: int, n_samples: int) -> ActionResult:
         with np.load(path, allow_pickle=False) as data:
             images = {name: data[name].astype(np.float32) for name in ActionResult.IMAGES}
             indices = tuple(int(i) for i in data["indices"]) if "indices" in data else ()
+            valid = data["valid_count"].astype(np.float32) if "valid_count" in data else None
     except (OSError, ValueError, KeyError) as exc:
         raise FormatError(f"{path}: not a cablekit action image file ({exc})") from None
-    shapes = {a.shape for a in images.values()}
+    shapes = {a.shape for a in images.values()} | ({valid.shape} if valid is not None else set())
     if len(shapes) != 1 or len(next(iter(shapes))) != 2:
         raise FormatError(f"{path}: expected (H, W) images of one size, got {sorted(shapes)}")
-    return ActionResult(action=action, n_samples=n_samples, indices=indices, **images)
+    return ActionResult(
+        action=action, n_samples=n_samples, indices=indices, valid_count=valid, **images
+    )
 
 
 def check_result_directory(directory: Path) -> None:
