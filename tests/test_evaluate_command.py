@@ -128,6 +128,12 @@ def test_evaluate_writes_report_and_separates_the_grasped_cable(dataset, tmp_pat
     results = json.loads((out / "results.json").read_text())
     assert results["test"] == ["seq2", "seq3"]
     assert {r["beta"] for r in results["table_iii"]} == {1.0, 0.4}
+    with open(out / "table_viii.csv", newline="") as fh:
+        t8 = list(csv.DictReader(fh))
+    assert [(r["grasps"], r["action_threshold"]) for r in t8][:3] == [
+        ("first", "1"), ("all", "1"), ("first", "2")
+    ]  # fmt: skip
+    assert results["table_viii"][0]["n_cables"] == 1 and len(results["table_viii"]) == len(t8)
     # cached: a second run segments nothing and gives the same numbers
     cached = out / "segmentation" / f"{flow}-gripper"
     stamp = sorted(p.stat().st_mtime_ns for p in cached.rglob("result.json"))

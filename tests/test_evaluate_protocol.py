@@ -4,14 +4,18 @@ import numpy as np
 import pytest
 
 from cablekit.evaluate.metrics import Confusion, SegmentationMetrics
+from cablekit.evaluate.multigrasp import (
+    MultiGraspCable,
+    table_viii,
+    table_viii_csv_rows,
+    votes_metrics,
+)
 from cablekit.evaluate.protocol import (
     SequenceEvaluation,
     evaluate_sequence,
-    multigrasp_confusions,
     table_iii,
     table_iv,
     table_vi,
-    table_viii,
 )
 from cablekit.evaluate.report import qualitative_claims, table_iii_markdown, table_iv_markdown
 from cablekit.evaluate.scores import SequenceScores
@@ -100,21 +104,22 @@ def test_table_iii_and_vi():
 
 
 def test_multigrasp_votes_at_action_thresholds():
+    """Table VIII rows of one cable (cablekit.evaluate.multigrasp, shared by evaluate and
+    explore): 1st-grasp rows against grasp 1's truth, all-grasp rows against the last."""
     gt = np.zeros((1, 6), bool)
     gt[0, :4] = True
-    g1 = np.array([[[1, 1, 0, 0, 0, 1]], [[1, 0, 0, 0, 0, 0]]], bool)  # 2 actions, grasp 1
-    g2 = np.array([[[0, 1, 1, 1, 0, 0]], [[1, 1, 0, 1, 0, 0]]], bool)  # grasp 2
+    g1 = [np.array([[1, 1, 0, 0, 0, 1]], bool), np.array([[1, 0, 0, 0, 0, 0]], bool)]
+    g2 = [np.array([[0, 1, 1, 1, 0, 0]], bool), np.array([[1, 1, 0, 1, 0, 0]], bool)]
     # votes of all grasps: [3, 3, 1, 2, 0, 1]
-    rows = multigrasp_confusions([g1, g2], [np.zeros_like(gt), gt])
-    assert rows["1st grasp @ 1"] == Confusion(tp=0, fp=3, fn=0)  # scored on grasp 1's truth
-    rows = multigrasp_confusions([g1, g2], [gt, gt])
-    assert rows["1st grasp @ 1"] == Confusion(tp=2, fp=1, fn=2)
-    assert rows["1st grasp @ 2"] == Confusion(tp=1, fp=0, fn=3)
-    assert rows["All grasps @ 1"] == Confusion(tp=4, fp=1, fn=0)
-    assert rows["All grasps @ 3"] == Confusion(tp=2, fp=0, fn=2)
-    assert rows["All grasps @ 4"] == Confusion(tp=0, fp=0, fn=4)
-    assert "1st grasp @ 3" not in rows  # one grasp has only 2 actions
-    table = table_viii([rows], beta=0.4)
-    assert [r["label"] for r in table[:3]] == ["1st grasp @ 1", "All grasps @ 1", "1st grasp @ 2"]
-    assert table[1]["recall"] == 1.0 and table[1]["precision"] == pytest.approx(0.8)
-    assert table[1]["paper"] == (0.7394, 0.6857, 0.6829, 0.5461)
+    other = MultiGraspCable("c", "", [g1, g2], [np.zeros_like(gt), gt])
+    assert votes_metrics([other], 1, 1).precision == 0.0  # scored on grasp 1's (empty) truth
+    cable = MultiGraspCable("c", "", [g1, g2], [gt, gt])
+    rows = {(r.grasps, r.threshold): r.metrics for r in table_viii([cable], beta=0.4)}
+    assert (rows["first", 1].recall, rows["first", 1].precision) == (0.5, pytest.approx(2 / 3))
+    assert (rows["first", 2].recall, rows["first", 2].precision) == (0.25, 1.0)
+    assert (rows["all", 1].recall, rows["all", 1].precision) == (1.0, pytest.approx(0.8))
+    assert (rows["all", 3].recall, rows["all", 3].precision) == (0.5, 1.0)
+    assert rows["all", 4].recall == 0.0
+    assert list(rows)[:3] == [("first", 1), ("all", 1), ("first", 2)]  # the paper's order
+    csv = table_viii_csv_rows(table_viii([cable], beta=0.4))
+    assert csv[1]["paper_recall"] == 0.7394 and csv[1]["precision"] == 0.8

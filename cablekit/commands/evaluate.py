@@ -11,6 +11,7 @@
 3. evaluates the test split with the thresholds of every beta, union and
    intersection (Table IV), and the runtimes per stage (Table VI);
 4. writes ``report.md``, ``table_iii.csv``, ``table_iv.csv``, ``per_sequence.csv``,
+   ``table_viii.csv`` (when the dataset groups sequences into multi-grasp cables),
    ``results.json`` and figures under ``figures/`` (a Fig. 4-style panel per
    sequence, the validation F-beta surface of MCor, bars of the union metrics).
 
@@ -533,14 +534,14 @@ def _multigrasp_table(dataset, choices, out_dir: Path, options: EvaluationOption
     "1st grasp" rows are scored against the first sequence's annotation, "All grasps" rows
     against the last one's. Groups with a member
     that has no annotation (so no segmentation) or another image size are skipped."""
-    from cablekit.evaluate.protocol import multigrasp_confusions, table_viii
+    from cablekit.evaluate.multigrasp import MultiGraspCable, table_viii
     from cablekit.evaluate.scores import method_masks
 
     beta = 0.4 if 0.4 in options.betas else options.betas[0]
     if ("mcor", beta) not in choices:
         return [], 0
     annotated = set(dataset.split_names("validation")) | set(dataset.split_names("test"))
-    per_cable = []
+    cables = []
     for group in dataset.multigrasp_groups():
         if len(group) < 2 or not set(group) <= annotated:
             continue
@@ -548,8 +549,15 @@ def _multigrasp_table(dataset, choices, out_dir: Path, options: EvaluationOption
         if len({s.shape for s in loaded}) != 1:
             continue
         masks = [method_masks(s, "mcor", choices[("mcor", beta)].thresholds) for s in loaded]
-        per_cable.append(multigrasp_confusions(masks, [s.ground_truth for s in loaded]))
-    return (table_viii(per_cable, beta) if per_cable else []), len(per_cable)
+        cables.append(
+            MultiGraspCable(
+                name=group[0],
+                kind="",
+                action_masks=[list(m) for m in masks],
+                ground_truths=[s.ground_truth for s in loaded],
+            )
+        )
+    return (table_viii(cables, beta) if cables else []), len(cables)
 
 
 def _per_sequence_markdown(evaluations: list, options: EvaluationOptions) -> str:
@@ -588,6 +596,7 @@ def run_evaluation(
     EvaluationReport
         The tables, the claims check and the printed summary text.
     """
+    from cablekit.evaluate.multigrasp import table_viii_csv_rows, table_viii_markdown
     from cablekit.evaluate.protocol import evaluate_sequence, table_iii, table_iv, table_vi
     from cablekit.evaluate.report import (
         qualitative_claims,
@@ -596,7 +605,6 @@ def run_evaluation(
         table_iv_csv_rows,
         table_iv_markdown,
         table_vi_markdown,
-        table_viii_markdown,
     )
     from cablekit.evaluate.search import search_with_counts
     from cablekit.io import CMCorDataset
@@ -663,6 +671,9 @@ def run_evaluation(
     # files
     write_csv(out_dir / "table_iii.csv", table_iii_csv_rows(t3, options.flow))
     write_csv(out_dir / "table_iv.csv", table_iv_csv_rows(t4, options.flow))
+    t8_rows = table_viii_csv_rows(t8)
+    if t8_rows:
+        write_csv(out_dir / "table_viii.csv", t8_rows)
     per_seq = []
     for e in evaluations:
         for (method, beta, combine), c in e.confusions.items():
@@ -691,7 +702,7 @@ def run_evaluation(
         "table_iii": t3,
         "table_iv": t4_dicts,
         "table_vi": [r.__dict__ for r in t6],
-        "table_viii": t8,
+        "table_viii": t8_rows,
         "claims": [{"claim": c, "holds": h} for c, h in claims],
         "versions": versions,
         "command": options.command,

@@ -77,7 +77,7 @@ class MultiGraspCable:
     ----------
     name : str
     kind : str
-        ``"hose"`` or ``"rope"`` (the columns of Table VII).
+        ``"hose"`` or ``"rope"`` (the columns of Table VII); ``""`` when unknown.
     action_masks : list of lists of (H, W) bool arrays
         Per grasp, in order, one mask ``M_a`` per action.
     ground_truths : list of (H, W) bool arrays

@@ -9,9 +9,10 @@
    be in memory).
 3. :func:`table_iv` averages the per-sequence metrics (Table IV);
    :func:`table_iii` lists the chosen thresholds; :func:`table_vi` the mean
-   runtime per image of each stage (Table VI);
-4. :func:`multigrasp_confusions` / :func:`table_viii`: votes of several grasps of one
-   cable at action thresholds (Table VIII).
+   runtime per image of each stage (Table VI).
+
+Table VIII (votes of several grasps of one cable) is
+:mod:`cablekit.evaluate.multigrasp`, shared with ``cablekit explore``.
 """
 
 from __future__ import annotations
@@ -19,9 +20,6 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
-import numpy as np
-
-from cablekit.errors import InputError
 from cablekit.evaluate.metrics import (
     Confusion,
     SegmentationMetrics,
@@ -30,7 +28,6 @@ from cablekit.evaluate.metrics import (
     mean_metrics,
     metrics_from_confusion,
     union_mask,
-    vote_threshold_confusions,
 )
 from cablekit.evaluate.scores import METHOD_LABELS, METHODS, SequenceScores, method_masks
 from cablekit.evaluate.search import ThresholdChoice
@@ -209,72 +206,3 @@ def table_vi(timings: list[dict]) -> list[StageRuntime]:
         total = float(sum(float(t.get(key, 0.0)) for t in timings))
         out.append(StageRuntime(label, total / images if images else 0.0, total, images))
     return out
-
-
-#: Table VIII of paper 000 (MCor, beta-0.4 thresholds, 16 cables): label -> (R, P, F_0.4, IoU).
-PAPER_TABLE_VIII: dict[str, tuple[float, float, float, float]] = {
-    "1st grasp @ 1": (0.5382, 0.8134, 0.7444, 0.4728),
-    "All grasps @ 1": (0.7394, 0.6857, 0.6829, 0.5461),
-    "1st grasp @ 2": (0.1817, 0.9213, 0.5112, 0.1797),
-    "All grasps @ 2": (0.4778, 0.8814, 0.7548, 0.4471),
-    "All grasps @ 3": (0.2269, 0.9347, 0.5152, 0.2211),
-    "All grasps @ 4": (0.1137, 0.9791, 0.2990, 0.1123),
-}
-
-
-def multigrasp_confusions(
-    grasp_masks: list[np.ndarray],
-    ground_truths: list[np.ndarray],
-    thresholds: tuple[int, ...] = (1, 2, 3, 4),
-) -> dict[str, Confusion]:
-    """Table VIII rows of one cable: votes of the first grasp and of all grasps at action thresholds.
-
-    Parameters
-    ----------
-    grasp_masks : list of (A, H, W) bool
-        Per grasp (sequence, in grasp order), the per-action masks; every action of every
-        grasp adds one unit vote.
-    ground_truths : list of (H, W) bool
-        The annotation of each grasp's target image: "1st grasp" rows are scored against the
-        first, "All grasps" rows against the last (the image the robot would act on; the same
-        rule as :mod:`cablekit.evaluate.multigrasp`).
-    thresholds : tuple of int
-        Action thresholds t (V(p) >= t).
-
-    Returns
-    -------
-    dict label -> Confusion, labels like "1st grasp @ 2" and "All grasps @ 3"
-    """
-    if len(grasp_masks) != len(ground_truths) or not grasp_masks:
-        raise InputError(
-            "grasp_masks, ground_truths: expected one mask stack and one annotation per grasp"
-        )
-    first = np.asarray(grasp_masks[0]).sum(axis=0)
-    every = np.sum([np.asarray(m).sum(axis=0) for m in grasp_masks], axis=0)
-    out = {}
-    for t in thresholds:
-        if t <= grasp_masks[0].shape[0]:
-            out[f"1st grasp @ {t}"] = vote_threshold_confusions(first, ground_truths[0], [t])[0]
-        out[f"All grasps @ {t}"] = vote_threshold_confusions(every, ground_truths[-1], [t])[0]
-    return out
-
-
-def table_viii(per_cable: list[dict[str, Confusion]], beta: float = 0.4) -> list[dict]:
-    """Table VIII analogue: mean over cables of each row of :func:`multigrasp_confusions`."""
-    labels: list[str] = []
-    for c in per_cable:
-        labels += [k for k in c if k not in labels]
-    order = sorted(labels, key=lambda s: (int(s.split("@")[1]), not s.startswith("1st")))
-    rows = []
-    for label in order:
-        cs = [c[label] for c in per_cable if label in c]
-        m = mean_metrics(cs, beta)
-        rows.append(
-            {
-                "label": label,
-                **m.as_dict(),
-                "n_cables": len(cs),
-                "paper": PAPER_TABLE_VIII.get(label),
-            }
-        )
-    return rows

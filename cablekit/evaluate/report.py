@@ -141,33 +141,3 @@ def qualitative_claims(rows: list[TableIVRow], beta: float = 0.4) -> list[tuple[
             (f"ablation lower F_{beta:g} than MCor", by["flowstd"].f_beta < by["mcor"].f_beta)
         )
     return claims
-
-
-def table_viii_markdown(rows: list[dict]) -> str:
-    """Table VIII analogue: multi-grasp MCor at action thresholds, the paper's row beside."""
-    out = []
-    for r in rows:
-        paper = r.get("paper")
-        out.append(
-            [
-                r["label"],
-                _fmt(r["recall"]),
-                _fmt(r["precision"]),
-                _fmt(r["f_beta"]),
-                _fmt(r["iou"]),
-                str(r["n_cables"]),
-                "–" if paper is None else " / ".join(f"{v:.3f}" for v in paper),
-            ]
-        )
-    return markdown_table(
-        [
-            "Grasps @ action thr.",
-            "Recall",
-            "Precision",
-            "F_β",
-            "IoU",
-            "cables",
-            "paper R / P / F0.4 / IoU",
-        ],
-        out,
-    )
