@@ -177,3 +177,33 @@ def test_context_manager_stops_workers_on_error(synthetic):
     assert not any(t.is_alive() for t in session._threads)
     with pytest.raises(InputError, match="closed"):
         session.result()
+
+
+def test_photometric_check_runs_in_every_mode(synthetic):
+    """Offline threaded, offline inline and online all test the same samples (the images reach
+    the correlation stage) and give the same result."""
+    sequence, truth = synthetic
+    metric = MetricDepth(SPEC.focal, SPEC.depth)
+    cfg = SegmentationConfig(photometric_max=30.0)
+    flows = [f.copy() for f in truth["flows"]]
+    for samples in split_actions(sequence, 0.001):
+        for k in samples.indices[1::2]:  # wrong flow on the static cable in every other sample
+            flows[k][truth["static"]] += 3.0
+    threaded = segment_sequence(sequence, TruthFlow(flows), cfg, metric)
+    inline = segment_sequence(
+        sequence, TruthFlow(flows), cfg, metric, options=SessionOptions(threaded=False)
+    )
+    session = SegmentationSession(TruthFlow(flows), metric, cfg)
+    for frame in list(sequence)[:-1]:
+        session.add_frame(frame)
+    session.set_target(sequence.target_frame())
+    online = session.result()
+    for other in (inline, online):
+        assert_same(threaded.actions, other.actions)
+    paper = segment_sequence(sequence, TruthFlow(flows), None, metric)
+    for checked, unchecked in zip(threaded.actions, paper.actions, strict=True):
+        assert checked.valid_count is not None and unchecked.valid_count is None
+        # Most wrong samples on the striped static cable fail the check and are dropped.
+        assert np.nanmean(checked.valid_count[truth["static"]]) < 0.8 * checked.n_samples
+        assert (unchecked.flow_std[truth["static"]] > 0.002).mean() > 0.9
+        assert (checked.flow_std[truth["static"]] > 0.002).mean() < 0.5
