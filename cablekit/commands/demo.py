@@ -5,7 +5,9 @@ What ``make demo`` runs on a fresh machine (a few minutes on two cores):
 1. simulate a small CMCor-layout benchmark (validation and test sequences at a
    reduced resolution and with shorter action periods);
 2. evaluate MSeg, MCor and the no-gripper ablation on it: thresholds searched
-   on validation, Tables III, IV and VI on test, Fig. 4-style panels;
+   on validation, Tables III, IV and VI on test, Fig. 4-style panels; and
+   segment its first sequence as a user would (``cablekit segment``, its
+   defaults: DIS, arm masks, photometric check), with the vote overlay;
 3. explore one cable by closed-loop multi-grasp interaction (Table VII, VIII,
    Fig. 5 and 6 analogues);
 4. recover a cable's 3D shape from a simulated wrist camera and run a short
@@ -56,6 +58,8 @@ def demo_commands(out: Path, seed: int, jobs: int) -> dict[str, list[list[str]]]
              "--flow-every", "0", "--jobs", str(jobs)],
             ["evaluate", str(data), "--out", str(out / "evaluation"), "--flow", "dis",
              "--jobs", str(jobs)],
+            ["segment", str(data / "motion_correlation_buffers" / "sim_c0_000"), "--out",
+             str(out / "segment")],
         ],
         "explore": [
             ["explore", "--out", str(out / "explore"), "--cables", "1", "--grasps", "4",
@@ -91,10 +95,10 @@ def run(args: argparse.Namespace) -> int:
                 return status
     print(f"\ndemo finished in {time.perf_counter() - start:.0f} s; results under {args.out}/:")
     reports = {
-        "segmentation": "evaluation/report.md",
-        "explore": "explore/report/multigrasp.md",
-        "multiview": "multiview/study.md",
+        "segmentation": ("evaluation/report.md", "segment/overlay.png"),
+        "explore": ("explore/report/multigrasp.md",),
+        "multiview": ("multiview/study.md",),
     }
     for step in steps:
-        print(f"  {step:<13} {args.out / reports[step]}")
+        print(f"  {step:<13} " + ", ".join(str(args.out / r) for r in reports[step]))
     return 0
