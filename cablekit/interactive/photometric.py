@@ -16,6 +16,12 @@ arm-covered sample is (see :mod:`cablekit.interactive.moments`). Static
 samples (``|r| <= min(tau_n, tau_m)``) and the action's reference sample are
 not tested: they add nothing to the flow sums, and the reference defines
 ``r`` for the whole action.
+
+Limits: the test is on raw colours, so anything that changes a surface's
+colour between the target and image k also drops samples: auto-exposure, the
+arm's shadow on the cable, specular highlights. Dropped samples cost recall
+only (a pixel with too few valid samples is undefined, never segmented);
+raise ``photometric_max`` or turn the check off for such recordings.
 """
 
 from __future__ import annotations
