@@ -697,6 +697,7 @@ def run_evaluation(
         "flow": options.flow,
         "depth": options.depth,
         "arm_masks": options.arm_masks,
+        "photometric_max": options.photometric_max,
         "validation": validation,
         "test": test,
         "table_iii": t3,
@@ -743,7 +744,8 @@ def run_evaluation(
         f"- dataset: `{Path(dataset_dir).resolve()}` ({len(validation)} validation, "
         f"{len(test)} test sequences)",
         f"- flow: `{options.flow}`, depth of Eq. 3: `{options.depth}`, "
-        f"arm masks: `{options.arm_masks}`, "
+        f"arm masks: `{options.arm_masks}`, photometric check: "
+        f"`{'off' if options.photometric_max is None else f'{options.photometric_max:g}'}`, "
         f"sequences segmented in this run: {ran}",
         "- versions: " + ", ".join(f"{k} {v}" for k, v in versions.items()),
         "- seconds: " + ", ".join(f"{k} {v:.1f}" for k, v in seconds.items()),
