@@ -21,6 +21,7 @@ see :mod:`cablekit.interactive.photometric`); ``off`` is the paper's formulation
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -110,8 +111,8 @@ def _photometric_max(text: str) -> float | None:
     try:
         value = float(text)
     except ValueError:
-        value = float("nan")
-    if not value >= 0 or value == float("inf"):
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0):
         raise argparse.ArgumentTypeError(f"expected a non-negative number or 'off', got {text!r}")
     return value
 
