@@ -14,10 +14,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
-from scipy.interpolate import make_splprep
 
 from cablekit.detect.mask import MaskCleanup, clean_mask
-from cablekit.detect.spline import BSplineCurve, chord_length_parameters, fit_bspline
+from cablekit.detect.spline import (
+    BSplineCurve,
+    distinct_points,
+    fit_bspline,
+    smoothing_spline,
+)
 from cablekit.detect.superpixels import (
     RegionAdjacencyGraph,
     SuperpixelConfig,
@@ -92,7 +96,7 @@ class CableModel2D:
 
 
 def spline_through_walk(centroids: np.ndarray, smoothing_px: float) -> BSplineCurve:
-    """Smoothing cubic B-spline through the walk's centroids (``scipy.interpolate``).
+    """Smoothing cubic B-spline through the walk's centroids (:func:`smoothing_spline`).
 
     Parameters
     ----------
@@ -101,19 +105,9 @@ def spline_through_walk(centroids: np.ndarray, smoothing_px: float) -> BSplineCu
     smoothing_px : float
         Expected scatter around the curve; the smoothing is ``L * smoothing_px^2``.
     """
-    pts = np.asarray(centroids, dtype=np.float64)
-    if len(pts) < 2:
-        raise InputError(f"centroids: expected at least 2 points, got {len(pts)}")
-    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
-    pts = pts[keep]
-    if len(pts) < 4:
-        # too few nodes for a cubic: a straight segment resampled to 4 points
-        t = np.linspace(0.0, 1.0, 4)[:, None]
-        u = chord_length_parameters(pts)
-        pts = np.column_stack([np.interp(t[:, 0], u, pts[:, 0]), np.interp(t[:, 0], u, pts[:, 1])])
-    u = chord_length_parameters(pts)
-    spl, _ = make_splprep([pts[:, 0], pts[:, 1]], u=u, k=3, s=len(pts) * smoothing_px**2)
-    return BSplineCurve(spl.t, np.asarray(spl.c).reshape(len(spl.t) - 4, 2), 3)
+    if len(distinct_points(centroids)) < 2:
+        raise InputError(f"centroids: expected at least 2 points, got {len(centroids)}")
+    return smoothing_spline(centroids, smoothing_px, 3)
 
 
 def cross_section_midpoints(

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import BSpline
+from scipy.interpolate import BSpline, make_splprep
 
 from cablekit.errors import InputError
 
@@ -179,3 +179,54 @@ def fit_bspline(
     B = basis_matrix(uu, knots, degree)
     control = np.linalg.pinv(B) @ pts
     return BSplineCurve(knots, control, degree)
+
+
+def distinct_points(points: np.ndarray) -> np.ndarray:
+    """Ordered points without consecutive repeats, ``(M, D)``."""
+    pts = np.asarray(points, dtype=np.float64)
+    if len(pts) < 2:
+        return pts
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
+    return pts[keep]
+
+
+def smoothing_spline(points: np.ndarray, smoothing_px: float, degree: int = 3) -> BSplineCurve:
+    """Smoothing B-spline through ordered points, chord-length parametrised (FITPACK).
+
+    The residual allowed is ``M * smoothing_px^2`` for M points (an RMS scatter
+    of ``smoothing_px`` around the curve). Consecutive repeated points are
+    dropped; with fewer than ``degree + 1`` left, the polyline through them is
+    resampled to ``degree + 1`` points (so two points give a straight segment).
+
+    Parameters
+    ----------
+    points : (M, D) float array
+        Ordered points along the curve (pixels or metres); at least 2 distinct.
+    smoothing_px : float
+        Expected scatter around the curve, in the points' unit.
+    degree : int
+        Spline degree (3 = cubic).
+
+    Returns
+    -------
+    BSplineCurve
+
+    Examples
+    --------
+    >>> line = smoothing_spline(np.array([[0.0, 0.0], [10.0, 0.0]]), 0.0)
+    >>> line(np.array([0.5])).round(6).tolist()
+    [[5.0, 0.0]]
+    """
+    pts = distinct_points(points)
+    if pts.ndim != 2 or len(pts) < 2 or not np.all(np.isfinite(pts)):
+        raise InputError(
+            f"points: expected at least 2 distinct finite points of shape (M, D), got {pts.shape}"
+        )
+    if len(pts) < degree + 1:
+        t = np.linspace(0.0, 1.0, degree + 1)
+        u = chord_length_parameters(pts)
+        pts = np.column_stack([np.interp(t, u, pts[:, d]) for d in range(pts.shape[1])])
+    u = chord_length_parameters(pts)
+    spl, _ = make_splprep(list(pts.T), u=u, k=degree, s=len(pts) * smoothing_px**2)
+    control = np.asarray(spl.c).reshape(len(spl.t) - degree - 1, pts.shape[1])
+    return BSplineCurve(spl.t, control, degree)

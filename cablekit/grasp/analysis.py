@@ -19,11 +19,11 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.interpolate import splev, splprep
 from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
 from scipy.spatial.distance import cdist
 from skimage.morphology import skeletonize
 
+from cablekit.detect.spline import BSplineCurve, distinct_points, smoothing_spline
 from cablekit.errors import InputError
 
 
@@ -197,15 +197,15 @@ class CableSpline:
 
     Attributes
     ----------
-    tck : tuple
-        ``scipy.interpolate.splprep`` representation, parameter in [0, 1].
+    curve : BSplineCurve
+        The spline, parameter in [0, 1] (chord length of ``path``).
     samples : (n_samples, 2) float array
         ``(u, v)`` points along the spline, from one end to the other.
     path : (M, 2) float array
         The ordered centre-line points ``(u, v)`` the spline was fitted to.
     """
 
-    tck: tuple
+    curve: BSplineCurve
     samples: np.ndarray
     path: np.ndarray
 
@@ -216,7 +216,7 @@ class CableSpline:
 
     def evaluate(self, t: np.ndarray) -> np.ndarray:
         """``(u, v)`` at parameters ``t`` in [0, 1], (N, 2)."""
-        return np.column_stack(splev(np.asarray(t, dtype=np.float64), self.tck))
+        return self.curve(np.asarray(t, dtype=np.float64))
 
 
 def thin_points(points: np.ndarray, max_points: int) -> np.ndarray:
@@ -294,7 +294,7 @@ def ordered_centerline(mask: np.ndarray, config: CableSplineConfig | None = None
 def fit_spline_2d(
     points: np.ndarray, smoothing_px: float = 2.0, n_samples: int = 200, degree: int = 3
 ) -> CableSpline | None:
-    """Smoothing B-spline through ordered 2D points, chord-length parametrised.
+    """Smoothing B-spline through ordered 2D points (:func:`~cablekit.detect.spline.smoothing_spline`).
 
     Parameters
     ----------
@@ -308,17 +308,11 @@ def fit_spline_2d(
     -------
     CableSpline, or None with fewer than 2 distinct points.
     """
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    if len(pts) > 1:
-        keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 0])
-        pts = pts[keep]
+    pts = distinct_points(np.asarray(points, dtype=np.float64).reshape(-1, 2))
     if len(pts) < 2:
         return None
-    k = min(degree, len(pts) - 1)
-    chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    tck, _ = splprep(pts.T, u=chord / chord[-1], k=k, s=len(pts) * smoothing_px**2)
-    samples = np.column_stack(splev(np.linspace(0.0, 1.0, n_samples), tck))
-    return CableSpline(tck=tck, samples=samples, path=pts)
+    curve = smoothing_spline(pts, smoothing_px, degree)
+    return CableSpline(curve=curve, samples=curve.sample(n_samples), path=pts)
 
 
 def cable_spline(votes: np.ndarray, config: CableSplineConfig | None = None) -> CableSpline | None:
