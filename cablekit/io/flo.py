@@ -20,10 +20,9 @@ UNKNOWN_FLOW = 1e10
 
 def write_flo(path: Path, flow: np.ndarray, valid: np.ndarray | None = None) -> None:
     """Write ``(H, W, 2)`` flow (pixels) to a ``.flo`` file; invalid pixels become 1e10."""
-    flow = np.asarray(flow, dtype=np.float32)
-    if flow.ndim != 3 or flow.shape[2] != 2:
-        raise InputError(f"{path}: expected (H, W, 2) flow, got shape {flow.shape}")
-    data = flow.copy()
+    data = np.array(flow, dtype="<f4")
+    if data.ndim != 3 or data.shape[2] != 2:
+        raise InputError(f"{path}: expected (H, W, 2) flow, got shape {data.shape}")
     bad = ~np.isfinite(data).all(axis=2)
     if valid is not None:
         bad |= ~np.asarray(valid, dtype=bool)
@@ -32,7 +31,7 @@ def write_flo(path: Path, flow: np.ndarray, valid: np.ndarray | None = None) -> 
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         fh.write(FLO_MAGIC)
         fh.write(np.array([w, h], dtype="<i4").tobytes())
-        fh.write(data.astype("<f4").tobytes())
+        fh.write(data.tobytes())
 
 
 def read_flo(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -56,7 +55,7 @@ def read_flo(path: Path) -> tuple[np.ndarray, np.ndarray]:
         raise FormatError(
             f"{path}: header says {w}x{h} but the file holds {len(raw) - 12} data bytes"
         )
-    flow = np.frombuffer(raw[12:], dtype="<f4").reshape(h, w, 2).astype(np.float32)
-    valid = np.isfinite(flow).all(axis=2) & (np.abs(flow) < 1e9).all(axis=2)
+    flow = np.frombuffer(raw, dtype="<f4", offset=12).reshape(h, w, 2).astype(np.float32)
+    valid = (np.abs(flow) < 1e9).all(axis=2)  # False for NaN and infinities too
     flow[~valid] = 0.0
     return flow, valid
