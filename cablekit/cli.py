@@ -21,7 +21,7 @@ COMMANDS = ("info", "flow", "segment", "simulate", "evaluate", "explore", "recon
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser with every available sub-command."""
+    """The argument parser with every sub-command."""
     parser = argparse.ArgumentParser(
         prog="cablekit",
         description="Perceive cables for robot manipulation: interactive segmentation, "
@@ -30,13 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"cablekit {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"cablekit.commands.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"cablekit.commands.{name}":
-                continue
-            raise
-        module.register(subparsers)
+        importlib.import_module(f"cablekit.commands.{name}").register(subparsers)
     return parser
 
 
