@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from cablekit.errors import InputError
 from cablekit.flow import DIS_PRESETS, FLOW_METHODS, FlowEstimator, sequence_flow_estimator
@@ -20,6 +21,39 @@ FLOW_OPTIONS = {
     "raft": ("weights", "device"),
     "oracle": (),
 }
+
+
+T = TypeVar("T")
+
+#: How :func:`parse_list` names the values of a cast in its error message.
+_LIST_KINDS = {int: "integers", float: "numbers"}
+
+
+def parse_list(text: str, name: str, cast: Callable[[str], T] = int) -> list[T]:
+    """The values of a comma-separated option such as ``--views 2,5,15`` (blanks skipped).
+
+    Parameters
+    ----------
+    text : str
+        The option's value.
+    name : str
+        The option without its dashes, for the messages.
+    cast : callable
+        Turns one stripped item into a value; raises ``ValueError`` when it cannot.
+
+    Raises
+    ------
+    InputError
+        When an item cannot be cast, or when there is no item at all.
+    """
+    try:
+        values = [cast(item.strip()) for item in text.split(",") if item.strip()]
+    except ValueError:
+        kind = _LIST_KINDS.get(cast, "values")
+        raise InputError(f"--{name}: expected comma-separated {kind}, got {text!r}") from None
+    if not values:
+        raise InputError(f"--{name}: expected at least one value, got {text!r}")
+    return values
 
 
 def _finest_scale(text: str) -> int | str:

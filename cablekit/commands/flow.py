@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from cablekit.commands.common import add_flow_arguments, flow_estimator_from_args
+from cablekit.commands.common import add_flow_arguments, flow_estimator_from_args, parse_list
 from cablekit.errors import InputError
 from cablekit.flow import flow_to_rgb
 from cablekit.io import read_sequence, write_flo, write_image_rgb
@@ -55,12 +55,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def parse_frames(text: str, count: int) -> list[int]:
     """Indices from ``"0,10,20"``, each checked to lie in ``0 .. count - 1``."""
-    try:
-        indices = [int(t) for t in text.split(",") if t.strip()]
-    except ValueError:
-        raise InputError(f"--frames: expected comma-separated integers, got {text!r}") from None
-    if not indices:
-        raise InputError(f"--frames: expected at least one index, got {text!r}")
+    indices = parse_list(text, "frames")
     bad = [i for i in indices if not 0 <= i < count]
     if bad:
         raise InputError(f"--frames: index {bad[0]} is outside 0..{count - 1}")
