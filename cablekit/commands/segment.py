@@ -37,6 +37,8 @@ from cablekit.interactive import (
     SessionOptions,
     metric_depth_for,
     segment_sequence,
+    union,
+    vote_image,
     vote_overlay,
 )
 
@@ -171,7 +173,9 @@ def run(args: argparse.Namespace) -> int:
             )
     finally:
         sys.setswitchinterval(previous)
-    votes = result.votes(args.method)
+    masks = result.masks(args.method)
+    width, height = result.image_size
+    votes = vote_image(masks, (height, width))
     target = sequence.target_frame()
     overlay = vote_overlay(target.rgb, votes, sequence.grasped_segment, len(result.actions))
     write_segmentation_result(
@@ -187,8 +191,7 @@ def run(args: argparse.Namespace) -> int:
     )
     timings = result.timings
     counts = ", ".join(
-        f"action {a.action}: {int(m.sum())} px"
-        for a, m in zip(result.actions, result.masks(args.method), strict=True)
+        f"action {a.action}: {int(m.sum())} px" for a, m in zip(result.actions, masks, strict=True)
     )
     photometric = "off" if config.photometric_max is None else f"{config.photometric_max:g}"
     print(
@@ -196,6 +199,6 @@ def run(args: argparse.Namespace) -> int:
         f"{'on' if getattr(result.config, 'use_arm_masks', False) else 'off'}, photometric check "
         f"{photometric}, {timings.frames} frames, "
         f"{timings.frames_per_second():.1f} frames/s): {counts or 'no actions'}; "
-        f"union {int((votes >= 1).sum())} px -> {args.out}"
+        f"union {int(union(votes).sum())} px -> {args.out}"
     )
     return 0
