@@ -181,19 +181,28 @@ class Camera:
         K[1, 2] = (K[1, 2] + 0.5) * sy - 0.5
         return Camera(K, width, height, self.distortion, self.world_T_camera)
 
-    def to_dict(self) -> dict:
-        """JSON-ready description (see :meth:`from_dict`)."""
+    def intrinsics_dict(self) -> dict:
+        """JSON-ready intrinsics: ``camera_matrix``, ``width``, ``height``, ``distortion``."""
         return {
             "camera_matrix": self.K.tolist(),
             "width": self.width,
             "height": self.height,
             "distortion": self.distortion.tolist(),
-            "world_T_camera": self.world_T_camera.tolist(),
         }
+
+    def to_dict(self) -> dict:
+        """JSON-ready description: the intrinsics and ``world_T_camera`` (see :meth:`from_dict`)."""
+        return {**self.intrinsics_dict(), "world_T_camera": self.world_T_camera.tolist()}
 
     @classmethod
     def from_dict(cls, data: dict) -> Camera:
-        """Inverse of :meth:`to_dict`; ``distortion`` and ``world_T_camera`` are optional."""
+        """Inverse of :meth:`to_dict`; ``distortion`` and ``world_T_camera`` are optional.
+
+        Raises
+        ------
+        InputError
+            For a missing key or a value that is not numeric or out of range.
+        """
         try:
             return cls(
                 np.asarray(data["camera_matrix"], dtype=np.float64),
@@ -204,6 +213,8 @@ class Camera:
             )
         except KeyError as exc:
             raise InputError(f"camera: missing key {exc.args[0]!r}") from None
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"camera: not a valid camera description ({exc})") from None
 
     # --- properties ---------------------------------------------------------------------
     @property
