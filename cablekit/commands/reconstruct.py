@@ -32,17 +32,15 @@ from pathlib import Path
 import numpy as np
 
 from cablekit.camera import Camera
+from cablekit.commands.common import parse_list
 from cablekit.detect.mask import ColorThreshold
 from cablekit.errors import InputError
 from cablekit.evaluate.figures import new_figure
-from cablekit.io import write_csv
+from cablekit.io import check_output_folder, output_folder, write_csv, write_json
 from cablekit.io.multiview import (
     RESULT_FILE,
     MultiviewCapture,
-    check_output_folder,
-    output_folder,
     read_multiview,
-    write_json,
     write_multiview,
     write_ply_polyline,
 )
@@ -147,6 +145,15 @@ def config_from_args(args: argparse.Namespace) -> ReconstructionConfig:
     return ReconstructionConfig(shape=shape)
 
 
+def settings_dict(config: ReconstructionConfig) -> dict:
+    """The ``settings`` entry of ``reconstruction.json`` and ``study.json``."""
+    return {
+        "samples": config.shape.n_samples,
+        "control_points": config.shape.n_control,
+        "reject_px": config.shape.reject_px,
+    }
+
+
 def other_method(config: ReconstructionConfig) -> ReconstructionConfig:
     """The same settings with the other correspondence (to report both)."""
     name = next(c for c in CORRESPONDENCES if c != config.shape.correspondence)
@@ -184,7 +191,7 @@ def summary_dict(result: Reconstruction, ground_truth: np.ndarray | None) -> dic
 
 def run_reconstruct(input_dir: Path, out: Path, config: ReconstructionConfig, figures: bool) -> int:
     """``cablekit reconstruct INPUT_DIR --out DIR``."""
-    check_output_folder(out, RESULT_FILE)
+    check_output_folder(out, RESULT_FILE, "reconstruction")
     capture = read_multiview(input_dir)
     if capture.cable_color is not None:
         config = replace(
@@ -196,15 +203,11 @@ def run_reconstruct(input_dir: Path, out: Path, config: ReconstructionConfig, fi
     alternative = reconstruct(capture.cameras, models, capture.held_out, other_method(config))
     report = {
         "input": str(input_dir),
-        "settings": {
-            "samples": config.shape.n_samples,
-            "control_points": config.shape.n_control,
-            "reject_px": config.shape.reject_px,
-        },
+        "settings": settings_dict(config),
         **summary_dict(result, capture.ground_truth),
         "alternative": summary_dict(alternative, capture.ground_truth),
     }
-    with output_folder(out, RESULT_FILE) as tmp:
+    with output_folder(out, RESULT_FILE, "reconstruction") as tmp:
         write_json(tmp / "spline.json", result.estimate.spline.to_dict())
         write_ply_polyline(tmp / "centerline.ply", result.estimate.spline.sample(200))
         if figures:
@@ -353,14 +356,23 @@ def plot_study(path: Path, rows: list[dict]) -> None:
 # --- study ----------------------------------------------------------------------------------
 
 
-def _int_list(text: str, name: str) -> list[int]:
-    try:
-        values = [int(v) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise InputError(f"--{name}: expected comma-separated integers, got {text!r}") from None
-    if not values or min(values) < 2:
-        raise InputError(f"--{name}: expected view counts >= 2, got {text!r}")
-    return values
+def study_counts(text: str) -> list[int]:
+    """``--views``: the view counts of the study, each at least 2."""
+    counts = parse_list(text, "views")
+    if min(counts) < 2:
+        raise InputError(f"--views: expected view counts >= 2, got {text!r}")
+    return counts
+
+
+def study_trajectories(text: str, known: tuple[str, ...]) -> list[str]:
+    """``--trajectories``: trajectory names, each one of ``known``."""
+    names = parse_list(text, "trajectories", str)
+    for name in names:
+        if name not in known:
+            raise InputError(
+                f"--trajectories: expected names from {', '.join(known)}, got {name!r}"
+            )
+    return names
 
 
 def study_row(
@@ -426,14 +438,9 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
 
     from cablekit.sim.rack import TRAJECTORIES, build_rack_scene, perturb_pose
 
-    check_output_folder(args.out, STUDY_MARKER)
-    counts = _int_list(args.views, "views")
-    trajectories = [t.strip() for t in args.trajectories.split(",") if t.strip()]
-    for t in trajectories:
-        if t not in TRAJECTORIES:
-            raise InputError(
-                f"--trajectories: expected names from {', '.join(TRAJECTORIES)}, got {t!r}"
-            )
+    check_output_folder(args.out, STUDY_MARKER, "study")
+    counts = study_counts(args.views)
+    trajectories = study_trajectories(args.trajectories, TRAJECTORIES)
     if args.pose_noise_mm < 0 or args.pose_noise_deg < 0:
         raise InputError("--pose-noise-mm, --pose-noise-deg: expected values >= 0")
     if args.trials < 1:
@@ -446,17 +453,21 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
     held_view = scene.render(scene.held_out_pose())
     threshold = ColorThreshold(tuple(int(255 * c) for c in scene.config.cable_rgba[:3]))
     config = replace(config, threshold=threshold)
+    truth_masks = args.masks == "truth"
     rows: list[dict] = []
     examples: dict[str, Reconstruction] = {}
     example_capture = None
     bar = tqdm(total=len(trajectories) * sum(counts), desc="study", unit="view", file=sys.stderr)
     try:
+        held_mask = held_view.mask if truth_masks else None
+        held_model = detect_views([held_view.rgb], [held_mask], config)[0]
         for traj in trajectories:
             for n in counts:
-                views = [*scene.capture(scene.trajectory(traj).poses(n)), held_view]
+                captured = scene.capture(scene.trajectory(traj).poses(n))
+                views = [*captured, held_view]
                 bar.update(n)
-                masks = [v.mask if args.masks == "truth" else None for v in views]
-                models = detect_views([v.rgb for v in views], masks, config)
+                masks = [v.mask if truth_masks else None for v in captured]
+                models = [*detect_views([v.rgb for v in captured], masks, config), held_model]
                 held = np.zeros(len(views), dtype=bool)
                 held[-1] = True
                 per_method: dict[str, list[dict]] = {}
@@ -508,15 +519,11 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
             "pose_noise_deg": args.pose_noise_deg,
             "trials": trials,
         },
-        "settings": {
-            "samples": config.shape.n_samples,
-            "control_points": config.shape.n_control,
-            "reject_px": config.shape.reject_px,
-        },
+        "settings": settings_dict(config),
         "paper_fig6_linear_px": {str(k): v for k, v in PAPER_FIG6["linear"].items()},
         "rows": rows,
     }
-    with output_folder(args.out, STUDY_MARKER) as tmp:
+    with output_folder(args.out, STUDY_MARKER, "study") as tmp:
         (tmp / "study.md").write_text(study_table(rows))
         write_csv(tmp / "study.csv", rows)
         if not args.no_figures:

@@ -1,4 +1,4 @@
-"""On-disk formats: CMCor sequences and annotations, images, optical flow files.
+"""On-disk formats: CMCor sequences and annotations, images, optical flow, JSON files.
 
 The only package (besides :mod:`cablekit.commands`) that touches files.
 """
@@ -13,6 +13,7 @@ from cablekit.io.cmcor import (
     Annotation,
     CMCorDataset,
     SequenceWriter,
+    annotation_dir,
     annotation_path,
     is_complete_sequence,
     parse_actions_file,
@@ -27,15 +28,19 @@ from cablekit.io.flo import read_flo, write_flo
 from cablekit.io.images import (
     atomic_directory,
     atomic_path,
+    check_output_folder,
     move_into_place,
+    output_folder,
     read_depth,
     read_image_rgb,
     read_mask,
     read_png_header,
+    stale_temporaries,
     write_depth,
     write_image_rgb,
     write_mask,
 )
+from cablekit.io.jsonio import finite_array, read_json, write_json
 from cablekit.io.tables import write_csv
 
 __all__ = [
@@ -48,25 +53,32 @@ __all__ = [
     "Annotation",
     "CMCorDataset",
     "SequenceWriter",
+    "annotation_dir",
     "annotation_path",
     "atomic_directory",
     "atomic_path",
+    "check_output_folder",
+    "finite_array",
     "is_complete_sequence",
     "move_into_place",
+    "output_folder",
     "parse_actions_file",
     "read_annotation",
     "read_depth",
     "read_flo",
     "read_image_rgb",
+    "read_json",
     "read_mask",
     "read_multigrasp",
     "read_png_header",
     "read_sequence",
+    "stale_temporaries",
     "write_annotation",
     "write_csv",
     "write_depth",
     "write_flo",
     "write_image_rgb",
+    "write_json",
     "write_mask",
     "write_multigrasp",
     "write_sequence",

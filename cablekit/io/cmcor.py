@@ -23,7 +23,6 @@ import json
 import os
 import re
 import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -32,7 +31,7 @@ import numpy as np
 
 from cablekit.errors import FormatError, InputError
 from cablekit.io.images import (
-    atomic_path,
+    _temporary_name,
     move_into_place,
     read_depth,
     read_image_rgb,
@@ -42,6 +41,7 @@ from cablekit.io.images import (
     write_image_rgb,
     write_mask,
 )
+from cablekit.io.jsonio import finite_array, read_json, write_json
 from cablekit.sequence import Frame, ImageCrop, Sequence, SequenceMetadata
 
 ACTIONS_FILE = "actions_gripper.json"
@@ -57,28 +57,11 @@ _ANNOTATION_RE = re.compile(r"^cable_mask_(\d{8})\.png$")
 # --- actions_gripper.json -------------------------------------------------------------------
 
 
-def _load_json(path: Path) -> object:
-    try:
-        with open(path) as fh:
-            return json.load(fh)
-    except FileNotFoundError:
-        raise FormatError(f"{path}: missing") from None
-    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise FormatError(f"{path}: not valid JSON ({exc})") from None
-
-
 def _matrix(data: dict, key: str, shape: tuple[int, int], path: Path) -> np.ndarray | None:
+    """``data[key]`` as a finite array of ``shape``, or None when it is absent or null."""
     if data.get(key) is None:
         return None
-    try:
-        arr = np.asarray(data[key], dtype=np.float64)
-    except (TypeError, ValueError):
-        raise FormatError(f"{path}: {key} is not a numeric matrix") from None
-    if arr.shape != shape or not np.all(np.isfinite(arr)):
-        raise FormatError(
-            f"{path}: {key} must be a finite {shape[0]}x{shape[1]} matrix, got shape {arr.shape}"
-        )
-    return arr
+    return finite_array(data[key], shape, f"{path}: {key}")
 
 
 def _optional_float(data: dict, key: str, path: Path) -> float | None:
@@ -141,7 +124,7 @@ class ActionsFile:
 
 def parse_actions_file(path: Path) -> ActionsFile:
     """Parse and validate an ``actions_gripper.json`` file."""
-    data = _load_json(path)
+    data = read_json(path)
     if not isinstance(data, dict):
         raise FormatError(f"{path}: expected a JSON object")
     for key in ("action_buffer", "ee_point_buffer"):
@@ -361,10 +344,8 @@ class SequenceWriter:
     def __init__(self, path: Path, metadata: SequenceMetadata) -> None:
         self.path = Path(path)
         self.metadata = metadata
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.directory = Path(
-            tempfile.mkdtemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
-        )
+        self.directory = _temporary_name(self.path)
+        self.directory.mkdir()
         self._actions: list[int] = []
         self._positions: list[np.ndarray] = []
 
@@ -439,17 +420,45 @@ def write_sequence(path: Path, sequence: Sequence) -> None:
 # --- dataset, annotations, multi-grasp groups -----------------------------------------------
 
 
-def annotation_path(root: Path, split: str, sequence: str, index: int) -> Path:
-    """Path of the ground-truth mask of a sequence's target image."""
+def _check_split(split: str) -> None:
     if split not in SPLITS:
         raise InputError(f"split: expected one of {SPLITS}, got {split!r}")
-    return Path(root) / ANNOTATIONS_DIR / split / sequence / f"cable_mask_{index:08d}.png"
+
+
+def annotation_dir(root: Path, split: str, sequence: str) -> Path:
+    """The folder of a sequence's annotation in ``split`` ('validation' or 'test')."""
+    _check_split(split)
+    return Path(root) / ANNOTATIONS_DIR / split / sequence
+
+
+def annotation_path(root: Path, split: str, sequence: str, index: int) -> Path:
+    """Path of the ground-truth mask of a sequence's target image."""
+    return annotation_dir(root, split, sequence) / f"cable_mask_{index:08d}.png"
+
+
+def _annotation_files(folder: Path) -> list[str]:
+    """Names of the ``cable_mask_DDDDDDDD.png`` files in ``folder``, sorted ([] without it)."""
+    if not folder.is_dir():
+        return []
+    return sorted(f for f in os.listdir(folder) if _ANNOTATION_RE.match(f))
 
 
 def write_annotation(root: Path, split: str, sequence: str, index: int, mask: np.ndarray) -> Path:
-    """Write the ground truth of the grasped cable in the target image ``index``; returns its path."""
+    """Write the ground truth of the grasped cable in the target image ``index``; returns its path.
+
+    Any other annotation of ``sequence`` (another index, or the other split) is
+    removed, with its folder when that is left empty, so a sequence always has
+    exactly one.
+    """
     path = annotation_path(root, split, sequence, index)
     write_mask(path, mask)
+    for other in SPLITS:
+        folder = annotation_dir(root, other, sequence)
+        stale = [folder / name for name in _annotation_files(folder) if folder / name != path]
+        for old in stale:
+            old.unlink()
+        if stale and folder != path.parent and not any(folder.iterdir()):
+            folder.rmdir()
     return path
 
 
@@ -465,10 +474,10 @@ class Annotation:
 def read_annotation(root: Path, sequence: str) -> Annotation | None:
     """The annotation of a sequence in either split, or None when it has none."""
     for split in SPLITS:
-        folder = Path(root) / ANNOTATIONS_DIR / split / sequence
+        folder = annotation_dir(root, split, sequence)
         if not folder.is_dir():
             continue
-        files = sorted(f for f in os.listdir(folder) if _ANNOTATION_RE.match(f))
+        files = _annotation_files(folder)
         if not files:
             raise FormatError(f"{folder}: no cable_mask_DDDDDDDD.png")
         if len(files) > 1:
@@ -481,7 +490,7 @@ def read_annotation(root: Path, sequence: str) -> Annotation | None:
 
 def read_multigrasp(path: Path) -> list[list[str]]:
     """Read ``multigrasp_sequences.json``: groups of sequence names recorded on one cable."""
-    data = _load_json(Path(path))
+    data = read_json(Path(path))
     if not isinstance(data, list) or not all(
         isinstance(g, list) and all(isinstance(s, str) for s in g) for g in data
     ):
@@ -491,8 +500,7 @@ def read_multigrasp(path: Path) -> list[list[str]]:
 
 def write_multigrasp(path: Path, groups: list[list[str]]) -> None:
     """Write ``multigrasp_sequences.json`` (atomically)."""
-    with atomic_path(Path(path)) as tmp:
-        tmp.write_text(json.dumps([list(map(str, g)) for g in groups], indent=1))
+    write_json(path, [list(map(str, g)) for g in groups], indent=1)
 
 
 class CMCorDataset:
@@ -529,8 +537,7 @@ class CMCorDataset:
 
     def split_names(self, split: str) -> list[str]:
         """Sequences annotated in ``split`` ('validation' or 'test'), sorted."""
-        if split not in SPLITS:
-            raise InputError(f"split: expected one of {SPLITS}, got {split!r}")
+        _check_split(split)
         folder = self.root / ANNOTATIONS_DIR / split
         if not folder.is_dir():
             return []

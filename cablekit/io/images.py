@@ -1,4 +1,4 @@
-"""Image files: colour, depth and masks as PNG, PNG header checks, atomic writes.
+"""Image files (colour, depth, masks as PNG), PNG header checks, atomic files and folders.
 
 In memory images are RGB; on disk they are written as OpenCV writes them (BGR
 order inside the PNG, which image viewers show correctly). Depth is uint16
@@ -74,10 +74,7 @@ def _imwrite(path: Path, image: np.ndarray) -> None:
 
 def read_image_rgb(path: Path) -> np.ndarray:
     """Read a colour image as ``(H, W, 3)`` uint8 RGB (grey images are expanded)."""
-    image = _imread(path, cv2.IMREAD_COLOR)
-    if image.dtype != np.uint8:
-        raise FormatError(f"{path}: expected an 8-bit colour image, got {image.dtype}")
-    return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+    return cv2.cvtColor(_imread(path, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
 
 
 def write_image_rgb(path: Path, rgb: np.ndarray) -> None:
@@ -144,11 +141,18 @@ def move_into_place(tmp: Path, path: Path) -> None:
 
 
 def _temporary_name(path: Path) -> Path:
+    """A free hidden name ``.<name>.XXXX.tmp`` beside ``path`` (its folder is created)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     os.unlink(tmp_name)
     return Path(tmp_name)
+
+
+def stale_temporaries(path: Path) -> list[Path]:
+    """Temporary files or folders of ``path`` left by interrupted writes, sorted."""
+    path = Path(path)
+    return sorted(path.parent.glob(f".{path.name}.*.tmp"))
 
 
 @contextlib.contextmanager
@@ -177,4 +181,44 @@ def atomic_directory(path: Path) -> Iterator[Path]:
     """Like :func:`atomic_path`, for a folder: yields a new empty temporary folder."""
     with atomic_path(path) as tmp:
         tmp.mkdir()
+        yield tmp
+
+
+def check_output_folder(directory: Path, marker: str, what: str) -> None:
+    """Raise unless ``directory`` may receive a result folder.
+
+    It may be missing, empty, or an older result of the same kind (it holds
+    ``marker``; it is then replaced); a file or a folder holding anything else
+    is refused.
+
+    Parameters
+    ----------
+    directory : Path
+    marker : str
+        A file name every result of this kind holds, e.g. ``result.json``.
+    what : str
+        The kind of result, for the message (``segmentation``, ``reconstruction``).
+
+    Raises
+    ------
+    InputError
+    """
+    directory = Path(directory)
+    if directory.exists() and not directory.is_dir():
+        raise InputError(f"{directory}: exists and is not a folder")
+    if directory.is_dir() and not (directory / marker).is_file() and any(directory.iterdir()):
+        raise InputError(
+            f"{directory}: exists and is not a cablekit {what} result; refusing to replace it"
+        )
+
+
+@contextlib.contextmanager
+def output_folder(directory: Path, marker: str, what: str) -> Iterator[Path]:
+    """:func:`atomic_directory` onto ``directory`` after :func:`check_output_folder`.
+
+    Yields a new empty temporary folder, renamed onto ``directory`` when the
+    block succeeds and removed on an exception.
+    """
+    check_output_folder(directory, marker, what)
+    with atomic_directory(directory) as tmp:
         yield tmp

@@ -33,15 +33,12 @@ Input folder of ``cablekit reconstruct INPUT_DIR``::
     }
 
 Every problem is reported as a :class:`~cablekit.errors.FormatError` naming the
-file and the key. Outputs (:func:`write_reconstruction_files`) go into a folder
-written under a temporary name and renamed when complete.
+file and the key. Output folders are written under a temporary name and
+renamed when complete (:func:`cablekit.io.images.output_folder`).
 """
 
 from __future__ import annotations
 
-import contextlib
-import json
-from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -50,12 +47,13 @@ import numpy as np
 from cablekit.camera import Camera
 from cablekit.errors import CablekitError, FormatError
 from cablekit.io.images import (
-    atomic_directory,
+    output_folder,
     read_image_rgb,
     read_mask,
     write_image_rgb,
     write_mask,
 )
+from cablekit.io.jsonio import finite_array, read_json, write_json
 
 CAMERAS_FILE = "cameras.json"
 FORMAT_NAME = "cablekit-multiview"
@@ -92,18 +90,8 @@ class MultiviewCapture:
     ground_truth: np.ndarray | None = None
 
 
-def _matrix(value: object, shape: tuple[int, ...], where: str) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise FormatError(f"{where}: expected numbers of shape {shape}") from None
-    if arr.shape != shape or not np.all(np.isfinite(arr)):
-        raise FormatError(f"{where}: expected finite numbers of shape {shape}, got {arr.shape}")
-    return arr
-
-
 def _pose(value: object, where: str) -> np.ndarray:
-    T = _matrix(value, (4, 4), where)
+    T = finite_array(value, (4, 4), where)
     R = T[:3, :3]
     if not np.allclose(R @ R.T, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
         raise FormatError(f"{where}: the rotation part is not a rotation (orthonormal, det +1)")
@@ -113,17 +101,8 @@ def _pose(value: object, where: str) -> np.ndarray:
 
 
 def _camera(intr: dict, pose: np.ndarray, where: str) -> Camera:
-    for key in ("camera_matrix", "width", "height"):
-        if key not in intr:
-            raise FormatError(f"{where}: missing key {key!r}")
-    K = _matrix(intr["camera_matrix"], (3, 3), f"{where} camera_matrix")
     try:
-        width, height = int(intr["width"]), int(intr["height"])
-    except (TypeError, ValueError):
-        raise FormatError(f"{where}: width and height must be integers") from None
-    dist = np.asarray(intr.get("distortion", [0.0] * 5), dtype=np.float64).ravel()
-    try:
-        return Camera(K, width, height, dist, pose)
+        return Camera.from_dict({**intr, "world_T_camera": pose})
     except CablekitError as exc:
         raise FormatError(f"{where}: {exc}") from None
 
@@ -145,10 +124,7 @@ def _load_cameras_json(directory: Path) -> dict:
         raise FormatError(
             f"{directory}: no {CAMERAS_FILE} (see cablekit.io.multiview for the format)"
         )
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise FormatError(f"{path}: not valid JSON ({exc})") from None
+    data = read_json(path)
     if not isinstance(data, dict):
         raise FormatError(f"{path}: expected a JSON object at the top level")
     if data.get("format", FORMAT_NAME) != FORMAT_NAME:
@@ -211,7 +187,7 @@ def read_multiview(directory: Path) -> MultiviewCapture:
         )
     color = data.get("cable_color")
     if color is not None:
-        color = tuple(int(c) for c in _matrix(color, (3,), f"{path} cable_color"))
+        color = tuple(int(c) for c in finite_array(color, (3,), f"{path} cable_color"))
     if any(m is None for m in masks) and color is None:
         raise FormatError(
             f"{path}: views without a mask need 'cable_color' for the colour threshold"
@@ -232,36 +208,12 @@ def read_multiview(directory: Path) -> MultiviewCapture:
     )
 
 
-def check_output_folder(directory: Path, marker: str) -> None:
-    """Raise unless ``directory`` is absent, empty, or a result holding ``marker``."""
-    directory = Path(directory)
-    if directory.exists() and (
-        not directory.is_dir() or (any(directory.iterdir()) and not (directory / marker).is_file())
-    ):
-        raise FormatError(
-            f"{directory}: exists and is not a cablekit {marker} result; refusing to replace it"
-        )
-
-
-@contextlib.contextmanager
-def output_folder(directory: Path, marker: str) -> Iterator[Path]:
-    """A temporary folder renamed onto ``directory`` when the block succeeds.
-
-    An existing ``directory`` is replaced only when it holds ``marker`` (a result
-    of the same kind) or is empty; on an exception the temporary folder is removed.
-    """
-    directory = Path(directory)
-    check_output_folder(directory, marker)
-    with atomic_directory(directory) as tmp:
-        yield tmp
-
-
 def write_multiview(directory: Path, capture: MultiviewCapture) -> None:
     """Write a capture as an input folder (``images/``, ``masks/``, ``cameras.json``), atomically."""
     n = len(capture.cameras)
     if len(capture.images) != n or len(capture.masks) != n or len(capture.held_out) != n:
         raise FormatError(f"{directory}: cameras, images, masks and held_out must have {n} entries")
-    with output_folder(Path(directory), CAMERAS_FILE) as tmp:
+    with output_folder(Path(directory), CAMERAS_FILE, "multi-view input") as tmp:
         (tmp / "images").mkdir()
         views = []
         for i, (cam, image, mask) in enumerate(
@@ -279,13 +231,12 @@ def write_multiview(directory: Path, capture: MultiviewCapture) -> None:
             if capture.held_out[i]:
                 view["held_out"] = True
             if i and not _same_intrinsics(cam, capture.cameras[0]):
-                view.update({k: v for k, v in cam.to_dict().items() if k != "world_T_camera"})
+                view.update(cam.intrinsics_dict())
             views.append(view)
-        first = capture.cameras[0].to_dict()
         data = {
             "format": FORMAT_NAME,
             "version": FORMAT_VERSION,
-            "intrinsics": {k: v for k, v in first.items() if k != "world_T_camera"},
+            "intrinsics": capture.cameras[0].intrinsics_dict(),
             "views": views,
         }
         if capture.cable_color is not None:
@@ -293,7 +244,7 @@ def write_multiview(directory: Path, capture: MultiviewCapture) -> None:
             data["color_tolerance"] = capture.color_tolerance
         if capture.ground_truth is not None:
             data["ground_truth_centerline"] = np.asarray(capture.ground_truth).tolist()
-        (tmp / CAMERAS_FILE).write_text(json.dumps(data, indent=1))
+        write_json(tmp / CAMERAS_FILE, data)
 
 
 def _same_intrinsics(a: Camera, b: Camera) -> bool:
@@ -335,20 +286,3 @@ def read_ply_polyline(path: Path) -> np.ndarray:
         return np.array([[float(v) for v in line.split()] for line in text[start : start + n]])
     except (OSError, StopIteration, ValueError, IndexError):
         raise FormatError(f"{path}: not a cablekit PLY polyline") from None
-
-
-def write_json(path: Path, data: dict) -> None:
-    """Write a JSON document (NaN and infinities become null)."""
-
-    def clean(v: object) -> object:
-        if isinstance(v, float) and not np.isfinite(v):
-            return None
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, list | tuple):
-            return [clean(x) for x in v]
-        if isinstance(v, np.generic):
-            return clean(v.item())
-        return v
-
-    Path(path).write_text(json.dumps(clean(data), indent=1))

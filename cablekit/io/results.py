@@ -29,8 +29,6 @@ under a temporary name and renamed into place when complete.
 
 from __future__ import annotations
 
-import json
-import math
 from pathlib import Path
 
 import cv2
@@ -45,14 +43,18 @@ from cablekit.interactive.result import (
     StageTimings,
     intersection,
     union,
+    vote_image,
 )
 from cablekit.io.images import (
-    atomic_directory,
-    read_image_rgb,
+    _imread,
+    _imwrite,
+    check_output_folder,
+    output_folder,
     read_mask,
     write_image_rgb,
     write_mask,
 )
+from cablekit.io.jsonio import read_json, write_json
 
 RESULT_FILE = "result.json"
 RESULT_FORMAT = "cablekit-segmentation"
@@ -69,17 +71,6 @@ def action_file(action: int) -> str:
 def mask_file(action: int) -> str:
     """``mask_action_AA.png``: the mask of one action."""
     return f"mask_action_{int(action):02d}.png"
-
-
-def _json_safe(value: object) -> object:
-    """Replace non-finite floats by None so the JSON is standard."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_safe(v) for v in value]
-    return value
 
 
 def write_action_images(path: Path, result: ActionResult) -> None:
@@ -115,13 +106,7 @@ def check_result_directory(directory: Path) -> None:
     It may be missing, empty, or an older result (it is then replaced); a file
     or a folder holding anything else is refused.
     """
-    directory = Path(directory)
-    if directory.exists() and not directory.is_dir():
-        raise InputError(f"{directory}: exists and is not a folder")
-    if directory.is_dir() and not (directory / RESULT_FILE).is_file() and any(directory.iterdir()):
-        raise InputError(
-            f"{directory}: exists and is not a cablekit segmentation result; refusing to replace it"
-        )
+    check_output_folder(directory, RESULT_FILE, "segmentation")
 
 
 def write_segmentation_result(
@@ -152,10 +137,10 @@ def write_segmentation_result(
     if method not in METHODS:
         raise InputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
     directory = Path(directory)
-    check_result_directory(directory)
-    with atomic_directory(directory) as tmp:
+    w, h = result.image_size
+    with output_folder(directory, RESULT_FILE, "segmentation") as tmp:
         masks = result.masks(method)
-        votes = result.votes(method)
+        votes = vote_image(masks, (h, w))
         actions = []
         for action, mask in zip(result.actions, masks, strict=True):
             write_action_images(tmp / action_file(action.action), action)
@@ -195,42 +180,40 @@ def write_segmentation_result(
             "timings": result.timings.to_dict(),
             "extra": extra or {},
         }
-        (tmp / RESULT_FILE).write_text(json.dumps(_json_safe(doc), indent=2))
+        write_json(tmp / RESULT_FILE, doc, indent=2)
     return directory
 
 
 def write_mask_votes(path: Path, votes: np.ndarray) -> None:
     """Write a vote image as an 8-bit grey PNG holding the vote counts (clipped at 255)."""
-    if not cv2.imwrite(str(path), np.clip(np.asarray(votes), 0, 255).astype(np.uint8)):
-        raise InputError(f"{path}: could not write the vote image")
+    _imwrite(path, np.clip(np.asarray(votes), 0, 255).astype(np.uint8))
 
 
 def read_votes(path: Path) -> np.ndarray:
     """Read ``votes.png`` back as (H, W) uint16 vote counts."""
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if image is None or image.ndim != 2:
+    image = _imread(path, cv2.IMREAD_UNCHANGED)
+    if image.ndim != 2:
         raise FormatError(f"{path}: expected a single-channel vote PNG")
     return image.astype(np.uint16)
 
 
-def _load_result_json(directory: Path) -> dict:
-    path = directory / RESULT_FILE
+def read_result_json(directory: Path) -> dict:
+    """The parsed and checked ``result.json`` of a result folder.
+
+    Raises
+    ------
+    FormatError
+        When the file is missing, not JSON, of another format or of a newer version.
+    """
+    path = Path(directory) / RESULT_FILE
     if not path.is_file():
         raise FormatError(f"{directory}: not a segmentation result ({RESULT_FILE} is missing)")
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise FormatError(f"{path}: unreadable JSON ({exc})") from None
+    doc = read_json(path)
     if not isinstance(doc, dict) or doc.get("format") != RESULT_FORMAT:
         raise FormatError(f"{path}: expected format {RESULT_FORMAT!r}")
     if int(doc.get("version", 0)) > RESULT_VERSION:
         raise FormatError(f"{path}: version {doc.get('version')} is newer than {RESULT_VERSION}")
     return doc
-
-
-def read_result_json(directory: Path) -> dict:
-    """The parsed ``result.json`` of a result folder."""
-    return _load_result_json(Path(directory))
 
 
 def read_segmentation_result(directory: Path) -> SegmentationResult:
@@ -242,7 +225,7 @@ def read_segmentation_result(directory: Path) -> SegmentationResult:
         Missing or malformed ``result.json`` or action image files.
     """
     directory = Path(directory)
-    doc = _load_result_json(directory)
+    doc = read_result_json(directory)
     try:
         actions = [
             read_action_images(directory / a["file"], int(a["action"]), int(a["n_samples"]))
@@ -277,10 +260,5 @@ def read_segmentation_result(directory: Path) -> SegmentationResult:
 
 def read_action_masks(directory: Path) -> list[np.ndarray]:
     """The stored per-action masks (of the method the folder was written with)."""
-    doc = _load_result_json(Path(directory))
+    doc = read_result_json(directory)
     return [read_mask(Path(directory) / a["mask"]) for a in doc["actions"]]
-
-
-def read_overlay(directory: Path) -> np.ndarray:
-    """The stored overlay image, (H, W, 3) uint8 RGB."""
-    return read_image_rgb(Path(directory) / OVERLAY_FILE)

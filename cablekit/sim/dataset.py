@@ -23,8 +23,10 @@ import numpy as np
 from cablekit.errors import InputError
 from cablekit.io import (
     BUFFERS_DIR,
-    annotation_path,
+    MULTIGRASP_FILE,
+    annotation_dir,
     is_complete_sequence,
+    stale_temporaries,
     write_multigrasp,
 )
 from cablekit.sim.interaction import InteractionConfig, make_grasp, record_interaction
@@ -184,7 +186,7 @@ def is_job_done(root: Path, job: SequenceJob) -> bool:
     path = sequence_path(root, job)
     if not is_complete_sequence(path):
         return False
-    folder = annotation_path(root, job.split, job.name, 0).parent
+    folder = annotation_dir(root, job.split, job.name)
     return folder.is_dir() and any(folder.glob("cable_mask_*.png"))
 
 
@@ -193,12 +195,10 @@ def pending_jobs(root: Path, jobs: list[SequenceJob]) -> list[SequenceJob]:
 
     Do not run two dataset commands on the same folder at once.
     """
-    buffers = Path(root) / BUFFERS_DIR
     pending = [j for j in jobs if not is_job_done(root, j)]
-    if buffers.is_dir():
-        for job in jobs:
-            for tmp in buffers.glob(f".{job.name}.*.tmp"):
-                shutil.rmtree(tmp, ignore_errors=True)
+    for job in jobs:
+        for tmp in stale_temporaries(sequence_path(root, job)):
+            shutil.rmtree(tmp, ignore_errors=True)
     return pending
 
 
@@ -208,10 +208,6 @@ def run_job(root: Path, job: SequenceJob) -> str:
     Runs in a worker process: builds the configuration's scene from its seed,
     settles it, grasps, records the interaction and writes the sequence.
     """
-    folder = annotation_path(root, job.split, job.name, 0).parent
-    if folder.is_dir():
-        for stale in folder.glob("cable_mask_*.png"):
-            stale.unlink()
     scene = build_scene(job.scene, np.random.default_rng(job.scene_seed))
     try:
         scene.settle()
@@ -231,4 +227,4 @@ def run_job(root: Path, job: SequenceJob) -> str:
 
 def write_dataset_index(root: Path, jobs: list[SequenceJob]) -> None:
     """Write ``multigrasp_sequences.json`` for the dataset's jobs."""
-    write_multigrasp(Path(root) / "multigrasp_sequences.json", multigrasp_groups(jobs))
+    write_multigrasp(Path(root) / MULTIGRASP_FILE, multigrasp_groups(jobs))

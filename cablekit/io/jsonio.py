@@ -1,0 +1,75 @@
+"""JSON files: one guarded reader, one atomic NaN-safe writer, one array validator."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from cablekit.errors import FormatError
+from cablekit.io.images import atomic_path
+
+
+def read_json(path: Path) -> object:
+    """The parsed content of a JSON file.
+
+    Raises
+    ------
+    FormatError
+        When the file is missing, unreadable or not valid JSON.
+    """
+    try:
+        with open(path) as fh:
+            return json.load(fh)
+    except FileNotFoundError:
+        raise FormatError(f"{path}: missing") from None
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise FormatError(f"{path}: not valid JSON ({exc})") from None
+
+
+def _json_safe(value: object) -> object:
+    """``value`` with NaN and infinities as None and NumPy scalars as Python numbers."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def write_json(path: Path, data: object, indent: int | None = 1) -> None:
+    """Write a standard JSON document atomically (NaN and infinities become null).
+
+    Parameters
+    ----------
+    path : Path
+    data : dict, list or scalar
+        Nested dicts, lists and tuples of JSON values and NumPy scalars.
+    indent : int or None
+        Spaces per nesting level (None: one line).
+    """
+    with atomic_path(Path(path)) as tmp:
+        tmp.write_text(json.dumps(_json_safe(data), indent=indent))
+
+
+def finite_array(value: object, shape: tuple[int, ...], where: str) -> np.ndarray:
+    """``value`` as a float64 array of exactly ``shape`` with finite entries.
+
+    Raises
+    ------
+    FormatError
+        Naming ``where`` when ``value`` is not numeric, has another shape or
+        holds NaN or infinities.
+    """
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise FormatError(f"{where}: expected numbers of shape {shape}") from None
+    if arr.shape != shape or not np.all(np.isfinite(arr)):
+        raise FormatError(f"{where}: expected finite numbers of shape {shape}, got {arr.shape}")
+    return arr
