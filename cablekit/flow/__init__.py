@@ -63,12 +63,7 @@ FLOW_METHODS = ("dis", "farneback", "tvl1", "deepflow", "rlof", "raft", "oracle"
 
 def _config(cls: type, method: str, options: dict[str, Any]) -> Any:
     """Build a config dataclass from keyword options, naming any unknown one."""
-    fields = [f.name for f in dataclasses.fields(cls)]
-    unknown = sorted(set(options) - set(fields))
-    if unknown:
-        raise InputError(
-            f"flow {method}: unknown option {', '.join(unknown)}; expected {', '.join(fields)}"
-        )
+    _only(method, options, tuple(f.name for f in dataclasses.fields(cls)))
     try:
         return cls(**options)
     except TypeError as exc:  # a required option is missing
@@ -76,6 +71,7 @@ def _config(cls: type, method: str, options: dict[str, Any]) -> Any:
 
 
 def _only(method: str, options: dict[str, Any], allowed: tuple[str, ...]) -> None:
+    """Reject options outside ``allowed``, naming the unknown ones and the expected ones."""
     unknown = sorted(set(options) - set(allowed))
     if unknown:
         expected = ", ".join(allowed) if allowed else "none"

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
+from functools import lru_cache
 from typing import Protocol, runtime_checkable
 
 import cv2
@@ -86,12 +87,30 @@ def full_valid_mask(height: int, width: int) -> np.ndarray:
     return np.ones((int(height), int(width)), dtype=bool)
 
 
-def check_flow(flow: np.ndarray, name: str = "flow") -> np.ndarray:
-    """Validate an ``(H, W, 2)`` flow field; returns it as float32."""
+def check_flow(
+    flow: np.ndarray, name: str = "flow", shape: tuple[int, int] | None = None
+) -> np.ndarray:
+    """Validate an ``(H, W, 2)`` flow field; returns it as C-contiguous float32.
+
+    Parameters
+    ----------
+    flow : (H, W, 2) float array
+        ``(du, dv)``, pixels.
+    name : str
+        Name used in the error message.
+    shape : (H, W), optional
+        The size the flow must have.
+
+    Returns
+    -------
+    (H, W, 2) float32 C-contiguous array (``flow`` itself when it already is one).
+    """
     arr = np.asarray(flow)
     if arr.ndim != 3 or arr.shape[2] != 2:
         raise InputError(f"{name}: expected an (H, W, 2) array, got shape {arr.shape}")
-    return arr.astype(np.float32, copy=False)
+    if shape is not None and arr.shape[:2] != tuple(shape):
+        raise InputError(f"{name}: expected flow of size {tuple(shape)}, got {arr.shape[:2]}")
+    return np.ascontiguousarray(arr, dtype=np.float32)
 
 
 def resize_flow(flow: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -136,31 +155,43 @@ def scaled_size(width: int, height: int, factor: float) -> tuple[int, int]:
     return max(1, round(width * factor)), max(1, round(height * factor))
 
 
-def warp_by_flow(image: np.ndarray, flow: np.ndarray) -> np.ndarray:
-    """Sample ``image`` at ``p + flow(p)``: ``I_image(p + flow(p))``, bilinear.
+@lru_cache(maxsize=8)
+def _pixel_grid(height: int, width: int) -> np.ndarray:
+    """Read-only ``(height, width, 2)`` float32 grid of pixel coordinates ``(u, v)``."""
+    grid = np.empty((height, width, 2), np.float32)
+    grid[..., 0] = np.arange(width, dtype=np.float32)
+    grid[..., 1] = np.arange(height, dtype=np.float32)[:, None]
+    grid.flags.writeable = False
+    return grid
 
-    With a correct target-frame flow the result approximates the target image
-    (outside the image the border pixel is repeated).
+
+def warp_by_flow(
+    image: np.ndarray,
+    flow: np.ndarray,
+    interpolation: int = cv2.INTER_LINEAR,
+    border: int = cv2.BORDER_REPLICATE,
+) -> np.ndarray:
+    """Sample ``image`` at ``p + flow(p)``: ``I_image(p + flow(p))``.
+
+    With a correct target-frame flow the result approximates the target image.
 
     Parameters
     ----------
     image : (H, W) or (H, W, C) array
     flow : (H, W, 2) float array, pixels
+    interpolation : int
+        OpenCV interpolation flag (default bilinear).
+    border : int
+        OpenCV border mode: by default the border pixel is repeated outside the
+        image; ``cv2.BORDER_CONSTANT`` reads 0 there.
 
     Returns
     -------
     Array of the image's shape and dtype.
     """
     flow = check_flow(flow)
-    h, w = flow.shape[:2]
-    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-    return cv2.remap(
-        image,
-        cols + flow[..., 0],
-        rows + flow[..., 1],
-        interpolation=cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_REPLICATE,
-    )
+    grid = _pixel_grid(*flow.shape[:2])
+    return cv2.remap(image, grid + flow, None, interpolation, borderMode=border)
 
 
 def endpoint_error(

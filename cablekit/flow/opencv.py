@@ -122,7 +122,7 @@ class DISFlow:
         i_gray = resize_image(to_gray(image), size)
         with opencv_threads(self.config.threads):
             flow = self._dis.calc(t_gray, i_gray, None)
-        return resize_flow(flow, (w, h)).astype(np.float32, copy=False)
+        return flow if size == (w, h) else resize_flow(flow, (w, h))
 
     def valid_mask(self, height: int, width: int) -> np.ndarray:
         return full_valid_mask(height, width)

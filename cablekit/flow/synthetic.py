@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 
 from cablekit.errors import InputError
+from cablekit.flow.base import warp_by_flow
 
 
 @dataclass(frozen=True)
@@ -140,22 +141,10 @@ def inverse_displacement(displacement: np.ndarray, iterations: int = 8) -> np.nd
     If an image is made by sampling ``I(q + D(q))``, the target-frame flow of
     a pixel ``p`` of ``I`` is ``F(p)``; the iteration converges for smooth ``D``.
     """
-    h, w = displacement.shape[:2]
-    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
     flow = -displacement.copy()
     for _ in range(iterations):
-        sampled = cv2.remap(displacement, cols + flow[..., 0], rows + flow[..., 1],
-                            cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
-        flow = -sampled
+        flow = -warp_by_flow(displacement, flow)
     return flow
-
-
-def warp(image: np.ndarray, displacement: np.ndarray) -> np.ndarray:
-    """``out(q) = image(q + D(q))``, bilinear, border replicated."""
-    h, w = displacement.shape[:2]
-    cols, rows = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-    return cv2.remap(image, cols + displacement[..., 0], rows + displacement[..., 1],
-                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
 
 
 def to_uint8(image: np.ndarray) -> np.ndarray:
@@ -184,10 +173,10 @@ def cable_flow_pair(rng: np.random.Generator, config: CableSceneConfig | None = 
     displacement = smooth_displacement(rng, config.size, config.max_displacement)
     flow = inverse_displacement(displacement)
     if config.cables_only:
-        moved_alpha = warp(alpha, displacement)
-        moved = warp(colour, displacement)
+        moved_alpha = warp_by_flow(alpha, displacement)
+        moved = warp_by_flow(colour, displacement)
         image = background * (1 - moved_alpha[..., None]) + moved
         flow = flow * (alpha >= 0.5)[..., None]
     else:
-        image = warp(target, displacement)
+        image = warp_by_flow(target, displacement)
     return FlowPair(to_uint8(target), to_uint8(image), flow.astype(np.float32), alpha >= 0.5)
