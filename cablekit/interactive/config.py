@@ -186,7 +186,7 @@ class SegmentationConfig:
         """Inverse of :meth:`to_dict`; unknown keys are ignored, missing ones take defaults.
 
         A result written before arm masks existed has no ``use_arm_masks``
-        key and reads as False (the paper's formulation, which it used).
+        key and reads as the default, False (the paper's formulation, which it used).
         """
         names = {f.name for f in fields(cls)}
         values: dict = {}
@@ -194,7 +194,6 @@ class SegmentationConfig:
             if k not in names:
                 continue
             values[k] = _field_value(k, v)
-        values.setdefault("use_arm_masks", False)
         return cls(**values)
 
 

@@ -42,22 +42,13 @@ import cv2
 import numpy as np
 
 from cablekit.errors import InputError
+from cablekit.flow.base import check_flow, warp_by_flow
 from cablekit.interactive.config import SegmentationConfig
 from cablekit.interactive.photometric import photometric_mismatch
 from cablekit.interactive.result import ActionResult
 
 #: Relative size below which a centred sum of squares counts as zero (round-off).
 _ROUND_OFF = 1e-9
-
-
-def _as_flow(flow: np.ndarray, shape: tuple[int, int] | None, name: str) -> np.ndarray:
-    """Validate an ``(H, W, 2)`` flow and return it as C-contiguous float32."""
-    arr = np.asarray(flow)
-    if arr.ndim != 3 or arr.shape[2] != 2:
-        raise InputError(f"{name}: expected an (H, W, 2) flow array, got shape {arr.shape}")
-    if shape is not None and arr.shape[:2] != shape:
-        raise InputError(f"{name}: expected flow of size {shape}, got {arr.shape[:2]}")
-    return np.ascontiguousarray(arr, dtype=np.float32)
 
 
 def _as_complex(flow: np.ndarray) -> np.ndarray:
@@ -279,18 +270,8 @@ def arm_invalid_mask(
         kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
         covered = cv2.dilate(covered, kernel)
     if flow is not None:
-        f = _as_flow(flow, mask.shape, "flow")
-        h, w = mask.shape
-        grid_x, grid_y = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
-        warped = cv2.remap(
-            covered,
-            grid_x + f[..., 0],
-            grid_y + f[..., 1],
-            cv2.INTER_NEAREST,
-            borderMode=cv2.BORDER_CONSTANT,
-            borderValue=0,
-        )
-        covered = covered | warped
+        f = check_flow(flow, "flow", mask.shape)
+        covered = covered | warp_by_flow(covered, f, cv2.INTER_NEAREST, cv2.BORDER_CONSTANT)
     return covered.view(bool)
 
 
@@ -375,7 +356,7 @@ class ActionAccumulator:
         d_g = float(d_g)
         if not np.isfinite(d_g):
             raise InputError(f"gripper displacement: expected a finite number, got {d_g}")
-        flow = _as_flow(flow, self.shape, "flow")
+        flow = check_flow(flow, "flow", self.shape)
         flat_invalid = None
         if invalid is not None:
             flat_invalid = np.asarray(invalid, dtype=bool)
@@ -421,14 +402,9 @@ class ActionAccumulator:
 
     def result(self) -> ActionResult:
         """The action's c0, c1, R^2, flow-std and MSeg count images (Eq. 1, 4)."""
-        return finalize_moments(
-            self.moments, self.action, tuple(self.indices), _validity_limits(self.config)
-        )
-
-
-def _validity_limits(config: SegmentationConfig) -> tuple[float, float]:
-    """``(min_valid_samples, min_valid_fraction)`` of a config."""
-    return float(config.min_valid_samples), float(config.min_valid_fraction)
+        cfg = self.config
+        min_valid = (float(cfg.min_valid_samples), float(cfg.min_valid_fraction))
+        return finalize_moments(self.moments, self.action, tuple(self.indices), min_valid)
 
 
 def _metric(r: np.ndarray, indices: np.ndarray, metric_scale: float | np.ndarray) -> np.ndarray:
@@ -440,7 +416,7 @@ def _metric(r: np.ndarray, indices: np.ndarray, metric_scale: float | np.ndarray
             raise InputError(f"metric scale: expected a positive Z / f, got {scale}")
         m *= scale
     else:
-        scale = np.asarray(metric_scale, dtype=np.float64).reshape(-1).take(indices)
+        scale = np.asarray(metric_scale).reshape(-1).take(indices).astype(np.float64)
         if not np.isfinite(scale).all():
             raise InputError("metric scale: expected finite Z / f at every moving pixel")
         m *= scale
@@ -448,7 +424,7 @@ def _metric(r: np.ndarray, indices: np.ndarray, metric_scale: float | np.ndarray
 
 
 def principal_flow_direction(
-    moments: ActionMoments, pixels: np.ndarray, sums: SampleSums | None = None
+    moments: ActionMoments, pixels: np.ndarray, sums: SampleSums
 ) -> np.ndarray:
     """``psi_a(p)``: unit principal axis of the scatter of ``m`` (Sec. III-B), complex.
 
@@ -461,15 +437,13 @@ def principal_flow_direction(
     ----------
     moments : ActionMoments
     pixels : (n,) int array of flat pixel indices
-    sums : SampleSums, optional
-        Valid-sample count and gripper sums at ``pixels`` (default
-        ``moments.sample_sums(pixels)``).
+    sums : SampleSums
+        Valid-sample count and gripper sums at ``pixels`` (``moments.sample_sums(pixels)``).
 
     Returns
     -------
     (n,) complex128 array of unit directions ``psi_x + i psi_y``.
     """
-    sums = sums if sums is not None else moments.sample_sums(pixels)
     n = sums.n
     mean = moments.sum_m[pixels] / n
     centred_square = moments.sum_m2[pixels] / n - mean * mean  # (Cxx - Cyy) + 2i Cxy
@@ -507,20 +481,9 @@ def project_moments(
     return ProjectedMoments(sum_f, np.maximum(sum_ff, 0.0), sum_fg)
 
 
-def gripper_variance(moments: ActionMoments) -> float | None:
-    """``sum (d_g - mean d_g)^2`` (m^2), or None when the gripper did not move (< 1 um std)."""
-    n = moments.n
-    if n < 2:
-        return None
-    s_gg = moments.sum_gg - moments.sum_g * moments.sum_g / n
-    if s_gg <= n * 1e-12 or s_gg <= _ROUND_OFF * moments.sum_gg:
-        return None
-    return s_gg
-
-
 def pixel_gripper_variance(sums: SampleSums) -> np.ndarray:
-    """Per-pixel :func:`gripper_variance` over the valid samples: (n,) float64, NaN where the
-    valid samples' gripper did not move (< 1 um std) or fewer than 2 are valid."""
+    """``sum (d_g - mean d_g)^2`` (m^2) over the valid samples, NaN where their gripper did
+    not move (< 1 um std) or fewer than 2 are valid: float64, (n,) or 0-d like ``sums.n``."""
     n = np.asarray(sums.n, dtype=np.float64)
     safe_n = np.maximum(n, 1.0)
     s_gg = sums.sum_gg - sums.sum_g * sums.sum_g / safe_n
@@ -529,10 +492,7 @@ def pixel_gripper_variance(sums: SampleSums) -> np.ndarray:
 
 
 def linear_fit(
-    projected: ProjectedMoments,
-    moments: ActionMoments,
-    s_gg: float | np.ndarray | None,
-    sums: SampleSums | None = None,
+    projected: ProjectedMoments, s_gg: float | np.ndarray, sums: SampleSums
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Eq. 4: least-squares ``d_phi = c0 d_g + c1``, its ``R^2``, and ``std(d_phi)``.
 
@@ -540,15 +500,12 @@ def linear_fit(
     ----------
     projected : ProjectedMoments
         Moments of ``d_phi`` at n pixels.
-    moments : ActionMoments
-        For ``N_a`` and the gripper sums (when ``sums`` is not given).
-    s_gg : float, (n,) float array or None
-        Centred gripper sum of squares (:func:`gripper_variance`, or
-        :func:`pixel_gripper_variance` per pixel, NaN where undefined); None
-        when the gripper did not move, which leaves c0, c1 and R^2 undefined (NaN).
-    sums : SampleSums, optional
-        Valid-sample count and gripper sums at the n pixels (default: the
-        action's scalars).
+    s_gg : float or (n,) float array
+        Centred gripper sum of squares, m^2 (:func:`pixel_gripper_variance`);
+        NaN where the gripper did not move, which leaves c0, c1 and R^2
+        undefined (NaN) there.
+    sums : SampleSums
+        Valid-sample count and gripper sums at the n pixels.
 
     Returns
     -------
@@ -556,15 +513,11 @@ def linear_fit(
     r2 : (n,) coefficient of determination in [0, 1], NaN where ``d_phi`` or
     ``d_g`` is constant, flow_std : (n,) population std of ``d_phi`` (m).
     """
-    sums = sums if sums is not None else SampleSums(float(moments.n), moments.sum_g, moments.sum_gg)
     n = sums.n
     s_ff = projected.sum_ff - projected.sum_f * projected.sum_f / n
     tiny = s_ff <= _ROUND_OFF * projected.sum_ff
     s_ff = np.where(tiny, 0.0, s_ff)
     flow_std = np.sqrt(s_ff / n)
-    nan = np.full(s_ff.shape, np.nan)
-    if s_gg is None:
-        return nan, nan.copy(), nan.copy(), flow_std
     s_fg = projected.sum_fg - projected.sum_f * (sums.sum_g / n)
     c0 = s_fg / s_gg
     c1 = (projected.sum_f - c0 * sums.sum_g) / n
@@ -576,8 +529,8 @@ def linear_fit(
 def finalize_moments(
     moments: ActionMoments,
     action: int,
-    indices: tuple[int, ...] = (),
-    min_valid: tuple[float, float] = (3.0, 0.25),
+    indices: tuple[int, ...],
+    min_valid: tuple[float, float],
 ) -> ActionResult:
     """Turn an action's moments into its result images (Eq. 1, 3, 4).
 
@@ -609,8 +562,9 @@ def finalize_moments(
     """
     h, w = moments.shape
     size = h * w
-    s_gg = gripper_variance(moments)
-    base = 0.0 if s_gg is not None else np.nan
+    action_sums = SampleSums(float(moments.n), moments.sum_g, moments.sum_gg)
+    s_gg = float(pixel_gripper_variance(action_sums))
+    base = np.nan if np.isnan(s_gg) else 0.0
     c0 = np.full(size, base, np.float32)
     c1 = np.full(size, base, np.float32)
     r2 = np.full(size, np.nan, np.float32)
@@ -618,17 +572,16 @@ def finalize_moments(
     mseg = moments.mseg_count.astype(np.float32)
     valid_count = None
     if moments.n > 0:
-        pixel_s_gg: float | np.ndarray | None = s_gg
         if moments.excluded_count is None:
             pixels = np.flatnonzero(moments.sum_abs2)
+            sums, pixel_s_gg = action_sums, s_gg
         else:
             pixels = np.flatnonzero((moments.sum_abs2 != 0) | (moments.excluded_count != 0))
-        sums = moments.sample_sums(pixels)
-        if moments.excluded_count is not None:
+            sums = moments.sample_sums(pixels)
             pixel_s_gg = pixel_gripper_variance(sums)
         psi = principal_flow_direction(moments, pixels, sums)
         projected = project_moments(moments, pixels, psi)
-        fit_c0, fit_c1, fit_r2, fit_std = linear_fit(projected, moments, pixel_s_gg, sums)
+        fit_c0, fit_c1, fit_r2, fit_std = linear_fit(projected, pixel_s_gg, sums)
         c0[pixels], c1[pixels], r2[pixels], flow_std[pixels] = fit_c0, fit_c1, fit_r2, fit_std
         if moments.excluded_count is not None or moments.reference_invalid is not None:
             valid_count = _apply_validity(moments, (c0, c1, r2, flow_std, mseg), min_valid)

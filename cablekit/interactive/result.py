@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cablekit.errors import InputError
+from cablekit.interactive.config import SegmentationConfig
 
 #: The three interactive segmentation methods (``--method`` of ``cablekit segment``).
 METHODS = ("mcor", "mseg", "flowstd")
@@ -121,9 +122,9 @@ class SegmentationResult:
         Sequence name.
     image_size : (width, height)
     actions : list of ActionResult
-    config : SegmentationConfig
+    config : SegmentationConfig or None
         Thresholds used while accumulating (tau_n, tau_m, delta_g) and the
-        default mask thresholds.
+        default mask thresholds (None: unknown; pass a config to :meth:`masks`).
     target_index : int
         Image index of the target image, -1 when unknown.
     depth_mode : str
@@ -136,18 +137,18 @@ class SegmentationResult:
     sequence: str
     image_size: tuple[int, int]
     actions: list[ActionResult]
-    config: object
+    config: SegmentationConfig | None
     target_index: int = -1
     depth_mode: str = "gripper"
     flow: str = ""
     timings: StageTimings = field(default_factory=StageTimings)
 
-    def masks(self, method: str, config: object | None = None) -> list[np.ndarray]:
+    def masks(self, method: str, config: SegmentationConfig | None = None) -> list[np.ndarray]:
         """Per-action masks ``M_a`` of one method (thresholds from ``config`` or the stored one)."""
         cfg = config if config is not None else self.config
         return [action_mask(a, method, cfg) for a in self.actions]
 
-    def votes(self, method: str, config: object | None = None) -> np.ndarray:
+    def votes(self, method: str, config: SegmentationConfig | None = None) -> np.ndarray:
         """Vote image ``V`` of one method (``(H, W)`` uint16)."""
         w, h = self.image_size
         return vote_image(self.masks(method, config), (h, w))
@@ -175,37 +176,15 @@ def flowstd_mask(result: ActionResult, std_min: float) -> np.ndarray:
     return _greater(result.flow_std, std_min)
 
 
-def action_mask(result: ActionResult, method: str, config: object) -> np.ndarray:
+def action_mask(result: ActionResult, method: str, config: SegmentationConfig) -> np.ndarray:
     """The mask of ``method`` (one of :data:`METHODS`) with the thresholds of ``config``."""
     if method == "mcor":
-        return mcor_mask(result, config.c0_min, config.r2_min)  # type: ignore[attr-defined]
+        return mcor_mask(result, config.c0_min, config.r2_min)
     if method == "mseg":
-        return mseg_mask(result, config.tau_s)  # type: ignore[attr-defined]
+        return mseg_mask(result, config.tau_s)
     if method == "flowstd":
-        return flowstd_mask(result, config.std_min)  # type: ignore[attr-defined]
+        return flowstd_mask(result, config.std_min)
     raise InputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
-
-
-def vote_image(masks: Iterable[np.ndarray], shape: tuple[int, int] | None = None) -> np.ndarray:
-    """``V(p) = sum_a M_a(p)`` (Sec. III), (H, W) uint16.
-
-    Parameters
-    ----------
-    masks : iterable of (H, W) bool arrays
-    shape : (H, W), optional
-        Size of the result when ``masks`` is empty.
-    """
-    votes: np.ndarray | None = None if shape is None else np.zeros(shape, np.uint16)
-    for mask in masks:
-        m = np.asarray(mask, dtype=bool)
-        if votes is None:
-            votes = np.zeros(m.shape, np.uint16)
-        if m.shape != votes.shape:
-            raise InputError(f"masks: expected all of size {votes.shape}, got {m.shape}")
-        votes += m
-    if votes is None:
-        raise InputError("masks: expected at least one mask or a shape")
-    return votes
 
 
 def union(votes: np.ndarray) -> np.ndarray:
@@ -225,6 +204,18 @@ class VoteAccumulator:
 
     All results must be in the same image frame (same size).
 
+    Parameters
+    ----------
+    shape : (H, W), optional
+        Size of the vote image; by default that of the first mask added.
+
+    Attributes
+    ----------
+    votes : (H, W) uint16 array or None
+        ``V(p)``; None until the first mask (without ``shape``).
+    n_actions : int
+        Masks added so far.
+
     Examples
     --------
     >>> import numpy as np
@@ -234,24 +225,23 @@ class VoteAccumulator:
     ([[2, 1], [1, 2]], 2)
     """
 
-    def __init__(self) -> None:
-        self.votes: np.ndarray | None = None
+    def __init__(self, shape: tuple[int, int] | None = None) -> None:
+        self.votes: np.ndarray | None = None if shape is None else np.zeros(shape, np.uint16)
         self.n_actions = 0
 
     def add_masks(self, masks: Iterable[np.ndarray]) -> None:
+        """Add one unit vote per ``(H, W)`` bool mask."""
         for mask in masks:
             m = np.asarray(mask, dtype=bool)
             if self.votes is None:
                 self.votes = np.zeros(m.shape, np.uint16)
             if m.shape != self.votes.shape:
-                raise InputError(
-                    f"masks: expected every grasp's masks of size {self.votes.shape}, got {m.shape}"
-                )
+                raise InputError(f"masks: expected all of size {self.votes.shape}, got {m.shape}")
             self.votes += m
             self.n_actions += 1
 
     def add_result(
-        self, result: SegmentationResult, method: str, config: object | None = None
+        self, result: SegmentationResult, method: str, config: SegmentationConfig | None = None
     ) -> None:
         """Add every action of one grasp (sequence)."""
         self.add_masks(result.masks(method, config))
@@ -263,8 +253,26 @@ class VoteAccumulator:
         return self.votes >= threshold
 
 
+def vote_image(masks: Iterable[np.ndarray], shape: tuple[int, int] | None = None) -> np.ndarray:
+    """``V(p) = sum_a M_a(p)`` (Sec. III), (H, W) uint16.
+
+    Parameters
+    ----------
+    masks : iterable of (H, W) bool arrays
+    shape : (H, W), optional
+        Size of the result when ``masks`` is empty.
+    """
+    acc = VoteAccumulator(shape)
+    acc.add_masks(masks)
+    if acc.votes is None:
+        raise InputError("masks: expected at least one mask or a shape")
+    return acc.votes
+
+
 def multi_grasp_votes(
-    results: Iterable[SegmentationResult], method: str, config: object | None = None
+    results: Iterable[SegmentationResult],
+    method: str,
+    config: SegmentationConfig | None = None,
 ) -> tuple[np.ndarray, int]:
     """Vote image over several grasps of one cable and the number of actions that voted."""
     acc = VoteAccumulator()
