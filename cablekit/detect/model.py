@@ -29,7 +29,7 @@ from cablekit.detect.superpixels import (
     mask_superpixels,
     region_adjacency_graph,
 )
-from cablekit.detect.walk import ordered_walk, terminals
+from cablekit.detect.walk import ordered_walk
 from cablekit.errors import InputError
 
 #: Background margin (pixels) kept around the mask's bounding box.
@@ -76,11 +76,10 @@ class CableModel2D:
     curve : BSplineCurve
         Centre line ``p(u)`` in pixels ``(u, v)``, ``u`` from one terminal (0) to the other (1).
     graph : RegionAdjacencyGraph
-        Superpixels of the mask and their adjacency.
+        Superpixels of the mask and their adjacency (its terminals:
+        :func:`cablekit.detect.walk.terminals`).
     walk : (L,) int array
         Graph nodes from one terminal to the other.
-    terminals : (K,) int array
-        Nodes with one neighbour.
     width : float
         Cable width in pixels.
     mask : (H, W) bool array
@@ -90,24 +89,8 @@ class CableModel2D:
     curve: BSplineCurve
     graph: RegionAdjacencyGraph
     walk: np.ndarray
-    terminals: np.ndarray
     width: float
     mask: np.ndarray
-
-
-def spline_through_walk(centroids: np.ndarray, smoothing_px: float) -> BSplineCurve:
-    """Smoothing cubic B-spline through the walk's centroids (:func:`smoothing_spline`).
-
-    Parameters
-    ----------
-    centroids : (L, 2) float array
-        Ordered superpixel centroids ``(u, v)``; L >= 2.
-    smoothing_px : float
-        Expected scatter around the curve; the smoothing is ``L * smoothing_px^2``.
-    """
-    if len(distinct_points(centroids)) < 2:
-        raise InputError(f"centroids: expected at least 2 points, got {len(centroids)}")
-    return smoothing_spline(centroids, smoothing_px, 3)
 
 
 def cross_section_midpoints(
@@ -182,7 +165,7 @@ def _normals(tangents: np.ndarray) -> np.ndarray:
 
 
 def refine_centre_line(
-    curve: BSplineCurve, mask: np.ndarray, width: float, config: CableModelConfig
+    curve: BSplineCurve, mask_float: np.ndarray, width: float, config: CableModelConfig
 ) -> np.ndarray:
     """Samples of the curve moved to the mask's cross-section midpoints, ``(M, 2)``.
 
@@ -190,12 +173,22 @@ def refine_centre_line(
     position on the curve; samples whose cross-section is much narrower or
     wider than the cable (cut by an occluder or the cable's end, or merged with
     another blob) are dropped.
+
+    Parameters
+    ----------
+    curve : BSplineCurve
+        Current centre line, pixels ``(u, v)``.
+    mask_float : (H, W) float array
+        Mask as 0.0 / 1.0.
+    width : float
+        Cable width, pixels.
+    config : CableModelConfig
     """
     n = max(8, int(curve.length() / config.sample_spacing_px))
     u = np.linspace(0.0, 1.0, n)
     pts = curve(u)
     mid, widths = cross_section_midpoints(
-        mask.astype(np.float64), pts, _normals(curve.tangent(u)), max(2.0 * width, 6.0)
+        mask_float, pts, _normals(curve.tangent(u)), max(2.0 * width, 6.0)
     )
     closed = np.isfinite(widths)
     typical = float(np.median(widths[closed])) if closed.any() else width
@@ -248,17 +241,13 @@ def track_to_tip(
     return np.asarray(out).reshape(-1, 2)
 
 
-def cable_model_2d(
-    mask: np.ndarray, image: np.ndarray | None = None, config: CableModelConfig | None = None
-) -> CableModel2D:
+def cable_model_2d(mask: np.ndarray, config: CableModelConfig | None = None) -> CableModel2D:
     """The 2D cable model of Sec. II: superpixels, RAG, terminals, walk, 2D B-spline.
 
     Parameters
     ----------
     mask : (H, W) bool array
         Cable mask (ground truth, a colour threshold or a network).
-    image : (H, W, 3) uint8 array, optional
-        RGB image for the superpixels.
     config : CableModelConfig, optional
 
     Returns
@@ -286,30 +275,27 @@ def cable_model_2d(
     m = clean_mask(mask, cfg.cleanup)
     if not m.any():
         raise InputError("mask: no cable pixel in the mask")
-    if image is not None and np.asarray(image).shape[:2] != m.shape:
-        raise InputError(f"image: expected size {m.shape}, got {np.asarray(image).shape[:2]}")
     # work in the mask's bounding box (with a background margin): SLIC and the
     # distance transform cost grows with the window, not with the cable
     rows, cols = np.nonzero(m)
     r0, r1 = max(rows.min() - CROP_MARGIN, 0), min(rows.max() + CROP_MARGIN + 1, m.shape[0])
     c0, c1 = max(cols.min() - CROP_MARGIN, 0), min(cols.max() + CROP_MARGIN + 1, m.shape[1])
     window = m[r0:r1, c0:c1]
-    crop = None if image is None else np.asarray(image)[r0:r1, c0:c1]
-    curve, graph, walk, width = _model_in_window(window, crop, cfg)
+    curve, graph, walk, width = _model_in_window(window, cfg)
     offset = np.array([c0, r0], dtype=np.float64)
     labels = np.zeros(m.shape, dtype=graph.labels.dtype)
     labels[r0:r1, c0:c1] = graph.labels
     graph = RegionAdjacencyGraph(labels, graph.centroids + offset, graph.areas, graph.edges)
     curve = BSplineCurve(curve.knots, curve.control_points + offset, curve.degree)
-    return CableModel2D(curve, graph, walk, terminals(graph), width, m)
+    return CableModel2D(curve, graph, walk, width, m)
 
 
 def _model_in_window(
-    m: np.ndarray, image: np.ndarray | None, cfg: CableModelConfig
+    m: np.ndarray, cfg: CableModelConfig
 ) -> tuple[BSplineCurve, RegionAdjacencyGraph, np.ndarray, float]:
     """Superpixels, graph, walk and refined spline of a cleaned mask window."""
     width = cable_width(m)
-    graph = region_adjacency_graph(mask_superpixels(m, image, cfg.superpixels))
+    graph = region_adjacency_graph(mask_superpixels(m, cfg.superpixels, width))
     walk = ordered_walk(graph)
     pts = graph.centroids[walk]
     if len(pts) < 2:
@@ -320,10 +306,10 @@ def _model_in_window(
         axis = np.linalg.svd(xy - c, full_matrices=False)[2][0]
         extent = np.abs((xy - c) @ axis).max() * 0.5
         pts = np.stack([c - extent * axis, c + extent * axis])
-    curve = spline_through_walk(pts, cfg.smoothing_px)
+    curve = smoothing_spline(pts, cfg.smoothing_px, 3)
     mf = m.astype(np.float64)
     for _ in range(cfg.refine_iterations):
-        refined = refine_centre_line(curve, m, width, cfg)
+        refined = refine_centre_line(curve, mf, width, cfg)
         if cfg.extend_ends:
             head = track_to_tip(
                 mf, refined[0], refined[0] - refined[min(3, len(refined) - 1)], width
@@ -332,8 +318,7 @@ def _model_in_window(
                 mf, refined[-1], refined[-1] - refined[max(-4, -len(refined))], width
             )
             refined = np.concatenate([head[::-1], refined, tail])
-        keep = np.concatenate([[True], np.linalg.norm(np.diff(refined, axis=0), axis=1) > 0.5])
-        refined = refined[keep]
+        refined = distinct_points(refined, min_step=0.5)
         length = float(np.linalg.norm(np.diff(refined, axis=0), axis=1).sum())
         n_control = int(
             np.clip(round(length / cfg.px_per_control) + 3, 4, max(4, len(refined) // 2))

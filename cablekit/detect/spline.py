@@ -181,12 +181,21 @@ def fit_bspline(
     return BSplineCurve(knots, control, degree)
 
 
-def distinct_points(points: np.ndarray) -> np.ndarray:
-    """Ordered points without consecutive repeats, ``(M, D)``."""
+def distinct_points(points: np.ndarray, min_step: float = 1e-9) -> np.ndarray:
+    """Ordered points without consecutive repeats, ``(M, D)``.
+
+    Parameters
+    ----------
+    points : (N, D) float array
+        Ordered points along a curve.
+    min_step : float
+        A point is dropped when it lies at most this far from the point just
+        before it in ``points`` (not the last kept one), in the points' unit.
+    """
     pts = np.asarray(points, dtype=np.float64)
     if len(pts) < 2:
         return pts
-    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > min_step])
     return pts[keep]
 
 

@@ -27,7 +27,8 @@ class SuperpixelConfig:
     length_per_width : float
         Target superpixel length along the cable, in cable widths.
     compactness : float
-        SLIC compactness (high: shape driven by proximity, not colour).
+        SLIC compactness (high: compact superpixels), scaled by 0.01 for the
+        0 / 1 intensities of the mask.
     min_segments, max_segments : int
         Bounds on the number of superpixels.
     """
@@ -82,17 +83,21 @@ def cable_width(mask: np.ndarray) -> float:
 
 
 def mask_superpixels(
-    mask: np.ndarray, image: np.ndarray | None = None, config: SuperpixelConfig | None = None
+    mask: np.ndarray, config: SuperpixelConfig | None = None, width: float | None = None
 ) -> np.ndarray:
     """MaskSLIC superpixels of the cable mask, ``(H, W)`` int labels (0 outside the mask).
+
+    The mask alone drives the clustering (SLIC on the binary mask, spatial
+    proximity only).
 
     Parameters
     ----------
     mask : (H, W) bool array
         Cable mask.
-    image : (H, W, 3) uint8 array, optional
-        RGB image guiding the superpixels; the mask alone (spatial clustering) if None.
     config : SuperpixelConfig, optional
+    width : float, optional
+        Cable width in pixels, when the caller already has :func:`cable_width`
+        of this mask; computed here if None.
     """
     cfg = config or SuperpixelConfig()
     m = np.asarray(mask, dtype=bool)
@@ -101,22 +106,17 @@ def mask_superpixels(
     area = int(m.sum())
     if area == 0:
         raise InputError("mask: no cable pixel in the mask")
-    width = max(cable_width(m), 1.0)
+    width = max(cable_width(m) if width is None else width, 1.0)
     n_segments = area / (cfg.length_per_width * width * width)
     n_segments = int(np.clip(round(n_segments), cfg.min_segments, cfg.max_segments))
-    if image is None:
-        return slic(
-            m.astype(np.float64),
-            n_segments=n_segments,
-            compactness=cfg.compactness * 0.01,
-            mask=m,
-            channel_axis=None,
-            start_label=1,
-        )
-    img = np.asarray(image)
-    if img.shape[:2] != m.shape:
-        raise InputError(f"image: expected size {m.shape}, got {img.shape[:2]}")
-    return slic(img, n_segments=n_segments, compactness=cfg.compactness, mask=m, start_label=1)
+    return slic(
+        m.astype(np.float64),
+        n_segments=n_segments,
+        compactness=cfg.compactness * 0.01,
+        mask=m,
+        channel_axis=None,
+        start_label=1,
+    )
 
 
 def region_adjacency_graph(labels: np.ndarray) -> RegionAdjacencyGraph:

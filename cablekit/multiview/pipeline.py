@@ -94,7 +94,7 @@ def detect_views(
                 raise InputError(f"view {i}: needs a mask or an image")
             mask = threshold_mask(image, cfg.threshold)
         try:
-            models.append(cable_model_2d(mask, None, cfg.model))
+            models.append(cable_model_2d(mask, cfg.model))
         except InputError as exc:
             raise InputError(f"view {i}: {exc}") from None
     return models
