@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cablekit.camera import Camera, invert_transform
-from cablekit.detect.spline import BSplineCurve
+from cablekit.detect.spline import BSplineCurve, chord_length_parameters
 from cablekit.errors import InputError
 
 
@@ -162,15 +162,13 @@ def epipolar_correspondences(
             continue
         px = view.curve(u_grid)
         poly = view.camera.normalized_coordinates(px)
-        seg_len = np.linalg.norm(np.diff(px, axis=0), axis=1)
-        s = np.concatenate([[0.0], np.cumsum(seg_len)])
-        arc = s / max(s[-1], 1e-300)
         lines = ref_xy @ essential_matrix(ref.camera, view.camera).T
         rows, pos, sin = _crossings(lines, poly)
         keep = sin >= min_sin
         rows, pos = rows[keep], pos[keep]
         if rows.size == 0:
             continue
+        arc = chord_length_parameters(px)
         k = np.minimum(pos.astype(int), cfg.n_curve_points - 2)
         f = pos - k
         arc_at = arc[k] * (1 - f) + arc[k + 1] * f
