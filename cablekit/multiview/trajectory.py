@@ -161,10 +161,10 @@ class LinearTrajectory:
 class CircularTrajectory:
     """A camera path on a circle around an axis that approximates the cable (Sec. IV-C).
 
-    The reference pose is rotated about the axis from ``-angle / 2`` to ``+angle / 2``.
-    The orientation is the SLERP of the two end orientations and the position
-    follows the arc (the rotation about the axis), so the camera keeps looking
-    at the axis; linear interpolation of the position would cut the chord.
+    The reference pose is rotated about the axis from ``-angle / 2`` to ``+angle / 2``
+    in ``n`` equal steps: position and orientation both follow the arc, so the
+    camera keeps looking at the axis (for any angle; linear interpolation of the
+    position would cut the chord).
 
     Parameters
     ----------
@@ -189,16 +189,10 @@ class CircularTrajectory:
         if int(n) < 2:
             raise InputError(f"n: expected at least 2 poses, got {n}")
         half = 0.5 * float(self.angle)
-        start = rotation_about_axis(self.axis_point, self.axis_direction, -half) @ T
-        end = rotation_about_axis(self.axis_point, self.axis_direction, half) @ T
-        t = np.linspace(0.0, 1.0, int(n))
-        quats = slerp(quaternion_from_matrix(start[:3, :3]), quaternion_from_matrix(end[:3, :3]), t)
-        poses = np.empty((int(n), 4, 4))
-        for k, (tk, q) in enumerate(zip(t, quats, strict=True)):
-            arc = rotation_about_axis(self.axis_point, self.axis_direction, -half + tk * 2 * half)
-            poses[k] = arc @ T
-            poses[k, :3, :3] = matrix_from_quaternion(q)
-        return poses
+        angles = -half + np.linspace(0.0, 1.0, int(n)) * 2 * half
+        return np.stack(
+            [rotation_about_axis(self.axis_point, self.axis_direction, a) @ T for a in angles]
+        )
 
 
 def baseline_across_cable(camera: Camera, curve_points: np.ndarray) -> np.ndarray:
