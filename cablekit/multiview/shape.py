@@ -167,14 +167,15 @@ def reject_outliers(
     cameras = [v.camera for v in views]
     used = used.copy()
     points = triangulate_observations(views, observations, used, config)
+    err = point_errors(cameras, points, observations)
     for _ in range(max(0, config.iterations)):
-        err = point_errors(cameras, points, observations)
         bad = used & (err > config.reject_px)
         if not bad.any():
             break
         used &= ~bad
         points = triangulate_observations(views, observations, used, config)
-    summary = summarize_errors(np.where(used, point_errors(cameras, points, observations), np.nan))
+        err = point_errors(cameras, points, observations)
+    summary = summarize_errors(np.where(used, err, np.nan))
     views_kept = ~(summary.per_view > config.reject_px)
     if not views_kept.all():
         used &= views_kept[:, None]
