@@ -2,8 +2,9 @@
 
 100 cable samples seen from 20 views along the paper's linear trajectory
 (640x480 camera, 10 cm). The reference is Eq. 4-5 written ray by ray in Python
-(``nearest_point_loop``, the straightforward form); the batched solve is
-:func:`cablekit.multiview.triangulate.nearest_points`, parallel-ray check included.
+(``nearest_point_loop`` of tests/multiview_oracle.py, the straightforward form);
+the batched solve is :func:`cablekit.multiview.triangulate.nearest_points`,
+parallel-ray check included.
 Target (DESIGN.md): <= 0.4 ms and >= 100x the loop, measured in this run.
 
 Run: ``.venv/bin/python benchmarks/bench_triangulate.py``
@@ -11,13 +12,19 @@ Run: ``.venv/bin/python benchmarks/bench_triangulate.py``
 
 from __future__ import annotations
 
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from multiview_oracle import nearest_point_loop
+
 from cablekit.camera import Camera
 from cablekit.multiview.trajectory import LinearTrajectory, look_at
-from cablekit.multiview.triangulate import nearest_point_loop, nearest_points, view_rays
+from cablekit.multiview.triangulate import nearest_points, view_rays
 
 N_SAMPLES, N_VIEWS = 100, 20
 

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from multiview_oracle import nearest_point_loop
 
 from cablekit.camera import Camera
 from cablekit.detect.spline import BSplineCurve, basis_matrix, clamped_uniform_knots, fit_bspline
@@ -23,7 +24,6 @@ from cablekit.multiview.trajectory import (
     slerp,
 )
 from cablekit.multiview.triangulate import (
-    nearest_point_loop,
     nearest_points,
     nearest_points_or_nan,
     view_rays,

@@ -230,19 +230,3 @@ def nearest_points_or_nan(
     x, det = solve_symmetric_3x3(A, b)
     x[parallel_samples(A, total, det, min_angle_deg)] = np.nan
     return x
-
-
-def nearest_point_loop(origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
-    """Eq. 4-5 written out ray by ray in Python: the oracle and benchmark reference, (n_s, 3)."""
-    n_s, n_p = origins.shape[:2]
-    out = np.empty((n_s, 3))
-    for j in range(n_s):
-        A = np.zeros((3, 3))
-        b = np.zeros(3)
-        for i in range(n_p):
-            v = directions[j, i].reshape(3, 1)
-            V = np.eye(3) - v @ v.T
-            A += V
-            b += V @ origins[j, i]
-        out[j] = np.linalg.inv(A) @ b
-    return out
