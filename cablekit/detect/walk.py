@@ -10,7 +10,7 @@ the chain, elsewhere it runs along the cable and skips the spurs.
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, spmatrix
 from scipy.sparse.csgraph import connected_components, dijkstra, minimum_spanning_tree
 
 from cablekit.detect.superpixels import RegionAdjacencyGraph
@@ -39,6 +39,36 @@ def _path(predecessors: np.ndarray, start: int, end: int) -> list[int]:
     while path[-1] != start:
         path.append(int(predecessors[path[-1]]))
     return path[::-1]
+
+
+def _farthest(distances: np.ndarray, nodes: np.ndarray) -> int:
+    """The node of ``nodes`` farthest from the Dijkstra source (unreachable ones never)."""
+    d = distances[nodes]
+    return int(nodes[np.argmax(np.where(np.isfinite(d), d, -1))])
+
+
+def tree_diameter_path(tree: spmatrix, nodes: np.ndarray | None = None) -> np.ndarray:
+    """The longest path of a tree (its diameter) by two Dijkstra passes.
+
+    Dijkstra from ``nodes[0]`` finds the farthest node ``a``; Dijkstra from
+    ``a`` finds the farthest node ``b``; the path runs from ``a`` to ``b``.
+
+    Parameters
+    ----------
+    tree : (N, N) sparse matrix
+        Symmetric edge weights of a tree (or forest), e.g. a minimum spanning
+        tree plus its transpose; zero entries are not edges.
+    nodes : (K,) int array, optional
+        The nodes of the tree to search (default: all ``N``, starting from 0).
+
+    Returns
+    -------
+    (L,) int64 array of node indices from ``a`` to ``b``.
+    """
+    nodes = np.arange(tree.shape[0]) if nodes is None else np.asarray(nodes)
+    a = _farthest(dijkstra(tree, indices=int(nodes[0])), nodes)
+    da, pred = dijkstra(tree, indices=a, return_predecessors=True)
+    return np.asarray(_path(pred, a, _farthest(da, nodes)), dtype=np.int64)
 
 
 def ordered_walk(graph: RegionAdjacencyGraph, min_area_fraction: float = 0.25) -> np.ndarray:
@@ -71,9 +101,4 @@ def ordered_walk(graph: RegionAdjacencyGraph, min_area_fraction: float = 0.25) -
     nodes = np.flatnonzero((comp == int(np.argmax(sizes))) & big)
     if nodes.size == 1:
         return nodes
-    tree = _tree(graph, nodes)
-    d0 = dijkstra(tree, indices=int(nodes[0]))
-    a = int(nodes[np.argmax(np.where(np.isfinite(d0[nodes]), d0[nodes], -1))])
-    da, pred = dijkstra(tree, indices=a, return_predecessors=True)
-    b = int(nodes[np.argmax(np.where(np.isfinite(da[nodes]), da[nodes], -1))])
-    return np.asarray(_path(pred, a, b), dtype=np.int64)
+    return tree_diameter_path(_tree(graph, nodes), nodes)

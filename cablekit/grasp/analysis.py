@@ -6,7 +6,8 @@
 * :func:`cable_spline` fits a smooth 2D B-spline through the segments with at
   least two votes, ordered along the cable (Fig. 6), and
   :func:`endpoints_match` says whether its ends match the cable's true
-  endpoints (the paper: 8 of 9 cables with >= 3 grasps).
+  endpoints within a tolerance (:func:`end_error`; the paper: 8 of 9 cables
+  with >= 3 grasps).
 
 Segmentation metrics at action thresholds live in ``cablekit.evaluate``.
 """
@@ -19,11 +20,12 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.sparse.csgraph import dijkstra, minimum_spanning_tree
+from scipy.sparse.csgraph import minimum_spanning_tree
 from scipy.spatial.distance import cdist
 from skimage.morphology import skeletonize
 
 from cablekit.detect.spline import BSplineCurve, distinct_points, smoothing_spline
+from cablekit.detect.walk import tree_diameter_path
 from cablekit.errors import InputError
 
 
@@ -257,15 +259,7 @@ def principal_path(points: np.ndarray) -> np.ndarray:
     dist[dist == 0] = 1e-9
     np.fill_diagonal(dist, 0.0)
     tree = minimum_spanning_tree(dist)
-    tree = tree + tree.T
-    d0 = dijkstra(tree, indices=0)
-    a = int(np.argmax(np.where(np.isfinite(d0), d0, -1)))
-    da, pred = dijkstra(tree, indices=a, return_predecessors=True)
-    b = int(np.argmax(np.where(np.isfinite(da), da, -1)))
-    order = [b]
-    while order[-1] != a:
-        order.append(int(pred[order[-1]]))
-    return points[order[::-1]]
+    return points[tree_diameter_path(tree + tree.T)]
 
 
 def ordered_centerline(mask: np.ndarray, config: CableSplineConfig | None = None) -> np.ndarray:
@@ -346,6 +340,20 @@ def mask_endpoints(mask: np.ndarray, config: CableSplineConfig | None = None) ->
     return path[[0, -1]] if len(path) >= 2 else None
 
 
+def end_error(ends: np.ndarray, true_ends: np.ndarray) -> float:
+    """Larger distance of the two ends from the true ends, best of both pairings, pixels.
+
+    Parameters
+    ----------
+    ends, true_ends : (2, 2) float arrays of ``(u, v)``, in either order.
+    """
+    e = np.asarray(ends, dtype=np.float64).reshape(2, 2)
+    t = np.asarray(true_ends, dtype=np.float64).reshape(2, 2)
+    return float(
+        min(np.linalg.norm(e - t, axis=1).max(), np.linalg.norm(e - t[::-1], axis=1).max())
+    )
+
+
 def endpoints_match(ends: np.ndarray, true_ends: np.ndarray, tolerance_px: float) -> bool:
     """Whether both ends of a spline lie within ``tolerance_px`` of the true endpoints.
 
@@ -354,8 +362,4 @@ def endpoints_match(ends: np.ndarray, true_ends: np.ndarray, tolerance_px: float
     ends, true_ends : (2, 2) float arrays of ``(u, v)``, in either order.
     tolerance_px : float
     """
-    e = np.asarray(ends, dtype=np.float64).reshape(2, 2)
-    t = np.asarray(true_ends, dtype=np.float64).reshape(2, 2)
-    same = np.linalg.norm(e - t, axis=1).max()
-    swapped = np.linalg.norm(e - t[::-1], axis=1).max()
-    return bool(min(same, swapped) <= tolerance_px)
+    return bool(end_error(ends, true_ends) <= tolerance_px)
