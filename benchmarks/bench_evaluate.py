@@ -108,14 +108,14 @@ def false_positive_breakdown(data: Path, out: Path, report, flow: str) -> str:
     from cablekit.commands.evaluate import EvaluationOptions, _load_scores
     from cablekit.evaluate.metrics import union_mask
     from cablekit.evaluate.report import markdown_table
-    from cablekit.evaluate.scores import method_masks
+    from cablekit.evaluate.scores import METHOD_THRESHOLDS, method_masks
     from cablekit.io import CMCorDataset, parse_actions_file, read_mask
 
     dataset = CMCorDataset(data)
     options = EvaluationOptions(flow=flow)
     thresholds = {r["beta"]: r for r in report.table_iii}[0.4]
-    keys = {"mseg": ("tau_s",), "flowstd": ("std_min",), "mcor": ("c0_min", "r2_min")}
-    totals = {m: np.zeros(4) for m in keys}  # tp, fp on other cables, fp on arm region, fp other
+    # per method: tp, fp on other cables, fp on arm region, fp other
+    totals = {m: np.zeros(4) for m in METHOD_THRESHOLDS}
     moved = []
     for name in dataset.split_names("test"):
         seq_dir = dataset.sequence_dir(name)
@@ -146,7 +146,7 @@ def false_positive_breakdown(data: Path, out: Path, report, flow: str) -> str:
                 n_arm += 1
         arm_region = arm >= 0.5 * max(n_arm, 1)
         gt = scores.ground_truth
-        for m, names in keys.items():
+        for m, names in METHOD_THRESHOLDS.items():
             th = {k: thresholds[k] for k in names}
             pred = union_mask(method_masks(scores, m, th))
             fp = pred & ~gt

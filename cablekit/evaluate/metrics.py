@@ -32,9 +32,10 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from cablekit.errors import InputError
+from cablekit.interactive.config import TABLE_III
 
 #: The F-beta weights of Tables III and IV of paper 000.
-PAPER_BETAS = (1.0, 0.5, 0.4, 0.3)
+PAPER_BETAS: tuple[float, ...] = tuple(TABLE_III)
 
 
 @dataclass(frozen=True)

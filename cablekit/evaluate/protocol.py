@@ -31,6 +31,7 @@ from cablekit.evaluate.metrics import (
 )
 from cablekit.evaluate.scores import METHOD_LABELS, METHODS, SequenceScores, method_masks
 from cablekit.evaluate.search import ThresholdChoice
+from cablekit.interactive.config import TABLE_III
 
 #: Ways of combining the per-action masks of one sequence.
 COMBINES = ("union", "intersection")
@@ -59,10 +60,8 @@ PAPER_TABLE_IV: dict[tuple[str, float, str], tuple[float, float, float, float]] 
 
 #: Table III of paper 000: beta -> {threshold: value} (the ablation's std threshold is not given).
 PAPER_TABLE_III: dict[float, dict[str, float]] = {
-    1.0: {"tau_s": 0.31, "c0_min": 0.17, "r2_min": 0.66},
-    0.5: {"tau_s": 0.47, "c0_min": 0.20, "r2_min": 0.77},
-    0.4: {"tau_s": 0.47, "c0_min": 0.18, "r2_min": 0.86},
-    0.3: {"tau_s": 0.47, "c0_min": 0.36, "r2_min": 0.92},
+    beta: dict(zip(("tau_s", "c0_min", "r2_min"), row, strict=True))
+    for beta, row in TABLE_III.items()
 }
 
 
@@ -134,7 +133,7 @@ def table_iv(
     """Table IV analogue: mean over sequences, ordered like the paper (union per beta, then
     intersection per beta; methods MSeg, ablation, MCor within each beta)."""
     rows = []
-    methods = [m for m in ("mseg", "flowstd", "mcor") if m in tuple(methods)]
+    methods = [m for m in METHODS if m in tuple(methods)]
     for combine in COMBINES:
         for beta in betas:
             for method in methods:

@@ -8,7 +8,7 @@ Pure functions from the protocol's results to strings and row dicts; the
 from __future__ import annotations
 
 from cablekit.evaluate.protocol import PAPER_TABLE_III, PAPER_TABLE_IV, StageRuntime, TableIVRow
-from cablekit.evaluate.scores import METHOD_LABELS
+from cablekit.evaluate.scores import METHOD_LABELS, METHODS
 
 
 def _fmt(value: float | None, digits: int = 4) -> str:
@@ -43,9 +43,7 @@ def table_iii_markdown(rows: list[dict]) -> str:
             return f"{row[key]:.3f}{ref}"
 
         std = f"{r['std_min']:.5f}" if "std_min" in r else "–"
-        val = " / ".join(
-            _fmt(r.get(f"{m}_validation_f_beta"), 3) for m in ("mseg", "flowstd", "mcor")
-        )
+        val = " / ".join(_fmt(r.get(f"{m}_validation_f_beta"), 3) for m in METHODS)
         out.append([f"{r['beta']:g}", cell("tau_s"), cell("c0_min"), cell("r2_min"), std, val])
     return markdown_table(header, out)
 

@@ -36,7 +36,12 @@ import numpy as np
 
 from cablekit.errors import InputError
 from cablekit.evaluate.metrics import PAPER_BETAS, SegmentationMetrics, recall_precision_f_iou
-from cablekit.evaluate.scores import METHODS, SequenceScores, threshold_in_dtype
+from cablekit.evaluate.scores import (
+    METHOD_THRESHOLDS,
+    METHODS,
+    SequenceScores,
+    threshold_in_dtype,
+)
 
 
 def _default_tau_s() -> np.ndarray:
@@ -259,16 +264,20 @@ def default_std_grid(sequences: list[SequenceScores], n: int = 401) -> np.ndarra
     return np.linspace(0.0, top, n)
 
 
-def method_grids(method: str, grids: SearchGrids, sequences: list[SequenceScores]) -> dict:
-    """The named threshold grids of one method."""
-    if method == "mcor":
-        return {"c0_min": np.asarray(grids.c0_min), "r2_min": np.asarray(grids.r2_min)}
-    if method == "mseg":
-        return {"tau_s": np.asarray(grids.tau_s)}
-    if method == "flowstd":
-        std = grids.std_min if grids.std_min is not None else default_std_grid(sequences)
-        return {"std_min": np.asarray(std)}
-    raise InputError(f"method: expected one of {METHODS}, got {method!r}")
+def method_grids(
+    method: str, grids: SearchGrids, sequences: list[SequenceScores]
+) -> dict[str, np.ndarray]:
+    """The named threshold grids of one method, in :data:`METHOD_THRESHOLDS` order.
+
+    The ablation's ``std_min`` grid defaults to :func:`default_std_grid` of ``sequences``.
+    """
+    if method not in METHOD_THRESHOLDS:
+        raise InputError(f"method: expected one of {METHODS}, got {method!r}")
+    named = {}
+    for name in METHOD_THRESHOLDS[method]:
+        grid = getattr(grids, name)
+        named[name] = np.asarray(default_std_grid(sequences) if grid is None else grid)
+    return named
 
 
 def grid_counts(
