@@ -23,6 +23,7 @@ rows the last grasp's.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -30,6 +31,7 @@ import numpy as np
 
 from cablekit.errors import InputError
 from cablekit.evaluate.metrics import (
+    Confusion,
     SegmentationMetrics,
     confusion,
     mean_metrics,
@@ -42,8 +44,9 @@ from cablekit.grasp import (
     ProposalCounts,
     cable_spline,
     count_categories,
-    endpoints_match,
+    end_error,
 )
+from cablekit.interactive.result import vote_image
 
 #: Table VII of the MCor paper: proposal counts (correct & reachable, correct & unreachable,
 #: wrong cable, background) for hoses and ropes.
@@ -130,11 +133,7 @@ class MultiGraspCable:
             raise InputError(f"grasps: expected 1..{self.n_grasps}, got {grasps}")
         if self.aligned_votes is not None:
             return np.asarray(self.aligned_votes[g - 1]).astype(np.uint16)
-        votes = np.zeros(self.shape, np.uint16)
-        for masks in self.action_masks[:g]:
-            for m in masks:
-                votes += np.asarray(m, dtype=bool)
-        return votes
+        return vote_image(itertools.chain.from_iterable(self.action_masks[:g]), self.shape)
 
     def ground_truth(self, grasps: int | None = None) -> np.ndarray:
         """Annotation the votes of the first ``grasps`` grasps are scored against."""
@@ -254,6 +253,29 @@ def warp_mask(mask: np.ndarray, flow: np.ndarray) -> np.ndarray:
     return out
 
 
+def _scored_votes(
+    cables: Sequence[MultiGraspCable], grasps: int | None
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per cable, the (H, W) vote image of its first ``grasps`` grasps (None: all) and the
+    (H, W) bool ground truth it is scored against.
+
+    A cable with fewer grasps contributes all of its grasps (its exploration
+    ended; its segmentation stays).
+    """
+    if not cables:
+        raise InputError("cables: expected at least one explored cable")
+    out = []
+    for c in cables:
+        g = c.n_grasps if grasps is None else min(int(grasps), c.n_grasps)
+        out.append((c.votes(g), c.ground_truth(g)))
+    return out
+
+
+def _confusions(scored: list[tuple[np.ndarray, np.ndarray]], threshold: int) -> list[Confusion]:
+    """Confusion counts of each ``(votes, ground truth)`` pair at ``votes >= threshold``."""
+    return [confusion(votes >= int(threshold), gt) for votes, gt in scored]
+
+
 def votes_metrics(
     cables: Sequence[MultiGraspCable], grasps: int | None, threshold: int, beta: float = 0.4
 ) -> SegmentationMetrics:
@@ -262,13 +284,7 @@ def votes_metrics(
     A cable with fewer grasps contributes all of its grasps (its exploration
     ended; its segmentation stays).
     """
-    if not cables:
-        raise InputError("cables: expected at least one explored cable")
-    conf = []
-    for c in cables:
-        g = c.n_grasps if grasps is None else min(int(grasps), c.n_grasps)
-        conf.append(confusion(c.votes(g) >= int(threshold), c.ground_truth(g)))
-    return mean_metrics(conf, beta)
+    return mean_metrics(_confusions(_scored_votes(cables, grasps), threshold), beta)
 
 
 def table_viii(
@@ -277,14 +293,15 @@ def table_viii(
     rows: Sequence[tuple[str, int]] = TABLE_VIII_ROWS,
 ) -> list[MultiGraspRow]:
     """Table VIII analogue: first grasp and all grasps at action thresholds (means over cables)."""
+    scored: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
     out = []
     for grasps, threshold in rows:
         if grasps not in ("first", "all"):
             raise InputError(f"rows: grasps must be 'first' or 'all', got {grasps!r}")
-        g = 1 if grasps == "first" else None
-        out.append(
-            MultiGraspRow(grasps, threshold, votes_metrics(cables, g, threshold, beta), len(cables))
-        )
+        if grasps not in scored:
+            scored[grasps] = _scored_votes(cables, 1 if grasps == "first" else None)
+        metrics = mean_metrics(_confusions(scored[grasps], threshold), beta)
+        out.append(MultiGraspRow(grasps, threshold, metrics, len(cables)))
     return out
 
 
@@ -362,13 +379,15 @@ def grasp_curve(
     top = max(c.n_grasps for c in cables)
     out = []
     for g in range(1, top + 1):
-        reached = [c for c in cables if c.n_grasps >= g]
+        conf = _confusions(_scored_votes(cables, g), threshold)
+        # a cable reaching g grasps is scored on the same votes in both means
+        reached = [k for c, k in zip(cables, conf, strict=True) if c.n_grasps >= g]
         out.append(
             GraspCurvePoint(
                 g,
                 len(reached),
-                votes_metrics(cables, g, threshold, beta),
-                votes_metrics(reached, g, threshold, beta) if reached else None,
+                mean_metrics(conf, beta),
+                mean_metrics(reached, beta) if reached else None,
             )
         )
     return out
@@ -477,30 +496,14 @@ class SplineCheck:
     tolerance_px: float
 
 
-def end_error(ends: np.ndarray, true_ends: np.ndarray) -> float:
-    """Larger distance of the two ends from the true ends, best of both pairings, pixels."""
-    e = np.asarray(ends, dtype=np.float64).reshape(2, 2)
-    t = np.asarray(true_ends, dtype=np.float64).reshape(2, 2)
-    return float(
-        min(np.linalg.norm(e - t, axis=1).max(), np.linalg.norm(e - t[::-1], axis=1).max())
-    )
-
-
 def spline_check(cable: MultiGraspCable, config: CableSplineConfig | None = None) -> SplineCheck:
     """Fit the cable spline to all votes and compare its ends with the true endpoints."""
     spline = cable_spline(cable.votes(), config)
     tol = float(cable.endpoint_tolerance_px)
     if spline is None or cable.true_endpoints is None:
         return SplineCheck(cable.name, cable.n_grasps, spline, False, float("inf"), tol)
-    matched = endpoints_match(spline.endpoints, cable.true_endpoints, tol)
-    return SplineCheck(
-        cable.name,
-        cable.n_grasps,
-        spline,
-        matched,
-        end_error(spline.endpoints, cable.true_endpoints),
-        tol,
-    )
+    error = end_error(spline.endpoints, cable.true_endpoints)
+    return SplineCheck(cable.name, cable.n_grasps, spline, bool(error <= tol), error, tol)
 
 
 def spline_checks(
