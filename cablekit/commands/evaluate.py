@@ -24,20 +24,22 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import json
 import platform
 import shlex
 import subprocess
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from cablekit.commands.common import parse_list
 from cablekit.errors import FormatError, InputError
-from cablekit.io import write_csv
+from cablekit.evaluate.metrics import PAPER_BETAS
+from cablekit.evaluate.scores import METHODS
+from cablekit.io import atomic_path, write_csv, write_json
 
 if TYPE_CHECKING:
     from cablekit.interactive.config import SegmentationConfig
@@ -85,8 +87,8 @@ class EvaluationOptions:
 
     flow: str = "dis"
     jobs: int = 1
-    methods: tuple[str, ...] = ("mseg", "flowstd", "mcor")
-    betas: tuple[float, ...] = (1.0, 0.5, 0.4, 0.3)
+    methods: tuple[str, ...] = METHODS
+    betas: tuple[float, ...] = PAPER_BETAS
     depth: str = "gripper"
     arm_masks: str = "off"
     photometric_max: float | None = None
@@ -133,12 +135,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--methods",
-        default="mseg,flowstd,mcor",
-        help="comma-separated subset of mseg,flowstd,mcor (default all)",
+        default=",".join(METHODS),
+        help=f"comma-separated subset of {','.join(METHODS)} (default all)",
     )
-    p.add_argument(
-        "--betas", default="1.0,0.5,0.4,0.3", help="F-beta weights (default 1.0,0.5,0.4,0.3)"
-    )
+    betas = ",".join(map(str, PAPER_BETAS))
+    p.add_argument("--betas", default=betas, help=f"F-beta weights (default {betas})")
     p.add_argument(
         "--depth",
         default="gripper",
@@ -170,16 +171,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _parse_list(text: str, name: str, cast: type) -> tuple:
-    try:
-        values = tuple(cast(v.strip()) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise InputError(f"--{name}: expected a comma-separated list, got {text!r}") from None
-    if not values:
-        raise InputError(f"--{name}: expected at least one value")
-    return values
-
-
 def _command_line(args: argparse.Namespace) -> str:
     """The full command line equivalent to the parsed arguments (recorded in the report)."""
     parts = ["cablekit", "evaluate", str(args.dataset_dir), "--out", str(args.out)]
@@ -193,11 +184,11 @@ def _command_line(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    methods = _parse_list(args.methods, "methods", str)
-    bad = [m for m in methods if m not in ("mseg", "flowstd", "mcor")]
+    methods = tuple(parse_list(args.methods, "methods", str))
+    bad = [m for m in methods if m not in METHODS]
     if bad:
-        raise InputError(f"--methods: expected a subset of mseg,flowstd,mcor, got {bad[0]!r}")
-    betas = _parse_list(args.betas, "betas", float)
+        raise InputError(f"--methods: expected a subset of {','.join(METHODS)}, got {bad[0]!r}")
+    betas = tuple(parse_list(args.betas, "betas", float))
     if any(not b > 0 for b in betas):
         raise InputError("--betas: expected positive numbers")
     if args.jobs < 1:
@@ -307,47 +298,32 @@ def write_cached_result(path: Path, result) -> None:
     write_segmentation_result(path, result, "mcor")
 
 
-def read_cached_result(path: Path):
-    """The cached :class:`SegmentationResult` in ``path``."""
-    from cablekit.io.results import read_segmentation_result
-
-    return read_segmentation_result(path)
-
-
-def make_flow(name: str, sequence, sequence_dir: Path):
-    """The flow estimator of one sequence (see :func:`cablekit.flow.sequence_flow_estimator`)."""
-    from cablekit.flow import sequence_flow_estimator
-
-    return sequence_flow_estimator(name, sequence_dir, sequence.metadata.crop)
-
-
 @dataclass(frozen=True)
 class SegmentJob:
     """One sequence to segment (picklable, for worker processes)."""
 
     sequence_dir: Path
     out_path: Path
-    flow: str
-    depth: str
-    arm_masks: str = "off"
-    photometric_max: float | None = None
+    options: EvaluationOptions
 
 
 def _segment_job(job: SegmentJob, progress=None) -> str:
     """Segment one sequence and write its result (runs in a worker process)."""
+    from cablekit.flow import sequence_flow_estimator
     from cablekit.interactive.pipeline import metric_depth_for, segment_sequence
     from cablekit.io import read_sequence
 
+    options = job.options
     sequence = read_sequence(job.sequence_dir)
-    flow = make_flow(job.flow, sequence, job.sequence_dir)
-    metric = metric_depth_for(sequence, job.depth)
-    config = evaluation_config(job.arm_masks, job.photometric_max)
+    flow = sequence_flow_estimator(options.flow, job.sequence_dir, sequence.metadata.crop)
+    metric = metric_depth_for(sequence, options.depth)
+    config = evaluation_config(options.arm_masks, options.photometric_max)
     try:
         result = segment_sequence(sequence, flow, config, metric=metric, progress=progress)
     except InputError as exc:
         raise InputError(f"sequence {sequence.name}: {exc}") from None
-    result.flow = job.flow
-    result.depth_mode = job.depth
+    result.flow = options.flow
+    result.depth_mode = options.depth
     write_cached_result(job.out_path, result)
     return sequence.name
 
@@ -362,14 +338,7 @@ def _frames_to_process(sequence_dir: Path) -> int:
 def segment_missing(dataset, names: list[str], out_dir: Path, options: EvaluationOptions) -> int:
     """Segment every sequence of ``names`` without a cached result; returns how many ran."""
     jobs = [
-        SegmentJob(
-            dataset.sequence_dir(n),
-            _options_cache_dir(out_dir, options, n),
-            options.flow,
-            options.depth,
-            options.arm_masks,
-            options.photometric_max,
-        )
+        SegmentJob(dataset.sequence_dir(n), _options_cache_dir(out_dir, options, n), options)
         for n in names
     ]
     todo = [j for j in jobs if not _cache_is_current(j.out_path, options)]
@@ -402,12 +371,9 @@ def segment_missing(dataset, names: list[str], out_dir: Path, options: Evaluatio
             ctx = multiprocessing.get_context("spawn")
             with ProcessPoolExecutor(max_workers=options.jobs, mp_context=ctx) as pool:
                 pending = {pool.submit(_segment_job, j): j for j in todo}
-                while pending:
-                    finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-                    for f in finished:
-                        j = pending.pop(f)
-                        f.result()
-                        bar.update(weights[j.out_path])
+                for f in as_completed(pending):
+                    f.result()
+                    bar.update(weights[pending[f].out_path])
     finally:
         bar.close()
     return len(todo)
@@ -418,9 +384,10 @@ def segment_missing(dataset, names: list[str], out_dir: Path, options: Evaluatio
 
 def _load_scores(dataset, name: str, out_dir: Path, options: EvaluationOptions):
     from cablekit.evaluate.scores import scores_from_result
+    from cablekit.io.results import read_segmentation_result
 
     path = _options_cache_dir(out_dir, options, name)
-    result = read_cached_result(path)
+    result = read_segmentation_result(path)
     annotation = dataset.annotation(name)
     if annotation is None:
         raise FormatError(f"{dataset.root}: sequence {name} has no annotation")
@@ -466,7 +433,14 @@ def _grasp_uv(sequence) -> tuple[float, float] | None:
     return float(cols.mean()), float(rows.mean())
 
 
-def _panel(dataset, scores, choices, fig_dir: Path, split: str) -> Path:
+def _report_beta(betas: tuple[float, ...]) -> float:
+    """The beta whose thresholds the panels, figures, Table VIII and claims use: 0.4 (the
+    paper's choice) when searched, otherwise the first of ``betas``."""
+    return 0.4 if 0.4 in betas else betas[0]
+
+
+def _panel(dataset, scores, choices, beta: float, fig_dir: Path, split: str) -> Path:
+    """Fig. 4-style panel of one sequence with every method's votes at ``beta``'s thresholds."""
     from cablekit.evaluate.figures import sequence_panel
     from cablekit.evaluate.metrics import confusion, metrics_from_confusion, union_mask
     from cablekit.evaluate.scores import METHOD_LABELS, method_masks
@@ -474,8 +448,7 @@ def _panel(dataset, scores, choices, fig_dir: Path, split: str) -> Path:
     sequence = dataset.read(scores.name)
     target = sequence.target_frame().rgb
     votes, captions = {}, {}
-    beta = 0.4 if any(b == 0.4 for _, b in choices) else sorted({b for _, b in choices})[0]
-    for method in ("mseg", "flowstd", "mcor"):
+    for method in METHODS:
         if (method, beta) not in choices:
             continue
         masks = method_masks(scores, method, choices[(method, beta)].thresholds)
@@ -497,13 +470,15 @@ def _panel(dataset, scores, choices, fig_dir: Path, split: str) -> Path:
     return path
 
 
-def _summary_figures(counts, choices, table4_dicts, fig_dir: Path, options) -> list[Path]:
+def _summary_figures(
+    counts, choices, beta: float, table4_dicts, fig_dir: Path, options
+) -> list[Path]:
+    """The MCor validation F-beta surface at ``beta`` and the test bars of every beta."""
     from cablekit.evaluate.figures import f_beta_surface, table_iv_bars
 
     paths = []
     fig_dir.mkdir(parents=True, exist_ok=True)
     if "mcor" in counts:
-        beta = 0.4 if 0.4 in options.betas else options.betas[0]
         c = counts["mcor"]
         mean_f = c.metrics(beta, "union")[2].mean(axis=0)
         chosen = {
@@ -529,44 +504,41 @@ def _summary_figures(counts, choices, table4_dicts, fig_dir: Path, options) -> l
     return paths
 
 
-def _multigrasp_table(dataset, choices, out_dir: Path, options: EvaluationOptions):
-    """Table VIII analogue over the dataset's multi-grasp groups (MCor, beta-0.4 thresholds);
+def _multigrasp_table(
+    groups: list[list[str]], grasps: dict[str, tuple[np.ndarray, np.ndarray]], beta: float
+):
+    """Table VIII analogue over the dataset's multi-grasp groups (MCor, ``beta``'s thresholds);
     "1st grasp" rows are scored against the first sequence's annotation, "All grasps" rows
-    against the last one's. Groups with a member
-    that has no annotation (so no segmentation) or another image size are skipped."""
-    from cablekit.evaluate.multigrasp import MultiGraspCable, table_viii
-    from cablekit.evaluate.scores import method_masks
+    against the last one's.
 
-    beta = 0.4 if 0.4 in options.betas else options.betas[0]
-    if ("mcor", beta) not in choices:
-        return [], 0
-    annotated = set(dataset.split_names("validation")) | set(dataset.split_names("test"))
+    ``grasps`` maps each annotated group member to its MCor masks (A, H, W) bool and its
+    ground truth (H, W) bool. Groups with a member that has no annotation (so no
+    segmentation) or another image size are skipped."""
+    from cablekit.evaluate.multigrasp import MultiGraspCable, table_viii
+
     cables = []
-    for group in dataset.multigrasp_groups():
-        if len(group) < 2 or not set(group) <= annotated:
+    for group in groups:
+        if len(group) < 2 or not set(group) <= grasps.keys():
             continue
-        loaded = [_load_scores(dataset, n, out_dir, options)[0] for n in group]
-        if len({s.shape for s in loaded}) != 1:
+        if len({grasps[n][1].shape for n in group}) != 1:
             continue
-        masks = [method_masks(s, "mcor", choices[("mcor", beta)].thresholds) for s in loaded]
         cables.append(
             MultiGraspCable(
                 name=group[0],
                 kind="",
-                action_masks=[list(m) for m in masks],
-                ground_truths=[s.ground_truth for s in loaded],
+                action_masks=[list(grasps[n][0]) for n in group],
+                ground_truths=[grasps[n][1] for n in group],
             )
         )
     return (table_viii(cables, beta) if cables else []), len(cables)
 
 
-def _per_sequence_markdown(evaluations: list, options: EvaluationOptions) -> str:
-    """Per test sequence: recall / precision of each method's union at the beta-0.4 thresholds."""
+def _per_sequence_markdown(evaluations: list, beta: float, options: EvaluationOptions) -> str:
+    """Per test sequence: recall / precision of each method's union at ``beta``'s thresholds."""
     from cablekit.evaluate.report import markdown_table
     from cablekit.evaluate.scores import METHOD_LABELS
 
-    beta = 0.4 if 0.4 in options.betas else options.betas[0]
-    methods = [m for m in ("mseg", "flowstd", "mcor") if m in options.methods]
+    methods = [m for m in METHODS if m in options.methods]
     rows = []
     for e in evaluations:
         line = [e.name]
@@ -606,6 +578,7 @@ def run_evaluation(
         table_iv_markdown,
         table_vi_markdown,
     )
+    from cablekit.evaluate.scores import method_masks
     from cablekit.evaluate.search import search_with_counts
     from cablekit.io import CMCorDataset
 
@@ -638,12 +611,20 @@ def run_evaluation(
     seconds["threshold search"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
+    report_beta = _report_beta(options.betas)
+    mcor = choices.get(("mcor", report_beta))
+    groups = [g for g in dataset.multigrasp_groups() if len(g) >= 2] if mcor is not None else []
+    members = {n for g in groups for n in g}
+    # MCor masks and ground truth of the multi-grasp members, kept for Table VIII
+    grasps: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     fig_dir = out_dir / "figures"
     n_panels = options.panels if options.panels is not None else len(validation) + len(test)
     panels: list[Path] = []
     for s in val_scores:
+        if s.name in members:
+            grasps[s.name] = (method_masks(s, "mcor", mcor.thresholds), s.ground_truth)
         if len(panels) < n_panels:
-            panels.append(_panel(dataset, s, choices, fig_dir, "validation"))
+            panels.append(_panel(dataset, s, choices, report_beta, fig_dir, "validation"))
     del val_scores
     evaluations = []
     mismatches = []
@@ -653,20 +634,22 @@ def run_evaluation(
         if result.target_index >= 0 and annotated != result.target_index:
             mismatches.append((name, annotated, result.target_index))
         evaluations.append(evaluate_sequence(s, choices))
+        if s.name in members:
+            grasps[s.name] = (method_masks(s, "mcor", mcor.thresholds), s.ground_truth)
         if len(panels) < n_panels:
-            panels.append(_panel(dataset, s, choices, fig_dir, "test"))
+            panels.append(_panel(dataset, s, choices, report_beta, fig_dir, "test"))
     seconds["test evaluation and panels"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
-    t8, n_groups = _multigrasp_table(dataset, choices, out_dir, options)
+    t8, n_groups = _multigrasp_table(groups, grasps, report_beta)
     seconds["multi-grasp"] = time.perf_counter() - t0
 
     t3 = table_iii(choices)
     t4 = table_iv(evaluations, options.betas, options.methods)
     t6 = table_vi(timings)
-    claims = qualitative_claims(t4)
+    claims = qualitative_claims(t4, report_beta)
     t4_dicts = [r.as_dict() for r in t4]
-    summary_figs = _summary_figures(counts, choices, t4_dicts, fig_dir, options)
+    summary_figs = _summary_figures(counts, choices, report_beta, t4_dicts, fig_dir, options)
 
     # files
     write_csv(out_dir / "table_iii.csv", table_iii_csv_rows(t3, options.flow))
@@ -709,7 +692,7 @@ def run_evaluation(
         "command": options.command,
         "seconds": seconds,
     }
-    (out_dir / "results.json").write_text(json.dumps(results, indent=1))
+    write_json(out_dir / "results.json", results)
 
     text = "\n\n".join(
         [
@@ -720,17 +703,17 @@ def run_evaluation(
             *(
                 [
                     f"## Table VIII analogue (MCor multi-grasp, {n_groups} cables, thresholds of "
-                    "β = 0.4; 1st grasp vs its own target, all grasps vs the last grasp's target)\n\n"
-                    + table_viii_markdown(t8)
+                    f"β = {report_beta:g}; 1st grasp vs its own target, all grasps vs the last grasp's "
+                    "target)\n\n" + table_viii_markdown(t8)
                 ]
                 if t8
                 else []
             ),
-            "## Claims of the paper (union, β = 0.4)\n\n"
+            f"## Claims of the paper (union, β = {report_beta:g})\n\n"
             + "\n".join(f"- {c}: {'holds' if h else 'does NOT hold'}" for c, h in claims),
         ]
     )
-    per_seq_md = _per_sequence_markdown(evaluations, options)
+    per_seq_md = _per_sequence_markdown(evaluations, report_beta, options)
     if mismatches:
         text += "\n\nWarning: annotation index differs from the target image index for " + (
             ", ".join(f"{n} (annotation {a}, target {t})" for n, a, t in mismatches)
@@ -755,7 +738,7 @@ def run_evaluation(
         "empty scores 1 ('empty' column: sequences with an empty prediction). Thresholds maximise "
         "the mean F_β of the union on the validation split.",
         "",
-        text.replace("\n\n", "\n\n", 1),
+        text,
         "",
         "## Per test sequence (union)",
         "",
@@ -767,5 +750,6 @@ def run_evaluation(
         "",
     ]
     report_path = out_dir / "report.md"
-    report_path.write_text("\n".join(md))
+    with atomic_path(report_path) as tmp:
+        tmp.write_text("\n".join(md))
     return EvaluationReport(out_dir, report_path, t3, t4, t6, claims, text, seconds)
