@@ -4,7 +4,8 @@ A cable is described by a :class:`CableSpec` (route, thickness, colour,
 stiffness, pinned ends) and turned into an MJCF fragment by
 :func:`cable_mjcf`; the fragment goes inside ``<worldbody>``. The model must use
 ``<option integrator="discrete"/>`` (rod elasticity is integrated implicitly
-only by that integrator; :data:`MJCF_OPTION` is a ready ``<option>`` line).
+only by that integrator; :data:`MJCF_OPTION` is a ready ``<option>`` line and
+:func:`mjcf_option` one with another time step).
 
 After compiling, :func:`bind_cable` (or :func:`bind_cables`) finds the cable in
 the model; :func:`cable_vertices` reads its vertex positions, and
@@ -41,8 +42,20 @@ from scipy.interpolate import make_interp_spline
 
 from cablekit.errors import InputError
 
-#: ``<option>`` line a model with cables needs (rod elasticity requires ``discrete``).
-MJCF_OPTION = '<option integrator="discrete" solver="Newton" timestep="0.002"/>'
+
+def mjcf_option(timestep: float = 0.002) -> str:
+    """The ``<option>`` line a model with cables needs (rod elasticity requires ``discrete``).
+
+    Parameters
+    ----------
+    timestep : float
+        Physics time step, seconds (written with 7 decimals).
+    """
+    return f'<option integrator="discrete" solver="Newton" timestep="{timestep:.7f}"/>'
+
+
+#: :func:`mjcf_option` with the default 2 ms time step.
+MJCF_OPTION = mjcf_option()
 
 #: Render group of the native flex drawing (hidden by :mod:`cablekit.sim.render`).
 HIDDEN_FLEX_GROUP = 5

@@ -38,7 +38,6 @@ from cablekit.sim.cables import (
     CABLE_CONAFFINITY,
     FINGER_CONTYPE,
     HOSE_RADIUS,
-    MJCF_OPTION,
     ROPE_RADIUS,
     CableBinding,
     CableSpec,
@@ -46,6 +45,7 @@ from cablekit.sim.cables import (
     bind_cables,
     cable_mjcf,
     cable_vertices,
+    mjcf_option,
     route_with_slack,
     vertex_body,
 )
@@ -158,7 +158,6 @@ HOME_CANDIDATES = np.array(
     ]
 )
 HOME = HOME_CANDIDATES[0]
-APPROACH_DISTANCE = 0.10
 
 
 @dataclass
@@ -434,10 +433,9 @@ def _arm_mjcf() -> str:
 def scene_mjcf(config: SceneConfig, cables: list[CableSpec]) -> str:
     """The whole MJCF document of a scene (the background texture is filled in later)."""
     tw, th = config.texture_size
-    option = MJCF_OPTION.replace('timestep="0.002"', f'timestep="{config.timestep:.7f}"')
     grasp_body = f"{cables[0].name}_{cables[0].segments // 2}"
     return f"""<mujoco model="cablekit_task_board">
-  {option}
+  {mjcf_option(config.timestep)}
   <visual><headlight ambient="0.35 0.35 0.35" diffuse="0.45 0.45 0.45" specular="0.05 0.05 0.05"/>
     <quality shadowsize="2048" offsamples="0"/><map znear="0.01" zfar="20"/></visual>
   <default><default class="static"><geom group="{STATIC_GROUP}"/></default></default>
@@ -496,6 +494,34 @@ def _arm_model(model: mujoco.MjModel) -> ArmModel:
 
 
 # --- the scene ----------------------------------------------------------------------------
+
+
+def gripper_axes(approach: np.ndarray, cable_axis: np.ndarray) -> np.ndarray:
+    """Gripper frame as columns ``(across, along, approach)``, (3, 3).
+
+    Parameters
+    ----------
+    approach : (3,) float array
+        Direction the gripper points to (normalised here).
+    cable_axis : (3,) float array
+        Cable axis at the grasp; ``along`` is it made perpendicular to the
+        approach (the finger closing normal), or ``approach x z`` when the two
+        are parallel. ``across`` (the finger closing direction) is
+        ``along x approach``.
+
+    Returns
+    -------
+    (3, 3) float array, a rotation matrix (:meth:`TaskBoardScene.set_gripper`
+    orients the hand with it).
+    """
+    a = np.asarray(approach, dtype=np.float64)
+    a = a / np.linalg.norm(a)
+    along = np.asarray(cable_axis, dtype=np.float64)
+    along = along - a * (along @ a)
+    if np.linalg.norm(along) < 1e-6:
+        along = np.cross(a, [0.0, 0.0, 1.0])
+    along /= np.linalg.norm(along)
+    return np.column_stack([np.cross(along, a), along, a])
 
 
 def _quat_from_matrix(R: np.ndarray) -> np.ndarray:
@@ -605,15 +631,8 @@ class TaskBoardScene:
         The arm links do not collide, so between camera frames only the hand
         and fingers need updating (``arm=False``).
         """
-        a = np.asarray(pose.approach, float)
-        a = a / np.linalg.norm(a)
-        along = np.asarray(pose.closing_normal, float)
-        along = along - a * (along @ a)
-        if np.linalg.norm(along) < 1e-6:
-            along = np.cross(a, [0.0, 0.0, 1.0])
-        along /= np.linalg.norm(along)
-        across = np.cross(along, a)
-        R = np.column_stack([across, along, a])
+        R = gripper_axes(pose.approach, pose.closing_normal)
+        across, along, a = R.T.copy()
         q = _quat_from_matrix(R)
         p = np.asarray(pose.position, float)
         d = self.data
