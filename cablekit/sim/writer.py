@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from cablekit.errors import InputError
+from cablekit.flow.oracle import FLOW_FILE, GROUND_TRUTH_DIR
 from cablekit.io import SequenceWriter, write_annotation, write_flo, write_mask
 from cablekit.sequence import Frame, ImageCrop, Sequence, SequenceMetadata, in_memory_sequence
 from cablekit.sim.ground_truth import (
@@ -44,7 +45,9 @@ from cablekit.sim.interaction import Recording
 from cablekit.sim.render import RenderedImages
 from cablekit.sim.scene import TaskBoardScene
 
-GROUND_TRUTH_DIR = "ground_truth"
+#: Files of ``<sequence>/ground_truth/`` besides the flow (:data:`~cablekit.flow.oracle.FLOW_FILE`).
+CABLES_FILE = "cables.json"
+CENTERLINES_FILE = "centerlines.json"
 
 
 @dataclass(frozen=True)
@@ -281,7 +284,7 @@ def write_recording(
             [v[i] for v in recording.vertices],
             config.depth_tolerance,
         )
-        write_flo(gt_dir / f"flow_{i:08d}.flo", flow, valid)
+        write_flo(gt_dir / FLOW_FILE.format(index=i), flow, valid)
 
     with SequenceWriter(path, metadata) as writer, _OrderedIO() as io, _OrderedIO() as flows:
         gt_dir = writer.directory / GROUND_TRUTH_DIR
@@ -306,13 +309,13 @@ def write_recording(
         io.wait()
         if config.flow:
             flow = np.zeros((*target_images.depth.shape, 2), np.float32)
-            write_flo(gt_dir / f"flow_{n - 1:08d}.flo", flow, target_images.depth > 0)
+            write_flo(gt_dir / FLOW_FILE.format(index=n - 1), flow, target_images.depth > 0)
         for b in scene.cables:
             write_mask(
                 gt_dir / f"instance_mask_{b.index:02d}.png", target_images.cable_ids == b.index
             )
-        _write_json(gt_dir / "cables.json", cables_report(scene, recording, config))
-        _write_json(gt_dir / "centerlines.json", centerlines_report(scene, recording))
+        _write_json(gt_dir / CABLES_FILE, cables_report(scene, recording, config))
+        _write_json(gt_dir / CENTERLINES_FILE, centerlines_report(scene, recording))
         if annotation is not None:
             root, split = annotation
             write_annotation(
@@ -324,5 +327,4 @@ def write_recording(
             )
         if progress is not None:
             progress(n)
-    scene.set_state(recording.states[-1])
     return path
