@@ -43,6 +43,8 @@ class TargetGeometry:
         The target depth, metres.
     cable_image, geom_image : (H, W) int arrays
         The target's cable and geom ids.
+    selections : list of (P_c,) int arrays
+        Per cable, the positions (into ``pixels``) of its target pixels.
     """
 
     height: int
@@ -57,13 +59,7 @@ class TargetGeometry:
     depth: np.ndarray
     cable_image: np.ndarray
     geom_image: np.ndarray
-    _selections: dict = field(default_factory=dict, repr=False)
-
-    def cable_pixels(self, cable: int) -> np.ndarray:
-        """Positions (into ``pixels``) of the target pixels of one cable (cached)."""
-        if cable not in self._selections:
-            self._selections[cable] = np.flatnonzero(self.cable == cable)
-        return self._selections[cable]
+    selections: list[np.ndarray] = field(repr=False)
 
 
 def nearest_element(points: np.ndarray, vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -85,7 +81,6 @@ def nearest_element(points: np.ndarray, vertices: np.ndarray) -> tuple[np.ndarra
     dd = np.einsum("ij,ij->i", d, d)
     best_e = np.zeros(len(points), dtype=np.int64)
     best_s = np.zeros(len(points))
-    best_dist = np.full(len(points), np.inf)
     for chunk in range(0, len(points), 4096):
         p = points[chunk : chunk + 4096]
         rel = p[:, None, :] - a[None]
@@ -96,7 +91,6 @@ def nearest_element(points: np.ndarray, vertices: np.ndarray) -> tuple[np.ndarra
         rows = np.arange(len(p))
         best_e[chunk : chunk + len(p)] = e
         best_s[chunk : chunk + len(p)] = s[rows, e]
-        best_dist[chunk : chunk + len(p)] = dist[rows, e]
     return best_e, best_s
 
 
@@ -138,8 +132,8 @@ def target_geometry(
     element = np.zeros(len(rows), dtype=np.int64)
     param = np.zeros(len(rows))
     offset = np.zeros((len(rows), 3))
-    for c, verts in enumerate(cable_vertices):
-        sel = np.flatnonzero(cable == c)
+    selections = [np.flatnonzero(cable == c) for c in range(len(cable_vertices))]
+    for sel, verts in zip(selections, cable_vertices, strict=True):
         if sel.size == 0:
             continue
         e, s = nearest_element(points[sel], verts)
@@ -158,6 +152,7 @@ def target_geometry(
         images.depth,
         images.cable_ids,
         images.geom_ids,
+        selections,
     )
 
 
@@ -213,7 +208,7 @@ def ground_truth_flow(
         & (np.abs(images.depth - target.depth) < depth_tolerance)
     )
     for k, (vt, vk) in enumerate(zip(cable_vertices_target, cable_vertices_k, strict=True)):
-        sel = target.cable_pixels(k)
+        sel = target.selections[k]
         if sel.size == 0:
             continue
         pts = moved_cable_points(target, sel, vt, vk)
