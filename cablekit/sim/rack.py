@@ -183,8 +183,7 @@ class RackScene:
     def settle(self, seconds: float | None = None) -> None:
         """Let the cable sag and come to rest."""
         t = self.config.settle_seconds if seconds is None else float(seconds)
-        for _ in range(max(1, round(t / self.model.opt.timestep))):
-            mujoco.mj_step(self.model, self.data)
+        mujoco.mj_step(self.model, self.data, nstep=max(1, round(t / self.model.opt.timestep)))
 
     def centerline(self) -> np.ndarray:
         """Ground-truth 3D centre line of the cable, ``(segments + 1, 3)`` metres."""
