@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import argparse
-import json
+import dataclasses
 import multiprocessing
 import shutil
 import sys
@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from cablekit.errors import InputError
+from cablekit.errors import FormatError, InputError
 
 
 def _add_image_options(p: argparse.ArgumentParser) -> None:
@@ -119,19 +119,23 @@ def _texture_size(width: int) -> tuple[int, int]:
     return w, w * 3 // 4
 
 
-def _scene_config(args: argparse.Namespace):
+def _image_scene(width: int, height: int):
+    """The default :class:`~cablekit.sim.scene.SceneConfig` for ``--width`` x ``--height`` images."""
     from cablekit.sim.scene import SceneConfig
 
-    _check_positive("width", args.width, 16)
-    _check_positive("height", args.height, 16)
-    return SceneConfig(
-        width=args.width,
-        height=args.height,
+    _check_positive("width", width, 16)
+    _check_positive("height", height, 16)
+    return SceneConfig(width=width, height=height, texture_size=_texture_size(width))
+
+
+def _scene_config(args: argparse.Namespace):
+    """The :class:`~cablekit.sim.scene.SceneConfig` the image and scene options describe."""
+    return dataclasses.replace(
+        _image_scene(args.width, args.height),
         background=args.background,
         mount=args.mount,
         cable_count=args.cables,
         entangled=args.entangled,
-        texture_size=_texture_size(args.width),
     )
 
 
@@ -145,8 +149,7 @@ def _interaction(args: argparse.Namespace):
 def _ground_truth(flow_every: int):
     from cablekit.sim.writer import GroundTruthConfig
 
-    if flow_every < 0:
-        raise InputError(f"--flow-every: expected >= 0, got {flow_every}")
+    _check_positive("flow-every", flow_every, 0)
     return GroundTruthConfig(flow=flow_every > 0, flow_every=max(flow_every, 1))
 
 
@@ -166,14 +169,7 @@ def _simulate_scene(args: argparse.Namespace):
 
 def estimated_bytes(config, sequences: int) -> float:
     """Rough disk use of ``sequences`` simulated sequences (PNGs ~1 byte/pixel, .flo 8)."""
-    frames = (
-        config.interaction.approach_frames
-        + config.interaction.grasp_frames
-        + config.interaction.actions * config.interaction.frames_per_action
-        + config.interaction.release_frames
-        + config.interaction.retract_frames
-        + 1
-    )
+    frames = config.interaction.frame_count
     pixels = config.scene.width * config.scene.height
     flows = frames / config.ground_truth.flow_every if config.ground_truth.flow else 0
     return sequences * pixels * (1.0 * frames + 8.0 * flows)
@@ -204,18 +200,13 @@ def run_dataset(args: argparse.Namespace) -> int:
         run_job,
         write_dataset_index,
     )
-    from cablekit.sim.scene import SceneConfig
 
     _check_positive("jobs", args.jobs)
-    _check_positive("width", args.width, 16)
-    _check_positive("height", args.height, 16)
     config = DatasetConfig(
         validation=args.validation,
         test=args.test,
         seed=args.seed,
-        scene=SceneConfig(
-            width=args.width, height=args.height, texture_size=_texture_size(args.width)
-        ),
+        scene=_image_scene(args.width, args.height),
         interaction=_interaction(args),
         ground_truth=_ground_truth(args.flow_every),
     )
@@ -269,15 +260,20 @@ def run_sequence(args: argparse.Namespace) -> int:
 
 
 def run_preview(args: argparse.Namespace) -> int:
-    from cablekit.io import read_sequence, write_image_rgb
+    from cablekit.flow.oracle import GROUND_TRUTH_DIR
+    from cablekit.io import read_json, read_sequence, write_image_rgb
     from cablekit.sim.preview import preview_image
+    from cablekit.sim.writer import CABLES_FILE
 
     if args.sequence is not None:
         sequence = read_sequence(args.sequence)
-        report = args.sequence / "ground_truth" / "cables.json"
+        report = args.sequence / GROUND_TRUTH_DIR / CABLES_FILE
         if not report.is_file():
             raise InputError(f"--sequence: {report} is missing (not a simulated sequence?)")
-        grasp_point = np.asarray(json.loads(report.read_text())["grasp"]["position"], float)
+        try:
+            grasp_point = np.asarray(read_json(report)["grasp"]["position"], float)  # type: ignore[index]
+        except (KeyError, TypeError, ValueError):
+            raise FormatError(f"{report}: expected grasp.position, a 3-vector") from None
         image = preview_image(
             sequence[0].rgb, sequence.target_frame().rgb, sequence.camera, grasp_point
         )

@@ -79,6 +79,18 @@ class InteractionConfig:
     def frames_per_action(self) -> int:
         return self.periods * self.frames_per_period + 1
 
+    @property
+    def frame_count(self) -> int:
+        """Frames of a recording (:func:`plan_interaction`'s, then the target image)."""
+        return (
+            self.approach_frames
+            + self.grasp_frames
+            + self.actions * self.frames_per_action
+            + self.release_frames
+            + self.retract_frames
+            + 1
+        )
+
 
 @dataclass(frozen=True)
 class Grasp:
