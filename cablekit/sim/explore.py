@@ -57,7 +57,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from cablekit.camera import Camera
 from cablekit.errors import FormatError, InputError
+from cablekit.flow import sequence_flow_estimator
+from cablekit.flow.oracle import GROUND_TRUTH_DIR
 from cablekit.grasp import (
     CableSplineConfig,
     GraspSampler,
@@ -80,17 +83,20 @@ from cablekit.io import (
     write_mask,
     write_multigrasp,
 )
+from cablekit.sequence import Sequence
 from cablekit.sim.ground_truth import grasped_segment_mask
 from cablekit.sim.interaction import Grasp, InteractionConfig, grasp_at_point, record_interaction
 from cablekit.sim.scene import (
     SHOULDER,
+    STATIC_GROUP,
     GripperPose,
     SceneConfig,
     TaskBoardScene,
     build_scene,
+    gripper_axes,
 )
 from cablekit.sim.textures import BACKGROUNDS
-from cablekit.sim.writer import GroundTruthConfig, write_recording
+from cablekit.sim.writer import CENTERLINES_FILE, GroundTruthConfig, write_recording
 
 #: Folder (beside ``motion_correlation_buffers``) holding the exploration records.
 EXPLORATION_DIR = "exploration"
@@ -160,23 +166,6 @@ class Reachability:
     reason: str = "reachable"
 
 
-def gripper_axes(approach: np.ndarray, cable_axis: np.ndarray) -> np.ndarray:
-    """Gripper frame as columns ``(across, along, approach)``, (3, 3).
-
-    ``along`` is the cable axis made perpendicular to the approach (the finger
-    closing normal), ``across`` the finger closing direction, as
-    :meth:`~cablekit.sim.scene.TaskBoardScene.set_gripper` orients the hand.
-    """
-    a = np.asarray(approach, dtype=np.float64)
-    a = a / np.linalg.norm(a)
-    along = np.asarray(cable_axis, dtype=np.float64)
-    along = along - a * (along @ a)
-    if np.linalg.norm(along) < 1e-6:
-        along = np.cross(a, [0.0, 0.0, 1.0])
-    along /= np.linalg.norm(along)
-    return np.column_stack([np.cross(along, a), along, a])
-
-
 def workspace_reason(
     tcp_positions: np.ndarray, approach: np.ndarray, config: ReachabilityConfig
 ) -> str | None:
@@ -224,7 +213,7 @@ def in_swept_box(
     grasp_position : (3,) float array
         TCP at the grasp.
     axes : (3, 3) float array
-        :func:`gripper_axes`.
+        :func:`~cablekit.sim.scene.gripper_axes`.
     travel : float
         Approach distance from the pre-grasp pose.
     config : ReachabilityConfig
@@ -241,13 +230,23 @@ def in_swept_box(
     )
 
 
-def centerline_points(vertices: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+def centerline_points(
+    vertices: np.ndarray, spacing: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Points every ~``spacing`` metres along a polyline and their arc length.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float array
+        The polyline, metres.
+    spacing : float
+        Wanted distance between points, metres.
 
     Returns
     -------
     points : (M, 3) float array
     arc : (M,) float array, metres from the first vertex.
+    vertex_arc : (V,) float array, arc length of every vertex, metres.
     """
     v = np.asarray(vertices, dtype=np.float64)
     seg = np.linalg.norm(np.diff(v, axis=0), axis=1)
@@ -255,7 +254,7 @@ def centerline_points(vertices: np.ndarray, spacing: float) -> tuple[np.ndarray,
     n = max(2, int(np.ceil(arc_v[-1] / max(spacing, 1e-6))) + 1)
     arc = np.linspace(0.0, arc_v[-1], n)
     pts = np.column_stack([np.interp(arc, arc_v, v[:, k]) for k in range(3)])
-    return pts, arc
+    return pts, arc, arc_v
 
 
 def cable_collision(
@@ -268,10 +267,9 @@ def cable_collision(
     """
     for binding in scene.cables:
         verts = scene.vertices(binding.index)
-        pts, arc = centerline_points(verts, config.sample_spacing)
+        pts, arc, vertex_arc = centerline_points(verts, config.sample_spacing)
         if binding.index == grasp.cable:
-            seg = np.linalg.norm(np.diff(verts, axis=0), axis=1)
-            at = float(np.concatenate([[0.0], np.cumsum(seg)])[grasp.vertex])
+            at = float(vertex_arc[grasp.vertex])
             keep = np.abs(arc - at) > config.own_cable_exclusion
             pts = pts[keep]
         if len(pts) and np.any(
@@ -288,29 +286,25 @@ def static_collision(
 
     Rays along the approach axis start from a grid over the gripper's
     cross-section behind the hand at the pre-grasp pose (``mj_ray``); a hit
-    nearer than the finger tips at the grasp is a collision. Arm geoms are
-    skipped.
+    nearer than the finger tips at the grasp is a collision. Only the static
+    scene's render group (:data:`~cablekit.sim.scene.STATIC_GROUP`) is cast
+    against, so the arm and gripper are not hit.
     """
     model, data = scene.model, scene.data
     length = travel + config.back + config.tip + config.clearance
     start = grasp.position - axes[:, 2] * (travel + config.back)
-    arm = set(scene.arm.geom_ids.tolist())
+    groups = np.zeros(mujoco.mjNGROUP, np.uint8)
+    groups[STATIC_GROUP] = 1
     nx, ny = config.rays
     geom = np.zeros(1, np.int32)
     direction = np.ascontiguousarray(axes[:, 2])
     for a in np.linspace(-config.half_width, config.half_width, max(nx, 1)):
         for b in np.linspace(-config.half_depth, config.half_depth, max(ny, 1)):
             origin = start + axes[:, 0] * a + axes[:, 1] * b
-            travelled = 0.0
-            for _ in range(8):  # step past arm geoms
-                d = mujoco.mj_ray(model, data, origin, direction, None, 1, -1, geom)
-                if d < 0 or travelled + d > length:
-                    break
-                if int(geom[0]) not in arm:
-                    name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, int(geom[0]))
-                    return name or f"geom {int(geom[0])}"
-                travelled += d + 1e-4
-                origin = origin + direction * (d + 1e-4)
+            d = mujoco.mj_ray(model, data, origin, direction, groups, 1, -1, geom)
+            if 0 <= d <= length:
+                name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, int(geom[0]))
+                return name or f"geom {int(geom[0])}"
     return None
 
 
@@ -594,8 +588,6 @@ class CableExploration:
     proposals : list of ProposalRecord
     stop_reason : str
         Why exploration ended.
-    true_endpoints : list of two [u, v]
-        The cable's mounted ends projected into the last target image.
     config : dict
         :meth:`ExploreConfig.fingerprint`.
     """
@@ -608,7 +600,6 @@ class CableExploration:
     grasps: list[GraspRecord] = field(default_factory=list)
     proposals: list[ProposalRecord] = field(default_factory=list)
     stop_reason: str = ""
-    true_endpoints: list[list[float]] = field(default_factory=list)
     config: dict = field(default_factory=dict)
 
     @property
@@ -621,6 +612,7 @@ class CableExploration:
     @classmethod
     def from_dict(cls, data: dict) -> CableExploration:
         d = dict(data)
+        d.pop("true_endpoints", None)  # written by earlier versions, recomputed by the report
         d["grasps"] = [GraspRecord(**g) for g in d.get("grasps", [])]
         d["proposals"] = [ProposalRecord(**p) for p in d.get("proposals", [])]
         return cls(**d)
@@ -698,16 +690,6 @@ class _Paths:
         return self.root / EXPLORATION_DIR / f"{self.name}.json"
 
 
-def _flow_for(config: ExploreConfig, sequence_dir: Path, sequence) -> object:
-    from cablekit.flow import CroppedFlow, make_flow_estimator
-
-    if config.flow == "oracle":
-        return make_flow_estimator("oracle", sequence_dir=sequence_dir)
-    estimator = make_flow_estimator("dis")
-    crop = sequence.metadata.crop
-    return CroppedFlow(estimator, crop) if crop is not None else estimator
-
-
 def execute_grasp(
     scene: TaskBoardScene, grasp: Grasp, paths: _Paths, sequence: str, config: ExploreConfig
 ) -> tuple[list[np.ndarray], np.ndarray]:
@@ -729,9 +711,8 @@ def execute_grasp(
         annotation=(paths.root, EXPLORE_SPLIT),
     )
     seq = read_sequence(directory)
-    result = segment_sequence(
-        seq, _flow_for(config, directory, seq), config.segmentation, options=SessionOptions()
-    )
+    flow = sequence_flow_estimator(config.flow, directory, seq.metadata.crop)
+    result = segment_sequence(seq, flow, config.segmentation, options=SessionOptions())
     masks = result.masks("mcor", config.segmentation)
     paths.folder.mkdir(parents=True, exist_ok=True)
     for a, m in enumerate(masks):
@@ -753,13 +734,6 @@ def _grasp_record(
         aim=[float(x) for x in pose.center],
         pixel=[float(x) for x in uv[0]],
     )
-
-
-def true_endpoints(scene: TaskBoardScene, cable: int) -> list[list[float]]:
-    """The cable's two end vertices projected into the image, ``[[u, v], [u, v]]``."""
-    v = scene.vertices(cable)
-    uv, _ = scene.camera.project(v[[0, -1]])
-    return [[float(a) for a in p] for p in uv]
 
 
 def _scene_with_initial_grasp(
@@ -788,12 +762,16 @@ def _scene_with_initial_grasp(
 
 @dataclass
 class _CableState:
-    """What the loop carries from grasp to grasp on one cable."""
+    """What the loop carries from grasp to grasp on one cable.
+
+    ``votes`` (H, W) uint16 counts the MCor masks per pixel; ``blacklist`` (H, W) bool
+    marks the segments of unreachable proposals.
+    """
 
     record: CableExploration
     paths: _Paths
     votes: np.ndarray
-    blacklist: np.ndarray | None = None
+    blacklist: np.ndarray
 
 
 def propose_reachable(
@@ -816,8 +794,6 @@ def propose_reachable(
     """
     record, paths = state.record, state.paths
     labels = _instance_labels(scene)
-    if state.blacklist is None:
-        state.blacklist = np.zeros(state.votes.shape, bool)
     previous = np.array([g.aim for g in record.grasps])
     sampler = GraspSampler(
         state.votes, depth, scene.camera, previous, config.sampler_config(), rng, state.blacklist
@@ -905,7 +881,8 @@ def explore_cable(
         )
         grasp, pose = first
         source = "initial"
-        state = _CableState(record, paths, np.zeros((config.height, config.width), np.uint16))
+        shape = (config.height, config.width)
+        state = _CableState(record, paths, np.zeros(shape, np.uint16), np.zeros(shape, bool))
         for step in range(config.max_grasps):
             sequence = f"{paths.name}_g{step}"
             masks, depth = execute_grasp(scene, grasp, paths, sequence, config)
@@ -923,7 +900,6 @@ def explore_cable(
                 break
             grasp, pose = chosen
             source = "proposal"
-        record.true_endpoints = true_endpoints(scene, target)
         with atomic_path(paths.record) as tmp:
             tmp.write_text(json.dumps(record.to_dict(), indent=1))
         return record
@@ -1029,16 +1005,32 @@ class ReportConfig:
     register: bool = True
 
 
-def _sequence_camera(root: Path, sequence: str):
-    seq = read_sequence(Path(root) / BUFFERS_DIR / sequence)
-    return seq, seq.metadata.camera()
+def _record_sequences(root: Path, record: CableExploration) -> list[Sequence]:
+    """The sequences of a cable's grasps, in order."""
+    return [read_sequence(Path(root) / BUFFERS_DIR / s) for s in record.sequences]
 
 
-def _true_ends(root: Path, record: CableExploration, tolerance: float) -> tuple[np.ndarray, float]:
-    """The explored cable's end vertices in the last target image and the tolerance in pixels."""
-    last = record.sequences[-1]
-    _, camera = _sequence_camera(root, last)
-    path = Path(root) / BUFFERS_DIR / last / "ground_truth" / "centerlines.json"
+def _true_ends(
+    root: Path, record: CableExploration, camera: Camera, tolerance: float
+) -> tuple[np.ndarray, float]:
+    """The explored cable's end vertices in the last target image and the tolerance in pixels.
+
+    Parameters
+    ----------
+    root : Path
+        Dataset root.
+    record : CableExploration
+    camera : Camera
+        The last sequence's camera.
+    tolerance : float
+        Endpoint tolerance, metres.
+
+    Returns
+    -------
+    ends : (2, 2) float array, ``(u, v)`` pixels.
+    tolerance_px : float, ``tolerance`` at the ends' mean depth, pixels.
+    """
+    path = Path(root) / BUFFERS_DIR / record.sequences[-1] / GROUND_TRUTH_DIR / CENTERLINES_FILE
     try:
         data = json.loads(path.read_text())
         verts = np.asarray(data["cables"][record.target_cable]["target"], dtype=np.float64)
@@ -1048,11 +1040,21 @@ def _true_ends(root: Path, record: CableExploration, tolerance: float) -> tuple[
     return uv, float(camera.focal_length * tolerance / max(float(np.mean(z)), 1e-6))
 
 
-def load_multigrasp_cable(root: Path, record: CableExploration, config: ReportConfig | None = None):
-    """A :class:`~cablekit.evaluate.multigrasp.MultiGraspCable` from an exploration's files."""
+def load_multigrasp_cable(
+    root: Path,
+    record: CableExploration,
+    config: ReportConfig | None = None,
+    camera: Camera | None = None,
+):
+    """A :class:`~cablekit.evaluate.multigrasp.MultiGraspCable` from an exploration's files.
+
+    ``camera`` is the last sequence's camera (read from that sequence when None).
+    """
     from cablekit.evaluate.multigrasp import MultiGraspCable
 
     config = config or ReportConfig()
+    if camera is None:
+        camera = _record_sequences(root, record)[-1].camera
     folder = Path(root) / EXPLORATION_DIR / record.name
     masks, truths = [], []
     for seq in record.sequences:
@@ -1064,7 +1066,7 @@ def load_multigrasp_cable(root: Path, record: CableExploration, config: ReportCo
         if annotation is None:
             raise FormatError(f"{root}: sequence {seq} has no annotation")
         truths.append(annotation.mask)
-    ends, tol = _true_ends(root, record, config.endpoint_tolerance)
+    ends, tol = _true_ends(root, record, camera, config.endpoint_tolerance)
     return MultiGraspCable(
         record.name,
         record.kind,
@@ -1107,9 +1109,10 @@ def aligned_vote_images(
     return out
 
 
-def _registered(root: Path, record: CableExploration, cable, flow):
-    targets = [_sequence_camera(root, s)[0].target_frame().rgb for s in record.sequences]
-    return replace(cable, aligned_votes=aligned_vote_images(targets, cable.action_masks, flow))
+def _target_images(sequences: list[Sequence], every: bool) -> list[np.ndarray]:
+    """Target RGB images, (H, W, 3) uint8, of every sequence or only of the first and last."""
+    chosen = sequences if every else [sequences[0], sequences[-1]]
+    return [s.target_frame().rgb for s in chosen]
 
 
 def _proposal_objects(root: Path, record: CableExploration) -> list:
@@ -1134,20 +1137,29 @@ def _proposal_objects(root: Path, record: CableExploration) -> list:
     return out
 
 
-def multigrasp_picture(root: Path, record: CableExploration, cable, check) -> np.ndarray:
+def multigrasp_picture(
+    root: Path,
+    record: CableExploration,
+    cable,
+    check,
+    first_target: np.ndarray,
+    last_target: np.ndarray,
+) -> np.ndarray:
     """Fig. 6-like picture: votes after the first grasp | after all grasps, with the
     proposals (yellow, numbered), grasps (white +), the >= 2-vote spline (red) and the
-    true endpoints (magenta circles). (H, 2 W, 3) uint8 RGB."""
+    true endpoints (magenta circles).
+
+    ``first_target`` and ``last_target`` are the (H, W, 3) uint8 target images of the
+    first and last grasp. Returns (H, 2 W, 3) uint8 RGB.
+    """
     import cv2
 
     from cablekit.grasp import draw_multigrasp
 
-    first, _ = _sequence_camera(root, record.sequences[0])
-    last, _ = _sequence_camera(root, record.sequences[-1])
     pixels = np.array([g.pixel for g in record.grasps])
-    left = draw_multigrasp(first.target_frame().rgb, cable.votes(1), pixels[:1])
+    left = draw_multigrasp(first_target, cable.votes(1), pixels[:1])
     right = draw_multigrasp(
-        last.target_frame().rgb,
+        last_target,
         cable.votes(),
         pixels,
         _proposal_objects(root, record),
@@ -1187,7 +1199,12 @@ def write_exploration_report(
     records = [r for r in load_exploration(root) if r.grasps]
     if not records:
         raise FormatError(f"{root}: no explored cable with a grasp")
-    cables = [load_multigrasp_cable(root, r, config) for r in records]
+    sequences = [_record_sequences(root, r) for r in records]
+    cables = [
+        load_multigrasp_cable(root, r, config, seqs[-1].camera)
+        for r, seqs in zip(records, sequences, strict=True)
+    ]
+    targets = [_target_images(seqs, config.register) for seqs in sequences]
     report_dir.mkdir(parents=True, exist_ok=True)
     counts = mg.table_vii(cables)
     rows = mg.table_viii(cables, config.beta)
@@ -1197,18 +1214,22 @@ def write_exploration_report(
         from cablekit.flow import make_flow_estimator
 
         flow = make_flow_estimator("dis", preset="medium", upscale=2.0)
-        registered = [_registered(root, r, c, flow) for r, c in zip(records, cables, strict=True)]
+        registered = [
+            replace(c, aligned_votes=aligned_vote_images(t, c.action_masks, flow))
+            for c, t in zip(cables, targets, strict=True)
+        ]
         rows_reg = mg.table_viii(registered, config.beta)
         curve_reg = mg.grasp_curve(registered, config.curve_threshold, config.beta)
         write_csv(report_dir / "table_viii_registered.csv", mg.table_viii_csv_rows(rows_reg))
         write_csv(report_dir / "fig5_grasps_registered.csv", mg.grasp_curve_csv_rows(curve_reg))
     checks = {c.name: c for c in mg.spline_checks(cables, config.min_spline_grasps, config.spline)}
     pictures = []
-    for record, cable in zip(records, cables, strict=True):
+    for record, cable, images in zip(records, cables, targets, strict=True):
         name = f"fig6_{record.name}.png"
-        write_image_rgb(
-            report_dir / name, multigrasp_picture(root, record, cable, checks.get(record.name))
+        picture = multigrasp_picture(
+            root, record, cable, checks.get(record.name), images[0], images[-1]
         )
+        write_image_rgb(report_dir / name, picture)
         pictures.append(name)
     fig = mg.grasp_curve_figure(curve, config.curve_threshold)
     with atomic_path(report_dir / "fig5_grasps.png") as tmp:
@@ -1332,28 +1353,6 @@ def write_exploration_report(
     return summary
 
 
-def explore_and_report(
-    out_dir: Path,
-    config: ExploreConfig | None = None,
-    report: ReportConfig | None = None,
-    progress: Callable[[int, str], None] | None = None,
-) -> dict:
-    """Explore cables into ``out_dir`` and write the report to ``out_dir/report``.
-
-    The entry point for ``cablekit demo``: e.g.
-    ``explore_and_report(out, ExploreConfig(cables=1, max_grasps=4))``.
-
-    Returns
-    -------
-    dict, the summary of :func:`write_exploration_report` plus ``report_dir``.
-    """
-    config = config or ExploreConfig()
-    explore(Path(out_dir), config, progress)
-    summary = write_exploration_report(Path(out_dir), Path(out_dir) / "report", report)
-    summary["report_dir"] = str(Path(out_dir) / "report")
-    return summary
-
-
 __all__ = [
     "EXPLORATION_DIR",
     "EXPLORE_FLOWS",
@@ -1367,7 +1366,6 @@ __all__ = [
     "aligned_vote_images",
     "check_reachability",
     "explore",
-    "explore_and_report",
     "explore_cable",
     "load_exploration",
     "load_multigrasp_cable",
