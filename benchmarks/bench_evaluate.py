@@ -69,15 +69,16 @@ def side_by_side(reports: dict) -> str:
 
 def search_speed(data: Path, out: Path, flow: str) -> str:
     """Fast search vs. naive mask evaluation at a sample of grid points, same data."""
-    from cablekit.commands.evaluate import EvaluationOptions, _load_scores
+    from cablekit.evaluate import EvaluationOptions
     from cablekit.evaluate.metrics import confusion, union_mask
+    from cablekit.evaluate.runner import load_scores
     from cablekit.evaluate.scores import method_masks
     from cablekit.evaluate.search import SearchGrids, search_thresholds
     from cablekit.io import CMCorDataset
 
     dataset = CMCorDataset(data)
     options = EvaluationOptions(flow=flow)
-    scores = [_load_scores(dataset, n, out, options)[0] for n in dataset.split_names("validation")]
+    scores = [load_scores(dataset, n, out, options)[0] for n in dataset.split_names("validation")]
     t = time.perf_counter()
     search_thresholds(scores, methods=("mcor",))
     fast = time.perf_counter() - t
@@ -105,9 +106,10 @@ def false_positive_breakdown(data: Path, out: Path, report, flow: str) -> str:
     region the arm covered in at least half of the action images (arm_*.png), or elsewhere."""
     import json
 
-    from cablekit.commands.evaluate import EvaluationOptions, _load_scores
+    from cablekit.evaluate import EvaluationOptions
     from cablekit.evaluate.metrics import union_mask
     from cablekit.evaluate.report import markdown_table
+    from cablekit.evaluate.runner import load_scores
     from cablekit.evaluate.scores import METHOD_THRESHOLDS, method_masks
     from cablekit.io import CMCorDataset, parse_actions_file, read_mask
 
@@ -129,7 +131,7 @@ def false_positive_breakdown(data: Path, out: Path, report, flow: str) -> str:
                 if not c["grasped"] and (c.get("max_displacement") or 0) > 0.005
             )
         )
-        scores = _load_scores(dataset, name, out, options)[0]
+        scores = load_scores(dataset, name, out, options)[0]
         others = np.zeros(scores.shape, bool)
         for c in info["cables"]:
             path = gt_dir / f"instance_mask_{c['id']:02d}.png"
@@ -195,7 +197,7 @@ def main() -> None:
     import matplotlib
 
     matplotlib.use("Agg")
-    from cablekit.commands.evaluate import EvaluationOptions, run_evaluation
+    from cablekit.evaluate import EvaluationOptions, run_evaluation
     from cablekit.evaluate.report import table_iii_markdown
 
     data = args.data or args.out / "dataset"

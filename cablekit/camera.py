@@ -31,6 +31,39 @@ def as_points(points: np.ndarray, dim: int, name: str) -> np.ndarray:
     return arr
 
 
+def principal_axis(points: np.ndarray) -> np.ndarray:
+    """Unit first principal axis of points, by SVD of the centred points, (D,).
+
+    The one "principal axis of points" of the package (action directions, grasp
+    segment axes, 2D cable fallbacks, trajectory baselines, simulated cable
+    axes). Sign convention: the largest-magnitude component of the axis is
+    positive (the first such component on a tie), so the result does not depend
+    on the sign the SVD happens to return. A caller with another convention
+    flips the result afterwards (:func:`~cablekit.sequence.action_direction`:
+    first swing positive).
+
+    Parameters
+    ----------
+    points : (N, D) float array
+        N >= 2 points, any unit.
+
+    Returns
+    -------
+    (D,) float64 array of unit norm. Points that all coincide have no axis:
+    the SVD's first right singular vector is returned, signed as above.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2:
+        raise InputError(f"points: expected an (N, D) array, got shape {pts.shape}")
+    if pts.shape[0] < 2:
+        raise InputError(f"points: need at least 2 points for an axis, got {pts.shape[0]}")
+    _, _, vt = np.linalg.svd(pts - pts.mean(axis=0), full_matrices=False)
+    axis = vt[0]
+    if axis[np.argmax(np.abs(axis))] < 0:
+        axis = -axis
+    return axis / np.linalg.norm(axis)
+
+
 def check_transform(T: np.ndarray, name: str = "transform") -> np.ndarray:
     """Validate a 4x4 rigid transform and return it as float64."""
     T = np.asarray(T, dtype=np.float64)

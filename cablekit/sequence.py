@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cablekit.camera import Camera, invert_transform, transform_points
+from cablekit.camera import Camera, invert_transform, principal_axis, transform_points
 from cablekit.errors import InputError
 
 
@@ -273,8 +273,7 @@ def action_direction(positions: np.ndarray) -> np.ndarray:
     centred = pts - pts.mean(axis=0)
     if len(pts) < 2 or not np.any(centred):
         return np.array([1.0, 0.0, 0.0])
-    _, _, vt = np.linalg.svd(centred, full_matrices=False)
-    axis = vt[0]
+    axis = principal_axis(pts)
     along = (pts - pts[0]) @ axis
     if along[np.argmax(np.abs(along))] < 0:
         axis = -axis

@@ -290,10 +290,10 @@ def test_segment_sequence_arm_masks_on_without_masks_is_an_error():
 
 
 def test_evaluation_cache_key_includes_arm_masks(tmp_path, occluded_scene):
-    from cablekit.commands.evaluate import (
-        EvaluationOptions,
-        _cache_is_current,
+    from cablekit.evaluate import EvaluationOptions
+    from cablekit.evaluate.cache import (
         cache_dir,
+        cache_is_current,
         write_cached_result,
     )
     from cablekit.interactive import SegmentationResult
@@ -308,12 +308,12 @@ def test_evaluation_cache_key_includes_arm_masks(tmp_path, occluded_scene):
     action = accumulate(flows, d_g, invalid)
     result = SegmentationResult("s", (3, 1), [action], ARM, flow="dis", depth_mode="gripper")
     write_cached_result(tmp_path / "on", result)
-    assert _cache_is_current(tmp_path / "on", EvaluationOptions(arm_masks="on"))
-    assert _cache_is_current(tmp_path / "on", EvaluationOptions(arm_masks="auto"))
-    assert not _cache_is_current(tmp_path / "on", EvaluationOptions(arm_masks="off"))
+    assert cache_is_current(tmp_path / "on", EvaluationOptions(arm_masks="on"))
+    assert cache_is_current(tmp_path / "on", EvaluationOptions(arm_masks="auto"))
+    assert not cache_is_current(tmp_path / "on", EvaluationOptions(arm_masks="off"))
     result.config = SegmentationConfig(use_arm_masks=True, arm_margin=2.0)
     write_cached_result(tmp_path / "margin", result)
-    assert not _cache_is_current(tmp_path / "margin", EvaluationOptions(arm_masks="on"))
+    assert not cache_is_current(tmp_path / "margin", EvaluationOptions(arm_masks="on"))
 
 
 @pytest.mark.parametrize(("with_masks", "mode", "status", "used"), [
@@ -322,8 +322,8 @@ def test_evaluation_cache_key_includes_arm_masks(tmp_path, occluded_scene):
 ])  # fmt: skip
 def test_segment_command_arm_masks(tmp_path, capsys, with_masks, mode, status, used):
     from cablekit.cli import main
+    from cablekit.interactive.result_folder import read_result_json
     from cablekit.io import SequenceWriter
-    from cablekit.io.results import read_result_json
 
     seq, _ = _arm_sequence(None, with_masks)
     path = tmp_path / "seq"

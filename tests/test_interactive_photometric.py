@@ -160,14 +160,14 @@ def test_config_photometric_max_round_trip_and_validation():
 
 
 def test_evaluation_cache_is_keyed_by_the_photometric_threshold(swept_scene, tmp_path):
-    from cablekit.commands.evaluate import (
-        EvaluationOptions,
-        _cache_is_current,
+    from cablekit.evaluate import EvaluationOptions
+    from cablekit.evaluate.cache import (
         cache_dir,
+        cache_is_current,
         write_cached_result,
     )
     from cablekit.interactive import SegmentationResult
-    from cablekit.io.results import read_segmentation_result
+    from cablekit.interactive.result_folder import read_segmentation_result
 
     assert cache_dir(tmp_path, "dis", "gripper", "s", "off", 30.0).parent.name == "dis-gripper-pc30"
     assert (
@@ -178,9 +178,9 @@ def test_evaluation_cache_is_keyed_by_the_photometric_threshold(swept_scene, tmp
     action = accumulate(flows, d_g, target, images, CHECK)
     result = SegmentationResult("s", (WIDTH, 1), [action], CHECK, flow="dis", depth_mode="gripper")
     write_cached_result(tmp_path / "pc", result)
-    assert _cache_is_current(tmp_path / "pc", EvaluationOptions(photometric_max=30.0))
-    assert not _cache_is_current(tmp_path / "pc", EvaluationOptions(photometric_max=20.0))
-    assert not _cache_is_current(tmp_path / "pc", EvaluationOptions())
+    assert cache_is_current(tmp_path / "pc", EvaluationOptions(photometric_max=30.0))
+    assert not cache_is_current(tmp_path / "pc", EvaluationOptions(photometric_max=20.0))
+    assert not cache_is_current(tmp_path / "pc", EvaluationOptions())
     back = read_segmentation_result(tmp_path / "pc").actions[0]  # N_a(p) is stored too
     np.testing.assert_array_equal(back.valid_count, action.valid_count)
     assert back.valid_count[0, 50] == len(d_g) - 10

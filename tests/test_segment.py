@@ -11,14 +11,14 @@ from synthetic import write_synthetic_sequence
 from cablekit.cli import main
 from cablekit.errors import FormatError
 from cablekit.interactive import PHOTOMETRIC_MAX, SegmentationConfig, intersection, union
-from cablekit.io import read_image_rgb, read_mask
-from cablekit.io.results import (
+from cablekit.interactive.result_folder import (
     RESULT_FILE,
     read_action_masks,
     read_result_json,
     read_segmentation_result,
     read_votes,
 )
+from cablekit.io import read_image_rgb, read_mask
 
 
 def precision(mask: np.ndarray, truth: np.ndarray) -> float:

@@ -2,7 +2,7 @@
 
 Runs MSeg, MCor and the no-gripper ablation in one pass (they share the
 accumulators) through the two-stage pipeline (flow || correlation) and writes
-the result folder described in :mod:`cablekit.io.results`: per-action float
+the result folder described in :mod:`cablekit.interactive.result_folder`: per-action float
 images (all methods), masks and vote image of ``--method``, an overlay of the
 votes on the target image, and ``result.json``.
 
@@ -145,8 +145,8 @@ def config_from_args(args: argparse.Namespace) -> SegmentationConfig:
 
 def run(args: argparse.Namespace) -> int:
     """Segment one sequence and write its result folder; returns the exit status."""
+    from cablekit.interactive.result_folder import check_result_directory, write_segmentation_result
     from cablekit.io import read_sequence
-    from cablekit.io.results import check_result_directory, write_segmentation_result
     from cablekit.sequence import split_actions
 
     check_result_directory(args.out)

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
+from cablekit.camera import principal_axis
 from cablekit.detect.mask import MaskCleanup, clean_mask
 from cablekit.detect.spline import (
     BSplineCurve,
@@ -303,7 +304,7 @@ def _model_in_window(
         rows, cols = np.nonzero(m)
         xy = np.column_stack([cols, rows]).astype(np.float64)
         c = xy.mean(axis=0)
-        axis = np.linalg.svd(xy - c, full_matrices=False)[2][0]
+        axis = principal_axis(xy)
         extent = np.abs((xy - c) @ axis).max() * 0.5
         pts = np.stack([c - extent * axis, c + extent * axis])
     curve = smoothing_spline(pts, cfg.smoothing_px, 3)

@@ -7,9 +7,16 @@
 - :mod:`~cablekit.evaluate.search`: exact, fast threshold search on the validation split
   (Table III);
 - :mod:`~cablekit.evaluate.protocol`: test evaluation, Tables III, IV and VI analogues;
-- :mod:`~cablekit.evaluate.report`, :mod:`~cablekit.evaluate.figures`: report text and figures.
+- :mod:`~cablekit.evaluate.report`, :mod:`~cablekit.evaluate.figures`: report text and figures;
+- :mod:`~cablekit.evaluate.multigrasp`: multi-grasp votes, Tables VII and VIII, Fig. 5 and 6;
+- the runner, a library API: :func:`run_evaluation` with :class:`EvaluationOptions`
+  (:mod:`~cablekit.evaluate.runner`), the segmentation cache
+  (:mod:`~cablekit.evaluate.cache`), the per-sequence jobs and their executor hook
+  (:mod:`~cablekit.evaluate.jobs`), the report files (:mod:`~cablekit.evaluate.outputs`).
 """
 
+from cablekit.evaluate.cache import cache_dir, cache_is_current, evaluation_config
+from cablekit.evaluate.jobs import SegmentTask, local_executor, segment_missing, segment_one
 from cablekit.evaluate.metrics import (
     PAPER_BETAS,
     Confusion,
@@ -23,6 +30,7 @@ from cablekit.evaluate.metrics import (
     union_mask,
     vote_threshold_confusions,
 )
+from cablekit.evaluate.options import EvaluationOptions
 from cablekit.evaluate.protocol import (
     PAPER_TABLE_III,
     PAPER_TABLE_IV,
@@ -34,6 +42,7 @@ from cablekit.evaluate.protocol import (
     table_iv,
     table_vi,
 )
+from cablekit.evaluate.runner import EvaluationReport, run_evaluation
 from cablekit.evaluate.scores import METHODS, SequenceScores, method_masks
 from cablekit.evaluate.search import (
     GridCounts,
@@ -50,24 +59,34 @@ __all__ = [
     "PAPER_TABLE_III",
     "PAPER_TABLE_IV",
     "Confusion",
+    "EvaluationOptions",
+    "EvaluationReport",
     "GridCounts",
     "SearchGrids",
+    "SegmentTask",
     "SegmentationMetrics",
     "SequenceEvaluation",
     "SequenceScores",
     "StageRuntime",
     "TableIVRow",
     "ThresholdChoice",
+    "cache_dir",
+    "cache_is_current",
     "confusion",
     "evaluate_sequence",
+    "evaluation_config",
     "grid_counts",
     "intersection_mask",
+    "local_executor",
     "mean_metrics",
     "method_masks",
     "metrics_from_confusion",
     "recall_precision_f_iou",
+    "run_evaluation",
     "search_thresholds",
     "search_with_counts",
+    "segment_missing",
+    "segment_one",
     "segmentation_metrics",
     "table_iii",
     "table_iv",

@@ -15,7 +15,9 @@ NaN (undefined) never passes a threshold. Comparisons run in the dtype of
 the stored image (a float32 image is compared with float32 thresholds), the
 same as ``image > threshold`` with a Python float in NumPy 2, so the fast
 threshold search (:mod:`cablekit.evaluate.search`) and these masks agree pixel
-for pixel.
+for pixel. The thresholding itself is :mod:`cablekit.interactive.result`'s
+(:func:`~cablekit.interactive.result.mcor_masks` etc.), the one implementation
+shared with ``cablekit segment``.
 """
 
 from __future__ import annotations
@@ -25,6 +27,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from cablekit.errors import InputError
+from cablekit.interactive.result import (
+    flowstd_masks,
+    mcor_masks,
+    mseg_masks,
+)
 
 #: Method names used throughout the evaluation (and in the tables).
 METHODS = ("mseg", "flowstd", "mcor")
@@ -88,32 +95,19 @@ class SequenceScores:
         return tuple(self.ground_truth.shape)
 
 
-def threshold_in_dtype(threshold: float | np.ndarray, image: np.ndarray) -> np.ndarray:
-    """A threshold (or grid) cast to the dtype in which ``image > threshold`` compares."""
-    dtype = np.result_type(np.asarray(image).dtype, 1.0)
-    return np.asarray(threshold, dtype=np.float64).astype(dtype)
-
-
 def mseg_action_masks(scores: SequenceScores, tau_s: float) -> np.ndarray:
     """MSeg masks M_a = [S_a > tau_s N_a] (Eq. 1), shape (A, H, W) bool."""
-    out = np.empty(scores.c0.shape, dtype=bool)
-    for a in range(scores.n_actions):
-        limit = threshold_in_dtype(tau_s * float(scores.n_samples[a]), scores.mseg_count)
-        out[a] = scores.mseg_count[a] > limit
-    return out
+    return mseg_masks(scores.mseg_count, scores.n_samples, tau_s)
 
 
 def mcor_action_masks(scores: SequenceScores, c0_min: float, r2_min: float) -> np.ndarray:
     """MCor masks M_a = [|c_{a,0}| > c0_min] and [R_a^2 > R2_min] (Sec. III-B), (A, H, W) bool."""
-    c0 = np.abs(scores.c0)
-    return (c0 > threshold_in_dtype(c0_min, c0)) & (
-        scores.r2 > threshold_in_dtype(r2_min, scores.r2)
-    )
+    return mcor_masks(scores.c0, scores.r2, c0_min, r2_min)
 
 
 def flowstd_action_masks(scores: SequenceScores, std_min: float) -> np.ndarray:
     """No-gripper ablation masks M_a = [std(d_phi) > std_min], (A, H, W) bool."""
-    return scores.flow_std > threshold_in_dtype(std_min, scores.flow_std)
+    return flowstd_masks(scores.flow_std, std_min)
 
 
 def method_masks(scores: SequenceScores, method: str, thresholds: dict[str, float]) -> np.ndarray:

@@ -36,12 +36,8 @@ import numpy as np
 
 from cablekit.errors import InputError
 from cablekit.evaluate.metrics import PAPER_BETAS, SegmentationMetrics, recall_precision_f_iou
-from cablekit.evaluate.scores import (
-    METHOD_THRESHOLDS,
-    METHODS,
-    SequenceScores,
-    threshold_in_dtype,
-)
+from cablekit.evaluate.scores import METHOD_THRESHOLDS, METHODS, SequenceScores
+from cablekit.interactive.result import threshold_in_dtype
 
 
 def _default_tau_s() -> np.ndarray:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cablekit.camera import Camera, as_points
+from cablekit.camera import principal_axis as camera_principal_axis
 from cablekit.errors import InputError
 
 
@@ -134,21 +135,14 @@ def _vardi_zhang_step(x: np.ndarray, y: np.ndarray, coincident: float) -> np.nda
 def principal_axis(points: np.ndarray) -> np.ndarray:
     """Unit principal axis (first PCA direction) of 3D points, (3,).
 
-    The sign makes the largest-magnitude component positive.
+    :func:`cablekit.camera.principal_axis` on validated 3D points: the sign
+    makes the largest-magnitude component positive.
 
     Parameters
     ----------
     points : (N, 3) float array, N >= 2.
     """
-    pts = as_points(points, 3, "points")
-    if pts.shape[0] < 2:
-        raise InputError(f"points: need at least 2 points for an axis, got {pts.shape[0]}")
-    centred = pts - pts.mean(axis=0)
-    _, _, vt = np.linalg.svd(centred, full_matrices=False)
-    axis = vt[0]
-    if axis[np.argmax(np.abs(axis))] < 0:
-        axis = -axis
-    return axis / np.linalg.norm(axis)
+    return camera_principal_axis(as_points(points, 3, "points"))
 
 
 def segment_points(

@@ -154,26 +154,61 @@ class SegmentationResult:
         return vote_image(self.masks(method, config), (h, w))
 
 
-def _greater(image: np.ndarray, threshold: float) -> np.ndarray:
-    """``image > threshold`` with NaN counting as False, without warnings."""
-    out = np.zeros(image.shape, bool)
-    np.greater(image, threshold, out=out, where=~np.isnan(image))
-    return out
+def threshold_in_dtype(threshold: float | np.ndarray, image: np.ndarray) -> np.ndarray:
+    """A threshold (or grid of them) cast to the dtype in which ``image > threshold`` compares.
+
+    A float32 image is compared with float32 thresholds, as ``image > x`` with a
+    Python float does in NumPy 2, so the masks below and the vectorised threshold
+    search of :mod:`cablekit.evaluate.search` agree pixel for pixel.
+    """
+    dtype = np.result_type(np.asarray(image).dtype, 1.0)
+    return np.asarray(threshold, dtype=np.float64).astype(dtype)
+
+
+def exceeds(image: np.ndarray, threshold: float | np.ndarray) -> np.ndarray:
+    """``image > threshold`` in the image's dtype; NaN (undefined) never passes. Any shape."""
+    image = np.asarray(image)
+    return image > threshold_in_dtype(threshold, image)
+
+
+def mcor_masks(c0: np.ndarray, r2: np.ndarray, c0_min: float, r2_min: float) -> np.ndarray:
+    """MCor motion masks (Sec. III-B): ``|c0| > c0_min`` and ``R^2 > R2_min``.
+
+    The one implementation of the MCor threshold: ``c0`` and ``r2`` are (H, W)
+    images of one action or (A, H, W) stacks; the result has their shape, bool.
+    """
+    return exceeds(np.abs(c0), c0_min) & exceeds(r2, r2_min)
+
+
+def mseg_masks(mseg_count: np.ndarray, n_samples: int | np.ndarray, tau_s: float) -> np.ndarray:
+    """MSeg motion masks (Eq. 1): ``S_a(p) > tau_s N_a``.
+
+    ``mseg_count`` is (H, W) with a scalar ``n_samples`` or (A, H, W) with one
+    ``N_a`` per action, (A,); the result has its shape, bool.
+    """
+    count = np.asarray(mseg_count)
+    limit = tau_s * np.asarray(n_samples, dtype=np.float64)
+    return exceeds(count, limit.reshape(limit.shape + (1,) * (count.ndim - limit.ndim)))
+
+
+def flowstd_masks(flow_std: np.ndarray, std_min: float) -> np.ndarray:
+    """No-gripper ablation masks: ``std(d_phi) > std_min`` (metres); any shape, bool."""
+    return exceeds(flow_std, std_min)
 
 
 def mcor_mask(result: ActionResult, c0_min: float, r2_min: float) -> np.ndarray:
-    """MCor motion mask (Sec. III-B): ``|c0| > c0_min`` and ``R^2 > R2_min``, (H, W) bool."""
-    return _greater(np.abs(result.c0), c0_min) & _greater(result.r2, r2_min)
+    """MCor motion mask of one action (:func:`mcor_masks`), (H, W) bool."""
+    return mcor_masks(result.c0, result.r2, c0_min, r2_min)
 
 
 def mseg_mask(result: ActionResult, tau_s: float) -> np.ndarray:
-    """MSeg motion mask (Eq. 1): ``S_a(p) > tau_s N_a``, (H, W) bool."""
-    return _greater(result.mseg_count, tau_s * result.n_samples)
+    """MSeg motion mask of one action (:func:`mseg_masks`), (H, W) bool."""
+    return mseg_masks(result.mseg_count, result.n_samples, tau_s)
 
 
 def flowstd_mask(result: ActionResult, std_min: float) -> np.ndarray:
-    """No-gripper ablation mask: ``std(d_phi) > std_min`` (metres), (H, W) bool."""
-    return _greater(result.flow_std, std_min)
+    """No-gripper ablation mask of one action (:func:`flowstd_masks`), (H, W) bool."""
+    return flowstd_masks(result.flow_std, std_min)
 
 
 def action_mask(result: ActionResult, method: str, config: SegmentationConfig) -> np.ndarray:

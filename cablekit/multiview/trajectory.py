@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from cablekit.camera import Camera, check_transform
+from cablekit.camera import Camera, check_transform, principal_axis
 from cablekit.errors import InputError
 
 
@@ -216,6 +216,6 @@ def baseline_across_cable(camera: Camera, curve_points: np.ndarray) -> np.ndarra
     if px.ndim != 2 or px.shape[1] != 2 or len(px) < 2:
         raise InputError(f"curve_points: expected an (N >= 2, 2) array, got shape {px.shape}")
     xy = camera.normalized_coordinates(px)
-    axis = np.linalg.svd(xy - xy.mean(axis=0), full_matrices=False)[2][0]
+    axis = principal_axis(xy)
     across = np.array([-axis[1], axis[0], 0.0])
     return camera.world_T_camera[:3, :3] @ across

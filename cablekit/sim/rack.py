@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from cablekit.camera import Camera
+from cablekit.camera import Camera, principal_axis
 from cablekit.errors import InputError
 from cablekit.multiview.trajectory import CircularTrajectory, LinearTrajectory, look_at
 from cablekit.sim.cables import (
@@ -193,7 +193,7 @@ class RackScene:
         """A point and a unit direction of the line approximating the cable (its principal axis)."""
         pts = self.centerline()
         centre = pts.mean(axis=0)
-        direction = np.linalg.svd(pts - centre, full_matrices=False)[2][0]
+        direction = principal_axis(pts)  # largest component positive; then x >= 0
         return centre, direction * np.sign(direction[0] or 1.0)
 
     # --- cameras ---------------------------------------------------------------------------

@@ -1,5 +1,15 @@
 """The segmentation result folder written by ``cablekit segment`` (read and write).
 
+This on-disk format lives next to the types it stores (:mod:`cablekit.interactive.result`,
+:mod:`cablekit.interactive.config`) rather than in :mod:`cablekit.io`: the format
+is the serialised form of :class:`~cablekit.interactive.SegmentationResult` (it
+needs the result and config types and the mask thresholds of the methods), while
+``io`` sits above ``interactive`` in the design's layer order and must not
+import it. Moving the types down instead would have put an algorithm's
+config and its threshold logic below the flow and sequence readers. The file
+handling itself (image codecs, atomic replacement, JSON) is still
+:mod:`cablekit.io`'s, imported from here.
+
 Layout (``A`` = action id, two digits or more)::
 
     <out>/
@@ -29,6 +39,8 @@ under a temporary name and renamed into place when complete.
 
 from __future__ import annotations
 
+import zipfile
+import zlib
 from pathlib import Path
 
 import cv2
@@ -90,7 +102,8 @@ def read_action_images(path: Path, action: int, n_samples: int) -> ActionResult:
             images = {name: data[name].astype(np.float32) for name in ActionResult.IMAGES}
             indices = tuple(int(i) for i in data["indices"]) if "indices" in data else ()
             valid = data["valid_count"].astype(np.float32) if "valid_count" in data else None
-    except (OSError, ValueError, KeyError) as exc:
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        # a truncated or corrupt .npz: BadZipFile, zlib.error, EOFError
         raise FormatError(f"{path}: not a cablekit action image file ({exc})") from None
     shapes = {a.shape for a in images.values()} | ({valid.shape} if valid is not None else set())
     if len(shapes) != 1 or len(next(iter(shapes))) != 2:

@@ -1,0 +1,95 @@
+"""What an evaluation run is asked to do: :class:`EvaluationOptions` (paper 000, Sec. V).
+
+The options of :func:`cablekit.evaluate.run_evaluation` and of ``cablekit
+evaluate``: the flow estimator, the depth of Eq. 3, the sample exclusions
+(arm masks, photometric check) that key the segmentation cache, the methods and
+F-beta weights of the threshold search (Table III), and how much to draw.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from cablekit.errors import InputError
+from cablekit.evaluate.metrics import PAPER_BETAS
+from cablekit.evaluate.scores import METHODS
+
+#: Flow estimators the evaluation accepts (those that need no extra option).
+FLOW_CHOICES = ("dis", "farneback", "oracle", "tvl1", "deepflow", "rlof")
+
+#: ``arm_masks`` values and the ``SegmentationConfig.use_arm_masks`` they give.
+ARM_MASK_VALUES = {"off": False, "on": True, "auto": None}
+ARM_MASK_CHOICES = tuple(ARM_MASK_VALUES)
+#: Depth of Eq. 3 (``metric_depth_for``).
+DEPTH_CHOICES = ("gripper", "pixel")
+
+
+@dataclass(frozen=True)
+class EvaluationOptions:
+    """Options of :func:`~cablekit.evaluate.run_evaluation`.
+
+    Parameters
+    ----------
+    flow : str
+        Flow estimator name (``"dis"``; ``"oracle"`` reads the simulator's ground truth).
+    jobs : int
+        Sequences segmented in parallel processes (each also runs its two pipeline threads).
+    methods : tuple of str
+        Methods to evaluate, any of "mseg", "flowstd", "mcor".
+    betas : tuple of float
+        F-beta weights of the threshold search (Table III).
+    depth : str
+        Eq. 3 depth: "gripper" (the paper's experiments) or "pixel".
+    arm_masks : str
+        "off" (default: the paper's formulation), "on" (exclude samples where the
+        dilated arm mask covers a pixel; every sequence needs arm masks) or "auto"
+        (on for sequences with arm masks and without ``poor_arm_masks``). Part of
+        the cache key.
+    photometric_max : float or None
+        Photometric consistency check (``SegmentationConfig.photometric_max``);
+        None (default) is off, the paper's formulation. Part of the cache key.
+    panels : int or None
+        Fig. 4-style panels to draw (validation then test sequences); None: all.
+    progress : bool
+        Show a tqdm progress bar and print what is done on stderr.
+    command : str
+        The command line recorded in the report.
+    """
+
+    flow: str = "dis"
+    jobs: int = 1
+    methods: tuple[str, ...] = METHODS
+    betas: tuple[float, ...] = PAPER_BETAS
+    depth: str = "gripper"
+    arm_masks: str = "off"
+    photometric_max: float | None = None
+    panels: int | None = None
+    progress: bool = True
+    command: str = ""
+
+    def check(self) -> EvaluationOptions:
+        """Raise :class:`~cablekit.errors.InputError` naming the first invalid option."""
+        bad = [m for m in self.methods if m not in METHODS]
+        if not self.methods or bad:
+            got = repr(bad[0]) if bad else "nothing"
+            raise InputError(f"--methods: expected a subset of {','.join(METHODS)}, got {got}")
+        if not self.betas or any(not b > 0 for b in self.betas):
+            raise InputError("--betas: expected positive numbers")
+        if self.jobs < 1:
+            raise InputError(f"--jobs: expected at least 1, got {self.jobs}")
+        if self.photometric_max is not None and not self.photometric_max >= 0:
+            raise InputError(
+                f"--photometric-max: expected a non-negative number, got {self.photometric_max}"
+            )
+        if self.arm_masks not in ARM_MASK_VALUES:
+            raise InputError(
+                f"--arm-masks: expected one of {', '.join(ARM_MASK_CHOICES)}, "
+                f"got {self.arm_masks!r}"
+            )
+        if self.depth not in DEPTH_CHOICES:
+            raise InputError(
+                f"--depth: expected one of {', '.join(DEPTH_CHOICES)}, got {self.depth!r}"
+            )
+        if self.panels is not None and self.panels < 0:
+            raise InputError(f"--panels: expected 0 or more, got {self.panels}")
+        return self

@@ -1,0 +1,233 @@
+"""The evaluation protocol of paper 000, Sec. V, end to end: :func:`run_evaluation`.
+
+1. segments (MSeg, MCor and the no-gripper ablation in one pass) every
+   annotated sequence that has no current cache entry
+   (:mod:`cablekit.evaluate.cache`, :mod:`cablekit.evaluate.jobs`; resumable,
+   run through an executor: local processes by default);
+2. searches the thresholds on the validation split (Table III);
+3. evaluates the test split with the thresholds of every beta, union and
+   intersection (Table IV), and the runtimes per stage (Table VI);
+4. writes ``report.md``, ``table_iii.csv``, ``table_iv.csv``, ``per_sequence.csv``,
+   ``table_viii.csv`` (when the dataset groups sequences into multi-grasp cables),
+   ``results.json`` and figures under ``figures/`` (:mod:`cablekit.evaluate.outputs`).
+
+It runs unchanged on the real CMCor layout and on simulated datasets
+(``cablekit simulate dataset``); ``cablekit evaluate`` is its command line.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cablekit.errors import FormatError
+from cablekit.evaluate.cache import options_cache_dir
+from cablekit.evaluate.jobs import Executor, segment_missing
+from cablekit.evaluate.options import EvaluationOptions
+from cablekit.evaluate.outputs import (
+    multigrasp_table,
+    package_versions,
+    per_sequence_markdown,
+    per_sequence_rows,
+    report_beta,
+    report_markdown,
+    sequence_panel_file,
+    summary_figures,
+    summary_text,
+)
+from cablekit.io import atomic_path, write_csv, write_json
+
+
+@dataclass
+class EvaluationReport:
+    """What :func:`run_evaluation` produced."""
+
+    out_dir: Path
+    report_path: Path
+    table_iii: list[dict]
+    table_iv: list
+    table_vi: list
+    claims: list[tuple[str, bool | None]]
+    text: str = ""
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def load_scores(dataset, name: str, out_dir: Path, options: EvaluationOptions):
+    """The cached result of one sequence as :class:`~cablekit.evaluate.SequenceScores`.
+
+    Returns the scores, the :class:`~cablekit.interactive.SegmentationResult` and the
+    annotation's image index.
+    """
+    from cablekit.evaluate.scores import scores_from_result
+    from cablekit.interactive.result_folder import read_segmentation_result
+
+    path = options_cache_dir(out_dir, options, name)
+    result = read_segmentation_result(path)
+    annotation = dataset.annotation(name)
+    if annotation is None:
+        raise FormatError(f"{dataset.root}: sequence {name} has no annotation")
+    result.sequence = name
+    return scores_from_result(result, annotation.mask), result, annotation.index
+
+
+def run_evaluation(
+    dataset_dir: Path,
+    out_dir: Path,
+    options: EvaluationOptions | None = None,
+    executor: Executor | None = None,
+) -> EvaluationReport:
+    """Segment what is missing, search thresholds on validation, evaluate test, write the report.
+
+    Parameters
+    ----------
+    dataset_dir : Path
+        A CMCor-layout dataset (real or simulated) with validation and test annotations.
+    out_dir : Path
+        Output folder; holds the segmentation cache, report.md, CSV, JSON and figures.
+    options : EvaluationOptions, optional
+    executor : callable, optional
+        Runs the segmentation jobs: ``executor(fn, tasks, progress)`` (see
+        :mod:`cablekit.evaluate.jobs`); default: ``options.jobs`` local processes.
+
+    Returns
+    -------
+    EvaluationReport
+        The tables, the claims check and the printed summary text.
+
+    Examples
+    --------
+    >>> from cablekit.evaluate import EvaluationOptions, run_evaluation
+    >>> report = run_evaluation("CMCor", "eval_out", EvaluationOptions(jobs=2))  # doctest: +SKIP
+    >>> print(report.text)  # doctest: +SKIP
+    """
+    from cablekit.evaluate.multigrasp import table_viii_csv_rows
+    from cablekit.evaluate.protocol import evaluate_sequence, table_iii, table_iv, table_vi
+    from cablekit.evaluate.report import (
+        qualitative_claims,
+        table_iii_csv_rows,
+        table_iv_csv_rows,
+    )
+    from cablekit.evaluate.scores import method_masks
+    from cablekit.evaluate.search import search_with_counts
+    from cablekit.io import CMCorDataset
+
+    options = (options or EvaluationOptions()).check()
+    out_dir = Path(out_dir)
+    dataset = CMCorDataset(Path(dataset_dir))
+    validation = dataset.split_names("validation")
+    test = dataset.split_names("test")
+    if not validation:
+        raise FormatError(
+            f"{dataset_dir}: no annotated validation sequence to search thresholds on"
+        )
+    if not test:
+        raise FormatError(f"{dataset_dir}: no annotated test sequence to evaluate")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    seconds: dict[str, float] = {}
+
+    t0 = time.perf_counter()
+    ran = segment_missing(dataset, validation + test, out_dir, options, executor)
+    seconds["segmentation"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    val_scores = []
+    timings = []
+    for name in validation:
+        s, result, _ = load_scores(dataset, name, out_dir, options)
+        val_scores.append(s)
+        timings.append(result.timings.to_dict())
+    choices, counts = search_with_counts(val_scores, options.betas, options.methods)
+    seconds["threshold search"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    beta = report_beta(options.betas)
+    mcor = choices.get(("mcor", beta))
+    groups = [g for g in dataset.multigrasp_groups() if len(g) >= 2] if mcor is not None else []
+    members = {n for g in groups for n in g}
+    # MCor masks and ground truth of the multi-grasp members, kept for Table VIII
+    grasps: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    fig_dir = out_dir / "figures"
+    n_panels = options.panels if options.panels is not None else len(validation) + len(test)
+    panels: list[Path] = []
+    for s in val_scores:
+        if s.name in members:
+            grasps[s.name] = (method_masks(s, "mcor", mcor.thresholds), s.ground_truth)
+        if len(panels) < n_panels:
+            panels.append(sequence_panel_file(dataset, s, choices, beta, fig_dir, "validation"))
+    del val_scores
+    evaluations = []
+    mismatches = []
+    for name in test:
+        s, result, annotated = load_scores(dataset, name, out_dir, options)
+        timings.append(result.timings.to_dict())
+        if result.target_index >= 0 and annotated != result.target_index:
+            mismatches.append((name, annotated, result.target_index))
+        evaluations.append(evaluate_sequence(s, choices))
+        if s.name in members:
+            grasps[s.name] = (method_masks(s, "mcor", mcor.thresholds), s.ground_truth)
+        if len(panels) < n_panels:
+            panels.append(sequence_panel_file(dataset, s, choices, beta, fig_dir, "test"))
+    seconds["test evaluation and panels"] = time.perf_counter() - t0
+
+    t0 = time.perf_counter()
+    t8, n_groups = multigrasp_table(groups, grasps, beta)
+    seconds["multi-grasp"] = time.perf_counter() - t0
+
+    t3 = table_iii(choices)
+    t4 = table_iv(evaluations, options.betas, options.methods)
+    t6 = table_vi(timings)
+    claims = qualitative_claims(t4, beta)
+    t4_dicts = [r.as_dict() for r in t4]
+    summary_figs = summary_figures(counts, choices, beta, t4_dicts, fig_dir, options)
+
+    # files
+    write_csv(out_dir / "table_iii.csv", table_iii_csv_rows(t3, options.flow))
+    write_csv(out_dir / "table_iv.csv", table_iv_csv_rows(t4, options.flow))
+    t8_rows = table_viii_csv_rows(t8)
+    if t8_rows:
+        write_csv(out_dir / "table_viii.csv", t8_rows)
+    write_csv(out_dir / "per_sequence.csv", per_sequence_rows(evaluations))
+    versions = package_versions()
+    results = {
+        "dataset": str(Path(dataset_dir).resolve()),
+        "flow": options.flow,
+        "depth": options.depth,
+        "arm_masks": options.arm_masks,
+        "photometric_max": options.photometric_max,
+        "validation": validation,
+        "test": test,
+        "table_iii": t3,
+        "table_iv": t4_dicts,
+        "table_vi": [r.__dict__ for r in t6],
+        "table_viii": t8_rows,
+        "claims": [{"claim": c, "holds": h} for c, h in claims],
+        "versions": versions,
+        "command": options.command,
+        "seconds": seconds,
+    }
+    write_json(out_dir / "results.json", results)
+
+    tables = {"iii": t3, "iv": t4, "vi": t6, "viii": t8}
+    sizes = {"validation": len(validation), "test": len(test), "groups": n_groups}
+    text = summary_text(tables, sizes, claims, beta, options.flow)
+    per_seq_md = per_sequence_markdown(evaluations, beta, options)
+    if mismatches:
+        text += "\n\nWarning: annotation index differs from the target image index for " + (
+            ", ".join(f"{n} (annotation {a}, target {t})" for n, a, t in mismatches)
+        )
+    header = {
+        "dataset": Path(dataset_dir).resolve(),
+        "validation": len(validation),
+        "test": len(test),
+        "ran": ran,
+        "versions": versions,
+        "seconds": seconds,
+    }
+    rel = [p.relative_to(out_dir) for p in summary_figs + panels]
+    report_path = out_dir / "report.md"
+    with atomic_path(report_path) as tmp:
+        tmp.write_text(report_markdown(header, text, per_seq_md, rel, options))
+    return EvaluationReport(out_dir, report_path, t3, t4, t6, claims, text, seconds)
