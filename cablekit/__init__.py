@@ -4,7 +4,8 @@ Stages, top to bottom (a module uses only the ones above it):
 :mod:`cablekit.camera`, :mod:`cablekit.sequence`, :mod:`cablekit.io`,
 :mod:`cablekit.flow`, :mod:`cablekit.interactive`, :mod:`cablekit.grasp`,
 :mod:`cablekit.detect`, :mod:`cablekit.multiview`, :mod:`cablekit.sim`,
-:mod:`cablekit.evaluate`, and the ``cablekit`` command in :mod:`cablekit.cli`.
+:mod:`cablekit.evaluate`, :mod:`cablekit.explore`, and the ``cablekit`` command in
+:mod:`cablekit.cli` (``tools/import_graph.py`` lists any import against this order).
 """
 
 from cablekit.errors import CablekitError, FormatError, InputError, MissingDependencyError

@@ -1,4 +1,4 @@
-"""Closed-loop multi-grasp exploration (cablekit.sim.explore) on a tiny scene, and reachability."""
+"""Closed-loop multi-grasp exploration (cablekit.explore) on a tiny scene, and reachability."""
 
 from __future__ import annotations
 
@@ -7,6 +7,18 @@ import json
 import numpy as np
 import pytest
 
+from cablekit.explore import (
+    EXPLORATION_DIR,
+    ExploreConfig,
+    ReachabilityConfig,
+    aligned_vote_images,
+    check_reachability,
+    explore,
+    load_exploration,
+    scaled_sampler_config,
+    static_collision,
+    write_exploration_report,
+)
 from cablekit.grasp import ProposalCategory, categorize_proposal
 from cablekit.io import (
     BUFFERS_DIR,
@@ -17,21 +29,8 @@ from cablekit.io import (
     read_multigrasp,
     read_sequence,
 )
-from cablekit.sim.explore import (
-    EXPLORATION_DIR,
-    ExploreConfig,
-    ReachabilityConfig,
-    aligned_vote_images,
-    check_reachability,
-    explore,
-    gripper_axes,
-    load_exploration,
-    scaled_sampler_config,
-    static_collision,
-    write_exploration_report,
-)
 from cablekit.sim.interaction import Grasp, InteractionConfig, action_directions, make_grasp
-from cablekit.sim.scene import BOARD_CENTER, SceneConfig, build_scene
+from cablekit.sim.scene import BOARD_CENTER, SceneConfig, build_scene, gripper_axes
 
 TINY = InteractionConfig(
     frames_per_period=8,

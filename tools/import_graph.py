@@ -2,13 +2,18 @@
 
 A module may import only modules of its own layer or of the layers above it in
 :data:`LAYERS` (the order of the design's layout, top = most basic). ``sim`` and
-``evaluate`` may use everything below ``explore``; ``errors`` and ``geometry``
-(small shared helpers) sit above everything. Every ``import`` statement of the
+``evaluate`` may use everything above them; ``errors`` and the package's own
+``__init__`` (the version and the error classes) sit above everything. Every ``import`` statement of the
 package counts, also the ones inside functions (a lazy import is still a
 dependency).
 
-Run ``python tools/import_graph.py [PACKAGE_DIR]``; it prints one line per back
-arrow and their count, and exits 1 when there is one.
+``grasp``, ``detect`` and ``multiview`` are one layer (the three consumers of
+segmentations and images, "grasp / detect / multiview" of issue 15; the design
+lists them one per line). ``--strict`` splits them in the design's listing
+order (grasp, detect, multiview) and shows the arrows that this adds.
+
+Run ``python tools/import_graph.py [--strict] [PACKAGE_DIR]``; it prints one line
+per back arrow and their count, and exits 1 when there is one.
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ from pathlib import Path
 
 #: Layers, most basic first: a module may import its own layer and those before it.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "geometry"),
+    ("errors", "__init__"),
     ("camera",),
     ("sequence",),
     ("io",),
@@ -29,17 +34,25 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("sim", "evaluate"),
     ("explore",),
     ("viz",),
-    ("commands", "cli", "__init__", "__main__"),
+    ("commands", "cli", "__main__"),
 )
 
 
-def layer_of(module: str) -> int | None:
+def strict_layers() -> tuple[tuple[str, ...], ...]:
+    """:data:`LAYERS` with every name of the grasp / detect / multiview layer on its own."""
+    out: list[tuple[str, ...]] = []
+    for names in LAYERS:
+        out += [(n,) for n in names] if "grasp" in names else [names]
+    return tuple(out)
+
+
+def layer_of(module: str, layers: tuple[tuple[str, ...], ...] = LAYERS) -> int | None:
     """Layer index of a dotted module name inside ``cablekit`` (None for other packages)."""
     parts = module.split(".")
     if parts[0] != "cablekit":
         return None
     top = parts[1] if len(parts) > 1 else "__init__"
-    for i, names in enumerate(LAYERS):
+    for i, names in enumerate(layers):
         if top in names:
             return i
     raise SystemExit(f"import_graph: cablekit.{top} is in no layer of LAYERS")
@@ -74,22 +87,24 @@ def imported_modules(path: Path, name: str) -> list[tuple[int, str]]:
     return out
 
 
-def back_arrows(root: Path) -> list[str]:
+def back_arrows(root: Path, layers: tuple[tuple[str, ...], ...] = LAYERS) -> list[str]:
     """One line per import from a module to a module of a later layer."""
     lines = []
     for path in sorted(root.rglob("*.py")):
         name = module_name(path, root)
-        own = layer_of(name)
+        own = layer_of(name, layers)
         for lineno, mod in imported_modules(path, name):
-            other = layer_of(mod)
+            other = layer_of(mod, layers)
             if other is not None and own is not None and other > own:
                 lines.append(f"{path.relative_to(root.parent)}:{lineno}: {name} -> {mod}")
     return lines
 
 
 def main(argv: list[str]) -> int:
+    strict = "--strict" in argv
+    argv = [a for a in argv if a != "--strict"]
     root = Path(argv[0]) if argv else Path(__file__).resolve().parent.parent / "cablekit"
-    arrows = back_arrows(root)
+    arrows = back_arrows(root, strict_layers() if strict else LAYERS)
     for line in arrows:
         print(line)
     print(f"back arrows: {len(arrows)}")

@@ -3,7 +3,7 @@
 Builds one random task-board scene per explored cable, grasps the initial
 segment, runs both actions, segments with MCor, proposes the next grasp with
 Algorithm 1 over the accumulated votes, checks reachability and repeats
-(:mod:`cablekit.sim.explore`). ``DIR`` becomes a CMCor dataset (one sequence per
+(:mod:`cablekit.explore`). ``DIR`` becomes a CMCor dataset (one sequence per
 grasp, annotations, ``multigrasp_sequences.json``) with ``exploration/``
 records and a ``report/`` (Tables VII, VIII, Fig. 5 and Fig. 6 analogues).
 A rerun with the same options resumes: finished cables are kept.
@@ -64,7 +64,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _config(args: argparse.Namespace):
-    from cablekit.sim.explore import ExploreConfig
+    from cablekit.explore import ExploreConfig
     from cablekit.sim.interaction import InteractionConfig
 
     if args.width < 64 or args.height < 36:
@@ -109,7 +109,7 @@ def _print_summary(summary: dict) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Explore, write the dataset and the report; returns the exit status."""
-    from cablekit.sim.explore import explore, write_exploration_report
+    from cablekit.explore import explore, write_exploration_report
 
     if args.out.exists() and not args.out.is_dir():
         raise InputError(f"--out: {args.out} exists and is not a folder")

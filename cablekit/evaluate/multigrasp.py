@@ -9,6 +9,7 @@ the categories of the grasp proposals and the cable's true endpoints):
   vote image at action thresholds 1-4, first grasp vs all grasps (Table VIII);
 * :func:`grasp_curve` - mean metrics against the number of grasps at action
   threshold 2 (Fig. 5);
+* :func:`multigrasp_tables` - the three above at once (the exploration report's);
 * :func:`spline_checks` - the 2D B-spline through the >= 2-vote segments and
   whether its ends match the cable's true endpoints (the paper: 8 of 9 cables
   with >= 3 grasps);
@@ -430,6 +431,44 @@ def grasp_curve_csv_rows(points: Sequence[GraspCurvePoint]) -> list[dict]:
         row["f_beta_reached"] = "" if p.reached is None else round(p.reached.f_beta, 4)
         rows.append(row)
     return rows
+
+
+def metrics_json(m: SegmentationMetrics) -> dict[str, float]:
+    """A metrics record for JSON summaries, every value rounded to 4 decimals."""
+    return {k: round(float(v), 4) for k, v in m.as_dict().items()}
+
+
+def table_viii_json_rows(rows: Sequence[MultiGraspRow]) -> list[dict]:
+    """Table VIII rows for JSON summaries: ``grasps``, ``threshold`` and the rounded metrics."""
+    return [{"grasps": r.grasps, "threshold": r.threshold, **metrics_json(r.metrics)} for r in rows]
+
+
+def grasp_curve_json_rows(points: Sequence[GraspCurvePoint]) -> list[dict]:
+    """Fig. 5 points for JSON summaries: ``grasps``, ``n_reached`` and the rounded metrics."""
+    return [
+        {"grasps": p.grasps, "n_reached": p.n_reached, **metrics_json(p.carried)} for p in points
+    ]
+
+
+@dataclass(frozen=True)
+class MultiGraspTables:
+    """Tables VII, VIII and the Fig. 5 curve of a set of explored cables."""
+
+    table_vii: dict[str, ProposalCounts]
+    table_viii: list[MultiGraspRow]
+    curve: list[GraspCurvePoint]
+
+
+def multigrasp_tables(
+    cables: Sequence[MultiGraspCable], beta: float = 0.4, curve_threshold: int = 2
+) -> MultiGraspTables:
+    """Table VII (:func:`table_vii`), Table VIII (:func:`table_viii`) and Fig. 5
+    (:func:`grasp_curve` at ``curve_threshold``) of ``cables`` at ``beta``."""
+    return MultiGraspTables(
+        table_vii(cables),
+        table_viii(cables, beta),
+        grasp_curve(cables, curve_threshold, beta),
+    )
 
 
 def grasp_curve_figure(points: Sequence[GraspCurvePoint], threshold: int = 2):

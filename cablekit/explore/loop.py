@@ -1,0 +1,385 @@
+"""The closed loop of multi-grasp exploration in simulation (Sec. III-C and V-B of the MCor paper).
+
+The robot explores one cable at a time on a fresh task-board scene:
+
+1. grasp the initial segment (the simulator's ``grasped_cable_00000000.png``
+   stands in for the person who drew it; its 3D pose comes from
+   :func:`~cablekit.grasp.segment_pose` on the depth image);
+2. run both actions, write the grasp as its own CMCor sequence (with
+   annotation and ground truth), segment it with MCor (Table III, beta 0.4);
+3. add each action's mask as a unit vote to the cable's vote image;
+4. ask :class:`~cablekit.grasp.GraspSampler` (Algorithm 1) for proposals over
+   the vote image and the previous grasps until one is reachable
+   (:func:`check_reachability`: the arm's workspace and a collision-free
+   straight approach); unreachable proposals are recorded and blacklisted;
+5. execute it and repeat, up to ``max_grasps`` grasps or until no proposal is left.
+
+Each cable's sequences form one group of ``multigrasp_sequences.json``, as in
+the real dataset. Everything the multi-grasp analysis needs is written beside
+the dataset under ``exploration/`` (one JSON per cable, written last, and the
+per-action MCor masks), so a run can be resumed cable by cable and analysed
+again without simulating (:func:`load_exploration`).
+
+Differences from the paper's experiment: the first grasp is chosen at random
+in the middle half of the cable instead of by a person, and its segment is
+taken from an image rendered with the arm parked out of view (the scene of
+frame 0 without the gripper, which in simulation already waits at the
+pre-grasp pose in frame 0); a proposal is executed at the free cable vertex
+nearest its pose centre, so a proposal on another cable grasps that cable,
+and one with no cable within ``grasp_snap`` counts as unreachable.
+
+Reachability: :mod:`cablekit.explore.reachability`; records: :mod:`cablekit.explore.records`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from cablekit.errors import InputError
+from cablekit.explore.config import (
+    EXPLORATION_DIR,
+    EXPLORE_SPLIT,
+    ExploreConfig,
+    cable_scene_config,
+)
+from cablekit.explore.reachability import Reachability, check_reachability
+from cablekit.explore.records import (
+    CableExploration,
+    CablePaths,
+    GraspRecord,
+    ProposalRecord,
+    action_mask_file,
+    load_cable_record,
+    remove_cable_outputs,
+    write_cable_record,
+)
+from cablekit.flow import sequence_flow_estimator
+from cablekit.grasp import GraspSampler, SegmentPose, categorize_proposal, segment_pose
+from cablekit.interactive import SessionOptions, segment_sequence
+from cablekit.io import MULTIGRASP_FILE, read_sequence, write_mask, write_multigrasp
+from cablekit.sim.ground_truth import grasped_segment_mask
+from cablekit.sim.interaction import Grasp, grasp_at_point, record_interaction
+from cablekit.sim.scene import GripperPose, SceneConfig, TaskBoardScene, build_scene
+from cablekit.sim.writer import write_recording
+
+
+def plan_grasp(
+    scene: TaskBoardScene,
+    pose: SegmentPose,
+    config: ExploreConfig,
+) -> tuple[Grasp | None, Reachability]:
+    """The executable grasp nearest a proposed pose, and whether it is reachable.
+
+    The gripper goes to the free cable vertex nearest the pose centre (the
+    fingers close on whatever cable is there, right or wrong); no vertex within
+    ``config.grasp_snap`` means there is nothing to grasp.
+    """
+    try:
+        grasp = grasp_at_point(
+            scene, pose.center, config.interaction.actions, max_distance=config.grasp_snap
+        )
+    except InputError:
+        return None, Reachability(False, "no cable at the proposed grasp")
+    return grasp, check_reachability(scene, grasp, config.reach, config.interaction)
+
+
+def park_arm(scene: TaskBoardScene) -> None:
+    """Move the gripper to a home position out of view (nothing grasped)."""
+    scene.release()
+    scene.set_gripper(GripperPose(scene.home_position()))
+    mujoco.mj_forward(scene.model, scene.data)
+
+
+def initial_grasp(
+    scene: TaskBoardScene,
+    target: int,
+    config: ExploreConfig,
+    rng: np.random.Generator,
+) -> tuple[Grasp, SegmentPose] | None:
+    """The first grasp: a drawn segment of the target cable, its pose, and the grasp at it.
+
+    A random free vertex in the middle half of the cable is taken as the
+    person's choice; the segment is the cable's visible pixels within
+    ``segment_radius`` of it (what the simulator writes as
+    ``grasped_cable_00000000.png``); its pose (:func:`segment_pose` on the
+    depth image) is where the robot grasps. Tried until reachable.
+    """
+    park_arm(scene)
+    images = scene.render()
+    binding = scene.cables[target]
+    n = binding.vertex_count
+    free = [v for v in range(n // 4, n - n // 4) if not binding.pinned[v]]
+    radius = config.ground_truth_config().segment_radius
+    pose_cfg = config.sampler_config().pose
+    for vertex in rng.permutation(free)[: config.initial_tries].tolist():
+        point = scene.vertices(target)[vertex]
+        mask = grasped_segment_mask(images, scene.camera, target, point, radius)
+        pose = segment_pose(mask, images.depth, scene.camera, rng, pose_cfg)
+        if pose is None:
+            continue
+        grasp, reach = plan_grasp(scene, pose, config)
+        if grasp is not None and grasp.cable == target and reach.reachable:
+            return grasp, pose
+    return None
+
+
+def _instance_labels(scene: TaskBoardScene) -> np.ndarray:
+    """Ground-truth labels of the current state, 0 = background, cable ``i`` -> ``i + 1``."""
+    images = scene.render()
+    return (images.cable_ids + 1).astype(np.int32)
+
+
+def execute_grasp(
+    scene: TaskBoardScene, grasp: Grasp, paths: CablePaths, sequence: str, config: ExploreConfig
+) -> tuple[list[np.ndarray], np.ndarray]:
+    """Record one grasp, write it as a CMCor sequence, segment it with MCor.
+
+    Returns
+    -------
+    masks : list of (H, W) bool arrays, one MCor mask per action (also written
+        to the cable's exploration folder).
+    depth : (H, W) float32 array, the target image's depth as written (metres).
+    """
+    recording = record_interaction(scene, grasp, config.interaction)
+    directory = paths.buffers / sequence
+    write_recording(
+        directory,
+        scene,
+        recording,
+        config.ground_truth_config(),
+        annotation=(paths.root, EXPLORE_SPLIT),
+    )
+    seq = read_sequence(directory)
+    flow = sequence_flow_estimator(config.flow, directory, seq.metadata.crop)
+    result = segment_sequence(seq, flow, config.segmentation, options=SessionOptions())
+    masks = result.masks("mcor", config.segmentation)
+    paths.folder.mkdir(parents=True, exist_ok=True)
+    for a, m in enumerate(masks):
+        write_mask(paths.folder / action_mask_file(sequence, a), m)
+    depth = seq.target_frame().depth
+    return masks, depth
+
+
+def _grasp_record(
+    scene: TaskBoardScene, sequence: str, source: str, grasp: Grasp, pose
+) -> GraspRecord:
+    uv, _ = scene.camera.project(np.asarray(pose.center)[None])
+    return GraspRecord(
+        sequence=sequence,
+        source=source,
+        cable=int(grasp.cable),
+        vertex=int(grasp.vertex),
+        position=[float(x) for x in grasp.position],
+        aim=[float(x) for x in pose.center],
+        pixel=[float(x) for x in uv[0]],
+    )
+
+
+def _scene_with_initial_grasp(
+    config: ExploreConfig, index: int, rng: np.random.Generator, attempts: int = 5
+) -> tuple[SceneConfig, TaskBoardScene, int, tuple[Grasp, SegmentPose]]:
+    """A settled scene, the explored cable and its reachable initial grasp.
+
+    The cable is drawn at random; when none of its tried segments is reachable
+    the scene's other cables are tried, then a new scene is drawn (same ``rng``,
+    so the result stays reproducible).
+    """
+    for _ in range(attempts):
+        scene_cfg = cable_scene_config(config, index, rng)
+        scene = build_scene(scene_cfg, rng)
+        scene.settle()
+        for target in rng.permutation(len(scene.cables)).tolist():
+            first = initial_grasp(scene, int(target), config, rng)
+            if first is not None:
+                return scene_cfg, scene, int(target), first
+        scene.close()
+    raise InputError(
+        f"cable {index}: no reachable initial grasp in {attempts} scenes "
+        f"(image {config.width}x{config.height} may be too small for segment poses)"
+    )
+
+
+@dataclass
+class _CableState:
+    """What the loop carries from grasp to grasp on one cable.
+
+    ``votes`` (H, W) uint16 counts the MCor masks per pixel; ``blacklist`` (H, W) bool
+    marks the segments of unreachable proposals.
+    """
+
+    record: CableExploration
+    paths: CablePaths
+    votes: np.ndarray
+    blacklist: np.ndarray
+
+
+def propose_reachable(
+    scene: TaskBoardScene,
+    state: _CableState,
+    depth: np.ndarray,
+    config: ExploreConfig,
+    rng: np.random.Generator,
+    step: int,
+) -> tuple[tuple[Grasp, SegmentPose] | None, str]:
+    """Ask Algorithm 1 for proposals until one is reachable; record every proposal.
+
+    Each proposal is categorised against the ground truth of the current
+    (target) state (Table VII) and its segment saved; an unreachable one is
+    blacklisted for the rest of the cable's exploration.
+
+    Returns
+    -------
+    ((grasp, pose) or None, why nothing was chosen: "no proposal left" or "proposal limit")
+    """
+    record, paths = state.record, state.paths
+    labels = _instance_labels(scene)
+    previous = np.array([g.aim for g in record.grasps])
+    sampler = GraspSampler(
+        state.votes, depth, scene.camera, previous, config.sampler_config(), rng, state.blacklist
+    )
+    for _ in range(config.max_proposals):
+        proposal = sampler.next_proposal()
+        if proposal is None:
+            return None, "no proposal left"
+        segment = proposal.full_mask(state.votes.shape)
+        planned, reach = plan_grasp(scene, proposal.pose, config)
+        category = categorize_proposal(segment, reach.reachable, labels, record.target_cable + 1)
+        mask_file = f"proposal_{len(record.proposals):03d}.png"
+        write_mask(paths.folder / mask_file, proposal.mask)
+        record.proposals.append(
+            ProposalRecord(
+                step=step,
+                pixel=[int(proposal.pixel[0]), int(proposal.pixel[1])],
+                bbox=[int(x) for x in proposal.bbox],
+                vote_level=int(proposal.vote_level),
+                center=[float(x) for x in proposal.pose.center],
+                axis=[float(x) for x in proposal.pose.axis],
+                reachable=bool(reach.reachable),
+                reason=reach.reason,
+                category=category.value,
+                executed=bool(reach.reachable),
+                mask_file=mask_file,
+            )
+        )
+        if reach.reachable and planned is not None:
+            return (planned, proposal.pose), ""
+        state.blacklist |= segment
+    return None, "proposal limit"
+
+
+def explore_cable(
+    root: Path,
+    index: int,
+    config: ExploreConfig,
+    progress: Callable[[str], None] | None = None,
+) -> CableExploration:
+    """Explore one cable on its own scene (the closed loop of the module docstring).
+
+    Parameters
+    ----------
+    root : Path
+        Dataset root (``motion_correlation_buffers/`` etc. are created there).
+    index : int
+        Cable number; fixes its scene and random choices with ``config.seed``.
+    config : ExploreConfig
+    progress : callable, optional
+        Called with a short message after each grasp.
+
+    Returns
+    -------
+    CableExploration (also written to ``exploration/<name>.json``, last).
+    """
+    rng = np.random.default_rng([config.seed, index])
+    paths = CablePaths(Path(root), f"cable{index:03d}")
+    remove_cable_outputs(paths)
+    scene_cfg, scene, target, first = _scene_with_initial_grasp(config, index, rng)
+    try:
+        record = CableExploration(
+            name=paths.name,
+            index=index,
+            kind="hose" if scene_cfg.mount == "board" else "rope",
+            target_cable=target,
+            scene={
+                "background": scene_cfg.background,
+                "mount": scene_cfg.mount,
+                "cable_count": scene_cfg.cable_count,
+            },
+            config=config.fingerprint(),
+        )
+        grasp, pose = first
+        source = "initial"
+        shape = (config.height, config.width)
+        state = _CableState(record, paths, np.zeros(shape, np.uint16), np.zeros(shape, bool))
+        for step in range(config.max_grasps):
+            sequence = f"{paths.name}_g{step}"
+            masks, depth = execute_grasp(scene, grasp, paths, sequence, config)
+            record.grasps.append(_grasp_record(scene, sequence, source, grasp, pose))
+            for m in masks:
+                state.votes += m
+            if progress is not None:
+                progress(f"{sequence}: {int(np.count_nonzero(state.votes))} px voted")
+            if step == config.max_grasps - 1:
+                record.stop_reason = "grasp limit"
+                break
+            chosen, why = propose_reachable(scene, state, depth, config, rng, step + 1)
+            if chosen is None:
+                record.stop_reason = why
+                break
+            grasp, pose = chosen
+            source = "proposal"
+        write_cable_record(paths.record, record)
+        return record
+    finally:
+        scene.close()
+
+
+def explore(
+    root: Path,
+    config: ExploreConfig,
+    progress: Callable[[int, str], None] | None = None,
+    resume: bool = True,
+) -> list[CableExploration]:
+    """Explore ``config.cables`` cables into a dataset folder; write ``multigrasp_sequences.json``.
+
+    Parameters
+    ----------
+    root : Path
+        Output dataset root.
+    config : ExploreConfig
+    progress : callable, optional
+        ``progress(cables_done, message)``.
+    resume : bool
+        Reuse cables whose record exists with the same configuration.
+
+    Returns
+    -------
+    list of CableExploration, in cable order.
+    """
+    root = Path(root)
+    (root / EXPLORATION_DIR).mkdir(parents=True, exist_ok=True)
+    fingerprint = config.fingerprint()
+    records = []
+    for i in range(config.cables):
+        path = CablePaths(root, f"cable{i:03d}").record
+        record = None
+        if resume and path.is_file():
+            old = load_cable_record(path)
+            if old.config == fingerprint:
+                record = old
+        if record is None:
+            record = explore_cable(
+                root,
+                i,
+                config,
+                None if progress is None else (lambda msg, i=i: progress(i, msg)),
+            )
+        records.append(record)
+        write_multigrasp(root / MULTIGRASP_FILE, [r.sequences for r in records])
+        if progress is not None:
+            progress(i + 1, f"{record.name}: {len(record.grasps)} grasps, {record.stop_reason}")
+    return records

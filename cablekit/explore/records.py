@@ -1,0 +1,196 @@
+"""What an exploration records, and its JSON (MCor paper, Sec. V-B; Table VII data).
+
+Per explored cable, one :class:`CableExploration` with its executed grasps
+(:class:`GraspRecord`, one CMCor sequence each) and every proposal of
+Algorithm 1 with what became of it (:class:`ProposalRecord`). It is written
+last, as ``exploration/<cable>.json`` beside the dataset, so a run resumes
+cable by cable (:func:`load_exploration`); :class:`CablePaths` names the files
+of a cable and :func:`remove_cable_outputs` deletes what an earlier run wrote
+for it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from cablekit.errors import FormatError
+from cablekit.explore.config import EXPLORATION_DIR, EXPLORE_SPLIT
+from cablekit.io import ANNOTATIONS_DIR, BUFFERS_DIR, atomic_path
+
+
+@dataclass
+class GraspRecord:
+    """One executed grasp (one CMCor sequence).
+
+    Attributes
+    ----------
+    sequence : str
+        Sequence name.
+    source : str
+        ``"initial"`` (the drawn segment) or ``"proposal"``.
+    cable, vertex : int
+        Ground truth: the cable and vertex the fingers closed on.
+    position : list of 3 floats
+        TCP at the grasp, robot base frame, metres.
+    aim : list of 3 floats
+        The segment pose centre the robot aimed at (its "previous grasp" point).
+    pixel : list of 2 floats
+        ``(u, v)`` of ``aim`` in the image.
+    """
+
+    sequence: str
+    source: str
+    cable: int
+    vertex: int
+    position: list[float]
+    aim: list[float]
+    pixel: list[float]
+
+
+@dataclass
+class ProposalRecord:
+    """One grasp proposal of Algorithm 1 and what became of it (Table VII).
+
+    Attributes
+    ----------
+    step : int
+        Number of grasps executed before it was proposed.
+    pixel : list of 2 ints
+        ``(u, v)`` of the sampled pixel.
+    bbox : list of 4 ints
+        ``(x, y, w, h)`` of the segment.
+    vote_level : int
+    center, axis : list of 3 floats
+        Its pose (robot base frame).
+    reachable : bool
+    reason : str
+        Why it is not reachable ("reachable" otherwise).
+    category : str
+        :class:`~cablekit.grasp.ProposalCategory` value from ground truth.
+    executed : bool
+    mask_file : str
+        The segment mask (cropped to ``bbox``), relative to the cable's folder.
+    """
+
+    step: int
+    pixel: list[int]
+    bbox: list[int]
+    vote_level: int
+    center: list[float]
+    axis: list[float]
+    reachable: bool
+    reason: str
+    category: str
+    executed: bool
+    mask_file: str
+
+
+@dataclass
+class CableExploration:
+    """Everything recorded while exploring one cable.
+
+    Attributes
+    ----------
+    name : str
+        Group name (sequences are ``<name>_g<k>``).
+    index : int
+        Cable number in the run.
+    kind : str
+        ``"hose"`` or ``"rope"``.
+    target_cable : int
+        Instance id of the explored cable in its scene.
+    scene : dict
+        Background, mount, number of cables.
+    grasps : list of GraspRecord
+    proposals : list of ProposalRecord
+    stop_reason : str
+        Why exploration ended.
+    config : dict
+        :meth:`ExploreConfig.fingerprint`.
+    """
+
+    name: str
+    index: int
+    kind: str
+    target_cable: int
+    scene: dict
+    grasps: list[GraspRecord] = field(default_factory=list)
+    proposals: list[ProposalRecord] = field(default_factory=list)
+    stop_reason: str = ""
+    config: dict = field(default_factory=dict)
+
+    @property
+    def sequences(self) -> list[str]:
+        return [g.sequence for g in self.grasps]
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> CableExploration:
+        d = dict(data)
+        d.pop("true_endpoints", None)  # written by earlier versions, recomputed by the report
+        d["grasps"] = [GraspRecord(**g) for g in d.get("grasps", [])]
+        d["proposals"] = [ProposalRecord(**p) for p in d.get("proposals", [])]
+        return cls(**d)
+
+
+def action_mask_file(sequence: str, action: int) -> str:
+    """File name of one action's MCor mask inside a cable's exploration folder."""
+    return f"{sequence}_mcor_action{action}.png"
+
+
+@dataclass
+class CablePaths:
+    """Where one explored cable's files go below the dataset root ``root``."""
+
+    root: Path
+    name: str
+
+    @property
+    def buffers(self) -> Path:
+        return self.root / BUFFERS_DIR
+
+    @property
+    def folder(self) -> Path:
+        return self.root / EXPLORATION_DIR / self.name
+
+    @property
+    def record(self) -> Path:
+        return self.root / EXPLORATION_DIR / f"{self.name}.json"
+
+
+def remove_cable_outputs(paths: CablePaths) -> None:
+    """Delete what an earlier run wrote for a cable (its record, masks, sequences, annotations)."""
+    import shutil
+
+    paths.record.unlink(missing_ok=True)
+    shutil.rmtree(paths.folder, ignore_errors=True)
+    for folder in (paths.buffers, paths.root / ANNOTATIONS_DIR / EXPLORE_SPLIT):
+        if folder.is_dir():
+            for d in folder.glob(f"{paths.name}_g*"):
+                shutil.rmtree(d, ignore_errors=True)
+
+
+def load_cable_record(path: Path) -> CableExploration:
+    """Read one ``exploration/<name>.json``."""
+    try:
+        return CableExploration.from_dict(json.loads(Path(path).read_text()))
+    except (OSError, json.JSONDecodeError, TypeError, KeyError) as exc:
+        raise FormatError(f"{path}: not an exploration record ({exc})") from None
+
+
+def write_cable_record(path: Path, record: CableExploration) -> None:
+    """Write one ``exploration/<name>.json`` (under a temporary name, then renamed)."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(record.to_dict(), indent=1))
+
+
+def load_exploration(root: Path) -> list[CableExploration]:
+    """The cable records of a finished (or partial) exploration folder, in cable order."""
+    folder = Path(root) / EXPLORATION_DIR
+    if not folder.is_dir():
+        raise FormatError(f"{root}: no {EXPLORATION_DIR}/ folder (not an exploration output)")
+    return [load_cable_record(p) for p in sorted(folder.glob("cable*.json"))]
