@@ -56,6 +56,19 @@ def parse_list(text: str, name: str, cast: Callable[[str], T] = int) -> list[T]:
     return values
 
 
+def photometric_max_value(text: str) -> float | None:
+    """``--photometric-max V|off``: a finite non-negative number, or None for ``off``."""
+    if text.strip().lower() == "off":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (value >= 0 and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a non-negative number or 'off', got {text!r}")
+    return value
+
+
 def _finest_scale(text: str) -> int | str:
     if text == "preset":
         return text

@@ -12,7 +12,7 @@ import argparse
 import shlex
 from pathlib import Path
 
-from cablekit.commands.common import parse_list
+from cablekit.commands.common import parse_list, photometric_max_value
 from cablekit.evaluate.metrics import PAPER_BETAS
 from cablekit.evaluate.options import (
     ARM_MASK_CHOICES,
@@ -31,49 +31,68 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "thresholds on the validation split (Table III), evaluate the test split (Tables IV, "
         "VI) and write report.md, CSV, JSON and figures under --out.",
     )
-    p.add_argument("dataset_dir", type=Path, help="a folder holding motion_correlation_buffers/")
-    p.add_argument("--out", type=Path, required=True, help="output folder (also the cache)")
+    p.add_argument(
+        "dataset_dir",
+        type=Path,
+        metavar="DATASET",
+        help="a CMCor dataset: the folder holding motion_correlation_buffers/",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        metavar="DIR",
+        help="output folder, also the segmentation cache (new, empty or an earlier evaluation)",
+    )
     p.add_argument(
         "--flow",
         default="dis",
         choices=FLOW_CHOICES,
-        help="optical flow (default dis; oracle = simulator ground truth)",
+        help="optical flow (default: dis; oracle = simulator ground truth)",
     )
     p.add_argument(
-        "--jobs", type=int, default=1, help="sequences segmented in parallel (default 1)"
+        "--jobs",
+        type=int,
+        default=1,
+        metavar="N",
+        help="sequences segmented in parallel (default: 1)",
     )
     p.add_argument(
         "--methods",
         default=",".join(METHODS),
-        help=f"comma-separated subset of {','.join(METHODS)} (default all)",
+        metavar="LIST",
+        help=f"comma-separated subset of {','.join(METHODS)} (default: all)",
     )
     betas = ",".join(map(str, PAPER_BETAS))
-    p.add_argument("--betas", default=betas, help=f"F-beta weights (default {betas})")
+    p.add_argument(
+        "--betas", default=betas, metavar="LIST", help=f"F-beta weights (default: {betas})"
+    )
     p.add_argument(
         "--depth",
         default="gripper",
         choices=DEPTH_CHOICES,
-        help="depth of Eq. 3 (default gripper)",
+        help="depth of Eq. 3 (default: gripper)",
     )
     p.add_argument(
         "--arm-masks",
         default="off",
         choices=ARM_MASK_CHOICES,
-        help="exclude arm-covered samples: off (default, the paper's formulation), on, or auto "
-        "(when a sequence has arm masks and poor_arm_masks is not set)",
+        help="exclude arm-covered samples: off (the paper's formulation), on, or auto "
+        "(when a sequence has arm masks and poor_arm_masks is not set) (default: off)",
     )
     p.add_argument(
         "--photometric-max",
-        type=float,
+        type=photometric_max_value,
         default=None,
-        metavar="V",
+        metavar="V|off",
         help="exclude moving samples whose flow-matched colour differs by more than V (0-255) "
-        "from the target's (default off, the paper's formulation; cablekit segment has it on)",
+        "from the target's; cablekit segment has it on (default: off, the paper's formulation)",
     )
     p.add_argument(
         "--panels",
         type=int,
         default=None,
+        metavar="N",
         help="number of Fig. 4-style panels to draw (default: every sequence)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -18,6 +18,8 @@ from pathlib import Path
 from tqdm import tqdm
 
 from cablekit.errors import InputError
+from cablekit.explore.loop import is_exploration_output
+from cablekit.io.output_dir import claim_output_folder
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -30,31 +32,46 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "propose the next reachable grasp, repeat. Writes a CMCor dataset with "
         "multigrasp_sequences.json and a report (Tables VII, VIII, Fig. 5, Fig. 6).",
     )
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output dataset folder")
-    p.add_argument("--cables", type=int, default=16, metavar="N", help="cables to explore (16)")
-    p.add_argument("--grasps", type=int, default=5, metavar="N", help="grasps per cable (5)")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (0)")
-    p.add_argument("--width", type=int, default=640, metavar="PX", help="image width (640)")
-    p.add_argument("--height", type=int, default=360, metavar="PX", help="image height (360)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        metavar="DIR",
+        help="output dataset folder (new, empty or an earlier exploration)",
+    )
+    p.add_argument(
+        "--cables", type=int, default=16, metavar="N", help="cables to explore (default: 16)"
+    )
+    p.add_argument(
+        "--grasps", type=int, default=5, metavar="N", help="grasps per cable (default: 5)"
+    )
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default: 0)")
+    p.add_argument(
+        "--width", type=int, default=640, metavar="PX", help="image width (default: 640)"
+    )
+    p.add_argument(
+        "--height", type=int, default=360, metavar="PX", help="image height (default: 360)"
+    )
     p.add_argument(
         "--flow",
         choices=("dis", "oracle"),
         default="oracle",
-        help="flow for MCor: ground truth (oracle, default) or OpenCV DIS on the board crop",
+        help="flow for MCor: ground truth (oracle) or OpenCV DIS on the board crop "
+        "(default: oracle)",
     )
     p.add_argument(
         "--frames-per-period",
         type=int,
         default=20,
         metavar="N",
-        help="camera frames per action period (20; the paper's robot: 60)",
+        help="camera frames per action period; the paper's robot: 60 (default: 20)",
     )
     p.add_argument(
         "--max-proposals",
         type=int,
         default=30,
         metavar="N",
-        help="proposals tried per grasp before giving up on a cable (30)",
+        help="proposals tried per grasp before giving up on a cable (default: 30)",
     )
     p.add_argument("--report-only", action="store_true", help="only (re)write the report of DIR")
     p.add_argument(
@@ -110,11 +127,15 @@ def _print_summary(summary: dict) -> None:
 def run(args: argparse.Namespace) -> int:
     """Explore, write the dataset and the report; returns the exit status."""
     from cablekit.explore import explore, write_exploration_report
+    from cablekit.explore.report import check_report_folder
 
+    report_dir = args.out / "report"
+    check_report_folder(report_dir)
     if args.out.exists() and not args.out.is_dir():
         raise InputError(f"--out: {args.out} exists and is not a folder")
     if not args.report_only:
         config = _config(args)
+        claim_output_folder(args.out, "--out", "exploration", is_exploration_output)
         with tqdm(total=config.cables, desc="explore", unit="cable", file=sys.stderr) as bar:
 
             def progress(done: int, message: str) -> None:
@@ -122,7 +143,6 @@ def run(args: argparse.Namespace) -> int:
                 bar.update(done - bar.n)
 
             explore(args.out, config, progress, resume=not args.no_resume)
-    report_dir = args.out / "report"
     summary = write_exploration_report(args.out, report_dir)
     summary["report_dir"] = str(report_dir)
     _print_summary(summary)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from cablekit.errors import InputError
+from cablekit.evaluate.scores import METHOD_LABELS
 
 
 def new_figure(width: float, height: float, dpi: int = 100):
@@ -198,7 +199,8 @@ def table_iv_bars(rows: list[dict], beta: float, title: str):
     Parameters
     ----------
     rows : list of dict
-        Table IV rows as dicts (``TableIVRow.as_dict()``).
+        Table IV rows as dicts (``TableIVRow.as_dict()``); the legend names each
+        method as the tables do (:data:`~cablekit.evaluate.scores.METHOD_LABELS`).
     beta : float
     title : str
     """
@@ -209,7 +211,8 @@ def table_iv_bars(rows: list[dict], beta: float, title: str):
     width = 0.8 / max(len(chosen), 1)
     x = np.arange(len(keys))
     for i, r in enumerate(chosen):
-        ax.bar(x + i * width, [r[k] for k in keys], width, label=r["method"])
+        label = METHOD_LABELS.get(r["method"], r["method"])
+        ax.bar(x + i * width, [r[k] for k in keys], width, label=label)
     ax.set_xticks(x + 0.4 - width / 2, ["recall", "precision", f"F{beta:g}", "IoU"])
     ax.set_ylim(0, 1)
     ax.legend(fontsize=8)

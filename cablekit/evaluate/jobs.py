@@ -23,7 +23,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from cablekit.errors import InputError
+from cablekit.errors import FormatError, InputError
 from cablekit.evaluate.cache import (
     cache_is_current,
     evaluation_config,
@@ -62,21 +62,25 @@ def segment_one(task: SegmentTask) -> str:
     """Segment one sequence and write its cache entry; returns the sequence's name.
 
     Runs anywhere (a worker process, a cluster node): everything it needs is in ``task``.
-    Errors are :class:`~cablekit.errors.CablekitError` naming the sequence.
+    Its :class:`~cablekit.errors.InputError` and :class:`~cablekit.errors.FormatError`
+    name the sequence.
     """
     from cablekit.flow import sequence_flow_estimator
     from cablekit.interactive.pipeline import metric_depth_for, segment_sequence
     from cablekit.io import read_sequence
 
     options = task.options
-    sequence = read_sequence(task.sequence_dir)
-    flow = sequence_flow_estimator(options.flow, task.sequence_dir, sequence.metadata.crop)
-    metric = metric_depth_for(sequence, options.depth)
-    config = evaluation_config(options.arm_masks, options.photometric_max)
+    name = Path(task.sequence_dir).name
     try:
+        sequence = read_sequence(task.sequence_dir)
+        flow = sequence_flow_estimator(options.flow, task.sequence_dir, sequence.metadata.crop)
+        metric = metric_depth_for(sequence, options.depth)
+        config = evaluation_config(options.arm_masks, options.photometric_max)
         result = segment_sequence(sequence, flow, config, metric=metric)
-    except InputError as exc:
-        raise InputError(f"sequence {sequence.name}: {exc}") from None
+    except (InputError, FormatError) as exc:
+        if name in str(exc):
+            raise
+        raise type(exc)(f"sequence {name}: {exc}") from None
     result.flow = options.flow
     result.depth_mode = options.depth
     write_cached_result(task.out_path, result)

@@ -4,6 +4,9 @@
    annotated sequence that has no current cache entry
    (:mod:`cablekit.evaluate.cache`, :mod:`cablekit.evaluate.jobs`; resumable,
    run through an executor: local processes by default);
+   Before any work, the dataset is checked (:mod:`cablekit.evaluate.dataset`: every
+   annotated sequence must be complete, have actions and be annotated once, on its
+   target image) and the output folder claimed (:mod:`cablekit.io.output_dir`);
 2. searches the thresholds on the validation split (Table III);
 3. evaluates the test split with the thresholds of every beta, union and
    intersection (Table IV), and the runtimes per stage (Table VI);
@@ -25,6 +28,7 @@ import numpy as np
 
 from cablekit.errors import FormatError
 from cablekit.evaluate.cache import options_cache_dir
+from cablekit.evaluate.dataset import evaluation_splits
 from cablekit.evaluate.jobs import Executor, segment_missing
 from cablekit.evaluate.options import EvaluationOptions
 from cablekit.evaluate.outputs import (
@@ -39,6 +43,7 @@ from cablekit.evaluate.outputs import (
     summary_text,
 )
 from cablekit.io import atomic_path, write_csv, write_json
+from cablekit.io.output_dir import claim_output_folder
 
 
 @dataclass
@@ -53,6 +58,20 @@ class EvaluationReport:
     claims: list[tuple[str, bool | None]]
     text: str = ""
     seconds: dict[str, float] = field(default_factory=dict)
+
+
+def is_evaluation_output(path: Path) -> bool:
+    """Whether ``path`` is an evaluation output written before output markers existed:
+    its ``results.json`` holds Table III and the versions, or it holds a segmentation cache."""
+    import json
+
+    try:
+        doc = json.loads((Path(path) / "results.json").read_text())
+    except (OSError, ValueError):
+        doc = None
+    if isinstance(doc, dict) and "table_iii" in doc and "versions" in doc:
+        return True
+    return (Path(path) / "segmentation").is_dir()
 
 
 def load_scores(dataset, name: str, out_dir: Path, options: EvaluationOptions):
@@ -117,15 +136,15 @@ def run_evaluation(
     options = (options or EvaluationOptions()).check()
     out_dir = Path(out_dir)
     dataset = CMCorDataset(Path(dataset_dir))
-    validation = dataset.split_names("validation")
-    test = dataset.split_names("test")
+    splits = evaluation_splits(dataset)
+    validation, test = splits.validation, splits.test
     if not validation:
         raise FormatError(
             f"{dataset_dir}: no annotated validation sequence to search thresholds on"
         )
     if not test:
         raise FormatError(f"{dataset_dir}: no annotated test sequence to evaluate")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    claim_output_folder(out_dir, "--out", "evaluation", is_evaluation_output)
     seconds: dict[str, float] = {}
 
     t0 = time.perf_counter()
@@ -159,12 +178,9 @@ def run_evaluation(
             panels.append(sequence_panel_file(dataset, s, choices, beta, fig_dir, "validation"))
     del val_scores
     evaluations = []
-    mismatches = []
     for name in test:
-        s, result, annotated = load_scores(dataset, name, out_dir, options)
+        s, result, _ = load_scores(dataset, name, out_dir, options)
         timings.append(result.timings.to_dict())
-        if result.target_index >= 0 and annotated != result.target_index:
-            mismatches.append((name, annotated, result.target_index))
         evaluations.append(evaluate_sequence(s, choices))
         if s.name in members:
             grasps[s.name] = (method_masks(s, "mcor", mcor.thresholds), s.ground_truth)
@@ -214,10 +230,6 @@ def run_evaluation(
     sizes = {"validation": len(validation), "test": len(test), "groups": n_groups}
     text = summary_text(tables, sizes, claims, beta, options.flow)
     per_seq_md = per_sequence_markdown(evaluations, beta, options)
-    if mismatches:
-        text += "\n\nWarning: annotation index differs from the target image index for " + (
-            ", ".join(f"{n} (annotation {a}, target {t})" for n, a, t in mismatches)
-        )
     header = {
         "dataset": Path(dataset_dir).resolve(),
         "validation": len(validation),

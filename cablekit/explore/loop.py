@@ -62,6 +62,7 @@ from cablekit.flow import sequence_flow_estimator
 from cablekit.grasp import GraspSampler, SegmentPose, categorize_proposal, segment_pose
 from cablekit.interactive import SessionOptions, segment_sequence
 from cablekit.io import MULTIGRASP_FILE, read_sequence, write_mask, write_multigrasp
+from cablekit.io.output_dir import claim_output_folder
 from cablekit.sim.ground_truth import grasped_segment_mask
 from cablekit.sim.interaction import Grasp, grasp_at_point, record_interaction
 from cablekit.sim.scene import GripperPose, SceneConfig, TaskBoardScene, build_scene
@@ -338,6 +339,11 @@ def explore_cable(
         scene.close()
 
 
+def is_exploration_output(path: Path) -> bool:
+    """Whether ``path`` is an exploration output written before output markers existed."""
+    return (Path(path) / EXPLORATION_DIR).is_dir()
+
+
 def explore(
     root: Path,
     config: ExploreConfig,
@@ -349,7 +355,8 @@ def explore(
     Parameters
     ----------
     root : Path
-        Output dataset root.
+        Output dataset root: missing, empty or an earlier exploration (anything else is
+        refused with :class:`~cablekit.errors.InputError` before any work).
     config : ExploreConfig
     progress : callable, optional
         ``progress(cables_done, message)``.
@@ -360,7 +367,7 @@ def explore(
     -------
     list of CableExploration, in cable order.
     """
-    root = Path(root)
+    root = claim_output_folder(Path(root), "--out", "exploration", is_exploration_output)
     (root / EXPLORATION_DIR).mkdir(parents=True, exist_ok=True)
     fingerprint = config.fingerprint()
     records = []

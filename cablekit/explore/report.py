@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cablekit.errors import FormatError
+from cablekit.errors import FormatError, InputError
 from cablekit.explore.config import EXPLORATION_DIR
 from cablekit.explore.records import CableExploration, load_exploration
 from cablekit.explore.votes import (
@@ -256,6 +256,20 @@ def exploration_markdown(
     return "\n".join(text)
 
 
+def check_report_folder(report_dir: Path) -> None:
+    """Raise :class:`~cablekit.errors.InputError` unless ``report_dir`` may receive the report:
+    missing, empty, or an earlier report (it holds ``multigrasp.json``)."""
+    report_dir = Path(report_dir)
+    if report_dir.exists() and not report_dir.is_dir():
+        raise InputError(f"--out: {report_dir} exists and is not a folder")
+    if report_dir.is_dir() and any(report_dir.iterdir()):
+        if not (report_dir / "multigrasp.json").is_file():
+            raise InputError(
+                f"--out: {report_dir} is not a cablekit exploration report; refusing to "
+                "write into it"
+            )
+
+
 def write_exploration_report(
     root: Path, report_dir: Path, config: ReportConfig | None = None
 ) -> dict:
@@ -277,6 +291,7 @@ def write_exploration_report(
 
     config = config or ReportConfig()
     root, report_dir = Path(root), Path(report_dir)
+    check_report_folder(report_dir)
     records = [r for r in load_exploration(root) if r.grasps]
     if not records:
         raise FormatError(f"{root}: no explored cable with a grasp")
