@@ -1,0 +1,66 @@
+"""`cablekit explore`: the output folder is checked before any simulation (issue 14)."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from cablekit.cli import main
+
+TINY = ["--cables", "1", "--grasps", "1", "--width", "64", "--height", "36"]
+
+
+def _run(args, capsys) -> tuple[int, list[str]]:
+    status = main(["explore", *args])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "Traceback" not in "\n".join(err)
+    return status, err
+
+
+def test_foreign_folder_is_refused_and_kept(tmp_path, capsys):
+    out = tmp_path / "data"
+    (out / "motion_correlation_buffers" / "cable000_g0").mkdir(parents=True)
+    (out / "motion_correlation_buffers" / "cable000_g0" / "mine.txt").write_text("keep")
+    status, err = _run(["--out", str(out), *TINY], capsys)
+    assert status == 2 and len(err) == 1
+    assert "is not empty and is not a cablekit exploration output" in err[0]
+    assert (out / "motion_correlation_buffers" / "cable000_g0" / "mine.txt").read_text() == "keep"
+    assert sorted(os.listdir(out)) == ["motion_correlation_buffers"]
+
+
+def test_out_is_a_file_or_below_one(tmp_path, capsys):
+    f = tmp_path / "f"
+    f.write_text("keep")
+    status, err = _run(["--out", str(f), *TINY], capsys)
+    assert status == 2 and len(err) == 1 and "exists and is not a folder" in err[0]
+    status, err = _run(["--out", str(f / "x"), *TINY], capsys)
+    assert status == 2 and len(err) == 1 and "--out: cannot write to" in err[0]
+    assert f.read_text() == "keep"
+
+
+def test_report_folder_that_is_a_file_or_foreign(tmp_path, capsys):
+    out = tmp_path / "ex"
+    (out / "exploration").mkdir(parents=True)
+    (out / "report").write_text("keep")
+    status, err = _run(["--out", str(out), "--report-only"], capsys)
+    assert status == 2 and len(err) == 1 and "report exists and is not a folder" in err[0]
+    (out / "report").unlink()
+    (out / "report").mkdir()
+    (out / "report" / "notes.md").write_text("keep")
+    status, err = _run(["--out", str(out), *TINY], capsys)
+    assert status == 2 and "is not a cablekit exploration report" in err[0]
+    assert (out / "report" / "notes.md").read_text() == "keep"
+
+
+def test_report_only_on_a_folder_without_exploration(tmp_path, capsys):
+    status, err = _run(["--out", str(tmp_path), "--report-only"], capsys)
+    assert status == 2 and len(err) == 1 and "no exploration/ folder" in err[0]
+
+
+def test_help_uses_the_conventions(capsys):
+    with pytest.raises(SystemExit):
+        main(["explore", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "--out DIR" in text and "(default: 16)" in text and "(default: oracle)" in text
+    assert "(default: 20)" in text and "(16)" not in text
