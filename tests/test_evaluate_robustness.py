@@ -202,7 +202,7 @@ def test_figure_legends_use_method_names():
     ]  # fmt: skip
     fig = table_iv_bars(rows, 0.4, "t")
     texts = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
-    assert texts == ["MSeg", "No-gripper ablation", "MCor"]
+    assert texts == ["MSeg", "No gripper ablation", "MCor"]
 
 
 def test_claim_output_folder_maps_os_errors(tmp_path, monkeypatch):

@@ -36,7 +36,7 @@ from cablekit.interactive.result import (
 #: Method names used throughout the evaluation (and in the tables).
 METHODS = ("mseg", "flowstd", "mcor")
 #: Table labels of the methods (Table IV of paper 000).
-METHOD_LABELS = {"mseg": "MSeg", "flowstd": "No-gripper ablation", "mcor": "MCor"}
+METHOD_LABELS = {"mseg": "MSeg", "flowstd": "No gripper ablation", "mcor": "MCor"}
 #: Names of each method's thresholds, in the order of :func:`method_masks` arguments.
 METHOD_THRESHOLDS = {"mseg": ("tau_s",), "flowstd": ("std_min",), "mcor": ("c0_min", "r2_min")}
 
