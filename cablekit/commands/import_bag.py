@@ -1,0 +1,166 @@
+"""``cablekit import-bag BAG --out SEQUENCE``: a ROS 1 / ROS 2 recording becomes a CMCor sequence.
+
+``cablekit import-bag BAG --list`` prints the bag's topics with their types and
+message counts, to pick the topics from.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from cablekit.action_detection import ActionDetectionConfig
+from cablekit.commands.common import parse_list
+from cablekit.errors import InputError
+from cablekit.io.bags import DEFAULT_TYPESTORE, TYPESTORES, list_topics
+from cablekit.sequence import ImageCrop
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "import-bag",
+        help="convert a ROS 1 / ROS 2 (sqlite3, MCAP) bag into a CMCor sequence",
+        description="Read a recording with the pure-Python rosbags package (no ROS install) and "
+        "write a CMCor sequence folder every cablekit command reads. Colour images are the "
+        "master stream; depth and arm masks are paired with them within --tolerance, the "
+        "gripper position is interpolated at their stamps; frames without partners are dropped "
+        "and reported.",
+        epilog="Example: cablekit import-bag run.mcap --out seq --color /camera/color/image_raw "
+        "--depth /camera/aligned_depth_to_color/image_raw --base-frame base_link --tool-frame "
+        "tool0. Run with --list first to see the topics.",
+    )
+    p.add_argument("bag", type=Path, help="a .bag file, a rosbag2 folder, or a .mcap / .db3 file")
+    p.add_argument("--out", type=Path, help="sequence folder to write (replaced if a sequence)")
+    p.add_argument("--list", action="store_true", help="print topics, types and counts, then exit")
+    p.add_argument(
+        "--typestore",
+        choices=TYPESTORES,
+        default=DEFAULT_TYPESTORE,
+        help="message types for bags without stored definitions (default ros2_humble)",
+    )
+    t = p.add_argument_group("topics")
+    t.add_argument("--color", help="colour sensor_msgs/Image or CompressedImage topic")
+    t.add_argument(
+        "--camera-info",
+        help="sensor_msgs/CameraInfo topic (default: camera_info beside --color, when present)",
+    )
+    t.add_argument("--depth", help="depth aligned to colour: 16UC1 in mm or 32FC1 in m")
+    t.add_argument("--arm-mask", help="robot arm mask images (mono8, > 0 = arm)")
+    t.add_argument("--actions", help="std_msgs integer action id topic (else detected)")
+    t.add_argument("--gripper-pose", help="geometry_msgs/PoseStamped of the gripper (else TF)")
+    f = p.add_argument_group("frames")
+    f.add_argument("--base-frame", default="base_link", help="robot base TF frame (base_link)")
+    f.add_argument("--tool-frame", default="tool0", help="gripper TF frame (tool0)")
+    f.add_argument(
+        "--camera-frame", help="colour optical frame in TF (default: the camera info's frame_id)"
+    )
+    s = p.add_argument_group("timing and actions")
+    s.add_argument(
+        "--tolerance",
+        type=float,
+        default=0.02,
+        help="time synchronisation tolerance, seconds (default 0.02)",
+    )
+    s.add_argument(
+        "--target-time",
+        type=float,
+        help="target image time: seconds after the first colour image, or a Unix time",
+    )
+    s.add_argument(
+        "--rest-speed",
+        type=float,
+        default=ActionDetectionConfig.rest_speed,
+        help="action detection: gripper speed at rest, m/s (default 0.01)",
+    )
+    s.add_argument(
+        "--crop",
+        metavar="X,Y,W,H",
+        help="flow crop written to the sequence (crop_origin, crop_size), pixels",
+    )
+    s.add_argument(
+        "--scale-factor", type=float, default=1.0, help="flow scale of the crop (default 1)"
+    )
+    s.add_argument(
+        "--keep-distortion", action="store_true", help="do not undistort images with D"
+    )
+    p.set_defaults(func=run)
+
+
+def _print_topics(bag: Path, typestore: str) -> None:
+    topics = list_topics(bag, typestore)
+    width = max((len(t.name) for t in topics), default=5)
+    print(f"{'topic':<{width}}  {'type':<34} messages")
+    for t in topics:
+        print(f"{t.name:<{width}}  {t.msgtype:<34} {t.count}")
+
+
+def _camera_info_topic(args: argparse.Namespace) -> str | None:
+    """``--camera-info``, or ``<namespace of --color>/camera_info`` when the bag has it."""
+    if args.camera_info is not None:
+        return args.camera_info
+    namespace = args.color.rsplit("/", 1)[0]
+    candidate = f"{namespace}/camera_info"
+    names = {t.name for t in list_topics(args.bag, args.typestore)}
+    return candidate if candidate in names else None
+
+
+def _crop(args: argparse.Namespace) -> ImageCrop | None:
+    if args.crop is None:
+        return None
+    values = parse_list(args.crop, "crop")
+    if len(values) != 4:
+        raise InputError(f"--crop: expected X,Y,W,H, got {args.crop!r}")
+    return ImageCrop((values[0], values[1]), (values[2], values[3]), args.scale_factor)
+
+
+def run(args: argparse.Namespace) -> int:
+    from cablekit.io.bags_read import BagTopics, ImportConfig, TfFrames, import_bag
+
+    if args.list:
+        _print_topics(args.bag, args.typestore)
+        return 0
+    if args.out is None or args.color is None:
+        raise InputError("--out and --color are required (use --list to see the topics)")
+    topics = BagTopics(
+        colour=args.color,
+        camera_info=_camera_info_topic(args),
+        depth=args.depth,
+        arm_mask=args.arm_mask,
+        actions=args.actions,
+        gripper_pose=args.gripper_pose,
+    )
+    config = ImportConfig(
+        topics=topics,
+        frames=TfFrames(args.base_frame, args.tool_frame, args.camera_frame),
+        tolerance=args.tolerance,
+        typestore=args.typestore,
+        target_time=args.target_time,
+        undistort=not args.keep_distortion,
+        detection=ActionDetectionConfig(rest_speed=args.rest_speed),
+        crop=_crop(args),
+    )
+    bars: dict[str, tqdm] = {}
+
+    def progress(stage: str, done: int, total: int) -> None:
+        bar = bars.get(stage)
+        if bar is None:
+            for other in bars.values():
+                other.close()
+            name = "read bag" if stage == "index" else "write frames"
+            bar = bars[stage] = tqdm(total=total, desc=name, unit="msg" if stage == "index" else "img", file=sys.stderr)
+        bar.update(done - bar.n)
+
+    try:
+        report = import_bag(args.bag, args.out, config, progress)
+    finally:
+        for bar in bars.values():
+            bar.close()
+    if topics.camera_info is None:
+        print("note: no camera info topic; the sequence has no camera_matrix", file=sys.stderr)
+    print(f"wrote {args.out}: {report.summary()}")
+    if report.undistorted:
+        print(f"images undistorted ({report.undistorted})")
+    return 0

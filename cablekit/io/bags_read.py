@@ -1,0 +1,580 @@
+"""A ROS bag (ROS 1, rosbag2 sqlite3 or MCAP) becomes a CMCor sequence.
+
+Two passes over the bag: the first reads every selected message except the
+image pixels (stamps, camera info, TF, poses, actions) and plans the frames:
+the colour images are the master stream, depth and arm masks are paired with
+them by approximate time synchronisation within a tolerance, the gripper
+position is interpolated at their stamps; a colour image without a partner is
+dropped and counted by reason in the :class:`ImportReport`, never silently.
+The second pass decodes the kept images and writes them in order through
+:class:`~cablekit.io.cmcor.SequenceWriter` (a temporary folder renamed into
+place). ``import_report.json`` in the sequence records the source, the topics,
+the per-frame stamps and the drops.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from cablekit.action_detection import ActionDetectionConfig, detect_actions
+from cablekit.camera import invert_transform
+from cablekit.errors import FormatError, InputError
+from cablekit.io.bags import (
+    ACTION_TYPES,
+    CAMERA_INFO_TYPE,
+    COMPRESSED_TYPE,
+    DEFAULT_TYPESTORE,
+    IMAGE_TYPE,
+    POSE_TYPE,
+    bag_errors,
+    colour_image,
+    depth_image,
+    image_size,
+    mask_image,
+    message_time_ns,
+    msg_field,
+    open_bag,
+)
+from cablekit.io.bags_sync import PoseTrack, TfTree, match_nearest, step_values
+from cablekit.io.cmcor import ACTIONS_FILE, SequenceWriter
+from cablekit.io.images import check_output_folder
+from cablekit.io.jsonio import write_json
+from cablekit.sequence import Frame, ImageCrop, SequenceMetadata
+
+IMPORT_REPORT_FILE = "import_report.json"
+_DISTORTION_MODELS = ("plumb_bob", "rational_polynomial")
+
+
+@dataclass(frozen=True)
+class BagTopics:
+    """Which topics hold what (None = not in the recording).
+
+    Parameters
+    ----------
+    colour : str
+        ``sensor_msgs/Image`` or ``CompressedImage``: the master stream.
+    camera_info : str or None
+        ``sensor_msgs/CameraInfo`` of the colour camera.
+    depth : str or None
+        Depth aligned to colour: 16UC1 millimetres or 32FC1 metres.
+    arm_mask : str or None
+        Robot arm masks (mono8, > 0 = arm).
+    actions : str or None
+        Action id per time (``std_msgs`` integer; -1 = none), else detected.
+    gripper_pose : str or None
+        ``geometry_msgs/PoseStamped`` of the gripper in the base frame; else TF.
+    """
+
+    colour: str
+    camera_info: str | None = None
+    depth: str | None = None
+    arm_mask: str | None = None
+    actions: str | None = None
+    gripper_pose: str | None = None
+
+
+@dataclass(frozen=True)
+class TfFrames:
+    """TF frame names: the robot base, the gripper (tool) and the colour camera's optical frame.
+
+    ``camera = None`` takes the ``frame_id`` of the camera info (or colour images).
+    """
+
+    base: str = "base_link"
+    tool: str = "tool0"
+    camera: str | None = None
+
+
+@dataclass(frozen=True)
+class ImportConfig:
+    """Everything :func:`import_bag` needs besides the paths.
+
+    Parameters
+    ----------
+    topics : BagTopics
+    frames : TfFrames
+    tolerance : float
+        Approximate time synchronisation tolerance, seconds (20 ms: within a
+        frame at 30 Hz).
+    typestore : str
+        ``rosbags`` typestore for bags without stored message definitions.
+    target_time : float or None
+        Time of the target image, seconds since the first colour image (or a
+        Unix time); later frames are dropped. None: the last frame after the
+        actions with no arm pixels (the last frame without arm masks).
+    undistort : bool
+        Undistort images with the camera info's ``D`` (CMCor sequences have no
+        distortion model); False keeps them as recorded.
+    detection : ActionDetectionConfig
+        Used when ``topics.actions`` is None.
+    crop : ImageCrop or None
+        The flow crop and scale written to ``actions_gripper.json`` (bags hold none).
+    """
+
+    topics: BagTopics
+    frames: TfFrames = field(default_factory=TfFrames)
+    tolerance: float = 0.02
+    typestore: str = DEFAULT_TYPESTORE
+    target_time: float | None = None
+    undistort: bool = True
+    detection: ActionDetectionConfig = field(default_factory=ActionDetectionConfig)
+    crop: ImageCrop | None = None
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.tolerance) or self.tolerance < 0:
+            raise InputError(f"--tolerance: expected seconds >= 0, got {self.tolerance}")
+
+
+@dataclass
+class ImportReport:
+    """What an import kept and dropped (also written as ``import_report.json``)."""
+
+    bag: str
+    colour_messages: int
+    frames: int
+    dropped: dict[str, int]
+    actions_source: str
+    action_ids: list[int]
+    target_index: int
+    camera_frame: str | None
+    undistorted: str | None
+    stamps_ns: list[int]
+
+    def summary(self) -> str:
+        drops = ", ".join(f"{n} {why}" for why, n in self.dropped.items() if n) or "none"
+        return (
+            f"{self.frames} of {self.colour_messages} colour images kept (dropped: {drops}); "
+            f"actions {self.action_ids} from {self.actions_source}; target image {self.target_index}"
+        )
+
+
+# --- first pass: everything but the pixels --------------------------------------------------
+
+
+@dataclass
+class _Index:
+    """Stamps and small messages of the first pass."""
+
+    colour_ns: list[int] = field(default_factory=list)
+    depth_ns: list[int] = field(default_factory=list)
+    mask_ns: list[int] = field(default_factory=list)
+    mask_empty: list[bool] = field(default_factory=list)
+    sizes: dict[str, tuple[int, int]] = field(default_factory=dict)
+    frame_ids: dict[str, str] = field(default_factory=dict)
+    camera_info: Any = None
+    tf: TfTree = field(default_factory=TfTree)
+    pose: PoseTrack = field(default_factory=PoseTrack)
+    pose_frame: str | None = None
+    action_ns: list[int] = field(default_factory=list)
+    action_values: list[int] = field(default_factory=list)
+
+
+def _connections(reader: Any, config: ImportConfig) -> dict[str, list]:
+    topics = reader.topics
+    wanted: dict[str, tuple[str | None, tuple[str, ...]]] = {
+        "colour": (config.topics.colour, (IMAGE_TYPE, COMPRESSED_TYPE)),
+        "camera_info": (config.topics.camera_info, (CAMERA_INFO_TYPE,)),
+        "depth": (config.topics.depth, (IMAGE_TYPE, COMPRESSED_TYPE)),
+        "arm_mask": (config.topics.arm_mask, (IMAGE_TYPE, COMPRESSED_TYPE)),
+        "actions": (config.topics.actions, ACTION_TYPES),
+        "gripper_pose": (config.topics.gripper_pose, (POSE_TYPE,)),
+    }
+    out: dict[str, list] = {}
+    roles: dict[str, str] = {}
+    for role, (topic, types) in wanted.items():
+        if topic is None:
+            continue
+        if topic in roles:
+            raise InputError(f"topic {topic}: given for both {roles[topic]} and {role}")
+        roles[topic] = role
+        if topic not in topics:
+            raise FormatError(f"topic {topic} ({role}): not in the bag (see --list)")
+        msgtype = topics[topic].msgtype
+        if msgtype not in types:
+            raise FormatError(f"topic {topic} ({role}): type {msgtype}, expected {' or '.join(types)}")
+        if topics[topic].msgcount == 0:
+            raise FormatError(f"topic {topic} ({role}): has no messages")
+        out[role] = topics[topic].connections
+    if config.topics.gripper_pose is None:
+        tf = [c for name in ("/tf", "/tf_static") if name in topics for c in topics[name].connections]
+        if not tf:
+            raise FormatError("topics /tf and /tf_static: not in the bag; give --gripper-pose TOPIC")
+        out["tf"] = tf
+    elif "/tf_static" in topics:
+        out["tf"] = topics["/tf_static"].connections
+    return out
+
+
+def _index_message(index: _Index, role: str, conn: Any, t_bag: int, msg: Any) -> None:
+    t = message_time_ns(msg, t_bag)
+    topic = conn.topic
+    if role in ("colour", "depth", "arm_mask"):
+        {"colour": index.colour_ns, "depth": index.depth_ns, "arm_mask": index.mask_ns}[role].append(t)
+        size = image_size(msg, conn.msgtype, topic)
+        if size is not None and index.sizes.setdefault(role, size) != size:
+            raise FormatError(f"topic {topic}: image size changes within the bag")
+        index.frame_ids.setdefault(role, str(msg.header.frame_id))
+        _check_encoding(role, conn.msgtype, msg, topic)
+        if role == "arm_mask":
+            index.mask_empty.append(not mask_image(msg, conn.msgtype, topic).any())
+    elif role == "camera_info":
+        if index.camera_info is None:
+            index.camera_info = msg
+    elif role == "tf":
+        static = topic == "/tf_static"
+        for tr in msg.transforms:
+            tt, rr = tr.transform.translation, tr.transform.rotation
+            index.tf.add(
+                str(tr.header.frame_id),
+                str(tr.child_frame_id),
+                message_time_ns(tr, t_bag),
+                np.array([tt.x, tt.y, tt.z]),
+                np.array([rr.x, rr.y, rr.z, rr.w]),
+                static,
+            )
+    elif role == "gripper_pose":
+        p, q = msg.pose.position, msg.pose.orientation
+        index.pose.add(t, np.array([p.x, p.y, p.z]), np.array([q.x, q.y, q.z, q.w]))
+        index.pose_frame = str(msg.header.frame_id)
+    elif role == "actions":
+        index.action_ns.append(t)
+        index.action_values.append(int(msg.data))
+
+
+_ROLE_ENCODINGS = {
+    "colour": ("rgb8", "bgr8", "rgba8", "bgra8", "mono8", "8UC1", "8UC3"),
+    "depth": ("16UC1", "mono16", "32FC1"),
+    "arm_mask": ("mono8", "8UC1", "rgb8", "bgr8"),
+}
+
+
+def _check_encoding(role: str, msgtype: str, msg: Any, topic: str) -> None:
+    """Refuse a raw image encoding that does not fit its role (before any pixel is written)."""
+    if msgtype != IMAGE_TYPE:
+        return
+    if str(msg.encoding) not in _ROLE_ENCODINGS[role]:
+        raise FormatError(
+            f"topic {topic}: {role.replace('_', ' ')} encoding {msg.encoding!r}, expected one of "
+            f"{', '.join(_ROLE_ENCODINGS[role])}"
+        )
+
+
+def _read_index(reader: Any, conns: dict[str, list], progress: Callable[[int], None] | None):
+    index = _Index()
+    role_of = {id(c): role for role, cs in conns.items() for c in cs}
+    all_conns = [c for cs in conns.values() for c in cs]
+    topic = "?"
+    try:
+        for n, (conn, t_bag, raw) in enumerate(reader.messages(connections=all_conns)):
+            topic = conn.topic
+            msg = reader.deserialize(raw, conn.msgtype)
+            _index_message(index, role_of[id(conn)], conn, t_bag, msg)
+            if progress is not None:
+                progress(n + 1)
+    except bag_errors() as exc:
+        raise FormatError(f"topic {topic}: corrupt message or bag ({_short(exc)})") from None
+    except InputError as exc:
+        raise FormatError(f"topic {topic}: {exc}") from None
+    return index
+
+
+# --- planning -------------------------------------------------------------------------------
+
+
+@dataclass
+class _Plan:
+    colour_ns: np.ndarray  # stamps of the colour messages kept, in message order
+    keep: np.ndarray  # colour message ordinal -> frame index or -1
+    depth_of: dict[int, int]  # depth message ordinal -> frame index
+    mask_of: dict[int, int]
+    positions: np.ndarray
+    actions: np.ndarray
+    dropped: dict[str, int]
+
+
+def camera_matrix(info: Any, topic: str) -> tuple[np.ndarray, np.ndarray, str]:
+    """``K`` (3x3), ``D`` and the distortion model of a CameraInfo; refuses an uncalibrated one."""
+    K = np.asarray(msg_field(info, "k"), dtype=np.float64).reshape(-1)
+    if K.size != 9 or K[0] == 0 or not np.all(np.isfinite(K)):
+        raise FormatError(f"topic {topic}: camera is uncalibrated (K[0] == 0); calibrate it first")
+    D = np.asarray(msg_field(info, "d"), dtype=np.float64).reshape(-1)
+    model = str(info.distortion_model) or "plumb_bob"
+    if np.any(D != 0) and model not in _DISTORTION_MODELS:
+        raise FormatError(
+            f"topic {topic}: distortion model {model!r} is not supported "
+            f"(expected {' or '.join(_DISTORTION_MODELS)})"
+        )
+    return K.reshape(3, 3), D, model
+
+
+def _gripper_positions(index: _Index, config: ImportConfig, stamps: np.ndarray) -> np.ndarray:
+    tol = int(config.tolerance * 1e9)
+    if config.topics.gripper_pose is not None:
+        return index.pose.at(stamps, tol)[:, :3, 3]
+    try:
+        return index.tf.lookup(config.frames.base, config.frames.tool, stamps, tol)[:, :3, 3]
+    except InputError as exc:
+        raise FormatError(f"topic /tf: {exc} (set --base-frame / --tool-frame)") from None
+
+
+def _target_cut(config: ImportConfig, stamps: np.ndarray, actions: np.ndarray) -> int:
+    """Index of the last frame to keep when ``--target-time`` is given (else the last)."""
+    if config.target_time is None:
+        return len(stamps) - 1
+    t = config.target_time
+    target_ns = round(t * 1e9) + (int(stamps[0]) if t < 1e8 else 0)
+    i = int(np.argmin(np.abs(stamps - target_ns)))
+    if actions[i] >= 0:
+        raise InputError(f"--target-time {t}: falls inside action {actions[i]}")
+    return i
+
+
+def _target_from_arm(actions: np.ndarray, arm_empty: np.ndarray) -> int:
+    """Last frame after the actions whose arm mask is empty (the last frame when none is)."""
+    acted = np.flatnonzero(actions >= 0)
+    start = int(acted[-1]) + 1 if acted.size else 0
+    clear = np.flatnonzero(arm_empty[start:])
+    return start + int(clear[-1]) if clear.size else len(actions) - 1
+
+
+def _plan(index: _Index, config: ImportConfig) -> _Plan:
+    tol = int(config.tolerance * 1e9)
+    colour = np.asarray(index.colour_ns, dtype=np.int64)
+    ok = np.ones(len(colour), bool)
+    dropped: dict[str, int] = {}
+    partners: dict[str, np.ndarray] = {}
+    for role, stamps in (("depth", index.depth_ns), ("arm_mask", index.mask_ns)):
+        if getattr(config.topics, role) is None:
+            continue
+        match = match_nearest(colour, np.asarray(stamps, dtype=np.int64), tol)
+        dropped[f"without {role.replace('_', ' ')} within {config.tolerance * 1000:g} ms"] = int(
+            np.count_nonzero(ok & (match < 0))
+        )
+        ok &= match >= 0
+        partners[role] = match
+    positions = _gripper_positions(index, config, colour)
+    no_pose = ok & ~np.isfinite(positions).all(axis=1)
+    dropped["without a gripper position"] = int(np.count_nonzero(no_pose))
+    ok &= ~no_pose
+    kept = np.flatnonzero(ok)
+    if kept.size == 0:
+        raise FormatError(f"topic {config.topics.colour}: no colour image has all its partners")
+    stamps = colour[kept]
+    if config.topics.actions is not None:
+        actions = step_values(index.action_ns, np.asarray(index.action_values), stamps, -1)
+    else:
+        actions = detect_actions(positions[kept], (stamps - stamps[0]) / 1e9, config.detection)
+    actions = np.asarray(actions, dtype=np.int64)
+    last = _target_cut(config, stamps, actions)
+    if config.target_time is None and "arm_mask" in partners:
+        empty = np.asarray(index.mask_empty, bool)[partners["arm_mask"][kept]]
+        last = _target_from_arm(actions, empty)
+    dropped["after the target image"] = len(kept) - 1 - last
+    kept, actions = kept[: last + 1], actions[: last + 1]
+    keep = np.full(len(colour), -1, dtype=np.int64)
+    keep[kept] = np.arange(len(kept))
+    maps = {
+        role: {int(partners[role][c]): int(f) for f, c in enumerate(kept)} for role in partners
+    }
+    return _Plan(
+        colour[kept], keep, maps.get("depth", {}), maps.get("arm_mask", {}),
+        positions[kept], actions, dropped,
+    )  # fmt: skip
+
+
+def _camera_pose(index: _Index, config: ImportConfig, t_ns: int) -> tuple[np.ndarray | None, str | None]:
+    """``robot_base_to_camera_transform`` (camera_T_base) from TF, when the chain exists."""
+    frame = config.frames.camera
+    if frame is None:
+        info_frame = getattr(getattr(index.camera_info, "header", None), "frame_id", "")
+        frame = str(info_frame) or index.frame_ids.get("colour") or None
+    if frame is None or not index.tf.edges:
+        return None, frame
+    try:
+        base_T_camera = index.tf.lookup(
+            config.frames.base, frame, np.array([t_ns]), int(config.tolerance * 1e9)
+        )[0]
+    except InputError as exc:
+        if config.frames.camera is not None:
+            raise FormatError(f"topic /tf: {exc}") from None
+        return None, frame
+    if not np.all(np.isfinite(base_T_camera)):
+        return None, frame
+    return invert_transform(base_T_camera), frame
+
+
+# --- second pass: pixels --------------------------------------------------------------------
+
+
+class _Undistorter:
+    """Remaps images with ``cv2.initUndistortRectifyMap`` (same K), or passes them through."""
+
+    def __init__(self, K: np.ndarray | None, D: np.ndarray | None, size: tuple[int, int]) -> None:
+        self.maps = None
+        if K is not None and D is not None and np.any(D != 0):
+            self.maps = cv2.initUndistortRectifyMap(K, D, None, K, size, cv2.CV_32FC1)
+
+    def __call__(self, image: np.ndarray, nearest: bool = False) -> np.ndarray:
+        if self.maps is None:
+            return image
+        interp = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
+        src = image.astype(np.uint8) if image.dtype == bool else image
+        out = cv2.remap(src, self.maps[0], self.maps[1], interp, borderMode=cv2.BORDER_CONSTANT)
+        return out > 0 if image.dtype == bool else out
+
+
+def _check_size(topic: str, image: np.ndarray, size: tuple[int, int], what: str) -> None:
+    if image.shape[:2] != (size[1], size[0]):
+        raise FormatError(
+            f"topic {topic}: {what} is {image.shape[1]}x{image.shape[0]}, expected "
+            f"{size[0]}x{size[1]} (depth and masks must be aligned to the colour images)"
+        )
+
+
+def _write_frames(reader, conns, plan: _Plan, writer: SequenceWriter, undistort, progress):
+    pending: dict[int, dict[str, Any]] = {}
+    need = {"rgb"} | ({"depth"} if plan.depth_of else set()) | ({"arm"} if plan.mask_of else set())
+    ordinals = {"colour": 0, "depth": 0, "arm_mask": 0}
+    role_of = {id(c): role for role in ordinals if role in conns for c in conns[role]}
+    size = writer.metadata.image_size
+    next_frame = 0
+    for conn, _t, raw in reader.messages(connections=[c for r in ordinals for c in conns.get(r, [])]):
+        role = role_of[id(conn)]
+        n = ordinals[role]
+        ordinals[role] += 1
+        frame = {"colour": int(plan.keep[n]) if n < len(plan.keep) else -1,
+                 "depth": plan.depth_of.get(n, -1), "arm_mask": plan.mask_of.get(n, -1)}[role]  # fmt: skip
+        if frame < 0:
+            continue
+        msg = reader.deserialize(raw, conn.msgtype)
+        parts = pending.setdefault(frame, {})
+        if role == "colour":
+            parts["rgb"] = undistort(colour_image(msg, conn.msgtype, conn.topic))
+            _check_size(conn.topic, parts["rgb"], size, "colour image")
+        elif role == "depth":
+            parts["depth"] = undistort(depth_image(msg, conn.msgtype, conn.topic), nearest=True)
+            _check_size(conn.topic, parts["depth"], size, "depth image")
+        else:
+            parts["arm"] = undistort(mask_image(msg, conn.msgtype, conn.topic), nearest=True)
+            _check_size(conn.topic, parts["arm"], size, "arm mask")
+        while next_frame in pending and need <= pending[next_frame].keys():
+            p = pending.pop(next_frame)
+            writer.add(Frame(next_frame, p["rgb"], p.get("depth"), p.get("arm"),
+                             plan.positions[next_frame], int(plan.actions[next_frame])))  # fmt: skip
+            next_frame += 1
+            if progress is not None:
+                progress(next_frame)
+    if next_frame != len(plan.colour_ns):
+        raise FormatError(f"{writer.path}: the bag changed between passes ({next_frame} frames)")
+
+
+def _colour_size(reader: Any, conns: dict[str, list], index: _Index) -> tuple[int, int]:
+    """``(width, height)`` of the colour images (a compressed one is decoded to find out)."""
+    if "colour" in index.sizes:
+        return index.sizes["colour"]
+    conn, _t, raw = next(reader.messages(connections=conns["colour"]))
+    rgb = colour_image(reader.deserialize(raw, conn.msgtype), conn.msgtype, conn.topic)
+    return rgb.shape[1], rgb.shape[0]
+
+
+def _metadata(reader, conns, index: _Index, config: ImportConfig, plan: _Plan):
+    """Sequence metadata, the distortion (K, D, model) and the camera frame."""
+    size = _colour_size(reader, conns, index)
+    K = D = model = None
+    if index.camera_info is not None:
+        topic = config.topics.camera_info or ""
+        K, D, model = camera_matrix(index.camera_info, topic)
+        info_size = (int(index.camera_info.width), int(index.camera_info.height))
+        if info_size != size and info_size != (0, 0):
+            raise FormatError(
+                f"topic {topic}: camera info is for {info_size[0]}x{info_size[1]} images, "
+                f"the colour images are {size[0]}x{size[1]}"
+            )
+    camera_T_base, camera_frame = _camera_pose(index, config, int(plan.colour_ns[0]))
+    crop = config.crop
+    if crop is not None and (crop.origin[0] + crop.size[0] > size[0] or crop.origin[1] + crop.size[1] > size[1]):
+        raise InputError(f"--crop: {crop.origin} + {crop.size} exceeds the {size[0]}x{size[1]} images")
+    metadata = SequenceMetadata(
+        image_size=size, camera_matrix=K, robot_base_to_camera_transform=camera_T_base, crop=crop
+    )
+    return metadata, (K, D, model), camera_frame
+
+
+def import_bag(
+    bag: Path,
+    out: Path,
+    config: ImportConfig,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> ImportReport:
+    """Convert a bag into the CMCor sequence folder ``out`` (written atomically).
+
+    Parameters
+    ----------
+    bag : Path
+        A ROS 1 ``.bag`` file, a rosbag2 folder, or a rosbag2 ``.mcap`` / ``.db3`` file.
+    out : Path
+        The sequence folder; an older cablekit sequence there is replaced,
+        anything else is refused.
+    config : ImportConfig
+    progress : callable or None
+        ``progress(stage, done, total)`` with stage ``"index"`` or ``"write"``.
+
+    Returns
+    -------
+    ImportReport
+
+    Raises
+    ------
+    FormatError
+        For a corrupt bag, missing topics, wrong types or encodings (naming the topic).
+    """
+    bag, out = Path(bag), Path(out)
+    check_output_folder(out, ACTIONS_FILE, "sequence")
+    with open_bag(bag, config.typestore) as reader:
+        conns = _connections(reader, config)
+        total = sum(c.msgcount for cs in conns.values() for c in cs)
+        index = _read_index(reader, conns, _stage(progress, "index", total))
+        plan = _plan(index, config)
+        try:
+            metadata, (K, D, model), camera_frame = _metadata(reader, conns, index, config, plan)
+            undistort = _Undistorter(K if config.undistort else None, D, metadata.image_size)
+            report = ImportReport(
+                bag=str(bag),
+                colour_messages=len(index.colour_ns),
+                frames=len(plan.colour_ns),
+                dropped=plan.dropped,
+                actions_source=config.topics.actions or "the gripper trajectory",
+                action_ids=sorted({int(a) for a in plan.actions if a >= 0}),
+                target_index=len(plan.colour_ns) - 1,
+                camera_frame=camera_frame,
+                undistorted=None
+                if undistort.maps is None
+                else f"{model} D={np.round(D, 6).tolist()}",
+                stamps_ns=[int(t) for t in plan.colour_ns],
+            )
+            with SequenceWriter(out, metadata) as writer:
+                stage = _stage(progress, "write", len(plan.colour_ns))
+                _write_frames(reader, conns, plan, writer, undistort, stage)
+                write_json(
+                    writer.directory / IMPORT_REPORT_FILE,
+                    {**asdict(report), "config": asdict(config)},
+                )
+        except bag_errors() as exc:
+            raise FormatError(f"{bag}: corrupt message ({_short(exc)})") from None
+    return report
+
+
+def _stage(progress, stage: str, total: int) -> Callable[[int], None] | None:
+    if progress is None:
+        return None
+    return lambda n: progress(stage, n, total)
+
+
+def _short(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:160]

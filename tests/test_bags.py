@@ -1,0 +1,272 @@
+"""ROS bags: a simulated sequence written with rosbags (ROS 2 sqlite3, ROS 2 MCAP, ROS 1), imported back."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rosbags")
+
+from cablekit.action_detection import ActionDetectionConfig, detect_actions
+from cablekit.cli import main
+from cablekit.errors import FormatError, InputError
+from cablekit.io import read_sequence
+from cablekit.io.bags import list_topics
+from cablekit.io.bags_read import (
+    IMPORT_REPORT_FILE,
+    BagTopics,
+    ImportConfig,
+    TfFrames,
+    import_bag,
+)
+from cablekit.io.bags_sync import TfTree, match_nearest
+from cablekit.io.bags_write import (
+    TOPICS,
+    FrameStamps,
+    SequenceBagOptions,
+    default_stamps,
+    write_sequence_bag,
+)
+from cablekit.sequence import SequenceMetadata, in_memory_sequence
+
+ALL_TOPICS = BagTopics(
+    colour=TOPICS["colour"],
+    camera_info=TOPICS["camera_info"],
+    depth=TOPICS["depth"],
+    arm_mask=TOPICS["arm_mask"],
+    actions=TOPICS["actions"],
+)
+
+
+@pytest.fixture(scope="session")
+def sim_sequence(tmp_path_factory):
+    """A tiny simulated sequence (64x36, 4 frames per period), made once per session."""
+    out = tmp_path_factory.mktemp("bags") / "sim"
+    code = main(
+        ["simulate", "sequence", "--out", str(out), "--width", "64", "--height", "36",
+         "--frames-per-period", "4", "--flow-every", "0"]
+    )  # fmt: skip
+    assert code == 0
+    return read_sequence(out)
+
+
+def _bag_name(storage: str) -> str:
+    return "rec.bag" if storage == "ros1" else "rec"
+
+
+def assert_same_sequence(original, imported, frames=None) -> None:
+    """Images identical, gripper positions within 1e-6 m, actions identical."""
+    frames = list(range(len(original))) if frames is None else frames
+    assert len(imported) == len(frames)
+    np.testing.assert_array_equal(imported.actions, original.actions[frames])
+    np.testing.assert_allclose(
+        imported.gripper_positions, original.gripper_positions[frames], atol=1e-6, rtol=0
+    )
+    for j, i in enumerate(frames):
+        a, b = original[i], imported[j]
+        np.testing.assert_array_equal(b.rgb, a.rgb)
+        np.testing.assert_array_equal(b.depth, a.depth)
+        np.testing.assert_array_equal(b.arm_mask, a.arm_mask)
+    np.testing.assert_allclose(imported.metadata.camera_matrix, original.metadata.camera_matrix)
+    np.testing.assert_allclose(
+        imported.metadata.robot_base_to_camera_transform,
+        original.metadata.robot_base_to_camera_transform,
+        atol=1e-9,
+    )
+
+
+@pytest.mark.parametrize("storage", ["sqlite3", "mcap", "ros1"])
+def test_round_trip_every_storage(sim_sequence, tmp_path, storage):
+    bag = write_sequence_bag(sim_sequence, tmp_path / _bag_name(storage), SequenceBagOptions(storage))
+    counts = {t.name: t.count for t in list_topics(bag)}
+    n = len(sim_sequence)
+    assert counts[TOPICS["colour"]] == n and counts[TOPICS["depth"]] == n
+    assert counts[TOPICS["actions"]] == 4  # -1, 0, 1, -1
+    report = import_bag(bag, tmp_path / "seq", ImportConfig(ALL_TOPICS))
+    imported = read_sequence(tmp_path / "seq")
+    assert_same_sequence(sim_sequence, imported)
+    assert report.frames == n and sum(report.dropped.values()) == 0
+    assert report.action_ids == [0, 1]
+    saved = json.loads((tmp_path / "seq" / IMPORT_REPORT_FILE).read_text())
+    assert saved["frames"] == n and len(saved["stamps_ns"]) == n
+
+
+def test_actions_detected_from_trajectory(sim_sequence, tmp_path):
+    bag = write_sequence_bag(sim_sequence, tmp_path / "rec", SequenceBagOptions("mcap"))
+    topics = replace(ALL_TOPICS, actions=None)
+    report = import_bag(bag, tmp_path / "seq", ImportConfig(topics))
+    assert report.actions_source == "the gripper trajectory"
+    np.testing.assert_array_equal(read_sequence(tmp_path / "seq").actions, sim_sequence.actions)
+
+
+def test_jitter_and_a_dropped_depth_message(sim_sequence, tmp_path):
+    """Depth stamps jittered by up to 8 ms, depth message 20 lost: frame 20 is dropped and reported."""
+    n = len(sim_sequence)
+    options = SequenceBagOptions(
+        "sqlite3", compressed_colour=True, depth_encoding="32FC1", gripper="pose"
+    )
+    stamps = default_stamps(n, options)
+    rng = np.random.default_rng(3)
+    depth = stamps.colour_ns + rng.integers(-8_000_000, 8_000_000, n)
+    depth[20] = -1
+    bag = write_sequence_bag(sim_sequence, tmp_path / "rec", options, FrameStamps(stamps.colour_ns, depth))
+    topics = replace(ALL_TOPICS, gripper_pose=TOPICS["gripper_pose"])
+    report = import_bag(bag, tmp_path / "seq", ImportConfig(topics, tolerance=0.01))
+    assert report.dropped["without depth within 10 ms"] == 1
+    assert report.frames == n - 1 and report.colour_messages == n
+    kept = [i for i in range(n) if i != 20]
+    assert_same_sequence(sim_sequence, read_sequence(tmp_path / "seq"), kept)
+    # a tolerance below the jitter drops more frames, and says so
+    strict = import_bag(bag, tmp_path / "strict", ImportConfig(topics, tolerance=0.001))
+    assert strict.dropped["without depth within 1 ms"] == int(np.sum(np.abs(depth - stamps.colour_ns)[depth >= 0] > 1_000_000)) + 1
+
+
+def test_target_time_and_arm_free_target(sim_sequence, tmp_path):
+    bag = write_sequence_bag(sim_sequence, tmp_path / "rec", SequenceBagOptions("mcap"))
+    t_50 = 50 / 30.0
+    report = import_bag(bag, tmp_path / "seq", ImportConfig(ALL_TOPICS, target_time=t_50))
+    assert report.frames == 51 and report.dropped["after the target image"] == len(sim_sequence) - 51
+    assert_same_sequence(sim_sequence, read_sequence(tmp_path / "seq"), list(range(51)))
+    with pytest.raises(InputError, match="inside action 0"):
+        import_bag(bag, tmp_path / "bad", ImportConfig(ALL_TOPICS, target_time=20 / 30.0))
+
+
+def test_uncalibrated_camera_is_refused(sim_sequence, tmp_path):
+    frames = [sim_sequence[i] for i in range(6)]
+    meta = SequenceMetadata(image_size=(64, 36), camera_matrix=np.zeros((3, 3)))
+    seq = in_memory_sequence("uncal", frames, meta)
+    bag = write_sequence_bag(seq, tmp_path / "rec", SequenceBagOptions("mcap"))
+    with pytest.raises(FormatError, match=r"camera_info: camera is uncalibrated \(K\[0\] == 0\)"):
+        import_bag(bag, tmp_path / "seq", ImportConfig(ALL_TOPICS))
+    assert not (tmp_path / "seq").exists()
+
+
+def test_bad_inputs_name_the_topic(sim_sequence, tmp_path):
+    bag = write_sequence_bag(sim_sequence, tmp_path / "rec.bag", SequenceBagOptions("ros1"))
+    with pytest.raises(FormatError, match="topic /nope \\(depth\\): not in the bag"):
+        import_bag(bag, tmp_path / "a", ImportConfig(replace(ALL_TOPICS, depth="/nope")))
+    with pytest.raises(FormatError, match="topic /cablekit/arm_mask: depth encoding 'mono8'"):
+        topics = replace(ALL_TOPICS, depth=TOPICS["arm_mask"], arm_mask=None)
+        import_bag(bag, tmp_path / "a", ImportConfig(topics))
+    with pytest.raises(InputError, match="given for both depth and arm_mask"):
+        import_bag(bag, tmp_path / "a", ImportConfig(replace(ALL_TOPICS, depth=TOPICS["arm_mask"])))
+    with pytest.raises(FormatError, match="topic /tf: TF frame 'wrist'"):
+        import_bag(bag, tmp_path / "a", ImportConfig(ALL_TOPICS, frames=TfFrames(tool="wrist")))
+    corrupt = tmp_path / "corrupt.bag"
+    corrupt.write_bytes(bag.read_bytes()[: 40_000])
+    with pytest.raises(FormatError, match=r"corrupt\.bag"):
+        import_bag(corrupt, tmp_path / "a", ImportConfig(ALL_TOPICS))
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("keep")
+    with pytest.raises(InputError, match="not a cablekit sequence"):
+        import_bag(bag, tmp_path / "mine", ImportConfig(ALL_TOPICS))
+    assert (tmp_path / "mine" / "notes.txt").read_text() == "keep"
+    assert not (tmp_path / "a").exists()
+
+
+def test_corrupt_mcap_is_one_line_error(sim_sequence, tmp_path):
+    bag = write_sequence_bag(sim_sequence, tmp_path / "rec", SequenceBagOptions("mcap"))
+    mcap = next(bag.glob("*.mcap"))
+    data = mcap.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(FormatError, match=r"cut\.mcap"):
+        import_bag(cut, tmp_path / "seq", ImportConfig(ALL_TOPICS))
+
+
+def test_cli_list_and_import(sim_sequence, tmp_path, capsys):
+    bag = write_sequence_bag(sim_sequence, tmp_path / "rec", SequenceBagOptions("mcap"))
+    assert main(["import-bag", str(bag), "--list"]) == 0
+    out = capsys.readouterr().out
+    assert f"{TOPICS['colour']}" in out and "sensor_msgs/msg/Image" in out
+    line = next(x for x in out.splitlines() if x.startswith("/tf_static"))
+    assert line.split()[-1] == "1"
+    code = main(
+        ["import-bag", str(bag), "--out", str(tmp_path / "seq"), "--color", TOPICS["colour"],
+         "--depth", TOPICS["depth"], "--arm-mask", TOPICS["arm_mask"]]
+    )  # fmt: skip
+    assert code == 0
+    out = capsys.readouterr().out
+    assert f"{len(sim_sequence)} of {len(sim_sequence)} colour images kept" in out
+    np.testing.assert_array_equal(read_sequence(tmp_path / "seq").actions, sim_sequence.actions)
+    code = main(["import-bag", str(bag), "--out", str(tmp_path / "x"), "--color", "/missing"])
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == "cablekit import-bag: error: topic /missing (colour): not in the bag (see --list)"
+
+
+def test_segment_imported_copy_same_result(sim_sequence, tmp_path):
+    """The imported copy segments exactly like the original (same votes and masks)."""
+    bag = write_sequence_bag(sim_sequence, tmp_path / "rec.bag", SequenceBagOptions("ros1"))
+    import_bag(bag, tmp_path / "seq", ImportConfig(ALL_TOPICS, crop=sim_sequence.metadata.crop))
+    original = tmp_path / "orig"
+    shutil.copytree(Path(sim_sequence.load_frame.directory), original)
+    for name, seq in (("a", original), ("b", tmp_path / "seq")):
+        assert main(["segment", str(seq), "--out", str(tmp_path / f"res_{name}")]) == 0
+    for f in ("votes.png", "mask_action_00.png", "mask_action_01.png"):
+        assert (tmp_path / "res_a" / f).read_bytes() == (tmp_path / "res_b" / f).read_bytes()
+    for f in ("action_00.npz", "action_01.npz"):
+        a, b = np.load(tmp_path / "res_a" / f), np.load(tmp_path / "res_b" / f)
+        for key in a.files:
+            np.testing.assert_allclose(a[key], b[key], rtol=1e-9, atol=1e-12)  # transform round-off
+    votes = json.loads((tmp_path / "res_b" / "result.json").read_text())["votes"]
+    assert votes["union_pixels"] > 0
+
+
+# --- units ----------------------------------------------------------------------------------
+
+
+def test_match_nearest_pairs_each_partner_once():
+    master = np.array([0, 100, 200, 300, 400])
+    other = np.array([5, 98, 290, 310, 1000])
+    np.testing.assert_array_equal(match_nearest(master, other, 20), [0, 1, -1, 2, -1])
+    np.testing.assert_array_equal(match_nearest(master, other, 0), [-1, -1, -1, -1, -1])
+    np.testing.assert_array_equal(match_nearest(master, np.array([], np.int64), 5), [-1] * 5)
+
+
+def test_tf_chain_with_inverted_and_interpolated_edges():
+    tree = TfTree()
+    q_id = np.array([0.0, 0.0, 0.0, 1.0])
+    q_z90 = np.array([0.0, 0.0, np.sin(np.pi / 4), np.cos(np.pi / 4)])
+    tree.add("base", "shoulder", 0, np.array([0.0, 0.0, 1.0]), q_z90, static=True)
+    tree.add("shoulder", "tool", 0, np.array([1.0, 0.0, 0.0]), q_id, static=False)
+    tree.add("shoulder", "tool", 100, np.array([3.0, 0.0, 0.0]), q_id, static=False)
+    tree.add("camera", "base", 0, np.array([0.0, 0.0, -2.0]), q_id, static=True)
+    T = tree.lookup("base", "tool", np.array([0, 50, 100, 200]), 10)
+    np.testing.assert_allclose(T[0, :3, 3], [0.0, 1.0, 1.0], atol=1e-12)
+    np.testing.assert_allclose(T[1, :3, 3], [0.0, 2.0, 1.0], atol=1e-12)
+    np.testing.assert_allclose(T[2, :3, 3], [0.0, 3.0, 1.0], atol=1e-12)
+    assert np.isnan(T[3]).all()  # 100 ns past the last sample, tolerance 10
+    T = tree.lookup("camera", "tool", np.array([100]), 0)
+    np.testing.assert_allclose(T[0, :3, 3], [0.0, 3.0, -1.0], atol=1e-12)
+    with pytest.raises(InputError, match="'elbow' is not in the bag"):
+        tree.lookup("base", "elbow", np.array([0]), 0)
+
+
+def test_detect_actions_with_pauses_at_turning_points():
+    """Approach, two back-and-forth actions (pausing at each turn) along other axes, retreat."""
+    t = np.arange(400) / 50.0
+    p = np.zeros((400, 3))
+    p[:60, 2] = np.linspace(0.3, 0.0, 60)  # approach, one-way
+    u = np.array([1.0, 1.0, 0.0]) / np.sqrt(2)
+    v = np.array([0.0, 0.3, 1.0]) / np.linalg.norm([0.0, 0.3, 1.0])
+    phase = np.linspace(0, 3 * 2 * np.pi, 100)
+    stroke = 0.02 * np.clip(1.3 * np.sin(phase), -1, 1)  # flat tops: the arm stops
+    p[80:180] = stroke[:, None] * u
+    p[220:320] = stroke[:, None] * v
+    p[340:] = np.linspace(0, 0.3, 60)[:, None] * np.array([0, 0, 1.0])  # retreat
+    actions = detect_actions(p, t, ActionDetectionConfig())
+    assert set(np.unique(actions)) == {-1, 0, 1}
+    first0, last0 = np.flatnonzero(actions == 0)[[0, -1]]
+    first1, last1 = np.flatnonzero(actions == 1)[[0, -1]]
+    assert 79 <= first0 <= 81 and 177 <= last0 <= 180
+    assert 219 <= first1 <= 221 and 317 <= last1 <= 320
+    assert (actions[:70] == -1).all() and (actions[330:] == -1).all()
+    # without merging across the pauses each turn-to-turn stroke is one-way: nothing is found
+    none = detect_actions(p, t, ActionDetectionConfig(max_pause=0.0, min_reversals=1))
+    assert (none == -1).all()
