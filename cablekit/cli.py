@@ -27,6 +27,8 @@ COMMANDS = (
     "reconstruct",
     "demo",
     "import_bag",
+    "export_bag",
+    "view",
 )
 
 

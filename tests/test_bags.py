@@ -17,13 +17,8 @@ from cablekit.cli import main
 from cablekit.errors import FormatError, InputError
 from cablekit.io import read_sequence
 from cablekit.io.bags import list_topics
-from cablekit.io.bags_read import (
-    IMPORT_REPORT_FILE,
-    BagTopics,
-    ImportConfig,
-    TfFrames,
-    import_bag,
-)
+from cablekit.io.bags_import import import_bag
+from cablekit.io.bags_read import IMPORT_REPORT_FILE, BagTopics, ImportConfig, TfFrames
 from cablekit.io.bags_sync import TfTree, match_nearest
 from cablekit.io.bags_write import (
     TOPICS,

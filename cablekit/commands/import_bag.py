@@ -117,7 +117,8 @@ def _crop(args: argparse.Namespace) -> ImageCrop | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cablekit.io.bags_read import BagTopics, ImportConfig, TfFrames, import_bag
+    from cablekit.io.bags_import import import_bag
+    from cablekit.io.bags_read import BagTopics, ImportConfig, TfFrames
 
     if args.list:
         _print_topics(args.bag, args.typestore)

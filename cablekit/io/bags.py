@@ -43,6 +43,8 @@ POSE_TYPE = "geometry_msgs/msg/PoseStamped"
 ACTION_TYPES = tuple(
     f"std_msgs/msg/{t}" for t in ("Int8", "Int16", "Int32", "Int64", "UInt8", "UInt16", "UInt32")
 )
+#: A ``std_msgs/String`` (JSON) every bag cablekit writes carries: what it holds, and that it is cablekit's.
+INFO_TOPIC = "/cablekit/export_info"
 _TF_MSG = "geometry_msgs/TransformStamped[] transforms\n"
 
 #: Bytes per channel and channel count of the raw image encodings cablekit reads.

@@ -15,11 +15,9 @@ the per-frame stamps and the drops.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
-from pathlib import Path
+from dataclasses import dataclass, field
 from typing import Any
 
-import cv2
 import numpy as np
 
 from cablekit.action_detection import ActionDetectionConfig, detect_actions
@@ -33,19 +31,13 @@ from cablekit.io.bags import (
     IMAGE_TYPE,
     POSE_TYPE,
     bag_errors,
-    colour_image,
-    depth_image,
     image_size,
     mask_image,
     message_time_ns,
     msg_field,
-    open_bag,
 )
 from cablekit.io.bags_sync import PoseTrack, TfTree, match_nearest, step_values
-from cablekit.io.cmcor import ACTIONS_FILE, SequenceWriter
-from cablekit.io.images import check_output_folder
-from cablekit.io.jsonio import write_json
-from cablekit.sequence import Frame, ImageCrop, SequenceMetadata
+from cablekit.sequence import ImageCrop
 
 IMPORT_REPORT_FILE = "import_report.json"
 _DISTORTION_MODELS = ("plumb_bob", "rational_polynomial")
@@ -158,7 +150,7 @@ class ImportReport:
 
 
 @dataclass
-class _Index:
+class BagIndex:
     """Stamps and small messages of the first pass."""
 
     colour_ns: list[int] = field(default_factory=list)
@@ -175,7 +167,7 @@ class _Index:
     action_values: list[int] = field(default_factory=list)
 
 
-def _connections(reader: Any, config: ImportConfig) -> dict[str, list]:
+def bag_connections(reader: Any, config: ImportConfig) -> dict[str, list]:
     topics = reader.topics
     wanted: dict[str, tuple[str | None, tuple[str, ...]]] = {
         "colour": (config.topics.colour, (IMAGE_TYPE, COMPRESSED_TYPE)),
@@ -211,7 +203,7 @@ def _connections(reader: Any, config: ImportConfig) -> dict[str, list]:
     return out
 
 
-def _index_message(index: _Index, role: str, conn: Any, t_bag: int, msg: Any) -> None:
+def _index_message(index: BagIndex, role: str, conn: Any, t_bag: int, msg: Any) -> None:
     t = message_time_ns(msg, t_bag)
     topic = conn.topic
     if role in ("colour", "depth", "arm_mask"):
@@ -265,8 +257,8 @@ def _check_encoding(role: str, msgtype: str, msg: Any, topic: str) -> None:
         )
 
 
-def _read_index(reader: Any, conns: dict[str, list], progress: Callable[[int], None] | None):
-    index = _Index()
+def read_index(reader: Any, conns: dict[str, list], progress: Callable[[int], None] | None):
+    index = BagIndex()
     role_of = {id(c): role for role, cs in conns.items() for c in cs}
     all_conns = [c for cs in conns.values() for c in cs]
     topic = "?"
@@ -278,7 +270,7 @@ def _read_index(reader: Any, conns: dict[str, list], progress: Callable[[int], N
             if progress is not None:
                 progress(n + 1)
     except bag_errors() as exc:
-        raise FormatError(f"topic {topic}: corrupt message or bag ({_short(exc)})") from None
+        raise FormatError(f"topic {topic}: corrupt message or bag ({short_message(exc)})") from None
     except InputError as exc:
         raise FormatError(f"topic {topic}: {exc}") from None
     return index
@@ -288,7 +280,7 @@ def _read_index(reader: Any, conns: dict[str, list], progress: Callable[[int], N
 
 
 @dataclass
-class _Plan:
+class FramePlan:
     colour_ns: np.ndarray  # stamps of the colour messages kept, in message order
     keep: np.ndarray  # colour message ordinal -> frame index or -1
     depth_of: dict[int, int]  # depth message ordinal -> frame index
@@ -313,7 +305,7 @@ def camera_matrix(info: Any, topic: str) -> tuple[np.ndarray, np.ndarray, str]:
     return K.reshape(3, 3), D, model
 
 
-def _gripper_positions(index: _Index, config: ImportConfig, stamps: np.ndarray) -> np.ndarray:
+def _gripper_positions(index: BagIndex, config: ImportConfig, stamps: np.ndarray) -> np.ndarray:
     tol = int(config.tolerance * 1e9)
     if config.topics.gripper_pose is not None:
         return index.pose.at(stamps, tol)[:, :3, 3]
@@ -343,7 +335,7 @@ def _target_from_arm(actions: np.ndarray, arm_empty: np.ndarray) -> int:
     return start + int(clear[-1]) if clear.size else len(actions) - 1
 
 
-def _plan(index: _Index, config: ImportConfig) -> _Plan:
+def plan_frames(index: BagIndex, config: ImportConfig) -> FramePlan:
     tol = int(config.tolerance * 1e9)
     colour = np.asarray(index.colour_ns, dtype=np.int64)
     ok = np.ones(len(colour), bool)
@@ -382,13 +374,13 @@ def _plan(index: _Index, config: ImportConfig) -> _Plan:
     maps = {
         role: {int(partners[role][c]): int(f) for f, c in enumerate(kept)} for role in partners
     }
-    return _Plan(
+    return FramePlan(
         colour[kept], keep, maps.get("depth", {}), maps.get("arm_mask", {}),
         positions[kept], actions, dropped,
     )  # fmt: skip
 
 
-def _camera_pose(index: _Index, config: ImportConfig, t_ns: int) -> tuple[np.ndarray | None, str | None]:
+def camera_pose_from_tf(index: BagIndex, config: ImportConfig, t_ns: int) -> tuple[np.ndarray | None, str | None]:
     """``robot_base_to_camera_transform`` (camera_T_base) from TF, when the chain exists."""
     frame = config.frames.camera
     if frame is None:
@@ -409,172 +401,5 @@ def _camera_pose(index: _Index, config: ImportConfig, t_ns: int) -> tuple[np.nda
     return invert_transform(base_T_camera), frame
 
 
-# --- second pass: pixels --------------------------------------------------------------------
-
-
-class _Undistorter:
-    """Remaps images with ``cv2.initUndistortRectifyMap`` (same K), or passes them through."""
-
-    def __init__(self, K: np.ndarray | None, D: np.ndarray | None, size: tuple[int, int]) -> None:
-        self.maps = None
-        if K is not None and D is not None and np.any(D != 0):
-            self.maps = cv2.initUndistortRectifyMap(K, D, None, K, size, cv2.CV_32FC1)
-
-    def __call__(self, image: np.ndarray, nearest: bool = False) -> np.ndarray:
-        if self.maps is None:
-            return image
-        interp = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
-        src = image.astype(np.uint8) if image.dtype == bool else image
-        out = cv2.remap(src, self.maps[0], self.maps[1], interp, borderMode=cv2.BORDER_CONSTANT)
-        return out > 0 if image.dtype == bool else out
-
-
-def _check_size(topic: str, image: np.ndarray, size: tuple[int, int], what: str) -> None:
-    if image.shape[:2] != (size[1], size[0]):
-        raise FormatError(
-            f"topic {topic}: {what} is {image.shape[1]}x{image.shape[0]}, expected "
-            f"{size[0]}x{size[1]} (depth and masks must be aligned to the colour images)"
-        )
-
-
-def _write_frames(reader, conns, plan: _Plan, writer: SequenceWriter, undistort, progress):
-    pending: dict[int, dict[str, Any]] = {}
-    need = {"rgb"} | ({"depth"} if plan.depth_of else set()) | ({"arm"} if plan.mask_of else set())
-    ordinals = {"colour": 0, "depth": 0, "arm_mask": 0}
-    role_of = {id(c): role for role in ordinals if role in conns for c in conns[role]}
-    size = writer.metadata.image_size
-    next_frame = 0
-    for conn, _t, raw in reader.messages(connections=[c for r in ordinals for c in conns.get(r, [])]):
-        role = role_of[id(conn)]
-        n = ordinals[role]
-        ordinals[role] += 1
-        frame = {"colour": int(plan.keep[n]) if n < len(plan.keep) else -1,
-                 "depth": plan.depth_of.get(n, -1), "arm_mask": plan.mask_of.get(n, -1)}[role]  # fmt: skip
-        if frame < 0:
-            continue
-        msg = reader.deserialize(raw, conn.msgtype)
-        parts = pending.setdefault(frame, {})
-        if role == "colour":
-            parts["rgb"] = undistort(colour_image(msg, conn.msgtype, conn.topic))
-            _check_size(conn.topic, parts["rgb"], size, "colour image")
-        elif role == "depth":
-            parts["depth"] = undistort(depth_image(msg, conn.msgtype, conn.topic), nearest=True)
-            _check_size(conn.topic, parts["depth"], size, "depth image")
-        else:
-            parts["arm"] = undistort(mask_image(msg, conn.msgtype, conn.topic), nearest=True)
-            _check_size(conn.topic, parts["arm"], size, "arm mask")
-        while next_frame in pending and need <= pending[next_frame].keys():
-            p = pending.pop(next_frame)
-            writer.add(Frame(next_frame, p["rgb"], p.get("depth"), p.get("arm"),
-                             plan.positions[next_frame], int(plan.actions[next_frame])))  # fmt: skip
-            next_frame += 1
-            if progress is not None:
-                progress(next_frame)
-    if next_frame != len(plan.colour_ns):
-        raise FormatError(f"{writer.path}: the bag changed between passes ({next_frame} frames)")
-
-
-def _colour_size(reader: Any, conns: dict[str, list], index: _Index) -> tuple[int, int]:
-    """``(width, height)`` of the colour images (a compressed one is decoded to find out)."""
-    if "colour" in index.sizes:
-        return index.sizes["colour"]
-    conn, _t, raw = next(reader.messages(connections=conns["colour"]))
-    rgb = colour_image(reader.deserialize(raw, conn.msgtype), conn.msgtype, conn.topic)
-    return rgb.shape[1], rgb.shape[0]
-
-
-def _metadata(reader, conns, index: _Index, config: ImportConfig, plan: _Plan):
-    """Sequence metadata, the distortion (K, D, model) and the camera frame."""
-    size = _colour_size(reader, conns, index)
-    K = D = model = None
-    if index.camera_info is not None:
-        topic = config.topics.camera_info or ""
-        K, D, model = camera_matrix(index.camera_info, topic)
-        info_size = (int(index.camera_info.width), int(index.camera_info.height))
-        if info_size != size and info_size != (0, 0):
-            raise FormatError(
-                f"topic {topic}: camera info is for {info_size[0]}x{info_size[1]} images, "
-                f"the colour images are {size[0]}x{size[1]}"
-            )
-    camera_T_base, camera_frame = _camera_pose(index, config, int(plan.colour_ns[0]))
-    crop = config.crop
-    if crop is not None and (crop.origin[0] + crop.size[0] > size[0] or crop.origin[1] + crop.size[1] > size[1]):
-        raise InputError(f"--crop: {crop.origin} + {crop.size} exceeds the {size[0]}x{size[1]} images")
-    metadata = SequenceMetadata(
-        image_size=size, camera_matrix=K, robot_base_to_camera_transform=camera_T_base, crop=crop
-    )
-    return metadata, (K, D, model), camera_frame
-
-
-def import_bag(
-    bag: Path,
-    out: Path,
-    config: ImportConfig,
-    progress: Callable[[str, int, int], None] | None = None,
-) -> ImportReport:
-    """Convert a bag into the CMCor sequence folder ``out`` (written atomically).
-
-    Parameters
-    ----------
-    bag : Path
-        A ROS 1 ``.bag`` file, a rosbag2 folder, or a rosbag2 ``.mcap`` / ``.db3`` file.
-    out : Path
-        The sequence folder; an older cablekit sequence there is replaced,
-        anything else is refused.
-    config : ImportConfig
-    progress : callable or None
-        ``progress(stage, done, total)`` with stage ``"index"`` or ``"write"``.
-
-    Returns
-    -------
-    ImportReport
-
-    Raises
-    ------
-    FormatError
-        For a corrupt bag, missing topics, wrong types or encodings (naming the topic).
-    """
-    bag, out = Path(bag), Path(out)
-    check_output_folder(out, ACTIONS_FILE, "sequence")
-    with open_bag(bag, config.typestore) as reader:
-        conns = _connections(reader, config)
-        total = sum(c.msgcount for cs in conns.values() for c in cs)
-        index = _read_index(reader, conns, _stage(progress, "index", total))
-        plan = _plan(index, config)
-        try:
-            metadata, (K, D, model), camera_frame = _metadata(reader, conns, index, config, plan)
-            undistort = _Undistorter(K if config.undistort else None, D, metadata.image_size)
-            report = ImportReport(
-                bag=str(bag),
-                colour_messages=len(index.colour_ns),
-                frames=len(plan.colour_ns),
-                dropped=plan.dropped,
-                actions_source=config.topics.actions or "the gripper trajectory",
-                action_ids=sorted({int(a) for a in plan.actions if a >= 0}),
-                target_index=len(plan.colour_ns) - 1,
-                camera_frame=camera_frame,
-                undistorted=None
-                if undistort.maps is None
-                else f"{model} D={np.round(D, 6).tolist()}",
-                stamps_ns=[int(t) for t in plan.colour_ns],
-            )
-            with SequenceWriter(out, metadata) as writer:
-                stage = _stage(progress, "write", len(plan.colour_ns))
-                _write_frames(reader, conns, plan, writer, undistort, stage)
-                write_json(
-                    writer.directory / IMPORT_REPORT_FILE,
-                    {**asdict(report), "config": asdict(config)},
-                )
-        except bag_errors() as exc:
-            raise FormatError(f"{bag}: corrupt message ({_short(exc)})") from None
-    return report
-
-
-def _stage(progress, stage: str, total: int) -> Callable[[int], None] | None:
-    if progress is None:
-        return None
-    return lambda n: progress(stage, n, total)
-
-
-def _short(exc: BaseException) -> str:
+def short_message(exc: BaseException) -> str:
     return " ".join(str(exc).split())[:160]

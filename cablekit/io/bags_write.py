@@ -12,6 +12,7 @@ simulate jitter and lost messages.
 from __future__ import annotations
 
 import contextlib
+import json
 import shutil
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -22,12 +23,14 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from cablekit import __version__
 from cablekit.camera import invert_transform
 from cablekit.errors import InputError
 from cablekit.io.bags import (
     CAMERA_INFO_TYPE,
     COMPRESSED_TYPE,
     IMAGE_TYPE,
+    INFO_TOPIC,
     POSE_TYPE,
     TF_TYPE,
     _rosbags,
@@ -128,7 +131,11 @@ class BagWriter:
 
 @contextlib.contextmanager
 def open_bag_writer(path: Path, storage: str) -> Iterator[BagWriter]:
-    """A :class:`BagWriter` onto ``path`` (written under a temporary name, renamed when done)."""
+    """A :class:`BagWriter` onto ``path`` (written under a temporary name, renamed when done).
+
+    ``storage`` ``ros1`` writes a ``.bag`` file, ``sqlite3`` a rosbag2 folder,
+    ``mcap`` a rosbag2 folder, or a single MCAP file when ``path`` ends in ``.mcap``.
+    """
     _rosbags()
     from rosbags.rosbag1 import Writer as Writer1
     from rosbags.rosbag2 import StoragePlugin
@@ -137,10 +144,11 @@ def open_bag_writer(path: Path, storage: str) -> Iterator[BagWriter]:
     ros1 = storage == "ros1"
     store = get_typestore("ros1_noetic" if ros1 else "ros2_humble")
     path = Path(path)
+    single_mcap = storage == "mcap" and path.suffix == ".mcap"
     stage = _temporary_name(path)
     stage.mkdir()
     try:
-        target = stage / path.name
+        target = stage / (path.stem if single_mcap else path.name)
         if ros1:
             raw = Writer1(target)
         else:
@@ -151,7 +159,7 @@ def open_bag_writer(path: Path, storage: str) -> Iterator[BagWriter]:
             yield BagWriter(raw, store, ros1)
         finally:
             raw.close()
-        move_into_place(target, path)
+        move_into_place(target / f"{target.name}.mcap" if single_mcap else target, path)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
 
@@ -238,6 +246,7 @@ def _add_topics(w: BagWriter, sequence: Sequence, options: SequenceBagOptions) -
     if first.arm_mask is not None:
         w.add(TOPICS["arm_mask"], IMAGE_TYPE)
     w.add(TOPICS["actions"], "std_msgs/msg/Int32")
+    w.add(INFO_TOPIC, "std_msgs/msg/String")
     w.add("/tf", TF_TYPE)
     w.add("/tf_static", TF_TYPE)
     if options.gripper == "pose":
@@ -305,6 +314,8 @@ def write_sequence_bag(
     with open_bag_writer(Path(path), options.storage) as w:
         _add_topics(w, sequence, options)
         t0 = int(stamps.colour_ns[0])
+        info = json.dumps({"cablekit": __version__, "sequence": sequence.name, "frames": n})
+        w.write(INFO_TOPIC, t0, w.types["std_msgs/msg/String"](data=info))
         if sequence.metadata.robot_base_to_camera_transform is not None:
             base_T_cam = invert_transform(sequence.metadata.robot_base_to_camera_transform)
             hb = w.header(t0, options.base_frame)
