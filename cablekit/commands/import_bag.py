@@ -84,6 +84,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--scale-factor", type=float, default=1.0, help="flow scale of the crop (default 1)"
     )
     s.add_argument(
+        "--threads", type=int, default=2, help="threads encoding the PNG files (default 2)"
+    )
+    s.add_argument(
         "--keep-distortion", action="store_true", help="do not undistort images with D"
     )
     p.set_defaults(func=run)
@@ -142,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
         undistort=not args.keep_distortion,
         detection=ActionDetectionConfig(rest_speed=args.rest_speed),
         crop=_crop(args),
+        threads=args.threads,
     )
     bars: dict[str, tqdm] = {}
 

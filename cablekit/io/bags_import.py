@@ -8,7 +8,9 @@ kept images and writes them in order through
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -31,8 +33,14 @@ from cablekit.io.bags_read import (
     read_index,
     short_message,
 )
-from cablekit.io.cmcor import ACTIONS_FILE, SequenceWriter
-from cablekit.io.images import check_output_folder
+from cablekit.io.cmcor import ACTIONS_FILE, actions_file_dict
+from cablekit.io.images import (
+    check_output_folder,
+    output_folder,
+    write_depth,
+    write_image_rgb,
+    write_mask,
+)
 from cablekit.io.jsonio import write_json
 from cablekit.sequence import Frame, SequenceMetadata
 
@@ -64,7 +72,56 @@ def _check_size(topic: str, image: np.ndarray, size: tuple[int, int], what: str)
         )
 
 
-def _write_frames(reader, conns, plan: FramePlan, writer: SequenceWriter, undistort, progress):
+class ParallelFrameWriter:
+    """Writes frames of a CMCor sequence into a (temporary) folder with a pool of threads.
+
+    PNG encoding dominates an import and OpenCV releases the GIL while
+    encoding, so frames are written concurrently (at most ``2 * threads``
+    waiting, bounding memory); :meth:`finish` waits for them and writes
+    ``actions_gripper.json`` last, with the same helpers as
+    :class:`~cablekit.io.cmcor.SequenceWriter`.
+    """
+
+    def __init__(self, directory: Path, metadata: SequenceMetadata, threads: int) -> None:
+        self.directory = Path(directory)
+        self.metadata = metadata
+        self._pool = ThreadPoolExecutor(max_workers=max(1, threads))
+        self._pending: deque[Future] = deque()
+        self._backlog = 2 * max(1, threads)
+        self._actions: list[int] = []
+        self._positions: list[np.ndarray] = []
+
+    def _write(self, frame: Frame) -> None:
+        d, i = self.directory, frame.index
+        write_image_rgb(d / f"rgb_{i:08d}.png", frame.rgb)
+        if frame.depth is not None:
+            write_depth(d / f"depth_{i:08d}.png", frame.depth)
+        if frame.arm_mask is not None:
+            write_mask(d / f"arm_{i:08d}.png", frame.arm_mask)
+
+    def add(self, frame: Frame) -> None:
+        """Queue frame ``len(frames so far)``; errors of earlier frames surface here."""
+        if frame.index != len(self._actions):
+            raise InputError(f"frame index {frame.index}: expected {len(self._actions)}")
+        self._actions.append(int(frame.action))
+        self._positions.append(np.asarray(frame.gripper_position, np.float64).reshape(3))
+        self._pending.append(self._pool.submit(self._write, frame))
+        while len(self._pending) > self._backlog:
+            self._pending.popleft().result()
+
+    def finish(self) -> None:
+        """Wait for every frame, then write ``actions_gripper.json``."""
+        while self._pending:
+            self._pending.popleft().result()
+        data = actions_file_dict(self.metadata, np.array(self._actions), np.array(self._positions))
+        write_json(self.directory / ACTIONS_FILE, data, indent=None)
+
+    def close(self) -> None:
+        """Stop the threads (queued frames are dropped after an error)."""
+        self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _write_frames(reader, conns, plan: FramePlan, writer: ParallelFrameWriter, undistort, progress):
     pending: dict[int, dict[str, Any]] = {}
     need = {"rgb"} | ({"depth"} if plan.depth_of else set()) | ({"arm"} if plan.mask_of else set())
     ordinals = {"colour": 0, "depth": 0, "arm_mask": 0}
@@ -98,7 +155,7 @@ def _write_frames(reader, conns, plan: FramePlan, writer: SequenceWriter, undist
             if progress is not None:
                 progress(next_frame)
     if next_frame != len(plan.colour_ns):
-        raise FormatError(f"{writer.path}: the bag changed between passes ({next_frame} frames)")
+        raise FormatError(f"the bag changed between passes ({next_frame} frames)")
 
 
 def _colour_size(reader: Any, conns: dict[str, list], index: BagIndex) -> tuple[int, int]:
@@ -185,13 +242,15 @@ def import_bag(
                 else f"{model} D={np.round(D, 6).tolist()}",
                 stamps_ns=[int(t) for t in plan.colour_ns],
             )
-            with SequenceWriter(out, metadata) as writer:
-                stage = _stage(progress, "write", len(plan.colour_ns))
-                _write_frames(reader, conns, plan, writer, undistort, stage)
-                write_json(
-                    writer.directory / IMPORT_REPORT_FILE,
-                    {**asdict(report), "config": asdict(config)},
-                )
+            with output_folder(out, ACTIONS_FILE, "sequence") as tmp:
+                writer = ParallelFrameWriter(tmp, metadata, config.threads)
+                try:
+                    stage = _stage(progress, "write", len(plan.colour_ns))
+                    _write_frames(reader, conns, plan, writer, undistort, stage)
+                    writer.finish()
+                finally:
+                    writer.close()
+                write_json(tmp / IMPORT_REPORT_FILE, {**asdict(report), "config": asdict(config)})
         except bag_errors() as exc:
             raise FormatError(f"{bag}: corrupt message ({short_message(exc)})") from None
     return report

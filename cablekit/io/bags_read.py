@@ -107,6 +107,8 @@ class ImportConfig:
         Used when ``topics.actions`` is None.
     crop : ImageCrop or None
         The flow crop and scale written to ``actions_gripper.json`` (bags hold none).
+    threads : int
+        Threads encoding the PNG files.
     """
 
     topics: BagTopics
@@ -117,8 +119,11 @@ class ImportConfig:
     undistort: bool = True
     detection: ActionDetectionConfig = field(default_factory=ActionDetectionConfig)
     crop: ImageCrop | None = None
+    threads: int = 2
 
     def __post_init__(self) -> None:
+        if self.threads < 1:
+            raise InputError(f"--threads: expected >= 1, got {self.threads}")
         if not np.isfinite(self.tolerance) or self.tolerance < 0:
             raise InputError(f"--tolerance: expected seconds >= 0, got {self.tolerance}")
 
