@@ -27,7 +27,7 @@ from cablekit.io.bags_write import (
     default_stamps,
     write_sequence_bag,
 )
-from cablekit.sequence import SequenceMetadata, in_memory_sequence
+from cablekit.sequence import Frame, SequenceMetadata, in_memory_sequence
 
 ALL_TOPICS = BagTopics(
     colour=TOPICS["colour"],
@@ -265,3 +265,45 @@ def test_detect_actions_with_pauses_at_turning_points():
     # without merging across the pauses each turn-to-turn stroke is one-way: nothing is found
     none = detect_actions(p, t, ActionDetectionConfig(max_pause=0.0, min_reversals=1))
     assert (none == -1).all()
+
+
+def _dot_sequence(K: np.ndarray, D: tuple, ideal: np.ndarray, size=(96, 64)):
+    """Frames showing bright blobs where a lens with ``D`` (OpenCV's model) images the ideal pixels."""
+    import cv2
+
+    rays = np.column_stack([(ideal - K[:2, 2]) / np.diag(K)[:2], np.ones(len(ideal))])
+    uv = cv2.projectPoints(rays, np.zeros(3), np.zeros(3), K, np.asarray(D))[0].reshape(-1, 2)
+    vv, uu = np.mgrid[0 : size[1], 0 : size[0]]
+    glow = sum(np.exp(-((uu - u) ** 2 + (vv - v) ** 2) / (2 * 1.2**2)) for u, v in uv)
+    rgb = np.repeat((np.clip(glow, 0, 1) * 255).astype(np.uint8)[:, :, None], 3, axis=2)
+    frames = [Frame(i, rgb, None, None, np.zeros(3), -1) for i in range(3)]
+    return in_memory_sequence("dots", frames, SequenceMetadata(size, K)), uv
+
+
+def _centroids(gray: np.ndarray, points: np.ndarray, radius: int = 4) -> np.ndarray:
+    out = []
+    for u, v in points:
+        u0, v0 = round(u), round(v)
+        patch = gray[v0 - radius : v0 + radius + 1, u0 - radius : u0 + radius + 1].astype(float)
+        vv, uu = np.mgrid[v0 - radius : v0 + radius + 1, u0 - radius : u0 + radius + 1]
+        out.append([(patch * uu).sum() / patch.sum(), (patch * vv).sum() / patch.sum()])
+    return np.array(out)
+
+
+@pytest.mark.parametrize("D", [(-0.28, 0.07, 0.001, -0.002, 0.0), (-0.2, 0.03, 0.0, 0.0, 0.0, 0.05, 0.01, 0.0)])
+def test_distorted_images_are_undistorted(tmp_path, D):
+    """Blobs recorded through a lens (plumb_bob, rational_polynomial) land on their ideal pixels."""
+    K = np.array([[70.0, 0.0, 47.5], [0.0, 70.0, 31.5], [0.0, 0.0, 1.0]])
+    ideal = np.array([[12.0, 9.0], [84.0, 10.0], [15.0, 55.0], [80.0, 54.0], [48.0, 32.0]])
+    seq, distorted = _dot_sequence(K, D, ideal)
+    assert np.abs(distorted - ideal).max() > 3  # the lens moves the corners by pixels
+    bag = write_sequence_bag(seq, tmp_path / "rec", SequenceBagOptions("mcap", distortion=tuple(D)))
+    topics = BagTopics(TOPICS["colour"], TOPICS["camera_info"])
+    report = import_bag(bag, tmp_path / "seq", ImportConfig(topics))
+    model = "rational_polynomial" if len(D) == 8 else "plumb_bob"
+    assert report.undistorted.startswith(model)
+    out = read_sequence(tmp_path / "seq")[0].rgb[:, :, 0]
+    np.testing.assert_allclose(_centroids(out, ideal), ideal, atol=0.25)
+    kept = import_bag(bag, tmp_path / "raw", ImportConfig(topics, undistort=False))
+    assert kept.undistorted is None
+    np.testing.assert_array_equal(read_sequence(tmp_path / "raw")[0].rgb, seq[0].rgb)

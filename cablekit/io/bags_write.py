@@ -60,6 +60,9 @@ class SequenceBagOptions:
         Frames per second of the default stamps.
     start_ns : int
         Stamp of the first frame, nanoseconds.
+    distortion : tuple of float
+        ``D`` of the camera info (plumb_bob up to 5, rational_polynomial 8); the
+        images are taken to be distorted by it.
     """
 
     storage: str = "mcap"
@@ -71,6 +74,7 @@ class SequenceBagOptions:
     base_frame: str = "base_link"
     tool_frame: str = "tool0"
     camera_frame: str = "camera_color_optical_frame"
+    distortion: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if self.storage not in STORAGES:
@@ -186,16 +190,20 @@ def png_message(w: BagWriter, header: Any, bgr: np.ndarray) -> Any:
     return w.types[COMPRESSED_TYPE](header=header, format="rgb8; png compressed bgr8", data=buf.reshape(-1))
 
 
-def camera_info_message(w: BagWriter, header: Any, K: np.ndarray, size: tuple[int, int]) -> Any:
-    """A ``CameraInfo`` with ``K``, no distortion (plumb_bob), ``P = [K | 0]``."""
+def camera_info_message(
+    w: BagWriter, header: Any, K: np.ndarray, size: tuple[int, int], D: tuple[float, ...] = ()
+) -> Any:
+    """A ``CameraInfo`` with ``K`` and ``D`` (plumb_bob, or rational_polynomial for 8), ``P = [K | 0]``."""
     names = ("D", "K", "R", "P") if w.ros1 else ("d", "k", "r", "p")
+    dist = np.zeros(5) if len(D) == 0 else np.asarray(D, dtype=np.float64)
     P = np.hstack([K, np.zeros((3, 1))])
     roi = w.types["sensor_msgs/msg/RegionOfInterest"](
         x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
     )
-    values = dict(zip(names, (np.zeros(5), K.reshape(-1), np.eye(3).reshape(-1), P.reshape(-1)), strict=True))
+    values = dict(zip(names, (dist, K.reshape(-1), np.eye(3).reshape(-1), P.reshape(-1)), strict=True))
+    model = "rational_polynomial" if dist.size == 8 else "plumb_bob"
     return w.types[CAMERA_INFO_TYPE](
-        header=header, height=size[1], width=size[0], distortion_model="plumb_bob",
+        header=header, height=size[1], width=size[0], distortion_model=model,
         **values, binning_x=0, binning_y=0, roi=roi,
     )  # fmt: skip
 
@@ -262,7 +270,7 @@ def _write_frame(w: BagWriter, frame, t: int, t_depth: int, options: SequenceBag
         w.write(TOPICS["colour"], t, image_message(w, h, frame.rgb, "rgb8"))
     if K is not None:
         size = (frame.rgb.shape[1], frame.rgb.shape[0])
-        w.write(TOPICS["camera_info"], t, camera_info_message(w, h, K, size))
+        w.write(TOPICS["camera_info"], t, camera_info_message(w, h, K, size, options.distortion))
     if frame.depth is not None and t_depth >= 0:
         hd = w.header(t_depth, cam)
         if options.depth_encoding == "16UC1":
