@@ -75,6 +75,20 @@ def bare_read(bag: Path) -> int:
     return count
 
 
+def png_floor(sequence: Sequence, frames: int) -> float:
+    """Seconds per frame to PNG-encode colour and depth (one thread): the CMCor format's own cost."""
+    import cv2
+
+    from cablekit.io.images import depth_to_millimetres
+
+    t = time.perf_counter()
+    for i in range(frames):
+        f = sequence[i]
+        cv2.imencode(".png", cv2.cvtColor(f.rgb, cv2.COLOR_RGB2BGR))
+        cv2.imencode(".png", depth_to_millimetres(f.depth))
+    return (time.perf_counter() - t) / frames
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", type=Path, required=True)
@@ -112,10 +126,13 @@ def main() -> None:
     report = import_bag(bag, seq_dir, config)
     t_import = time.perf_counter() - t
     n = report.frames
+    png = png_floor(sequence, min(20, args.frames))
     print(f"bare read + deserialise   {t_read:7.2f} s  {count} messages  {args.frames / t_read:7.1f} frames/s")
     print(f"import, first pass        {t_index:7.2f} s                  {args.frames / t_index:7.1f} frames/s")
     print(f"import-bag, whole         {t_import:7.2f} s  {n} frames     {n / t_import:7.1f} frames/s "
           f"({t_import / t_read:.1f}x the bare read; PNG encoding of colour + depth is the rest)")  # fmt: skip
+    print(f"PNG encoding alone        {png * 1000:7.1f} ms per frame (colour + depth, one thread): "
+          f"{png * n:.1f} s of the import's work; --threads {config.threads} spreads it")  # fmt: skip
     print(report.summary())
     if not args.keep:
         shutil.rmtree(seq_dir, ignore_errors=True)

@@ -307,3 +307,64 @@ def test_distorted_images_are_undistorted(tmp_path, D):
     kept = import_bag(bag, tmp_path / "raw", ImportConfig(topics, undistort=False))
     assert kept.undistorted is None
     np.testing.assert_array_equal(read_sequence(tmp_path / "raw")[0].rgb, seq[0].rgb)
+
+
+def test_unaligned_depth_is_registered_to_colour(tmp_path):
+    """A tilted plane seen by a colour camera and an offset, lower-resolution depth camera."""
+    from scipy.spatial.transform import Rotation
+
+    from cablekit.io.bags import IMAGE_TYPE, TF_TYPE
+    from cablekit.io.bags_write import (
+        camera_info_message,
+        image_message,
+        open_bag_writer,
+        transform_message,
+    )
+
+    Kc = np.array([[90.0, 0.0, 63.5], [0.0, 90.0, 47.5], [0.0, 0.0, 1.0]])  # 128 x 96
+    Kd = np.array([[60.0, 0.0, 40.5], [0.0, 61.0, 29.5], [0.0, 0.0, 1.0]])  # 80 x 60
+    colour_T_depth = np.eye(4)
+    colour_T_depth[:3, :3] = Rotation.from_euler("xyz", [1.0, -2.0, 0.5], degrees=True).as_matrix()
+    colour_T_depth[:3, 3] = [0.025, -0.004, 0.002]
+    normal, offset = np.array([0.15, -0.1, 1.0]), 0.6  # plane n . x = offset, colour frame
+
+    def plane_depth(K, size, T):
+        """z-depth of the plane in a camera at colour_T_camera = T, by ray casting."""
+        vv, uu = np.mgrid[0 : size[1], 0 : size[0]]
+        rays = np.stack([(uu - K[0, 2]) / K[0, 0], (vv - K[1, 2]) / K[1, 1], np.ones(uu.shape)], -1)
+        n_cam = T[:3, :3].T @ normal
+        d_cam = offset - normal @ T[:3, 3]
+        return (d_cam / (rays @ n_cam)).astype(np.float32)
+
+    truth = plane_depth(Kc, (128, 96), np.eye(4))
+    depth_d = plane_depth(Kd, (80, 60), colour_T_depth)
+    with open_bag_writer(tmp_path / "rec", "mcap") as w:
+        for topic, msgtype in (("/color", IMAGE_TYPE), ("/color/info", "sensor_msgs/msg/CameraInfo"),
+                               ("/depth", IMAGE_TYPE), ("/depth/info", "sensor_msgs/msg/CameraInfo"),
+                               ("/tf_static", TF_TYPE), ("/tf", TF_TYPE)):  # fmt: skip
+            w.add(topic, msgtype)
+        hc = w.header(1_000, "color_optical")
+        w.write("/tf_static", 1_000, transform_message(w, w.header(1_000, "color_optical"), "depth_optical", colour_T_depth))
+        base_T_colour = np.eye(4)
+        w.write("/tf_static", 1_000, transform_message(w, w.header(1_000, "base_link"), "color_optical", base_T_colour))
+        for i in range(3):
+            t = 1_000 + i * 33_000_000
+            hc, hd = w.header(t, "color_optical"), w.header(t + 2_000_000, "depth_optical")
+            w.write("/color", t, image_message(w, hc, np.full((96, 128, 3), 90, np.uint8), "rgb8"))
+            w.write("/color/info", t, camera_info_message(w, hc, Kc, (128, 96)))
+            mm = np.round(depth_d * 1000).astype(np.uint16)
+            w.write("/depth", t + 2_000_000, image_message(w, hd, mm, "16UC1"))
+            w.write("/depth/info", t + 2_000_000, camera_info_message(w, hd, Kd, (80, 60)))
+            w.write("/tf", t, transform_message(w, w.header(t, "base_link"), "tool0", np.eye(4)))
+    topics = BagTopics("/color", "/color/info", depth="/depth", depth_info="/depth/info")
+    with pytest.raises(FormatError, match="is 80x60, expected 128x96"):
+        import_bag(tmp_path / "rec", tmp_path / "a", ImportConfig(topics))
+    import_bag(tmp_path / "rec", tmp_path / "seq", ImportConfig(topics, depth_aligned=False))
+    got = read_sequence(tmp_path / "seq")[1].depth
+    valid = got > 0
+    assert valid.mean() > 0.8  # the depth camera sees a little less than the colour one
+    inner = np.zeros_like(valid)
+    inner[10:-10, 10:-10] = True
+    err = np.abs(got - truth)[valid]
+    assert np.median(err) < 0.002 and err.max() < 0.01  # mm quantisation and the pixel grid
+    assert valid[inner].mean() > 0.99  # hairline gaps where neighbours differ in depth

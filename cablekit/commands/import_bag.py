@@ -47,7 +47,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--camera-info",
         help="sensor_msgs/CameraInfo topic (default: camera_info beside --color, when present)",
     )
-    t.add_argument("--depth", help="depth aligned to colour: 16UC1 in mm or 32FC1 in m")
+    t.add_argument("--depth", help="depth (aligned to colour): 16UC1 in mm or 32FC1 in m")
+    t.add_argument(
+        "--depth-unaligned",
+        action="store_true",
+        help="the depth is not aligned to colour: register it with --depth-info and TF",
+    )
+    t.add_argument("--depth-info", help="CameraInfo of the unaligned depth camera")
     t.add_argument("--arm-mask", help="robot arm mask images (mono8, > 0 = arm)")
     t.add_argument("--actions", help="std_msgs integer action id topic (else detected)")
     t.add_argument("--gripper-pose", help="geometry_msgs/PoseStamped of the gripper (else TF)")
@@ -132,6 +138,7 @@ def run(args: argparse.Namespace) -> int:
         colour=args.color,
         camera_info=_camera_info_topic(args),
         depth=args.depth,
+        depth_info=args.depth_info,
         arm_mask=args.arm_mask,
         actions=args.actions,
         gripper_pose=args.gripper_pose,
@@ -146,6 +153,7 @@ def run(args: argparse.Namespace) -> int:
         detection=ActionDetectionConfig(rest_speed=args.rest_speed),
         crop=_crop(args),
         threads=args.threads,
+        depth_aligned=not args.depth_unaligned,
     )
     bars: dict[str, tqdm] = {}
 

@@ -18,6 +18,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from cablekit.depth_registration import DepthRegistration, register_depth
 from cablekit.errors import FormatError, InputError
 from cablekit.io.bags import bag_errors, colour_image, depth_image, mask_image, open_bag
 from cablekit.io.bags_read import (
@@ -121,7 +122,7 @@ class ParallelFrameWriter:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _write_frames(reader, conns, plan: FramePlan, writer: ParallelFrameWriter, undistort, progress):
+def _write_frames(reader, conns, plan: FramePlan, writer: ParallelFrameWriter, undistort, registration, progress):
     pending: dict[int, dict[str, Any]] = {}
     need = {"rgb"} | ({"depth"} if plan.depth_of else set()) | ({"arm"} if plan.mask_of else set())
     ordinals = {"colour": 0, "depth": 0, "arm_mask": 0}
@@ -142,8 +143,12 @@ def _write_frames(reader, conns, plan: FramePlan, writer: ParallelFrameWriter, u
             parts["rgb"] = undistort(colour_image(msg, conn.msgtype, conn.topic))
             _check_size(conn.topic, parts["rgb"], size, "colour image")
         elif role == "depth":
-            parts["depth"] = undistort(depth_image(msg, conn.msgtype, conn.topic), nearest=True)
-            _check_size(conn.topic, parts["depth"], size, "depth image")
+            depth = depth_image(msg, conn.msgtype, conn.topic)
+            if registration is not None:
+                parts["depth"] = register_depth(depth, registration)
+            else:
+                parts["depth"] = undistort(depth, nearest=True)
+                _check_size(conn.topic, parts["depth"], size, "depth image")
         else:
             parts["arm"] = undistort(mask_image(msg, conn.msgtype, conn.topic), nearest=True)
             _check_size(conn.topic, parts["arm"], size, "arm mask")
@@ -156,6 +161,30 @@ def _write_frames(reader, conns, plan: FramePlan, writer: ParallelFrameWriter, u
                 progress(next_frame)
     if next_frame != len(plan.colour_ns):
         raise FormatError(f"the bag changed between passes ({next_frame} frames)")
+
+
+def _registration(index: BagIndex, config: ImportConfig, metadata: SequenceMetadata, D, undistort):
+    """How to register unaligned depth into the colour images (None when aligned)."""
+    if config.depth_aligned or config.topics.depth is None:
+        return None
+    topic = config.topics.depth_info or ""
+    if index.depth_info is None:
+        raise FormatError(f"topic {topic}: no depth camera info")
+    if metadata.camera_matrix is None:
+        raise FormatError("--depth-unaligned: needs the colour camera info (--camera-info)")
+    depth_K, depth_D, _ = camera_matrix(index.depth_info, topic)
+    depth_frame = str(index.depth_info.header.frame_id) or index.frame_ids.get("depth", "")
+    _, colour_frame = camera_pose_from_tf(index, config, 0)
+    if not colour_frame or not depth_frame:
+        raise FormatError(f"topic {topic}: the depth and colour frame_ids are needed to register depth")
+    try:
+        T = index.tf.lookup(colour_frame, depth_frame, np.array([0]), 2**62)[0]
+    except InputError as exc:
+        raise FormatError(f"topic /tf_static: {exc} (needed to register depth)") from None
+    if not np.all(np.isfinite(T)):
+        raise FormatError(f"topic /tf: no transform {colour_frame} -> {depth_frame}")
+    colour_D = np.zeros(5) if undistort.maps is not None or D is None else D
+    return DepthRegistration(depth_K, depth_D, metadata.camera_matrix, colour_D, T, metadata.image_size)
 
 
 def _colour_size(reader: Any, conns: dict[str, list], index: BagIndex) -> tuple[int, int]:
@@ -246,7 +275,8 @@ def import_bag(
                 writer = ParallelFrameWriter(tmp, metadata, config.threads)
                 try:
                     stage = _stage(progress, "write", len(plan.colour_ns))
-                    _write_frames(reader, conns, plan, writer, undistort, stage)
+                    registration = _registration(index, config, metadata, D, undistort)
+                    _write_frames(reader, conns, plan, writer, undistort, registration, stage)
                     writer.finish()
                 finally:
                     writer.close()

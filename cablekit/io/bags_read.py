@@ -54,7 +54,10 @@ class BagTopics:
     camera_info : str or None
         ``sensor_msgs/CameraInfo`` of the colour camera.
     depth : str or None
-        Depth aligned to colour: 16UC1 millimetres or 32FC1 metres.
+        Depth: 16UC1 millimetres or 32FC1 metres; aligned to colour unless
+        ``ImportConfig.depth_aligned`` is False.
+    depth_info : str or None
+        ``CameraInfo`` of an unaligned depth camera (its ``frame_id`` is looked up in TF).
     arm_mask : str or None
         Robot arm masks (mono8, > 0 = arm).
     actions : str or None
@@ -66,6 +69,7 @@ class BagTopics:
     colour: str
     camera_info: str | None = None
     depth: str | None = None
+    depth_info: str | None = None
     arm_mask: str | None = None
     actions: str | None = None
     gripper_pose: str | None = None
@@ -109,6 +113,9 @@ class ImportConfig:
         The flow crop and scale written to ``actions_gripper.json`` (bags hold none).
     threads : int
         Threads encoding the PNG files.
+    depth_aligned : bool
+        The depth images are registered to colour (same size and pixels); False:
+        they are registered here, with ``topics.depth_info`` and TF.
     """
 
     topics: BagTopics
@@ -120,10 +127,13 @@ class ImportConfig:
     detection: ActionDetectionConfig = field(default_factory=ActionDetectionConfig)
     crop: ImageCrop | None = None
     threads: int = 2
+    depth_aligned: bool = True
 
     def __post_init__(self) -> None:
         if self.threads < 1:
             raise InputError(f"--threads: expected >= 1, got {self.threads}")
+        if not self.depth_aligned and (self.topics.depth is None or self.topics.depth_info is None):
+            raise InputError("--depth-unaligned: needs --depth and --depth-info (its CameraInfo)")
         if not np.isfinite(self.tolerance) or self.tolerance < 0:
             raise InputError(f"--tolerance: expected seconds >= 0, got {self.tolerance}")
 
@@ -165,6 +175,7 @@ class BagIndex:
     sizes: dict[str, tuple[int, int]] = field(default_factory=dict)
     frame_ids: dict[str, str] = field(default_factory=dict)
     camera_info: Any = None
+    depth_info: Any = None
     tf: TfTree = field(default_factory=TfTree)
     pose: PoseTrack = field(default_factory=PoseTrack)
     pose_frame: str | None = None
@@ -178,6 +189,7 @@ def bag_connections(reader: Any, config: ImportConfig) -> dict[str, list]:
         "colour": (config.topics.colour, (IMAGE_TYPE, COMPRESSED_TYPE)),
         "camera_info": (config.topics.camera_info, (CAMERA_INFO_TYPE,)),
         "depth": (config.topics.depth, (IMAGE_TYPE, COMPRESSED_TYPE)),
+        "depth_info": (config.topics.depth_info, (CAMERA_INFO_TYPE,)),
         "arm_mask": (config.topics.arm_mask, (IMAGE_TYPE, COMPRESSED_TYPE)),
         "actions": (config.topics.actions, ACTION_TYPES),
         "gripper_pose": (config.topics.gripper_pose, (POSE_TYPE,)),
@@ -223,6 +235,9 @@ def _index_message(index: BagIndex, role: str, conn: Any, t_bag: int, msg: Any) 
     elif role == "camera_info":
         if index.camera_info is None:
             index.camera_info = msg
+    elif role == "depth_info":
+        if index.depth_info is None:
+            index.depth_info = msg
     elif role == "tf":
         static = topic == "/tf_static"
         for tr in msg.transforms:
