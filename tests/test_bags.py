@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import json
-import shutil
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 pytest.importorskip("rosbags")
+
+from tiny_sim import tiny_sequence_dir
 
 from cablekit.action_detection import ActionDetectionConfig, detect_actions
 from cablekit.cli import main
@@ -40,14 +40,8 @@ ALL_TOPICS = BagTopics(
 
 @pytest.fixture(scope="session")
 def sim_sequence(tmp_path_factory):
-    """A tiny simulated sequence (64x36, 4 frames per period), made once per session."""
-    out = tmp_path_factory.mktemp("bags") / "sim"
-    code = main(
-        ["simulate", "sequence", "--out", str(out), "--width", "64", "--height", "36",
-         "--frames-per-period", "4", "--flow-every", "0"]
-    )  # fmt: skip
-    assert code == 0
-    return read_sequence(out)
+    """A tiny simulated sequence (64x36, 4 frames per period), made once per process."""
+    return read_sequence(tiny_sequence_dir(tmp_path_factory))
 
 
 def _bag_name(storage: str) -> str:
@@ -195,21 +189,28 @@ def test_cli_list_and_import(sim_sequence, tmp_path, capsys):
     assert err[-1] == "cablekit import-bag: error: topic /missing (colour): not in the bag (see --list)"
 
 
-def test_segment_imported_copy_same_result(sim_sequence, tmp_path):
-    """The imported copy segments exactly like the original (same votes and masks)."""
-    bag = write_sequence_bag(sim_sequence, tmp_path / "rec.bag", SequenceBagOptions("ros1"))
+@pytest.fixture(scope="module")
+def original_segmentation(sim_sequence, tmp_path_factory):
+    out = tmp_path_factory.mktemp("seg") / "orig"
+    assert main(["segment", str(sim_sequence.load_frame.directory), "--out", str(out)]) == 0
+    return out
+
+
+@pytest.mark.parametrize("storage", ["sqlite3", "mcap", "ros1"])
+def test_segment_imported_copy_same_result(sim_sequence, original_segmentation, tmp_path, storage):
+    """The imported copy segments exactly like the original (same masks, votes, float images)."""
+    bag = write_sequence_bag(sim_sequence, tmp_path / _bag_name(storage), SequenceBagOptions(storage))
     import_bag(bag, tmp_path / "seq", ImportConfig(ALL_TOPICS, crop=sim_sequence.metadata.crop))
-    original = tmp_path / "orig"
-    shutil.copytree(Path(sim_sequence.load_frame.directory), original)
-    for name, seq in (("a", original), ("b", tmp_path / "seq")):
-        assert main(["segment", str(seq), "--out", str(tmp_path / f"res_{name}")]) == 0
+    assert main(["segment", str(tmp_path / "seq"), "--out", str(tmp_path / "res")]) == 0
+    a, b = original_segmentation, tmp_path / "res"
     for f in ("votes.png", "mask_action_00.png", "mask_action_01.png"):
-        assert (tmp_path / "res_a" / f).read_bytes() == (tmp_path / "res_b" / f).read_bytes()
+        assert (a / f).read_bytes() == (b / f).read_bytes()
     for f in ("action_00.npz", "action_01.npz"):
-        a, b = np.load(tmp_path / "res_a" / f), np.load(tmp_path / "res_b" / f)
-        for key in a.files:
-            np.testing.assert_allclose(a[key], b[key], rtol=1e-9, atol=1e-12)  # transform round-off
-    votes = json.loads((tmp_path / "res_b" / "result.json").read_text())["votes"]
+        za, zb = np.load(a / f), np.load(b / f)
+        for key in za.files:
+            np.testing.assert_allclose(za[key], zb[key], rtol=1e-9, atol=1e-12)  # transform round-off
+    votes = json.loads((b / "result.json").read_text())["votes"]
+    assert votes == json.loads((a / "result.json").read_text())["votes"]
     assert votes["union_pixels"] > 0
 
 

@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import pytest
 from rerun.chunk import McapReader, RrdReader
+from tiny_sim import tiny_sequence_dir
 
 from cablekit.camera import Camera
 from cablekit.cli import main
@@ -35,12 +36,7 @@ def rrd_contents(path: Path) -> tuple[dict[str, int], dict[str, set[str]]]:
 
 @pytest.fixture(scope="module")
 def sim_sequence_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("view") / "sim"
-    assert main(
-        ["simulate", "sequence", "--out", str(out), "--width", "64", "--height", "36",
-         "--frames-per-period", "4", "--flow-every", "0", "--seed", "5"]
-    ) == 0  # fmt: skip
-    return out
+    return tiny_sequence_dir(tmp_path_factory)
 
 
 @pytest.fixture(scope="module")
@@ -97,8 +93,9 @@ def test_view_without_display_saves_by_default(sim_sequence_dir, tmp_path, monke
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     monkeypatch.chdir(tmp_path)
     assert main(["view", str(sim_sequence_dir)]) == 0
-    assert (tmp_path / "sim.rrd").is_file()
-    assert "sim.rrd" in capsys.readouterr().out
+    name = f"{sim_sequence_dir.name}.rrd"
+    assert (tmp_path / name).is_file()
+    assert name in capsys.readouterr().out
     assert not list(tmp_path.glob(".*.tmp"))
 
 
