@@ -12,7 +12,7 @@
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_bags.py --out /tmp/bench_bags \
+    .venv/bin/python benchmarks/bench_bags.py [--out /tmp/bench_bags] \
         [--frames 400 --width 1280 --height 720 --storage mcap] [--keep]
 """
 
@@ -91,13 +91,18 @@ def png_floor(sequence: Sequence, frames: int) -> float:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--out", type=Path, help="scratch folder (default: a new temporary one, removed)")
     p.add_argument("--frames", type=int, default=400)
     p.add_argument("--width", type=int, default=1280)
     p.add_argument("--height", type=int, default=720)
     p.add_argument("--storage", choices=("mcap", "sqlite3", "ros1"), default="mcap")
     p.add_argument("--keep", action="store_true", help="keep the bag and the sequence")
     args = p.parse_args()
+    scratch = args.out is None
+    if scratch:
+        import tempfile
+
+        args.out = Path(tempfile.mkdtemp(prefix="bench_bags_"))
     args.out.mkdir(parents=True, exist_ok=True)
     bag = args.out / ("bench.bag" if args.storage == "ros1" else "bench_bag")
     seq_dir = args.out / "bench_sequence"
@@ -140,6 +145,8 @@ def main() -> None:
             shutil.rmtree(bag)
         else:
             bag.unlink()
+        if scratch:
+            shutil.rmtree(args.out, ignore_errors=True)
 
 
 if __name__ == "__main__":
