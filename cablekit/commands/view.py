@@ -55,7 +55,12 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--save {save}: expected a .rrd file name")
     if save is not None and save.is_dir():
         raise InputError(f"--save {save}: is a folder")
-    bar = tqdm(desc=f"view {args.path.name}", unit="img", file=sys.stderr, disable=kind != "sequence")
+    total = None
+    if kind == "sequence":
+        from cablekit.io import read_sequence
+
+        total = len(read_sequence(args.path))
+    bar = tqdm(total=total, desc=f"view {args.path.name}", unit="img", file=sys.stderr, disable=total is None)
     try:
         if save is None:
             view_path(args.path, None, args.sequence, lambda n: bar.update(n - bar.n))

@@ -400,8 +400,17 @@ def plan_frames(index: BagIndex, config: ImportConfig) -> FramePlan:
     )  # fmt: skip
 
 
-def camera_pose_from_tf(index: BagIndex, config: ImportConfig, t_ns: int) -> tuple[np.ndarray | None, str | None]:
-    """``robot_base_to_camera_transform`` (camera_T_base) from TF, when the chain exists."""
+def camera_pose_from_tf(
+    index: BagIndex, config: ImportConfig, t_ns: int
+) -> tuple[np.ndarray | None, str | None]:
+    """``robot_base_to_camera_transform`` (camera_T_base) from TF, when the chain exists.
+
+    The base is ``--base-frame``, or the ``frame_id`` of the gripper ``PoseStamped``
+    messages when the gripper comes from a pose topic.
+    """
+    base = config.frames.base
+    if config.topics.gripper_pose is not None and index.pose_frame:
+        base = index.pose_frame
     frame = config.frames.camera
     if frame is None:
         info_frame = getattr(getattr(index.camera_info, "header", None), "frame_id", "")
@@ -410,7 +419,7 @@ def camera_pose_from_tf(index: BagIndex, config: ImportConfig, t_ns: int) -> tup
         return None, frame
     try:
         base_T_camera = index.tf.lookup(
-            config.frames.base, frame, np.array([t_ns]), int(config.tolerance * 1e9)
+            base, frame, np.array([t_ns]), int(config.tolerance * 1e9)
         )[0]
     except InputError as exc:
         if config.frames.camera is not None:
