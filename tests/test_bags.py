@@ -369,3 +369,49 @@ def test_unaligned_depth_is_registered_to_colour(tmp_path):
     err = np.abs(got - truth)[valid]
     assert np.median(err) < 0.002 and err.max() < 0.01  # mm quantisation and the pixel grid
     assert valid[inner].mean() > 0.99  # hairline gaps where neighbours differ in depth
+
+
+def test_gripper_from_a_tf_chain_at_its_own_rate(tmp_path):
+    """base_link -> arm (static, rotated) -> tool0 (100 Hz, linear motion); images at 30 Hz in between."""
+    from scipy.spatial.transform import Rotation
+
+    from cablekit.io.bags import IMAGE_TYPE, TF_TYPE
+    from cablekit.io.bags_write import image_message, open_bag_writer, transform_message
+
+    base_T_arm = np.eye(4)
+    base_T_arm[:3, :3] = Rotation.from_euler("z", 90, degrees=True).as_matrix()
+    base_T_arm[:3, 3] = [0.1, 0.0, 0.5]
+    velocity = np.array([0.02, -0.01, 0.005])  # m/s in the arm frame
+    t0 = 5_000_000_000
+    with open_bag_writer(tmp_path / "rec.bag", "ros1") as w:
+        w.add("/image", IMAGE_TYPE)
+        w.add("/tf", TF_TYPE)
+        w.add("/tf_static", TF_TYPE)
+        w.write("/tf_static", t0, transform_message(w, w.header(t0, "base_link"), "arm", base_T_arm))
+        for k in range(101):  # 1 s of TF at 100 Hz
+            t = t0 + k * 10_000_000
+            T = np.eye(4)
+            T[:3, 3] = velocity * (k / 100)
+            w.write("/tf", t, transform_message(w, w.header(t, "arm"), "tool0", T))
+        image = np.zeros((8, 8, 3), np.uint8)
+        stamps = [t0 + 3_000_000 + i * 33_333_333 for i in range(30)]
+        for t in stamps:
+            w.write("/image", t, image_message(w, w.header(t, "cam"), image, "rgb8"))
+    report = import_bag(tmp_path / "rec.bag", tmp_path / "seq", ImportConfig(BagTopics("/image")))
+    assert report.frames == 30 and report.camera_frame == "cam"
+    seq = read_sequence(tmp_path / "seq")
+    times = (np.array(stamps) - t0) / 1e9
+    arm = velocity[None, :] * times[:, None]
+    expected = arm @ base_T_arm[:3, :3].T + base_T_arm[:3, 3]
+    np.testing.assert_allclose(seq.gripper_positions, expected, atol=1e-9)
+    assert seq.metadata.robot_base_to_camera_transform is None  # no TF to the camera frame
+    assert (seq.actions == -1).all()  # a one-way motion is no action
+
+
+def test_cli_unaligned_depth_needs_its_camera_info(sim_sequence, tmp_path, capsys):
+    bag = write_sequence_bag(sim_sequence, tmp_path / "rec", SequenceBagOptions("mcap"))
+    code = main(["import-bag", str(bag), "--out", str(tmp_path / "seq"), "--color", TOPICS["colour"],
+                 "--depth", TOPICS["depth"], "--depth-unaligned"])  # fmt: skip
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["cablekit import-bag: error: --depth-unaligned: needs --depth and --depth-info (its CameraInfo)"]
