@@ -49,12 +49,22 @@ from cablekit.sequence import Frame, SequenceMetadata
 
 
 class _Undistorter:
-    """Remaps images with ``cv2.initUndistortRectifyMap`` (same K), or passes them through."""
+    """Remaps images with ``cv2.initUndistortRectifyMap`` (same K), or passes them through.
+
+    ``registration`` (unaligned depth) replaces the remap of depth images.
+    """
 
     def __init__(self, K: np.ndarray | None, D: np.ndarray | None, size: tuple[int, int]) -> None:
         self.maps = None
+        self.registration: DepthRegistration | None = None
         if K is not None and D is not None and np.any(D != 0):
             self.maps = cv2.initUndistortRectifyMap(K, D, None, K, size, cv2.CV_32FC1)
+
+    def depth(self, depth: np.ndarray) -> np.ndarray:
+        """Depth in the colour image's geometry (registered, or remapped nearest-neighbour)."""
+        if self.registration is not None:
+            return register_depth(depth, self.registration)
+        return self(depth, nearest=True)
 
     def __call__(self, image: np.ndarray, nearest: bool = False) -> np.ndarray:
         if self.maps is None:
@@ -122,7 +132,7 @@ class ParallelFrameWriter:
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _write_frames(reader, conns, plan: FramePlan, writer: ParallelFrameWriter, undistort, registration, progress):
+def _write_frames(reader, conns, plan: FramePlan, writer: ParallelFrameWriter, undistort, progress):
     pending: dict[int, dict[str, Any]] = {}
     need = {"rgb"} | ({"depth"} if plan.depth_of else set()) | ({"arm"} if plan.mask_of else set())
     ordinals = {"colour": 0, "depth": 0, "arm_mask": 0}
@@ -144,11 +154,9 @@ def _write_frames(reader, conns, plan: FramePlan, writer: ParallelFrameWriter, u
             _check_size(conn.topic, parts["rgb"], size, "colour image")
         elif role == "depth":
             depth = depth_image(msg, conn.msgtype, conn.topic)
-            if registration is not None:
-                parts["depth"] = register_depth(depth, registration)
-            else:
-                parts["depth"] = undistort(depth, nearest=True)
-                _check_size(conn.topic, parts["depth"], size, "depth image")
+            if undistort.registration is None:
+                _check_size(conn.topic, depth, size, "depth image")
+            parts["depth"] = undistort.depth(depth)
         else:
             parts["arm"] = undistort(mask_image(msg, conn.msgtype, conn.topic), nearest=True)
             _check_size(conn.topic, parts["arm"], size, "arm mask")
@@ -275,8 +283,8 @@ def import_bag(
                 writer = ParallelFrameWriter(tmp, metadata, config.threads)
                 try:
                     stage = _stage(progress, "write", len(plan.colour_ns))
-                    registration = _registration(index, config, metadata, D, undistort)
-                    _write_frames(reader, conns, plan, writer, undistort, registration, stage)
+                    undistort.registration = _registration(index, config, metadata, D, undistort)
+                    _write_frames(reader, conns, plan, writer, undistort, stage)
                     writer.finish()
                 finally:
                     writer.close()
