@@ -14,12 +14,12 @@ from tiny_sim import tiny_sequence_dir
 
 from cablekit.camera import Camera
 from cablekit.cli import main
+from cablekit.explore import EXPLORATION_DIR, CableExploration, GraspRecord, ProposalRecord
 from cablekit.io import read_mask, read_sequence
 from cablekit.io.bags import open_bag
 from cablekit.io.multiview import MultiviewCapture, write_multiview
-from cablekit.io.reconstruction import read_reconstruction_report, read_spline
+from cablekit.multiview.reconstruction_folder import read_reconstruction_report, read_spline
 from cablekit.multiview.trajectory import LinearTrajectory, look_at
-from cablekit.sim.explore import EXPLORATION_DIR, CableExploration, GraspRecord, ProposalRecord
 
 
 def rrd_contents(path: Path) -> tuple[dict[str, int], dict[str, set[str]]]:

@@ -25,8 +25,8 @@ from pathlib import Path
 #: Layers, most basic first: a module may import its own layer and those before it.
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("errors", "__init__"),
-    ("camera",),
-    ("sequence",),
+    ("camera", "depth_registration"),
+    ("sequence", "action_detection"),
     ("io",),
     ("flow",),
     ("interactive",),

@@ -78,7 +78,7 @@ def _stamp_ns(args: argparse.Namespace, sequence: Path | None) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cablekit.io.bags_export import ExportSources, check_export_target, export_results_bag
+    from cablekit.viz.bag_export import ExportSources, check_export_target, export_results_bag
 
     found = _sources(args.paths)
     if set(found) == {"sequence"}:

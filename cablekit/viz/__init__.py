@@ -23,9 +23,9 @@ def kind_of(path: Path) -> str:
     FormatError
         When the folder is none of them.
     """
+    from cablekit.interactive.result_folder import RESULT_FILE as SEGMENTATION_FILE
     from cablekit.io.cmcor import ACTIONS_FILE
     from cablekit.io.multiview import RESULT_FILE as RECONSTRUCTION_FILE
-    from cablekit.io.results import RESULT_FILE as SEGMENTATION_FILE
 
     path = Path(path)
     if not path.is_dir():

@@ -20,8 +20,9 @@ from typing import Any
 import numpy as np
 
 from cablekit.errors import FormatError
+from cablekit.explore import EXPLORATION_DIR, load_exploration
+from cablekit.explore.records import action_mask_file
 from cablekit.io import BUFFERS_DIR, read_mask, read_sequence
-from cablekit.sim.explore import EXPLORATION_DIR, action_mask_file, load_exploration
 from cablekit.viz.recording import log_camera, rerun
 
 

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from cablekit.io.multiview import MultiviewCapture, read_multiview
-from cablekit.io.reconstruction import read_reconstruction_report, read_spline
+from cablekit.multiview.reconstruction_folder import read_reconstruction_report, read_spline
 from cablekit.viz.recording import log_camera, rerun
 
 

@@ -21,13 +21,13 @@ from typing import Any
 
 import numpy as np
 
-from cablekit.io.images import read_image_rgb
-from cablekit.io.results import (
+from cablekit.interactive.result_folder import (
     OVERLAY_FILE,
     read_action_masks,
     read_result_json,
     read_segmentation_result,
 )
+from cablekit.io.images import read_image_rgb
 from cablekit.sequence import Sequence
 from cablekit.viz.recording import colormap, rerun
 

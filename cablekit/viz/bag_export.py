@@ -145,8 +145,8 @@ def _mono8(mask: np.ndarray) -> np.ndarray:
 
 
 def _export_segmentation(w: BagWriter, t: int, directory: Path, sequence) -> list[str]:
+    from cablekit.interactive.result_folder import OVERLAY_FILE, read_action_masks, read_result_json
     from cablekit.io.images import read_image_rgb
-    from cablekit.io.results import OVERLAY_FILE, read_action_masks, read_result_json
 
     doc = read_result_json(directory)
     masks = read_action_masks(directory)
@@ -185,7 +185,7 @@ def _export_segmentation(w: BagWriter, t: int, directory: Path, sequence) -> lis
 
 def _export_reconstruction(w: BagWriter, t: int, directory: Path, frame: str) -> list[str]:
     from cablekit.io.multiview import read_multiview
-    from cablekit.io.reconstruction import read_reconstruction_report, read_spline
+    from cablekit.multiview.reconstruction_folder import read_reconstruction_report, read_spline
 
     report = read_reconstruction_report(directory)
     spline = read_spline(directory)
