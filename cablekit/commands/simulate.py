@@ -1,4 +1,4 @@
-"""``cablekit simulate {dataset,sequence,preview}``: simulated CMCor data from MuJoCo scenes."""
+"""``cablekit simulate {dataset,sequence,preview,masks}``: simulated CMCor data from MuJoCo scenes."""
 
 from __future__ import annotations
 
@@ -102,6 +102,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     v.add_argument("--sequence", type=Path, default=None, help="a simulated sequence folder")
     _add_scene_options(v)
     v.set_defaults(func=run_preview)
+    from cablekit.commands.simulate_masks import add_masks_parser
+
+    add_masks_parser(sub)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 

@@ -1,0 +1,59 @@
+"""``cablekit simulate masks``: domain-randomised photos of cables with exact masks."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from tqdm import tqdm
+
+from cablekit.errors import InputError
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``WxH`` -> ``(width, height)``."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--size: expected WxH such as 512x512, got {text!r}") from None
+    if w < 16 or h < 16:
+        raise InputError(f"--size: expected at least 16x16, got {text!r}")
+    return w, h
+
+
+def add_masks_parser(sub: argparse._SubParsersAction) -> None:
+    """Add the ``masks`` sub-command to ``cablekit simulate``."""
+    m = sub.add_parser(
+        "masks",
+        help="random photos of cables with exact cable and instance masks (training data)",
+        description="Writes DIR/images, DIR/masks (255 = cable), DIR/instances and "
+        "DIR/masks.json. Randomised: 1-12 cables (1-8 mm; lying, hanging, bundled), clutter, "
+        "textures, lights and shadows, camera, blur, noise, JPEG.",
+    )
+    m.add_argument("--out", type=Path, required=True, help="dataset folder")
+    m.add_argument("--count", type=int, default=1000, help="number of images (default 1000)")
+    m.add_argument("--size", default="512x512", help="image size WxH (default 512x512)")
+    m.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
+    m.add_argument("--jobs", type=int, default=1, help="parallel processes (default 1)")
+    m.add_argument("--sheet", type=Path, default=None, help="also write a contact sheet PNG")
+    m.set_defaults(func=run_masks)
+
+
+def run_masks(args: argparse.Namespace) -> int:
+    from cablekit.io import write_image_rgb
+    from cablekit.sim.masks import (
+        MaskDatasetConfig,
+        contact_sheet,
+        read_mask_dataset,
+        write_mask_dataset,
+    )
+
+    width, height = parse_size(args.size)
+    config = MaskDatasetConfig(count=args.count, width=width, height=height, seed=args.seed)
+    with tqdm(total=config.count, unit="img", desc="simulate masks") as bar:
+        write_mask_dataset(args.out, config, args.jobs, progress=lambda n: bar.update(n - bar.n))
+    if args.sheet is not None:
+        write_image_rgb(args.sheet, contact_sheet(read_mask_dataset(args.out)))
+        print(f"wrote {args.sheet}")
+    print(f"wrote {config.count} images to {args.out}")
+    return 0

@@ -1,0 +1,243 @@
+"""Mask training data: rendered photos of random cable scenes with exact cable masks.
+
+Layout of a mask dataset folder::
+
+    DIR/masks.json            kind, seed, count, size, the configs, per-image cable counts
+    DIR/images/000000.png     RGB photo (8-bit, photo effects applied)
+    DIR/masks/000000.png      cable mask, 255 = cable, 0 = not
+    DIR/instances/000000.png  cable instance per pixel (8-bit): 0 = none, k = cable k
+
+Image ``i`` depends only on ``(seed, i)``: images are drawn in chunks of
+``chunk`` that share a texture bank seeded by ``(seed, chunk index)``, and
+each image has its own generator seeded by ``(seed, i)``, so the result does
+not depend on the number of processes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import multiprocessing
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from cablekit.errors import FormatError, InputError
+from cablekit.io.images import output_folder, read_image_rgb, read_mask
+from cablekit.io.jsonio import read_json, write_json
+from cablekit.sim.masks.layout import LayoutConfig, TextureBank, random_layout
+from cablekit.sim.masks.photo import PhotoConfig, photo_effects
+from cablekit.sim.masks.renderer import MaskRenderer, MaskRenderSettings
+from cablekit.sim.masks.textures import random_texture
+
+#: The index file every mask dataset holds.
+INDEX_FILE = "masks.json"
+#: ``kind`` written into the index file.
+DATASET_KIND = "cablekit-mask-dataset"
+
+
+@dataclass(frozen=True)
+class MaskDatasetConfig:
+    """What :func:`write_mask_dataset` renders.
+
+    Parameters
+    ----------
+    count : int
+        Number of images.
+    width, height : int
+        Image size in pixels.
+    seed : int
+        Dataset seed.
+    chunk : int
+        Images sharing one texture bank (the unit of work of a process).
+    """
+
+    count: int = 1000
+    width: int = 512
+    height: int = 512
+    seed: int = 0
+    chunk: int = 16
+    layout: LayoutConfig = field(default_factory=LayoutConfig)
+    photo: PhotoConfig = field(default_factory=PhotoConfig)
+    render: MaskRenderSettings = field(default_factory=MaskRenderSettings)
+
+    def __post_init__(self) -> None:
+        if self.count < 1:
+            raise InputError(f"--count: expected >= 1, got {self.count}")
+        if self.width < 16 or self.height < 16:
+            raise InputError(f"--size: expected at least 16x16, got {self.width}x{self.height}")
+        if self.chunk < 1:
+            raise InputError(f"chunk: expected >= 1, got {self.chunk}")
+
+
+@dataclass
+class MaskSample:
+    """One generated image: ``rgb`` (H, W, 3) uint8, ``instances`` (H, W) uint8."""
+
+    rgb: np.ndarray
+    instances: np.ndarray
+
+    @property
+    def mask(self) -> np.ndarray:
+        """``(H, W)`` bool cable mask."""
+        return self.instances > 0
+
+
+def texture_bank(config: MaskDatasetConfig, chunk: int) -> TextureBank:
+    """The texture slots of chunk ``chunk`` (seeded by ``(seed, 0, chunk)``)."""
+    rng = np.random.default_rng([config.seed, 0, chunk])
+    size = config.render.texture_size
+    return TextureBank(
+        [((config.seed, chunk, k), random_texture(rng, size)) for k in range(config.render.texture_slots)]
+    )
+
+
+def render_sample(
+    renderer: MaskRenderer, config: MaskDatasetConfig, bank: TextureBank, index: int
+) -> MaskSample:
+    """Image ``index`` of the dataset ``config`` describes (its generator: ``(seed, 1, index)``)."""
+    rng = np.random.default_rng([config.seed, 1, index])
+    layout = random_layout(rng, config.layout, config.width, config.height, bank)
+    rgb, instances = renderer.render(layout)
+    return MaskSample(photo_effects(rgb, rng, config.photo), instances)
+
+
+def generate_chunk(config: MaskDatasetConfig, chunk: int) -> list[tuple[int, MaskSample]]:
+    """Render every image of chunk ``chunk``; returns ``(index, sample)`` pairs."""
+    first = chunk * config.chunk
+    indices = range(first, min(first + config.chunk, config.count))
+    bank = texture_bank(config, chunk)
+    with MaskRenderer(config.width, config.height, config.render) as renderer:
+        return [(i, render_sample(renderer, config, bank, i)) for i in indices]
+
+
+def _file_name(index: int) -> str:
+    return f"{index:06d}.png"
+
+
+def write_chunk(config: MaskDatasetConfig, chunk: int, folder: Path) -> list[int]:
+    """Render chunk ``chunk`` into ``folder``; returns the cable count of each image."""
+    counts = []
+    for index, sample in generate_chunk(config, chunk):
+        name = _file_name(index)
+        _write_png(folder / "images" / name, cv2.cvtColor(sample.rgb, cv2.COLOR_RGB2BGR))
+        _write_png(folder / "masks" / name, np.where(sample.mask, 255, 0).astype(np.uint8))
+        _write_png(folder / "instances" / name, sample.instances)
+        counts.append(int(sample.instances.max()))
+    return counts
+
+
+def _write_png(path: Path, image: np.ndarray) -> None:
+    if not cv2.imwrite(str(path), image):
+        raise InputError(f"{path}: could not write the image")
+
+
+def _config_dict(config: MaskDatasetConfig) -> dict:
+    return dataclasses.asdict(config)
+
+
+def write_mask_dataset(
+    out: Path,
+    config: MaskDatasetConfig,
+    jobs: int = 1,
+    progress: Callable[[int], None] | None = None,
+) -> Path:
+    """Render a mask dataset into the folder ``out`` (written under a temporary name).
+
+    Parameters
+    ----------
+    out : Path
+        Missing, empty, or an earlier mask dataset (replaced); anything else is refused.
+    config : MaskDatasetConfig
+    jobs : int
+        Processes rendering chunks in parallel (the result does not depend on it).
+    progress : callable, optional
+        Called with the number of images done whenever a chunk finishes.
+    """
+    if jobs < 1:
+        raise InputError(f"--jobs: expected >= 1, got {jobs}")
+    chunks = range((config.count + config.chunk - 1) // config.chunk)
+    with output_folder(Path(out), INDEX_FILE, "mask dataset") as tmp:
+        for sub in ("images", "masks", "instances"):
+            (tmp / sub).mkdir()
+        counts: dict[int, list[int]] = {}
+        done = 0
+        if jobs == 1:
+            results = (write_chunk(config, c, tmp) for c in chunks)
+        else:
+            pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
+            results = pool.map(write_chunk, [config] * len(chunks), chunks, [tmp] * len(chunks))
+        try:
+            for chunk, chunk_counts in zip(chunks, results, strict=True):
+                counts[chunk] = chunk_counts
+                done += len(chunk_counts)
+                if progress is not None:
+                    progress(done)
+        finally:
+            if jobs > 1:
+                pool.shutdown(cancel_futures=True)
+        index = {
+            "kind": DATASET_KIND,
+            "seed": config.seed,
+            "count": config.count,
+            "size": [config.width, config.height],
+            "config": _config_dict(config),
+            "cable_counts": [n for c in chunks for n in counts[c]],
+        }
+        write_json(tmp / INDEX_FILE, index)
+    return Path(out)
+
+
+@dataclass(frozen=True)
+class MaskDataset:
+    """A mask dataset on disk: its folder, seed, size and image count."""
+
+    root: Path
+    seed: int
+    count: int
+    width: int
+    height: int
+
+    def image_path(self, index: int) -> Path:
+        return self.root / "images" / _file_name(index)
+
+    def mask_path(self, index: int) -> Path:
+        return self.root / "masks" / _file_name(index)
+
+    def instances_path(self, index: int) -> Path:
+        return self.root / "instances" / _file_name(index)
+
+    def load(self, index: int) -> tuple[np.ndarray, np.ndarray]:
+        """Image ``index`` as ``(rgb (H, W, 3) uint8, mask (H, W) bool)``."""
+        if not 0 <= index < self.count:
+            raise InputError(f"{self.root}: image index {index} outside 0..{self.count - 1}")
+        return read_image_rgb(self.image_path(index)), read_mask(self.mask_path(index))
+
+
+def read_mask_dataset(root: Path) -> MaskDataset:
+    """Open a mask dataset folder written by :func:`write_mask_dataset`.
+
+    Raises
+    ------
+    FormatError
+        When the folder or its index is missing or not a mask dataset.
+    """
+    root = Path(root)
+    index_path = root / INDEX_FILE
+    if not index_path.is_file():
+        raise FormatError(f"{root}: not a mask dataset ({INDEX_FILE} is missing)")
+    index = read_json(index_path)
+    try:
+        if index["kind"] != DATASET_KIND:
+            raise FormatError(f"{index_path}: kind is {index['kind']!r}, expected {DATASET_KIND!r}")
+        count, seed = int(index["count"]), int(index["seed"])
+        width, height = (int(v) for v in index["size"])
+    except (KeyError, TypeError, ValueError):
+        raise FormatError(f"{index_path}: expected kind, count, seed and size [w, h]") from None
+    missing = [p for p in (root / "images", root / "masks") if not p.is_dir()]
+    if missing:
+        raise FormatError(f"{root}: {missing[0].name}/ is missing")
+    return MaskDataset(root, seed, count, width, height)

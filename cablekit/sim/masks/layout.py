@@ -1,0 +1,366 @@
+"""Random mask scenes: camera, lights, table, wall, clutter and cables of one image.
+
+:func:`random_layout` draws everything a photo of cables varies from a
+``numpy.random.Generator`` (see :class:`LayoutConfig` for the ranges) and
+returns a :class:`MaskLayout`: plain primitives the renderer writes into a
+MuJoCo scene. Cable capsules carry their instance label (``k + 1``); all else
+is label 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from cablekit.camera import Camera
+from cablekit.sim.masks import curves
+
+
+@dataclass
+class Primitive:
+    """One geom: ``kind`` in plane/box/cylinder/capsule/sphere/ellipsoid.
+
+    ``size`` follows MuJoCo (half sizes; capsule ``(r, r, half_length)``),
+    ``rotation`` is the 3x3 world-from-geom matrix, ``texture`` a slot or -1 and
+    ``texrepeat`` an index into the renderer's ``TEXTURE_REPEATS``.
+    """
+
+    kind: str
+    size: np.ndarray
+    position: np.ndarray
+    rotation: np.ndarray
+    rgba: np.ndarray
+    specular: float = 0.3
+    shininess: float = 0.3
+    emission: float = 0.0
+    texture: int = -1
+    texrepeat: int = 0
+    label: int = 0
+
+
+@dataclass
+class Light:
+    """A directional or spot light (MuJoCo's light model), colours RGB in [0, 1]."""
+
+    position: np.ndarray
+    direction: np.ndarray
+    diffuse: np.ndarray
+    ambient: np.ndarray
+    specular: np.ndarray
+    directional: bool = False
+    shadow: bool = False
+    cutoff_deg: float = 70.0
+    exponent: float = 2.0
+    softness: float = 0.02
+
+
+@dataclass
+class MaskLayout:
+    """Everything one image shows; ``textures`` is a list of ``(key, image)`` slots."""
+
+    camera: Camera
+    primitives: list[Primitive]
+    lights: list[Light]
+    textures: list[tuple[object, np.ndarray]]
+    shadows: bool = True
+    cable_count: int = 0
+
+
+@dataclass(frozen=True)
+class LayoutConfig:
+    """Ranges of the randomisation (metres, degrees).
+
+    The cable ranges follow issue 11: 1-12 cables of radius 1-8 mm, lying,
+    hanging, dangling and in harness bundles, with crossings and ends running
+    off the image.
+    """
+
+    cable_count: tuple[int, int] = (1, 12)
+    radius_m: tuple[float, float] = (0.001, 0.008)
+    distance_m: tuple[float, float] = (0.2, 1.6)
+    elevation_deg: tuple[float, float] = (15.0, 90.0)
+    fov_deg: tuple[float, float] = (35.0, 85.0)
+    max_roll_deg: float = 25.0
+    clutter_count: tuple[int, int] = (0, 30)
+    wall_probability: float = 0.6
+    shadow_probability: float = 0.85
+    max_capsules_per_cable: int = 260
+    #: relative frequency of lying, hanging, dangling cables and harness bundles
+    shape_weights: tuple[float, float, float, float] = (0.5, 0.2, 0.12, 0.18)
+
+
+# --- geometry helpers --------------------------------------------------------------------
+def _rot_z(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _random_rotation(rng: np.random.Generator) -> np.ndarray:
+    q, r = np.linalg.qr(rng.standard_normal((3, 3)))
+    q *= np.sign(np.diag(r))
+    if np.linalg.det(q) < 0:
+        q[:, 0] *= -1
+    return q
+
+
+def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
+    return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, roll: float) -> np.ndarray:
+    """Camera-to-world pose at ``eye`` looking at ``target`` (+z forward, y down), rolled."""
+    z = target - eye
+    z /= np.linalg.norm(z)
+    up = np.array([0.0, 0.0, 1.0]) if abs(z[2]) < 0.99 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(z, up)
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    c, s = np.cos(roll), np.sin(roll)
+    x, y = c * x + s * y, -s * x + c * y
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([x, y, z])
+    pose[:3, 3] = eye
+    return pose
+
+
+# --- the parts of a layout ---------------------------------------------------------------
+def random_camera(
+    config: LayoutConfig, rng: np.random.Generator, width: int, height: int
+) -> tuple[Camera, np.ndarray, float]:
+    """A camera looking at the table; returns ``(camera, target, visible half-extent m)``."""
+    distance = _log_uniform(rng, *config.distance_m)
+    elevation = np.radians(rng.uniform(*config.elevation_deg))
+    azimuth = rng.uniform(0, 2 * np.pi)
+    target = np.r_[rng.uniform(-0.05, 0.05, 2), 0.0]
+    if rng.random() < 0.3:
+        target[2] = rng.uniform(0.0, 0.4) * distance
+    eye = target + distance * np.r_[
+        np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)
+    ]
+    roll = np.radians(rng.uniform(-config.max_roll_deg, config.max_roll_deg))
+    fov = np.radians(rng.uniform(*config.fov_deg))
+    f = 0.5 * width / np.tan(0.5 * fov)
+    cx = (width - 1) / 2 + rng.normal(0, 0.02 * width)
+    cy = (height - 1) / 2 + rng.normal(0, 0.02 * height)
+    camera = Camera.from_intrinsics(f, f * rng.uniform(0.98, 1.02), cx, cy, width, height)
+    extent = distance * np.tan(0.5 * fov) * 1.2
+    return camera.with_pose(look_at(eye, target, roll)), target, float(extent)
+
+
+def random_lights(rng: np.random.Generator, target: np.ndarray, shadows: bool) -> list[Light]:
+    """1-4 lights: a key light (hard or soft, shadows), fill lights and a colour cast."""
+    count = int(rng.integers(1, 5))
+    cast = np.clip(1.0 + rng.normal(0, 0.12, 3), 0.6, 1.3)
+    total = rng.uniform(0.7, 1.5)
+    shares = rng.dirichlet(np.ones(count) * 1.5)
+    shares = np.sort(shares)[::-1]
+    ambient = rng.uniform(0.1, 0.5)
+    lights = []
+    for k in range(count):
+        direction = np.r_[rng.normal(0, 0.6, 2), -1.0]
+        position = target - direction / np.linalg.norm(direction) * rng.uniform(0.8, 3.0)
+        tint = cast * np.clip(1.0 + rng.normal(0, 0.05, 3), 0.8, 1.2)
+        lights.append(
+            Light(
+                position=position,
+                direction=direction,
+                diffuse=tint * total * shares[k],
+                ambient=tint * (ambient if k == 0 else 0.0),
+                specular=tint * rng.uniform(0.1, 0.6),
+                directional=bool(rng.random() < 0.4),
+                shadow=bool(shadows and k == 0),
+                cutoff_deg=float(rng.uniform(30, 90)),
+                exponent=float(rng.uniform(0, 10)),
+                softness=float(_log_uniform(rng, 0.005, 0.3)),
+            )
+        )
+    return lights
+
+
+def _surface(
+    rng: np.random.Generator, slots: int, position: np.ndarray, rotation: np.ndarray
+) -> Primitive:
+    return Primitive(
+        kind="plane",
+        size=np.array([4.0, 4.0, 0.1]),
+        position=position,
+        rotation=rotation,
+        rgba=np.r_[np.clip(rng.uniform(0.6, 1.0) * (1 + rng.normal(0, 0.1, 3)), 0, 1), 1.0],
+        specular=float(rng.uniform(0.0, 0.5)),
+        shininess=float(rng.uniform(0.0, 0.8)),
+        texture=int(rng.integers(slots)),
+        texrepeat=int(rng.integers(2, 4)),
+    )
+
+
+def room(
+    rng: np.random.Generator,
+    config: LayoutConfig,
+    slots: int,
+    extent: float,
+    camera: Camera,
+) -> list[Primitive]:
+    """The table top (``z = 0``) and, sometimes, one or two walls behind it, facing the camera."""
+    parts = [_surface(rng, slots, np.zeros(3), np.eye(3))]
+    forward = camera.world_T_camera[:3, 2]
+    heading = np.arctan2(forward[1], forward[0]) if np.hypot(*forward[:2]) > 1e-3 else 0.0
+    if rng.random() < config.wall_probability:
+        for _ in range(int(rng.integers(1, 3))):
+            yaw = heading - np.pi / 2 + np.radians(rng.uniform(-50, 50))
+            R = _rot_z(yaw) @ np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
+            offset = _rot_z(yaw) @ np.array([0.0, rng.uniform(0.4, 3.0) * extent + 0.1, 0.0])
+            parts.append(_surface(rng, slots, offset, R))
+    return parts
+
+
+def clutter(
+    rng: np.random.Generator, config: LayoutConfig, slots: int, center: np.ndarray, extent: float
+) -> list[Primitive]:
+    """Objects that are not cables: boxes, rods, plates, balls, edges, on and above the table."""
+    out = []
+    for _ in range(int(rng.integers(config.clutter_count[0], config.clutter_count[1] + 1))):
+        kind = str(rng.choice(["box", "box", "cylinder", "sphere", "ellipsoid", "plate", "rod"]))
+        s = _log_uniform(rng, 0.01, 0.4) * max(extent, 0.1)
+        size = rng.uniform(0.2, 1.0, 3) * s
+        rotation = _rot_z(rng.uniform(0, 2 * np.pi))
+        if kind == "plate":
+            kind, size[2] = "box", rng.uniform(0.0005, 0.004)
+        elif kind == "rod":
+            kind = "cylinder"
+            size = np.array([rng.uniform(0.003, 0.03), 0.0, rng.uniform(0.05, 0.5)])
+            rotation = rotation @ np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
+        elif rng.random() < 0.2:
+            rotation = _random_rotation(rng)
+        xy = center[:2] + rng.uniform(-1.5, 1.5, 2) * extent
+        z = size[2] if kind in ("box", "ellipsoid") else size[0] if kind == "sphere" else size[2]
+        if kind == "cylinder" and size[1] == 0.0:
+            z = size[0]
+        if rng.random() < 0.15:
+            z += rng.uniform(0.0, 1.0) * extent
+        colour = np.clip(rng.uniform(0, 1, 3) * rng.uniform(0.3, 1.2), 0, 1)
+        out.append(
+            Primitive(
+                kind=kind,
+                size=size,
+                position=np.r_[xy, z],
+                rotation=rotation,
+                rgba=np.r_[colour, 1.0],
+                specular=float(rng.uniform(0, 0.8)),
+                shininess=float(rng.uniform(0, 1)),
+                texture=int(rng.integers(slots)) if rng.random() < 0.5 else -1,
+                texrepeat=int(rng.integers(0, 3)),
+            )
+        )
+    return out
+
+
+def cable_colours(rng: np.random.Generator, count: int) -> np.ndarray:
+    """Per-capsule RGB colours of one cable: solid black/white/grey/colour, or striped."""
+    family = rng.choice(["black", "white", "grey", "colour", "colour", "dark"])
+    if family == "black":
+        base = np.full(3, rng.uniform(0.01, 0.08))
+    elif family == "white":
+        base = np.full(3, rng.uniform(0.75, 0.97)) * (1 + rng.normal(0, 0.02, 3))
+    elif family == "grey":
+        base = np.full(3, rng.uniform(0.2, 0.65))
+    else:
+        hsv = np.uint8([[[rng.integers(0, 180), rng.integers(120, 256), rng.integers(60, 256)]]])
+        base = cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0, 0] / 255.0
+        if family == "dark":
+            base = base * 0.35
+    colours = np.tile(np.clip(base, 0, 1), (count, 1))
+    if rng.random() < 0.2:
+        other = np.clip(rng.uniform(0, 1, 3), 0, 1)
+        period = int(rng.integers(2, 9))
+        on = (np.arange(count) // max(period // 2, 1)) % 2 == 1
+        colours[on] = other
+    return colours
+
+
+def cable_primitives(
+    rng: np.random.Generator, points: np.ndarray, radius: float, label: int
+) -> list[Primitive]:
+    """The capsule chain of one cable with its colours and material."""
+    centers, rotations, half = curves.capsule_chain(points)
+    colours = cable_colours(rng, len(centers))
+    specular = float(rng.choice([rng.uniform(0.0, 0.15), rng.uniform(0.3, 1.0)]))
+    shininess = float(rng.uniform(0.05, 0.9))
+    # let neighbouring capsules overlap slightly so the chain shows no seams
+    return [
+        Primitive(
+            kind="capsule",
+            size=np.array([radius, radius, h]),
+            position=c,
+            rotation=R,
+            rgba=np.r_[col, 1.0],
+            specular=specular,
+            shininess=shininess,
+            label=label,
+        )
+        for c, R, h, col in zip(centers, rotations, half, colours, strict=True)
+    ]
+
+
+def random_cables(
+    rng: np.random.Generator, config: LayoutConfig, center: np.ndarray, extent: float
+) -> tuple[list[np.ndarray], list[float]]:
+    """Centre lines and radii of 1-12 cables (bundles count their members)."""
+    target = int(rng.integers(config.cable_count[0], config.cable_count[1] + 1))
+    if rng.random() < 0.4:
+        target = int(rng.integers(config.cable_count[0], min(4, config.cable_count[1]) + 1))
+    lines: list[np.ndarray] = []
+    radii: list[float] = []
+    shapes = (curves.lying_cable, curves.hanging_cable, curves.dangling_cable, "bundle")
+    weights = np.asarray(config.shape_weights) / np.sum(config.shape_weights)
+    while len(lines) < target:
+        radius = _log_uniform(rng, *config.radius_m)
+        step = max(extent * 2.5 / config.max_capsules_per_cable, 2.0 * radius, 0.0015)
+        shape = shapes[int(rng.choice(len(shapes), p=weights))]
+        if shape == "bundle":
+            n = int(min(rng.integers(2, 9), target - len(lines)))
+            if n < 2:
+                continue
+            radius = min(radius, 0.004)
+            maker = curves.lying_cable if rng.random() < 0.6 else curves.hanging_cable
+            path = maker(rng, center, extent, radius, step)
+            members = curves.bundle(path, rng, n, radius)
+            lines.extend(members)
+            radii.extend([radius * rng.uniform(0.7, 1.0) for _ in members])
+        else:
+            lines.append(shape(rng, center, extent, radius, step))
+            radii.append(radius)
+    return curves.lift_crossings(lines, radii), radii
+
+
+@dataclass
+class TextureBank:
+    """Texture slots ``(key, image)`` shared by a chunk of images."""
+
+    slots: list[tuple[object, np.ndarray]] = field(default_factory=list)
+
+
+def random_layout(
+    rng: np.random.Generator,
+    config: LayoutConfig,
+    width: int,
+    height: int,
+    textures: TextureBank,
+) -> MaskLayout:
+    """One random scene at ``width x height`` px using the texture slots of ``textures``."""
+    camera, target, extent = random_camera(config, rng, width, height)
+    shadows = bool(rng.random() < config.shadow_probability)
+    slots = len(textures.slots)
+    primitives = room(rng, config, slots, extent, camera) + clutter(rng, config, slots, target, extent)
+    lines, radii = random_cables(rng, config, target, extent)
+    for k, (points, radius) in enumerate(zip(lines, radii, strict=True)):
+        primitives += cable_primitives(rng, points, radius, label=k + 1)
+    return MaskLayout(
+        camera=camera,
+        primitives=primitives,
+        lights=random_lights(rng, target, shadows),
+        textures=textures.slots,
+        shadows=shadows,
+        cable_count=len(lines),
+    )

@@ -1,0 +1,287 @@
+"""Fast rendering of randomised mask scenes: one GL context, geoms written into the scene.
+
+No physics and no model recompilation per image: the model holds only texture
+slots; every table, wall, clutter object and cable capsule of a
+:class:`~cablekit.sim.masks.layout.MaskLayout` is written straight into an
+``mjvScene`` (``mjv_initGeom``), the lights and the camera too, then drawn
+twice: RGB with shadows, and a segmentation pass whose ids give the cable
+instance of every pixel. The mask therefore matches the rendering exactly,
+occlusions included.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from cablekit.camera import Camera
+from cablekit.errors import InputError
+from cablekit.sim.masks.layout import Light, MaskLayout, Primitive
+from cablekit.sim.render import create_gl_context, gl_frustum
+
+#: The texture repetitions each slot has a material for (``Primitive.texrepeat`` picks one).
+TEXTURE_REPEATS = (1, 3, 8, 20)
+
+#: Primitive kind -> MuJoCo geom type.
+_GEOM_TYPES = {
+    "plane": mujoco.mjtGeom.mjGEOM_PLANE,
+    "box": mujoco.mjtGeom.mjGEOM_BOX,
+    "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+    "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+    "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+    "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+}
+
+
+@dataclass(frozen=True)
+class MaskRenderSettings:
+    """Renderer options.
+
+    Parameters
+    ----------
+    texture_slots : int
+        Number of 2D textures the model holds (re-uploaded as the layouts change them).
+    texture_size : int
+        Side of every texture in pixels.
+    max_geom : int
+        Capacity of the scene (clutter + cable capsules).
+    max_light : int
+        At most this many lights are used from a layout.
+    znear, zfar : float
+        Clipping distances in metres.
+    """
+
+    texture_slots: int = 6
+    texture_size: int = 512
+    max_geom: int = 6000
+    max_light: int = 4
+    znear: float = 0.01
+    zfar: float = 20.0
+
+
+def texture_model(slots: int, size: int) -> mujoco.MjModel:
+    """An empty model with ``slots`` RGB textures of ``size x size`` px (``tex0`` ...)."""
+    textures = "".join(
+        f'<texture name="tex{i}" type="2d" builtin="flat" rgb1="0.5 0.5 0.5" '
+        f'width="{size}" height="{size}"/>'
+        for i in range(slots)
+    )
+    textures += "".join(
+        f'<material name="mat{i}_{j}" texture="tex{i}" texrepeat="{r} {r}"/>'
+        for i in range(slots)
+        for j, r in enumerate(TEXTURE_REPEATS)
+    )
+    xml = f"<mujoco><visual><quality shadowsize='1024' numslices='10' numstacks='4'/></visual>"
+    xml += f"<asset>{textures}</asset><worldbody/></mujoco>"
+    return mujoco.MjModel.from_xml_string(xml)
+
+
+class MaskRenderer:
+    """Render :class:`MaskLayout` scenes at one image size.
+
+    Parameters
+    ----------
+    width, height : int
+        Image size in pixels.
+    settings : MaskRenderSettings
+    """
+
+    def __init__(self, width: int, height: int, settings: MaskRenderSettings | None = None):
+        if width < 16 or height < 16:
+            raise InputError(f"--size: expected at least 16x16 px, got {width}x{height}")
+        self.settings = settings or MaskRenderSettings()
+        self.width, self.height = int(width), int(height)
+        s = self.settings
+        self.model = texture_model(s.texture_slots, s.texture_size)
+        self.model.vis.global_.offwidth = self.width
+        self.model.vis.global_.offheight = self.height
+        self.model.vis.quality.offsamples = 0
+        self._gl = create_gl_context(self.width, self.height)
+        self._context = mujoco.MjrContext(self.model, int(mujoco.mjtFontScale.mjFONTSCALE_100))
+        mujoco.mjr_setBuffer(int(mujoco.mjtFramebuffer.mjFB_OFFSCREEN), self._context)
+        self._scene = mujoco.MjvScene(self.model, maxgeom=s.max_geom)
+        self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
+        self._texture_keys: list[object] = [None] * s.texture_slots
+        data = mujoco.MjData(self.model)
+        camera = mujoco.MjvCamera()
+        mujoco.mjv_updateScene(
+            self.model,
+            data,
+            mujoco.MjvOption(),
+            None,
+            camera,
+            int(mujoco.mjtCatBit.mjCAT_ALL),
+            self._scene,
+        )
+
+    def close(self) -> None:
+        """Free the GL resources."""
+        if getattr(self, "_context", None) is not None:
+            self._gl.make_current()
+            self._context.free()
+            self._context = None
+            self._gl.free()
+            self._gl = None
+
+    def __enter__(self) -> MaskRenderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown: GL may already be gone
+            pass
+
+    # --- one image ------------------------------------------------------------------------
+    def render(self, layout: MaskLayout) -> tuple[np.ndarray, np.ndarray]:
+        """Draw ``layout``; returns ``(rgb, instances)``.
+
+        Returns
+        -------
+        rgb : (H, W, 3) uint8 array
+            The rendered colour image (before photo effects).
+        instances : (H, W) uint8 array
+            Cable instance per pixel: 0 = no cable, ``k + 1`` = cable ``k``.
+        """
+        if self._context is None:
+            raise InputError("mask renderer: render called after close")
+        if layout.camera.width != self.width or layout.camera.height != self.height:
+            raise InputError(
+                f"layout camera: expected {self.width}x{self.height}, "
+                f"got {layout.camera.width}x{layout.camera.height}"
+            )
+        self._gl.make_current()
+        self._upload_textures(layout)
+        labels = self._fill_geoms(layout)
+        self._set_lights(layout.lights)
+        self._set_camera(layout.camera)
+        rgb = self._draw_rgb(layout.shadows)
+        segid = self._draw_segments()
+        lut = np.zeros(self._scene.ngeom + 2, dtype=np.uint8)
+        lut[1 : len(labels) + 1] = labels
+        return rgb, lut[np.clip(segid, 0, len(lut) - 1)]
+
+    def _upload_textures(self, layout: MaskLayout) -> None:
+        """Upload the layout's textures whose key differs from what the slot holds."""
+        size = self.settings.texture_size
+        for slot, (key, image) in enumerate(layout.textures[: self.settings.texture_slots]):
+            if self._texture_keys[slot] == key:
+                continue
+            if image.shape != (size, size, 3):
+                raise InputError(f"texture slot {slot}: expected {size}x{size}x3, got {image.shape}")
+            adr = int(self.model.tex_adr[slot])
+            self.model.tex_data[adr : adr + image.size] = image.reshape(-1)
+            mujoco.mjr_uploadTexture(self.model, self._context, slot)
+            self._texture_keys[slot] = key
+
+    def _fill_geoms(self, layout: MaskLayout) -> np.ndarray:
+        """Write every primitive into the scene; returns the instance label of each geom."""
+        scene = self._scene
+        items = list(layout.primitives)
+        if len(items) > scene.maxgeom:
+            raise InputError(f"mask scene: {len(items)} geoms exceed max_geom {scene.maxgeom}")
+        scene.ngeom = 0
+        labels = np.zeros(len(items), dtype=np.uint8)
+        category = int(mujoco.mjtCatBit.mjCAT_STATIC)
+        for i, prim in enumerate(items):
+            geom = scene.geoms[i]
+            _init_geom(geom, prim)
+            geom.category = category
+            geom.segid = i
+            geom.objtype = int(mujoco.mjtObj.mjOBJ_GEOM)
+            geom.objid = i
+            labels[i] = prim.label
+            scene.ngeom = i + 1
+        return labels
+
+    def _set_lights(self, lights: list[Light]) -> None:
+        scene = self._scene
+        lights = lights[: self.settings.max_light]
+        scene.nlight = len(lights)
+        directional = int(mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+        spot = int(mujoco.mjtLightType.mjLIGHT_SPOT)
+        for dst, src in zip(scene.lights, lights, strict=False):
+            dst.pos[:] = src.position
+            dst.dir[:] = src.direction / max(np.linalg.norm(src.direction), 1e-9)
+            dst.diffuse[:] = src.diffuse
+            dst.ambient[:] = src.ambient
+            dst.specular[:] = src.specular
+            dst.type = directional if src.directional else spot
+            dst.castshadow = int(src.shadow)
+            dst.headlight = 0
+            dst.attenuation[:] = (1.0, 0.0, 0.0)
+            dst.cutoff = src.cutoff_deg
+            dst.exponent = src.exponent
+            dst.bulbradius = src.softness
+            dst.texid = -1
+
+    def _set_camera(self, camera: Camera) -> None:
+        pose = camera.world_T_camera
+        near, far = self.settings.znear, self.settings.zfar
+        center, half_width, bottom, top = gl_frustum(camera, near)
+        for gl_camera in self._scene.camera:
+            gl_camera.pos[:] = pose[:3, 3]
+            gl_camera.forward[:] = pose[:3, 2]
+            gl_camera.up[:] = -pose[:3, 1]
+            gl_camera.frustum_center = center
+            gl_camera.frustum_width = half_width
+            gl_camera.frustum_bottom = bottom
+            gl_camera.frustum_top = top
+            gl_camera.frustum_near = near
+            gl_camera.frustum_far = far
+            gl_camera.orthographic = 0
+
+    def _draw_rgb(self, shadows: bool) -> np.ndarray:
+        flags = self._scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(shadows)
+        for unused in ("mjRND_SKYBOX", "mjRND_HAZE", "mjRND_REFLECTION", "mjRND_FOG"):
+            flags[getattr(mujoco.mjtRndFlag, unused)] = 0
+        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
+        flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
+        rgb = np.empty((self.height, self.width, 3), dtype=np.uint8)
+        mujoco.mjr_render(self._rect, self._scene, self._context)
+        mujoco.mjr_readPixels(rgb, None, self._rect, self._context)
+        return np.ascontiguousarray(rgb[::-1])
+
+    def _draw_segments(self) -> np.ndarray:
+        """Segmentation pass: ``segid + 1`` per pixel (0 = background), ``(H, W)`` int32."""
+        flags = self._scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
+        flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+        ids = np.empty((self.height, self.width, 3), dtype=np.uint8)
+        try:
+            mujoco.mjr_render(self._rect, self._scene, self._context)
+            mujoco.mjr_readPixels(ids, None, self._rect, self._context)
+        finally:
+            flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
+            flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
+        ids = ids[::-1].astype(np.int32)
+        return ids[..., 0] | (ids[..., 1] << 8) | (ids[..., 2] << 16)
+
+
+def _init_geom(geom: mujoco.MjvGeom, prim: Primitive) -> None:
+    """Fill one scene geom from a primitive (pose, size, colour, material, texture)."""
+    gtype = int(_GEOM_TYPES[prim.kind])
+    mujoco.mjv_initGeom(
+        geom,
+        gtype,
+        np.asarray(prim.size, dtype=np.float64),
+        np.asarray(prim.position, dtype=np.float64),
+        np.asarray(prim.rotation, dtype=np.float64).ravel(),
+        np.asarray(prim.rgba, dtype=np.float32),
+    )
+    geom.size[:] = prim.size  # scene-geom sizes: capsule (r, r, half length)
+    geom.specular = prim.specular
+    geom.shininess = prim.shininess
+    geom.reflectance = 0.0
+    geom.emission = prim.emission
+    geom.castshadow = 1
+    geom.matid = -1
+    if prim.texture >= 0:
+        geom.matid = prim.texture * len(TEXTURE_REPEATS) + prim.texrepeat
