@@ -17,7 +17,7 @@ from cablekit import __version__
 from cablekit.errors import CablekitError
 
 #: Sub-command modules under ``cablekit.commands``, in the order ``--help`` lists them.
-COMMANDS = ("info", "flow", "segment", "simulate", "evaluate", "explore", "reconstruct", "demo")
+COMMANDS = ("info", "flow", "segment", "simulate", "evaluate", "explore", "reconstruct", "mask", "train", "demo")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -28,7 +28,10 @@ def smooth_walk(
     rate = rate / max(float(np.std(rate)), 1e-9) * curl + rng.normal(0.0, curl / 3)
     heading = rng.uniform(0, 2 * np.pi) + np.cumsum(rate * step)
     steps = np.stack([np.cos(heading), np.sin(heading)], axis=1) * step
-    return np.asarray(start, float)[None, :2] + np.concatenate([[[0.0, 0.0]], np.cumsum(steps, 0)])[:-1]
+    return (
+        np.asarray(start, float)[None, :2]
+        + np.concatenate([[[0.0, 0.0]], np.cumsum(steps, 0)])[:-1]
+    )
 
 
 def lying_cable(

@@ -91,7 +91,10 @@ def texture_bank(config: MaskDatasetConfig, chunk: int) -> TextureBank:
     rng = np.random.default_rng([config.seed, 0, chunk])
     size = config.render.texture_size
     return TextureBank(
-        [((config.seed, chunk, k), random_texture(rng, size)) for k in range(config.render.texture_slots)]
+        [
+            ((config.seed, chunk, k), random_texture(rng, size))
+            for k in range(config.render.texture_slots)
+        ]
     )
 
 

@@ -136,9 +136,15 @@ def random_camera(
     target = np.r_[rng.uniform(-0.05, 0.05, 2), 0.0]
     if rng.random() < 0.3:
         target[2] = rng.uniform(0.0, 0.4) * distance
-    eye = target + distance * np.r_[
-        np.cos(elevation) * np.cos(azimuth), np.cos(elevation) * np.sin(azimuth), np.sin(elevation)
-    ]
+    eye = (
+        target
+        + distance
+        * np.r_[
+            np.cos(elevation) * np.cos(azimuth),
+            np.cos(elevation) * np.sin(azimuth),
+            np.sin(elevation),
+        ]
+    )
     roll = np.radians(rng.uniform(-config.max_roll_deg, config.max_roll_deg))
     fov = np.radians(rng.uniform(*config.fov_deg))
     f = 0.5 * width / np.tan(0.5 * fov)
@@ -352,7 +358,9 @@ def random_layout(
     camera, target, extent = random_camera(config, rng, width, height)
     shadows = bool(rng.random() < config.shadow_probability)
     slots = len(textures.slots)
-    primitives = room(rng, config, slots, extent, camera) + clutter(rng, config, slots, target, extent)
+    primitives = room(rng, config, slots, extent, camera) + clutter(
+        rng, config, slots, target, extent
+    )
     lines, radii = random_cables(rng, config, target, extent)
     for k, (points, radius) in enumerate(zip(lines, radii, strict=True)):
         primitives += cable_primitives(rng, points, radius, label=k + 1)

@@ -36,7 +36,9 @@ def exposure_and_white_balance(
     image: np.ndarray, rng: np.random.Generator, config: PhotoConfig
 ) -> np.ndarray:
     """Scale by an exposure gain and per-channel white-balance gains, then apply a gamma."""
-    gain = rng.uniform(*config.exposure) * np.clip(1 + rng.normal(0, config.white_balance, 3), 0.6, 1.5)
+    gain = rng.uniform(*config.exposure) * np.clip(
+        1 + rng.normal(0, config.white_balance, 3), 0.6, 1.5
+    )
     out = np.clip(image * gain[None, None, :], 0, 1)
     return out ** rng.uniform(*config.gamma)
 
@@ -67,7 +69,9 @@ def downscale(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Lose resolution: shrink by 1.5-3x and enlarge back (a cheaper camera)."""
     h, w = image.shape[:2]
     f = rng.uniform(1.5, 3.0)
-    small = cv2.resize(image, (max(int(w / f), 8), max(int(h / f), 8)), interpolation=cv2.INTER_AREA)
+    small = cv2.resize(
+        image, (max(int(w / f), 8), max(int(h / f), 8)), interpolation=cv2.INTER_AREA
+    )
     return cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR)
 
 

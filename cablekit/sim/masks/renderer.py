@@ -73,7 +73,7 @@ def texture_model(slots: int, size: int) -> mujoco.MjModel:
         for i in range(slots)
         for j, r in enumerate(TEXTURE_REPEATS)
     )
-    xml = f"<mujoco><visual><quality shadowsize='1024' numslices='10' numstacks='4'/></visual>"
+    xml = "<mujoco><visual><quality shadowsize='1024' numslices='10' numstacks='4'/></visual>"
     xml += f"<asset>{textures}</asset><worldbody/></mujoco>"
     return mujoco.MjModel.from_xml_string(xml)
 
@@ -173,7 +173,9 @@ class MaskRenderer:
             if self._texture_keys[slot] == key:
                 continue
             if image.shape != (size, size, 3):
-                raise InputError(f"texture slot {slot}: expected {size}x{size}x3, got {image.shape}")
+                raise InputError(
+                    f"texture slot {slot}: expected {size}x{size}x3, got {image.shape}"
+                )
             adr = int(self.model.tex_adr[slot])
             self.model.tex_data[adr : adr + image.size] = image.reshape(-1)
             mujoco.mjr_uploadTexture(self.model, self._context, slot)

@@ -9,7 +9,9 @@ from cablekit.errors import InputError
 from cablekit.sim.masks.dataset import MaskDataset
 
 
-def contact_sheet(dataset: MaskDataset, count: int = 32, columns: int = 8, tile: int = 192) -> np.ndarray:
+def contact_sheet(
+    dataset: MaskDataset, count: int = 32, columns: int = 8, tile: int = 192
+) -> np.ndarray:
     """Tile the first ``count`` images of ``dataset``, each over its mask outline.
 
     Returns

@@ -1,0 +1,75 @@
+"""``cablekit mask INPUT --out DIR``: learned cable masks of images (the shipped ONNX model)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from cablekit.errors import InputError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "mask",
+        help="cable masks of images with the shipped learned model (CPU, onnxruntime)",
+        description="INPUT is a PNG/JPEG image or a folder of them. Writes DIR/<stem>.png, 8-bit, "
+        "255 = cable, 0 = not, at the input's size. Files in DIR that cablekit did not write are "
+        "never overwritten, and nothing is deleted.",
+    )
+    p.add_argument("input", type=Path, metavar="INPUT", help="image file or folder of images")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--threshold", type=float, default=0.5, help="probability threshold (0.5)")
+    p.add_argument(
+        "--probability", action="store_true", help="also write <stem>_probability.png (0-255)"
+    )
+    p.add_argument(
+        "--overlay", action="store_true", help="also write <stem>_overlay.png to check by eye"
+    )
+    p.add_argument("--threads", type=int, default=1, help="onnxruntime threads (default 1)")
+    p.add_argument("--model", type=Path, default=None, help="another ONNX model (with .sha256)")
+    p.set_defaults(func=run)
+
+
+def overlay_image(rgb: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """The image dimmed, the mask tinted red, its outline bright: ``(H, W, 3)`` uint8."""
+    out = (rgb.astype(np.float32) * 0.6).astype(np.uint8)
+    out[mask] = (0.35 * rgb[mask] + 0.65 * np.array([255, 30, 30])).astype(np.uint8)
+    from cablekit.detect.learned.scores import mask_boundary
+
+    out[mask_boundary(mask)] = (255, 255, 0)
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from cablekit.detect.learned import CableMaskModel, InferenceConfig
+    from cablekit.io import read_image_rgb, write_image_rgb, write_mask
+    from cablekit.io.mask_outputs import MaskOutputFolder, image_files, write_probability_png
+
+    if not 0.0 < args.threshold < 1.0:
+        raise InputError(f"--threshold: expected a value in (0, 1), got {args.threshold}")
+    if args.threads < 1:
+        raise InputError(f"--threads: expected >= 1, got {args.threads}")
+    files = image_files(args.input)
+    folder = MaskOutputFolder(args.out, files)
+    model = CableMaskModel(args.model, InferenceConfig(threads=args.threads))
+    for path in tqdm(files, unit="img", desc="mask", disable=len(files) == 1):
+        names = [f"{path.stem}.png"]
+        if args.probability:
+            names.append(f"{path.stem}_probability.png")
+        if args.overlay:
+            names.append(f"{path.stem}_overlay.png")
+        targets = [folder.claim(n) for n in names]
+        rgb = read_image_rgb(path)
+        prob = model.probability(rgb)
+        mask = prob > args.threshold
+        folder.record(names)
+        write_mask(targets[0], mask)
+        if args.probability:
+            write_probability_png(targets[1], prob)
+        if args.overlay:
+            write_image_rgb(targets[-1], overlay_image(rgb, mask))
+    print(f"wrote {len(files)} mask{'s' if len(files) != 1 else ''} to {args.out}")
+    return 0

@@ -1,0 +1,122 @@
+"""``cablekit train mask``: train the learned cable mask on simulated data (needs PyTorch)."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from cablekit.errors import InputError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "train",
+        help="train a learned model on simulated data (needs the [train] extra)",
+        description="Train cablekit's learned models with PyTorch on the CPU.",
+    )
+    sub = p.add_subparsers(dest="train_command", metavar="WHAT")
+    m = sub.add_parser(
+        "mask",
+        help="the cable-mask network, from `cablekit simulate masks` folders",
+        description="Trains CableNet (BCE + Dice), holds out the last images of each dataset, "
+        "and writes MODEL (ONNX), MODEL.sha256 and the training record MODEL.json (with "
+        ".onnx replaced by .json) at every evaluation.",
+    )
+    m.add_argument("--data", type=Path, nargs="+", required=True, help="mask dataset folders")
+    m.add_argument("--out", type=Path, required=True, help="ONNX model file to write")
+    defaults = _train_defaults()
+    m.add_argument(
+        "--steps", type=int, default=defaults.steps, help=f"optimiser steps ({defaults.steps})"
+    )
+    m.add_argument(
+        "--batch", type=int, default=defaults.batch, help=f"crops per step ({defaults.batch})"
+    )
+    m.add_argument(
+        "--crop",
+        type=int,
+        default=defaults.augment.crop,
+        help=f"crop size in px ({defaults.augment.crop})",
+    )
+    m.add_argument("--lr", type=float, default=defaults.learning_rate, help="peak learning rate")
+    m.add_argument(
+        "--holdout",
+        type=float,
+        default=defaults.holdout,
+        help=f"held-out fraction ({defaults.holdout})",
+    )
+    m.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    m.add_argument(
+        "--threads", type=int, default=defaults.threads, help=f"torch threads ({defaults.threads})"
+    )
+    m.add_argument(
+        "--eval-every", type=int, default=defaults.eval_every, help="steps per evaluation"
+    )
+    m.set_defaults(func=run_mask)
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+
+def _train_defaults():
+    """The :class:`TrainConfig` defaults, without importing torch."""
+    from cablekit.train.mask import TrainConfig
+
+    return TrainConfig()
+
+
+def run_mask(args: argparse.Namespace) -> int:
+    from cablekit.sim.masks import read_mask_dataset
+    from cablekit.train import require_torch
+    from cablekit.train.mask import TrainConfig, train_mask_model
+
+    require_torch()
+    if args.out.suffix != ".onnx":
+        raise InputError(f"--out {args.out}: expected a .onnx file name")
+    if args.out.is_dir():
+        raise InputError(f"--out {args.out}: is a folder")
+    datasets = [read_mask_dataset(d) for d in args.data]
+    base = TrainConfig()
+    config = dataclasses.replace(
+        base,
+        steps=args.steps,
+        batch=args.batch,
+        learning_rate=args.lr,
+        holdout=args.holdout,
+        seed=args.seed,
+        threads=args.threads,
+        eval_every=args.eval_every,
+        augment=dataclasses.replace(base.augment, crop=args.crop),
+    )
+    if config.augment.crop < 32 or config.augment.crop % 32:
+        raise InputError(f"--crop: expected a multiple of 32, got {config.augment.crop}")
+    total = sum(d.count for d in datasets)
+    with tqdm(total=total, unit="img", desc="load") as bar:
+        load = bar.update
+        bar_train = None
+
+        def report(p) -> None:
+            nonlocal bar_train
+            if bar_train is None:
+                bar.close()
+                bar_train = tqdm(total=p.steps, unit="step", desc="train")
+            bar_train.update(p.step - bar_train.n)
+            bar_train.set_postfix(loss=f"{p.loss:.3f}")
+            if p.holdout_iou is not None:
+                tqdm.write(
+                    f"step {p.step}/{p.steps}: loss {p.loss:.4f}, held-out IoU {p.holdout_iou:.3f}, "
+                    f"{p.elapsed_s / 60:.1f} min, ETA {p.eta_s / 60:.1f} min",
+                    file=sys.stderr,
+                )
+
+        record = train_mask_model(datasets, args.out, config, report, load)
+        if bar_train is not None:
+            bar_train.close()
+    h = record.get("holdout", {})
+    print(
+        f"wrote {args.out} ({record['steps_done']} steps, {record['train_seconds'] / 60:.1f} min; "
+        f"held-out IoU {h.get('pooled_iou', float('nan')):.3f}, boundary "
+        f"{h.get('mean_boundary_distance_px', float('nan')):.2f} px)"
+    )
+    return 0

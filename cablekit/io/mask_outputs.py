@@ -1,0 +1,119 @@
+"""Files of ``cablekit mask``: the input images, and an output folder it may write into.
+
+The output folder keeps a record (:data:`RECORD_FILE`) of the files cablekit
+wrote there; a file of the same name that is not in the record belongs to
+someone else and is never overwritten. Nothing is ever deleted.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from cablekit.errors import FormatError, InputError
+from cablekit.io.images import atomic_path
+from cablekit.io.jsonio import read_json, write_json
+
+#: Image suffixes ``cablekit mask`` reads (case-insensitive).
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+#: The record of what cablekit wrote into an output folder.
+RECORD_FILE = "cablekit-mask.json"
+RECORD_KIND = "cablekit-mask-output"
+
+
+def image_files(path: Path) -> list[Path]:
+    """The image file ``path``, or the PNG/JPEG files of the folder ``path``, sorted.
+
+    Raises
+    ------
+    InputError
+        When ``path`` is missing, an unsupported file, a folder without images,
+        or a folder with two images of the same stem.
+    """
+    path = Path(path)
+    if path.is_file():
+        if path.suffix.lower() not in IMAGE_SUFFIXES:
+            raise InputError(f"{path}: unsupported image type (expected PNG or JPEG)")
+        return [path]
+    if not path.is_dir():
+        raise InputError(f"{path}: no such file or folder")
+    files = sorted(p for p in path.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+    if not files:
+        raise InputError(f"{path}: no PNG or JPEG images in this folder")
+    stems: dict[str, Path] = {}
+    for f in files:
+        if f.stem in stems:
+            raise InputError(f"{path}: {stems[f.stem].name} and {f.name} would write the same mask")
+        stems[f.stem] = f
+    return files
+
+
+class MaskOutputFolder:
+    """An output folder ``cablekit mask`` writes into, refusing files it did not write.
+
+    Parameters
+    ----------
+    directory : Path
+        Created when missing; must not be a file.
+    inputs : list of Path
+        The input images (never overwritten).
+    """
+
+    def __init__(self, directory: Path, inputs: list[Path]) -> None:
+        self.directory = Path(directory)
+        if self.directory.exists() and not self.directory.is_dir():
+            raise InputError(f"--out {self.directory}: exists and is not a folder")
+        self._inputs = {p.resolve() for p in inputs}
+        self._owned = self._read_record()
+
+    def _read_record(self) -> set[str]:
+        path = self.directory / RECORD_FILE
+        if not path.is_file():
+            return set()
+        data = read_json(path)
+        if (
+            not isinstance(data, dict)
+            or data.get("kind") != RECORD_KIND
+            or not isinstance(data.get("files"), list)
+        ):
+            raise FormatError(f"{path}: not a cablekit mask record")
+        return {str(f) for f in data["files"]}
+
+    def claim(self, name: str) -> Path:
+        """The path of output file ``name``; raises unless cablekit may write it.
+
+        Raises
+        ------
+        InputError
+            When the file is an input image or an existing file cablekit did not write.
+        """
+        path = self.directory / name
+        if path.resolve() in self._inputs:
+            raise InputError(f"{path}: is an input image; choose another --out folder")
+        if path.exists() and name not in self._owned:
+            raise InputError(
+                f"{path}: exists and was not written by cablekit mask; refusing to overwrite it"
+            )
+        return path
+
+    def record(self, names: list[str]) -> None:
+        """Add ``names`` to the folder's record (written atomically)."""
+        self._owned.update(names)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        write_json(
+            self.directory / RECORD_FILE, {"kind": RECORD_KIND, "files": sorted(self._owned)}
+        )
+
+
+def write_probability_png(path: Path, probability: np.ndarray) -> None:
+    """Write an ``(H, W)`` probability map in [0, 1] as an 8-bit grey PNG (0-255), atomically."""
+    prob = np.asarray(probability, dtype=np.float32)
+    if prob.ndim != 2:
+        raise InputError(f"{path}: expected an (H, W) probability map, got shape {prob.shape}")
+    ok, buf = cv2.imencode(".png", np.round(np.clip(prob, 0, 1) * 255).astype(np.uint8))
+    if not ok:
+        raise InputError(f"{path}: could not encode the probability map")
+    with atomic_path(Path(path)) as tmp:
+        tmp.write_bytes(buf.tobytes())

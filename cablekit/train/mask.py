@@ -1,0 +1,216 @@
+"""Train CableNet on simulated mask datasets (BCE + Dice), evaluate, export to ONNX.
+
+:func:`train_mask_model` is seeded and reproducible: ``torch.manual_seed``,
+a fixed thread count and batches drawn from one ``numpy.random.Generator``.
+It reports progress (step, loss, ETA) through a callback, evaluates on the
+held-out images, and exports the ONNX model (with its sha256 and the training
+record) at every evaluation, so an interrupted run still leaves a model.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from cablekit.detect.learned.scores import mask_scores, pooled_iou
+from cablekit.errors import InputError
+from cablekit.sim.masks import MaskDataset
+from cablekit.train import require_torch
+from cablekit.train.data import AugmentConfig, ImageSet, load_split, sample_batch
+from cablekit.train.export import export_onnx, write_record
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Training settings.
+
+    Parameters
+    ----------
+    steps : int
+        Optimiser steps.
+    batch : int
+        Crops per step.
+    learning_rate : float
+        Peak AdamW learning rate (one-cycle schedule: warm-up, cosine decay).
+    weight_decay : float
+    dice_weight : float
+        Loss = BCE + ``dice_weight`` * soft Dice loss.
+    holdout : float
+        Fraction of each dataset held out for evaluation (its last images).
+    seed : int
+    threads : int
+        PyTorch CPU threads (1 is fastest on a shared machine: 4x faster than 2 here).
+    eval_every : int
+        Steps between evaluations (and exports).
+    widths : tuple
+        CableNet channel widths.
+    augment : AugmentConfig
+    """
+
+    steps: int = 1500
+    batch: int = 8
+    learning_rate: float = 4e-3
+    weight_decay: float = 1e-4
+    dice_weight: float = 1.0
+    holdout: float = 0.05
+    seed: int = 0
+    threads: int = 1
+    eval_every: int = 250
+    widths: tuple[int, int, int, int, int] = (12, 20, 32, 48, 80)
+    augment: AugmentConfig = field(default_factory=AugmentConfig)
+
+    def __post_init__(self) -> None:
+        for name in ("steps", "batch", "threads", "eval_every"):
+            if getattr(self, name) < 1:
+                raise InputError(
+                    f"--{name.replace('_', '-')}: expected >= 1, got {getattr(self, name)}"
+                )
+
+
+@dataclass
+class Progress:
+    """What the progress callback receives."""
+
+    step: int
+    steps: int
+    loss: float
+    elapsed_s: float
+    eta_s: float
+    holdout_iou: float | None = None
+
+
+def bce_dice_loss(torch, logits, target, dice_weight: float):
+    """Binary cross-entropy on logits plus ``dice_weight`` x (1 - soft Dice) over the batch."""
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(logits, target)
+    p = torch.sigmoid(logits)
+    inter = (p * target).sum()
+    dice = 1.0 - (2.0 * inter + 1.0) / (p.sum() + target.sum() + 1.0)
+    return bce + dice_weight * dice
+
+
+def _pad_to_stride(images: np.ndarray, stride: int = 32) -> np.ndarray:
+    """Reflect-pad ``(B, 3, H, W)`` on the bottom/right to multiples of ``stride``."""
+    h, w = images.shape[2:]
+    ph, pw = (-h) % stride, (-w) % stride
+    return (
+        np.pad(images, ((0, 0), (0, 0), (0, ph), (0, pw)), mode="reflect") if ph or pw else images
+    )
+
+
+def evaluate(torch, model, sets: list[ImageSet], threshold: float = 0.5) -> dict:
+    """Pooled and mean IoU, and mean boundary distance, on whole held-out images."""
+    scores = []
+    model.eval()
+    with torch.no_grad():
+        for s in sets:
+            for i in range(len(s)):
+                x = s.images[i].astype(np.float32).transpose(2, 0, 1)[None] / 255.0
+                h, w = x.shape[2:]
+                prob = model(torch.from_numpy(_pad_to_stride(x)))[0, 0, :h, :w].numpy()
+                scores.append(mask_scores(prob > threshold, s.masks[i]))
+    model.train()
+    if not scores:
+        return {}
+    dist = [s.boundary_distance_px for s in scores if math.isfinite(s.boundary_distance_px)]
+    return {
+        "images": len(scores),
+        "pooled_iou": pooled_iou(scores),
+        "mean_iou": float(np.mean([s.iou for s in scores])),
+        "mean_boundary_distance_px": float(np.mean(dist)) if dist else float("nan"),
+    }
+
+
+def _learning_rate(config: TrainConfig, step: int) -> float:
+    warm = max(config.steps // 20, 1)
+    if step < warm:
+        return config.learning_rate * (step + 1) / warm
+    t = (step - warm) / max(config.steps - warm, 1)
+    return config.learning_rate * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * t)))
+
+
+def train_mask_model(
+    datasets: list[MaskDataset],
+    out: Path,
+    config: TrainConfig,
+    report: Callable[[Progress], None] | None = None,
+    load_progress: Callable[[int], None] | None = None,
+) -> dict:
+    """Train, evaluate and export; returns the training record (also written beside ``out``).
+
+    Parameters
+    ----------
+    datasets : list of MaskDataset
+    out : Path
+        The ONNX file to write; ``<out>.json`` gets the record, ``<out>.sha256`` the hash.
+    config : TrainConfig
+    report : callable, optional
+        Called with a :class:`Progress` every few steps and after each evaluation.
+    load_progress : callable, optional
+        Called with 1 per image loaded.
+    """
+    torch = require_torch()
+    from cablekit.train.network import CableNet, NetConfig, conv_flops
+
+    if not datasets:
+        raise InputError("--data: expected at least one mask dataset")
+    torch.manual_seed(config.seed)
+    torch.set_num_threads(config.threads)
+    rng = np.random.default_rng(config.seed)
+    train_sets, held_sets = load_split(datasets, config.holdout, load_progress)
+    model = CableNet(NetConfig(tuple(config.widths)))
+    optimiser = torch.optim.AdamW(
+        model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
+    )
+    record = {
+        "kind": "cablekit-cable-mask-model",
+        "config": dataclasses.asdict(config),
+        "data": [
+            {"path": str(d.root), "seed": d.seed, "count": d.count, "size": [d.width, d.height]}
+            for d in datasets
+        ],
+        "train_images": sum(len(s) for s in train_sets),
+        "holdout_images": sum(len(s) for s in held_sets),
+        "gflop_640x480": conv_flops(model, 480, 640) / 1e9,
+        "torch": torch.__version__,
+        "history": [],
+    }
+    model.train()
+    start = time.monotonic()
+    running = None
+    for step in range(config.steps):
+        for group in optimiser.param_groups:
+            group["lr"] = _learning_rate(config, step)
+        images, masks = sample_batch(train_sets, config.batch, rng, config.augment)
+        logits = model.logits(torch.from_numpy(images))
+        loss = bce_dice_loss(torch, logits, torch.from_numpy(masks), config.dice_weight)
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+        value = float(loss.detach())
+        running = value if running is None else 0.95 * running + 0.05 * value
+        done = step + 1
+        elapsed = time.monotonic() - start
+        eta = elapsed / done * (config.steps - done)
+        if report is not None and (done % 20 == 0 or done == 1):
+            report(Progress(done, config.steps, running, elapsed, eta))
+        if done % config.eval_every == 0 or done == config.steps:
+            metrics = evaluate(torch, model, held_sets)
+            record["history"].append(
+                {"step": done, "loss": running, "elapsed_s": elapsed, **metrics}
+            )
+            record["steps_done"] = done
+            record["train_seconds"] = elapsed
+            record["holdout"] = metrics
+            export_onnx(torch, model, out)
+            write_record(out, record)
+            if report is not None:
+                report(
+                    Progress(done, config.steps, running, elapsed, eta, metrics.get("pooled_iou"))
+                )
+    return record

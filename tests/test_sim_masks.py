@@ -1,0 +1,151 @@
+"""The mask-scene generator: determinism, masks that match the rendering, curves, photo effects."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cablekit.camera import Camera
+from cablekit.errors import FormatError, InputError
+from cablekit.sim.masks import (
+    MaskDatasetConfig,
+    curves,
+    generate_chunk,
+    read_mask_dataset,
+    write_mask_dataset,
+)
+from cablekit.sim.masks.layout import Light, MaskLayout, Primitive, cable_primitives, look_at
+from cablekit.sim.masks.photo import photo_effects
+from cablekit.sim.masks.renderer import MaskRenderer
+
+W, H = 96, 72
+
+
+def _top_down_camera() -> Camera:
+    cam = Camera.from_intrinsics(80.0, 80.0, (W - 1) / 2, (H - 1) / 2, W, H)
+    return cam.with_pose(look_at(np.array([0.0, -0.001, 0.5]), np.zeros(3), 0.0))
+
+
+def _flat(kind, size, position, rgba, label=0) -> Primitive:
+    return Primitive(
+        kind,
+        np.asarray(size, float),
+        np.asarray(position, float),
+        np.eye(3),
+        np.asarray(rgba, float),
+        specular=0.0,
+        shininess=0.0,
+        emission=1.0,
+        label=label,
+    )
+
+
+def _layout(primitives) -> MaskLayout:
+    light = Light(
+        np.array([0, 0, 2.0]),
+        np.array([0, 0, -1.0]),
+        np.full(3, 0.3),
+        np.full(3, 0.3),
+        np.zeros(3),
+        directional=True,
+    )
+    return MaskLayout(_top_down_camera(), primitives, [light], [], shadows=False, cable_count=1)
+
+
+@pytest.fixture(scope="module")
+def renderer():
+    with MaskRenderer(W, H) as r:
+        yield r
+
+
+def test_mask_matches_rendered_cable_and_occluder(renderer):
+    table = _flat("plane", (2, 2, 0.1), (0, 0, 0), (1, 1, 1, 1))
+    x = np.linspace(-0.4, 0.4, 40)
+    line = np.column_stack([x, np.zeros_like(x), np.full_like(x, 0.01)])
+    rng = np.random.default_rng(0)
+    cable = cable_primitives(rng, line, 0.01, label=1)
+    for p in cable:
+        p.rgba, p.emission, p.specular = np.array([1.0, 0, 0, 1]), 1.0, 0.0
+    box = _flat("box", (0.04, 0.1, 0.05), (0.1, 0, 0.05), (0, 0, 1, 1))
+    rgb, instances = renderer.render(_layout([table, *cable, box]))
+    assert rgb.shape == (H, W, 3) and instances.dtype == np.uint8
+    mask = instances > 0
+    red = (rgb[..., 0] > 150) & (rgb[..., 1] < 80) & (rgb[..., 2] < 80)
+    assert mask.sum() > 150
+    # the mask is exactly the red pixels: cable colour inside, none outside
+    assert (red & mask).sum() / mask.sum() > 0.97
+    assert (red & ~mask).sum() <= 2
+    # the box hides the cable: its pixels are blue and not in the mask
+    blue = (rgb[..., 2] > 150) & (rgb[..., 0] < 80)
+    assert blue.sum() > 100 and not (blue & mask).any()
+    assert set(np.unique(instances)) == {0, 1}
+
+
+def test_chunk_is_deterministic_and_seed_dependent():
+    config = MaskDatasetConfig(count=2, width=W, height=H, seed=3)
+    a = generate_chunk(config, 0)
+    b = generate_chunk(config, 0)
+    assert [i for i, _ in a] == [0, 1]
+    for (_, sa), (_, sb) in zip(a, b, strict=True):
+        np.testing.assert_array_equal(sa.rgb, sb.rgb)
+        np.testing.assert_array_equal(sa.instances, sb.instances)
+    other = generate_chunk(MaskDatasetConfig(count=1, width=W, height=H, seed=4), 0)
+    assert not np.array_equal(other[0][1].rgb, a[0][1].rgb)
+
+
+def test_dataset_folder_round_trip(tmp_path):
+    out = tmp_path / "masks"
+    write_mask_dataset(out, MaskDatasetConfig(count=3, width=64, height=48, seed=7, chunk=2))
+    ds = read_mask_dataset(out)
+    assert (ds.count, ds.width, ds.height, ds.seed) == (3, 64, 48, 7)
+    rgb, mask = ds.load(2)
+    assert rgb.shape == (48, 64, 3) and mask.shape == (48, 64) and mask.dtype == bool
+    # the folder is ours now: writing again replaces it; a foreign folder is refused
+    write_mask_dataset(out, MaskDatasetConfig(count=1, width=64, height=48, seed=7))
+    assert read_mask_dataset(out).count == 1
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "keep.txt").write_text("mine")
+    with pytest.raises(InputError, match="refusing"):
+        write_mask_dataset(foreign, MaskDatasetConfig(count=1, width=64, height=48))
+    assert (foreign / "keep.txt").read_text() == "mine"
+    with pytest.raises(FormatError, match=r"masks\.json"):
+        read_mask_dataset(foreign)
+
+
+def test_capsule_chain_joins_points():
+    pts = np.array([[0.0, 0, 0], [0.1, 0, 0], [0.1, 0.2, 0]])
+    centers, rotations, half = curves.capsule_chain(pts)
+    np.testing.assert_allclose(centers, [[0.05, 0, 0], [0.1, 0.1, 0]])
+    np.testing.assert_allclose(half, [0.05, 0.1])
+    np.testing.assert_allclose(rotations[0][:, 2], [1, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(rotations[1][:, 2], [0, 1, 0], atol=1e-12)
+    for R in rotations:
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+
+
+def test_crossing_cable_is_lifted_onto_the_lower_one():
+    x = np.linspace(-0.2, 0.2, 81)
+    a = np.column_stack([x, np.zeros_like(x), np.full_like(x, 0.005)])
+    b = np.column_stack([np.zeros_like(x), x, np.full_like(x, 0.003)])
+    lower, upper = curves.lift_crossings([a, b], [0.005, 0.003])
+    np.testing.assert_array_equal(lower, a)
+    middle = np.argmin(np.abs(x))
+    assert upper[middle, 2] == pytest.approx(0.005 + 0.005 + 0.003, abs=1e-9)
+    assert upper[0, 2] == pytest.approx(0.003)
+
+
+def test_photo_effects_keep_shape_and_are_seeded():
+    rgb = np.full((40, 50, 3), 128, np.uint8)
+    a = photo_effects(rgb, np.random.default_rng(1))
+    b = photo_effects(rgb, np.random.default_rng(1))
+    assert a.shape == rgb.shape and a.dtype == np.uint8
+    np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(a, photo_effects(rgb, np.random.default_rng(2)))
+
+
+def test_bad_sizes_are_refused():
+    with pytest.raises(InputError, match="--count"):
+        MaskDatasetConfig(count=0)
+    with pytest.raises(InputError, match="--size"):
+        MaskDatasetConfig(width=8)
