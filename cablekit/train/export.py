@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import hashlib
+import warnings
 from pathlib import Path
 
 from cablekit.io.images import atomic_path
@@ -40,7 +41,9 @@ def export_onnx(torch, model, out: Path, check_size: int = 96) -> None:
 
     net = copy.deepcopy(model).eval()
     x = torch.rand(1, 3, check_size, check_size + 32, generator=torch.Generator().manual_seed(0))
-    with atomic_path(Path(out)) as tmp:
+    with atomic_path(Path(out)) as tmp, warnings.catch_warnings():
+        # the TorchScript exporter (dynamo=False) is deprecated but needs no onnxscript
+        warnings.simplefilter("ignore", DeprecationWarning)
         torch.onnx.export(
             net,
             (x,),

@@ -1,0 +1,108 @@
+"""The shipped ONNX cable-mask model (onnxruntime) and the mask scores."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from cablekit.detect.learned import (
+    MODEL_FILE,
+    CableMaskModel,
+    boundary_distance,
+    cable_mask,
+    cable_probability,
+    mask_scores,
+    pooled_iou,
+)
+from cablekit.detect.learned.model import expected_sha256
+from cablekit.errors import FormatError, InputError
+from cablekit.io.jsonio import read_json
+from cablekit.sim.masks import MaskDatasetConfig, generate_chunk
+
+#: Held-out simulated images: this seed is never used in training.
+HELD_OUT_SEED = 4242
+#: Lower bound of the pooled IoU on them (the training record reports ~0.9 on its held-out part).
+IOU_BOUND = 0.70
+
+
+def test_shipped_model_files_are_consistent():
+    assert MODEL_FILE.is_file() and MODEL_FILE.stat().st_size <= 10 * 2**20
+    record = read_json(MODEL_FILE.with_suffix(".json"))
+    assert record["sha256"] == expected_sha256(MODEL_FILE)
+    assert record["steps_done"] >= 1 and 0.0 <= record["holdout"]["pooled_iou"] <= 1.0
+    assert record["data"][0]["seed"] != HELD_OUT_SEED
+
+
+@pytest.mark.parametrize("shape", [(37, 53, 3), (120, 160, 3), (33, 700, 3), (48, 64)])
+def test_probability_has_the_input_size(shape):
+    rgb = np.random.default_rng(0).integers(0, 256, shape, dtype=np.uint8)
+    prob = cable_probability(rgb)
+    assert prob.shape == shape[:2] and prob.dtype == np.float32
+    assert np.all(np.isfinite(prob)) and prob.min() >= 0.0 and prob.max() <= 1.0
+
+
+def test_float_input_matches_uint8_and_mask_thresholds():
+    rgb = np.random.default_rng(1).integers(0, 256, (64, 96, 3), dtype=np.uint8)
+    a = cable_probability(rgb)
+    b = cable_probability(rgb.astype(np.float64) / 255.0)
+    np.testing.assert_allclose(a, b, atol=1e-5)
+    np.testing.assert_array_equal(cable_mask(rgb, 0.3), a > 0.3)
+
+
+def test_large_images_are_shrunk_and_mapped_back():
+    from cablekit.detect.learned import InferenceConfig
+
+    model = CableMaskModel(config=InferenceConfig(max_side=64))
+    prob = model.probability(np.zeros((100, 150, 3), np.uint8))
+    assert prob.shape == (100, 150)
+
+
+def test_held_out_simulated_images_are_segmented():
+    config = MaskDatasetConfig(count=4, width=320, height=240, seed=HELD_OUT_SEED)
+    scores = [mask_scores(cable_mask(s.rgb), s.mask) for _, s in generate_chunk(config, 0)]
+    assert pooled_iou(scores) > IOU_BOUND
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [np.zeros((4, 4, 4), np.uint8), np.zeros((0, 5, 3), np.uint8), np.full((4, 4, 3), np.nan)],
+)
+def test_bad_images_are_refused(bad):
+    with pytest.raises(InputError, match="image"):
+        cable_probability(bad)
+
+
+def test_checksum_mismatch_is_refused(tmp_path):
+    copy = tmp_path / "m.onnx"
+    shutil.copy(MODEL_FILE, copy)
+    with pytest.raises(FormatError, match="sha256"):
+        CableMaskModel(copy)
+    (tmp_path / "m.onnx.sha256").write_text("0" * 64 + "  m.onnx\n")
+    with pytest.raises(FormatError, match="does not match"):
+        CableMaskModel(copy)
+
+
+def test_mask_scores_on_known_masks():
+    truth = np.zeros((30, 30), bool)
+    truth[10:20, 10:20] = True
+    pred = np.roll(truth, 2, axis=1)
+    s = mask_scores(pred, truth)
+    assert s.iou == pytest.approx(80 / 120)
+    assert s.precision == pytest.approx(0.8) and s.recall == pytest.approx(0.8)
+    same = mask_scores(truth, truth)
+    assert same.iou == 1.0 and same.boundary_distance_px == 0.0
+    empty = mask_scores(np.zeros_like(truth), truth)
+    assert empty.iou == 0.0 and np.isnan(empty.boundary_distance_px)
+    assert mask_scores(np.zeros_like(truth), np.zeros_like(truth)).iou == 1.0
+    with pytest.raises(InputError):
+        mask_scores(truth, truth[:5])
+
+
+def test_boundary_distance_of_a_shifted_line():
+    truth = np.zeros((20, 40), bool)
+    truth[5:8, 5:35] = True
+    pred = np.roll(truth, 3, axis=0)
+    # the two 3-px thick lines' boundaries are 3 px apart along the long sides
+    assert 2.0 < boundary_distance(pred, truth) <= 3.0

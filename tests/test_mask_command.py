@@ -1,0 +1,91 @@
+"""``cablekit mask``: outputs at the input's size, folders, bad input, foreign files."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+
+from cablekit.cli import main
+from cablekit.io.mask_outputs import RECORD_FILE
+
+
+def _image(path, h=48, w=64, seed=0):
+    rgb = np.random.default_rng(seed).integers(0, 256, (h, w, 3), dtype=np.uint8)
+    cv2.imwrite(str(path), rgb)
+    return path
+
+
+def test_single_image_with_probability_and_overlay(tmp_path, capsys):
+    src = _image(tmp_path / "photo.jpg", 50, 70)
+    out = tmp_path / "out"
+    assert main(["mask", str(src), "--out", str(out), "--probability", "--overlay"]) == 0
+    mask = cv2.imread(str(out / "photo.png"), cv2.IMREAD_UNCHANGED)
+    assert mask.shape == (50, 70) and mask.dtype == np.uint8
+    assert set(np.unique(mask)) <= {0, 255}
+    prob = cv2.imread(str(out / "photo_probability.png"), cv2.IMREAD_UNCHANGED)
+    assert prob.shape == (50, 70)
+    assert np.array_equal(mask == 255, prob > 127) or np.mean((mask == 255) != (prob > 127)) < 0.01
+    assert cv2.imread(str(out / "photo_overlay.png")).shape == (50, 70, 3)
+    assert (out / RECORD_FILE).is_file()
+    assert "wrote 1 mask" in capsys.readouterr().out
+
+
+def test_folder_keeps_foreign_files_and_reruns(tmp_path):
+    src = tmp_path / "in"
+    src.mkdir()
+    _image(src / "a.png", seed=1)
+    _image(src / "b.JPG", seed=2)
+    (src / "notes.txt").write_text("not an image")
+    grey = np.full((30, 40), 90, np.uint8)
+    cv2.imwrite(str(src / "grey.png"), grey)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine")
+    assert main(["mask", str(src), "--out", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["a.png", "b.png", "grey.png", "keep.txt", RECORD_FILE]
+    )
+    assert cv2.imread(str(out / "grey.png"), cv2.IMREAD_UNCHANGED).shape == (30, 40)
+    # a second run replaces only its own outputs
+    assert main(["mask", str(src), "--out", str(out)]) == 0
+    assert (out / "keep.txt").read_text() == "mine"
+
+
+def test_foreign_file_of_the_same_name_is_not_overwritten(tmp_path, capsys):
+    src = _image(tmp_path / "a.png")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "a.png").write_bytes(b"someone else's")
+    assert main(["mask", str(src), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "refusing to overwrite" in err[0]
+    assert (out / "a.png").read_bytes() == b"someone else's"
+    # writing into the input folder never overwrites the input
+    assert main(["mask", str(src), "--out", str(tmp_path)]) == 2
+
+
+@pytest.mark.parametrize(
+    ("name", "content", "message"),
+    [
+        ("broken.png", b"\x89PNG\r\n\x1a\n garbage", "broken.png: unreadable or corrupt"),
+        ("photo.bmp", b"BM", "unsupported image type"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(tmp_path, capsys, name, content, message):
+    bad = tmp_path / name
+    bad.write_bytes(content)
+    assert main(["mask", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_missing_input_and_bad_threshold(tmp_path, capsys):
+    assert main(["mask", str(tmp_path / "nope"), "--out", str(tmp_path / "o")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    _image(tmp_path / "a.png")
+    assert (
+        main(["mask", str(tmp_path / "a.png"), "--out", str(tmp_path / "o"), "--threshold", "1.5"])
+        == 2
+    )
+    assert "--threshold" in capsys.readouterr().err
