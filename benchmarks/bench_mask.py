@@ -9,6 +9,9 @@ chosen on a separate validation set (seed 999), then applied to the test sets.
 Missing sets are generated into ``--out`` first.
 
     MUJOCO_GL=egl .venv/bin/python benchmarks/bench_mask.py --out bench_mask [--repeats 20]
+
+It also prints the rendering rate of ``cablekit simulate masks`` at 512 x 512
+with one and two processes (target >= 10 images/s on two cores).
 """
 
 from __future__ import annotations
@@ -69,12 +72,27 @@ def best_threshold(responses, truths) -> float:
     return best
 
 
+def render_rate(out: Path, count: int, jobs: int) -> float:
+    """Images per second of ``simulate masks`` at 512x512 with ``jobs`` processes (files included)."""
+    config = MaskDatasetConfig(count=count, width=512, height=512, seed=12345)
+    start = time.perf_counter()
+    write_mask_dataset(out / "render_rate", config, jobs=jobs)
+    return count / (time.perf_counter() - start)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=Path("bench_mask"), help="folder of the sets")
     parser.add_argument("--repeats", type=int, default=20, help="timed runs per method")
     parser.add_argument("--model", type=Path, default=None, help="ONNX model (default: shipped)")
+    parser.add_argument(
+        "--render-count", type=int, default=32, help="images for the rendering rate (0 = skip)"
+    )
     args = parser.parse_args()
+    if args.render_count > 0:
+        for jobs in (1, 2):
+            rate = render_rate(args.out, args.render_count, jobs)
+            print(f"simulate masks, 512x512: {rate:.2f} images/s with {jobs} process(es)")
     sets = {name: dataset(args.out, name, *rest) for name, *rest in SETS}
     model = CableMaskModel(args.model, InferenceConfig(threads=1))
     ridges = {m: RidgeConfig(method=m) for m in ("sato", "frangi")}

@@ -104,5 +104,5 @@ def test_boundary_distance_of_a_shifted_line():
     truth = np.zeros((20, 40), bool)
     truth[5:8, 5:35] = True
     pred = np.roll(truth, 3, axis=0)
-    # the two 3-px thick lines' boundaries are 3 px apart along the long sides
-    assert 2.0 < boundary_distance(pred, truth) <= 3.0
+    # boundary rows 5, 7 (truth) and 8, 10 (prediction): nearest distances 3, 1, 1, 3 px
+    assert boundary_distance(pred, truth) == pytest.approx(2.0, abs=0.05)

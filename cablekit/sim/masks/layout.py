@@ -155,30 +155,37 @@ def random_camera(
     return camera.with_pose(look_at(eye, target, roll)), target, float(extent)
 
 
-def random_lights(rng: np.random.Generator, target: np.ndarray, shadows: bool) -> list[Light]:
-    """1-4 lights: a key light (hard or soft, shadows), fill lights and a colour cast."""
+def random_lights(
+    rng: np.random.Generator, target: np.ndarray, eye: np.ndarray, shadows: bool
+) -> list[Light]:
+    """1-4 lights on the camera's side of any wall: a key light casting shadows, fill lights.
+
+    Hard (small bulb) or soft light, a colour cast shared by all, ambient light.
+    """
     count = int(rng.integers(1, 5))
     cast = np.clip(1.0 + rng.normal(0, 0.12, 3), 0.6, 1.3)
-    total = rng.uniform(0.7, 1.5)
-    shares = rng.dirichlet(np.ones(count) * 1.5)
-    shares = np.sort(shares)[::-1]
-    ambient = rng.uniform(0.1, 0.5)
+    total = rng.uniform(0.9, 1.8)
+    shares = np.sort(rng.dirichlet(np.ones(count) * 1.5))[::-1]
+    ambient = rng.uniform(0.2, 0.55)
+    span = max(float(np.linalg.norm(eye - target)), 0.2)
     lights = []
     for k in range(count):
-        direction = np.r_[rng.normal(0, 0.6, 2), -1.0]
-        position = target - direction / np.linalg.norm(direction) * rng.uniform(0.8, 3.0)
+        position = target + rng.uniform(-0.3, 1.0) * (eye - target)
+        position = position + np.r_[rng.normal(0, 0.8 * span, 2), rng.uniform(0.5, 2.0) * span]
+        position[2] = max(position[2], target[2] + 0.3 * span)
+        aim = target + np.r_[rng.normal(0, 0.3 * span, 2), 0.0]
         tint = cast * np.clip(1.0 + rng.normal(0, 0.05, 3), 0.8, 1.2)
         lights.append(
             Light(
                 position=position,
-                direction=direction,
+                direction=aim - position,
                 diffuse=tint * total * shares[k],
                 ambient=tint * (ambient if k == 0 else 0.0),
                 specular=tint * rng.uniform(0.1, 0.6),
                 directional=bool(rng.random() < 0.4),
                 shadow=bool(shadows and k == 0),
-                cutoff_deg=float(rng.uniform(30, 90)),
-                exponent=float(rng.uniform(0, 10)),
+                cutoff_deg=float(rng.uniform(40, 90)),
+                exponent=float(rng.uniform(0, 6)),
                 softness=float(_log_uniform(rng, 0.005, 0.3)),
             )
         )
@@ -367,7 +374,7 @@ def random_layout(
     return MaskLayout(
         camera=camera,
         primitives=primitives,
-        lights=random_lights(rng, target, shadows),
+        lights=random_lights(rng, target, camera.world_T_camera[:3, 3], shadows),
         textures=textures.slots,
         shadows=shadows,
         cable_count=len(lines),
