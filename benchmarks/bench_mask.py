@@ -80,11 +80,16 @@ def render_rate(out: Path, count: int, jobs: int) -> float:
     return count / (time.perf_counter() - start)
 
 
+def _count(ds, limit: int) -> int:
+    return min(ds.count, limit) if limit > 0 else ds.count
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", type=Path, default=Path("bench_mask"), help="folder of the sets")
     parser.add_argument("--repeats", type=int, default=20, help="timed runs per method")
     parser.add_argument("--model", type=Path, default=None, help="ONNX model (default: shipped)")
+    parser.add_argument("--limit", type=int, default=0, help="use only the first N images per set")
     parser.add_argument(
         "--render-count", type=int, default=32, help="images for the rendering rate (0 = skip)"
     )
@@ -107,7 +112,7 @@ def main() -> None:
         )
 
     val = sets["validation_640x360"]
-    val_images = [val.load(i) for i in range(val.count)]
+    val_images = [val.load(i) for i in range(_count(val, args.limit))]
     thresholds = {
         m: best_threshold(
             [ridge_response(x, cfg) for x, _ in val_images], [t for _, t in val_images]
@@ -117,7 +122,7 @@ def main() -> None:
     learned_threshold = 0.5
     val_scores = [mask_scores(model.probability(x) > learned_threshold, t) for x, t in val_images]
     print(
-        f"validation (seed 999, {val.count} images): learned pooled IoU {pooled_iou(val_scores):.3f}; "
+        f"validation (seed 999, {len(val_images)} images): learned pooled IoU {pooled_iou(val_scores):.3f}; "
         + ", ".join(f"{m} threshold {t:.4g}" for m, t in thresholds.items())
     )
 
@@ -126,7 +131,7 @@ def main() -> None:
     print("| --- | --- | --- | --- | --- | --- |")
     for name in ("test_640x360", "test_1280x720"):
         ds = sets[name]
-        images = [ds.load(i) for i in range(ds.count)]
+        images = [ds.load(i) for i in range(_count(ds, args.limit))]
         rows = {
             "learned (ONNX)": [
                 mask_scores(model.probability(x) > learned_threshold, t) for x, t in images
@@ -139,7 +144,7 @@ def main() -> None:
         for method, scores in rows.items():
             p, mean, dist = summarise(scores)
             print(
-                f"| {method} | {speed[method]:.1f} | {name} ({ds.count}, seed {ds.seed}) | "
+                f"| {method} | {speed[method]:.1f} | {name} ({len(images)}, seed {ds.seed}) | "
                 f"{p:.3f} | {mean:.3f} | {dist:.2f} |"
             )
     ratio = speed["sato ridge"] / speed["learned (ONNX)"]

@@ -19,10 +19,11 @@ from cablekit.sim.masks import MaskDataset
 
 @dataclass(frozen=True)
 class AugmentConfig:
-    """Crop size (px), zoom range, and colour jitter probabilities and strengths."""
+    """Crop size (px), zoom range, share of crops centred on a cable pixel, colour jitter."""
 
-    crop: int = 192
+    crop: int = 160
     scale: tuple[float, float] = (0.5, 1.6)
+    cable_centred_probability: float = 0.5
     brightness: float = 0.25
     contrast: float = 0.3
     saturation: float = 0.4
@@ -78,8 +79,13 @@ def random_crop(
     c = config.crop
     scale = float(np.exp(rng.uniform(np.log(config.scale[0]), np.log(config.scale[1]))))
     side = min(round(c / scale), h, w)
-    y = int(rng.integers(0, h - side + 1))
-    x = int(rng.integers(0, w - side + 1))
+    if rng.random() < config.cable_centred_probability and mask.any():
+        cy, cx = np.unravel_index(int(rng.choice(np.flatnonzero(mask))), mask.shape)
+        y = int(np.clip(cy - side // 2 + rng.integers(-side // 4, side // 4 + 1), 0, h - side))
+        x = int(np.clip(cx - side // 2 + rng.integers(-side // 4, side // 4 + 1), 0, w - side))
+    else:
+        y = int(rng.integers(0, h - side + 1))
+        x = int(rng.integers(0, w - side + 1))
     rgb = rgb[y : y + side, x : x + side]
     mask = mask[y : y + side, x : x + side]
     if side != c:

@@ -53,7 +53,7 @@ class TrainConfig:
     augment : AugmentConfig
     """
 
-    steps: int = 1500
+    steps: int = 2400
     batch: int = 8
     learning_rate: float = 4e-3
     weight_decay: float = 1e-4
