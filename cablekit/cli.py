@@ -25,10 +25,12 @@ COMMANDS = (
     "evaluate",
     "explore",
     "reconstruct",
-    "demo",
+    "mask",
+    "train",
     "import_bag",
     "export_bag",
     "view",
+    "demo",
 )
 
 

@@ -32,7 +32,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("interactive",),
     ("grasp", "detect", "multiview"),
     ("sim", "evaluate"),
-    ("explore",),
+    ("explore", "train"),
     ("viz",),
     ("commands", "cli", "__main__"),
 )
