@@ -50,7 +50,7 @@ def test_flow_command_writes_side_by_side_pictures_and_flo_files(sequence_dir, t
     out = tmp_path / "out"
     status = main(["flow", str(sequence_dir), "--out", str(out), "--every", "2", "--save-flo"])
     assert status == 0
-    names = sorted(p.name for p in out.iterdir())
+    names = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
     assert names == [f"flow_{k:08d}.{ext}" for k in (0, 2, 4) for ext in ("flo", "png")]
     picture = read_image_rgb(out / "flow_00000000.png")
     assert picture.shape == (HEIGHT, 2 * WIDTH, 3)
@@ -69,7 +69,7 @@ def test_flow_command_frames_flow_only_and_fixed_scale(sequence_dir, tmp_path):
     out = tmp_path / "out"
     args = ["flow", str(sequence_dir), "--out", str(out), "--frames", "3,1", "--flow-only"]
     assert main([*args, "--max-magnitude", "8"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["flow_00000001.png", "flow_00000003.png"]
+    assert sorted(p.name for p in out.glob("flow_*")) == ["flow_00000001.png", "flow_00000003.png"]
     coding = read_image_rgb(out / "flow_00000003.png")
     assert coding.shape == (HEIGHT, WIDTH, 3)
     # 1 px to the right of 8 px full scale: pale red (R 255, G and B ~ 224).

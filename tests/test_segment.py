@@ -160,9 +160,14 @@ def test_output_folder_is_replaced_atomically(sequence, tmp_path, capsys):
     out = tmp_path / "res"
     args = ["segment", str(sequence.path), "--flow", "oracle", "--out", str(out)]
     assert main(args) == 0
-    (out / "stale.txt").write_text("old")
-    assert main([*args, "--method", "flowstd"]) == 0  # an older result is replaced whole
-    assert not (out / "stale.txt").exists()
+    (out / "notes.txt").write_text("mine")
+    # A file the user put into an earlier result is never deleted with it: refused.
+    assert main([*args, "--method", "flowstd"]) == 2
+    assert "notes.txt, which cablekit did not write" in capsys.readouterr().err
+    assert (out / "notes.txt").read_text() == "mine"
+    assert read_result_json(out)["method"] == "mcor"
+    (out / "notes.txt").unlink()
+    assert main([*args, "--method", "flowstd"]) == 0  # cablekit's own result is replaced
     assert read_result_json(out)["method"] == "flowstd"
     other = tmp_path / "precious"
     other.mkdir()

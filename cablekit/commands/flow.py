@@ -18,8 +18,14 @@ from tqdm import tqdm
 
 from cablekit.commands.common import add_flow_arguments, flow_estimator_from_args, parse_list
 from cablekit.errors import InputError
-from cablekit.flow import flow_to_rgb
-from cablekit.io import read_sequence, write_flo, write_image_rgb
+from cablekit.flow.visualize import flow_picture
+from cablekit.io import (
+    check_output_folder,
+    output_folder,
+    read_sequence,
+    write_flo,
+    write_image_rgb,
+)
 
 #: Default spacing of the chosen frames when neither --frames nor --every is given.
 DEFAULT_EVERY = 10
@@ -32,7 +38,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="write colour-coded optical flow images of a sequence",
         description="Compute the optical flow from the target (last) image of a sequence to "
         "chosen images, in the target frame, and write colour-coded PNGs "
-        "(flow_DDDDDDDD.png: the frame beside its flow; white = no motion, hue = direction).",
+        "(flow_DDDDDDDD.png: the frame beside its flow; white = no motion, hue = direction, "
+        "key in the bottom-right corner; grey checkers = outside the crop, not estimated). "
+        "The folder is written under a temporary name and renamed when complete.",
     )
     p.add_argument("sequence", type=Path, metavar="SEQUENCE_DIR", help="a CMCor sequence folder")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
@@ -77,33 +85,32 @@ def side_by_side(frame: np.ndarray, coding: np.ndarray) -> np.ndarray:
     return np.concatenate([frame, coding], axis=1)
 
 
-def check_output_dir(path: Path) -> None:
-    """Create the output folder, or raise :class:`InputError` when a file is in the way."""
-    if path.exists() and not path.is_dir():
-        raise InputError(f"--out: {path} exists and is not a folder")
-    path.mkdir(parents=True, exist_ok=True)
+#: The kind recorded in the ownership file of a flow output folder.
+FLOW_KIND = "flow images"
 
 
 def run(args: argparse.Namespace) -> int:
     """Compute and write the flow images; returns the exit status."""
     if args.max_magnitude is not None and not args.max_magnitude > 0:
         raise InputError(f"--max-magnitude: expected a positive number, got {args.max_magnitude}")
+    check_output_folder(args.out, "", FLOW_KIND)
     sequence = read_sequence(args.sequence)
     indices = chosen_frames(args, len(sequence))
     estimator = flow_estimator_from_args(args, sequence, args.sequence)
-    check_output_dir(args.out)
     target = sequence.target_frame().rgb
     height, width = target.shape[:2]
     largest = 0.0
-    for i in tqdm(indices, desc=f"flow {sequence.name}", unit="frame", file=sys.stderr):
-        frame = sequence[i].rgb
-        flow = estimator(target, frame, index=i)
-        largest = max(largest, float(np.linalg.norm(flow, axis=2).max()))
-        coding = flow_to_rgb(flow, args.max_magnitude)
-        picture = coding if args.flow_only else side_by_side(frame, coding)
-        write_image_rgb(args.out / f"flow_{i:08d}.png", picture)
-        if args.save_flo:
-            write_flo(args.out / f"flow_{i:08d}.flo", flow, estimator.valid_mask(height, width))
+    with output_folder(args.out, "", FLOW_KIND) as tmp:
+        for i in tqdm(indices, desc=f"flow {sequence.name}", unit="frame", file=sys.stderr):
+            frame = sequence[i].rgb
+            flow = estimator(target, frame, index=i)
+            valid = estimator.valid_mask(height, width)
+            largest = max(largest, float(np.linalg.norm(flow, axis=2).max()))
+            coding = flow_picture(flow, valid, args.max_magnitude)
+            picture = coding if args.flow_only else side_by_side(frame, coding)
+            write_image_rgb(tmp / f"flow_{i:08d}.png", picture)
+            if args.save_flo:
+                write_flo(tmp / f"flow_{i:08d}.flo", flow, valid)
     print(
         f"wrote {len(indices)} flow images of {sequence.name} to {args.out} "
         f"({args.flow}, largest flow {largest:.1f} px)"

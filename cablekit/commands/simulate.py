@@ -189,10 +189,24 @@ def _check_disk_space(out: Path, sequences: int, config) -> None:
         )
 
 
+def _sequence_config(args: argparse.Namespace, ground_truth):
+    """A one-sequence :class:`~cablekit.sim.dataset.DatasetConfig`, for the disk estimate."""
+    from cablekit.sim.dataset import DatasetConfig
+
+    return DatasetConfig(
+        validation=1,
+        test=0,
+        scene=_image_scene(args.width, args.height),
+        interaction=_interaction(args),
+        ground_truth=ground_truth,
+    )
+
+
 # --- sub-commands -------------------------------------------------------------------------
 
 
 def run_dataset(args: argparse.Namespace) -> int:
+    from cablekit.io.outputs import check_output_root
     from cablekit.sim.dataset import (
         DatasetConfig,
         dataset_jobs,
@@ -201,6 +215,7 @@ def run_dataset(args: argparse.Namespace) -> int:
         write_dataset_index,
     )
 
+    check_output_root(args.out)
     _check_positive("jobs", args.jobs)
     config = DatasetConfig(
         validation=args.validation,
@@ -234,16 +249,21 @@ def run_dataset(args: argparse.Namespace) -> int:
 
 
 def run_sequence(args: argparse.Namespace) -> int:
+    from cablekit.io.cmcor import BUFFERS_DIR, SEQUENCE_KIND
+    from cablekit.io.outputs import check_output_path, check_output_root
     from cablekit.sim.writer import write_recording
 
     ground_truth = _ground_truth(args.flow_every)
+    if args.split is None:
+        path, annotation = args.out, None
+    else:
+        check_output_root(args.out)
+        path = args.out / BUFFERS_DIR / args.name
+        annotation = (args.out, args.split)
+    check_output_path(path, SEQUENCE_KIND, "--out" if args.split is None else "")
+    _check_disk_space(path, 1, _sequence_config(args, ground_truth))
     scene, recording = _simulate_scene(args)
     try:
-        if args.split is None:
-            path, annotation = args.out, None
-        else:
-            path = args.out / "motion_correlation_buffers" / args.name
-            annotation = (args.out, args.split)
         with tqdm(total=len(recording), unit="img", desc="render") as bar:
             write_recording(
                 path,
@@ -262,9 +282,11 @@ def run_sequence(args: argparse.Namespace) -> int:
 def run_preview(args: argparse.Namespace) -> int:
     from cablekit.flow.oracle import GROUND_TRUTH_DIR
     from cablekit.io import read_json, read_sequence, write_image_rgb
+    from cablekit.io.outputs import check_output_path
     from cablekit.sim.preview import preview_image
     from cablekit.sim.writer import CABLES_FILE
 
+    check_output_path(args.out, "preview", folder=False)
     if args.sequence is not None:
         sequence = read_sequence(args.sequence)
         report = args.sequence / GROUND_TRUTH_DIR / CABLES_FILE

@@ -86,3 +86,83 @@ def flow_to_rgb(flow: np.ndarray, max_magnitude: float | None = None) -> np.ndar
     rgb = np.where(r <= 1.0, inside, outside)
     rgb[~finite] = 0.0
     return np.round(rgb * 255.0).astype(np.uint8)
+
+
+#: Grey levels of the checkerboard drawn where the flow is not estimated (outside the crop).
+UNESTIMATED_GREYS = (96, 144)
+
+
+def wheel_legend(size: int) -> np.ndarray:
+    """A ``(size, size, 3)`` uint8 RGB key of :func:`flow_to_rgb`: the full colour disc.
+
+    The centre is zero flow (white), the rim a vector of ``max_magnitude`` in each
+    direction (+u right is red, +v down); outside the disc is dark grey.
+    """
+    c = (size - 1) / 2.0
+    v, u = np.mgrid[0:size, 0:size].astype(np.float64)
+    flow = np.stack([u - c, v - c], axis=2) / max(c, 1.0)
+    rgb = flow_to_rgb(flow, 1.0)
+    rgb[np.hypot(flow[..., 0], flow[..., 1]) > 1.0] = 48
+    return rgb
+
+
+def mark_unestimated(rgb: np.ndarray, valid: np.ndarray, cell: int = 8) -> np.ndarray:
+    """``rgb`` with a grey checkerboard where ``valid`` is False (no flow estimated there).
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) uint8
+    valid : (H, W) bool
+    cell : int
+        Checker size, pixels.
+    """
+    out = np.array(rgb, copy=True)
+    h, w = out.shape[:2]
+    rows, cols = np.mgrid[0:h, 0:w]
+    checker = np.where(((rows // cell) + (cols // cell)) % 2 == 0, *UNESTIMATED_GREYS)
+    outside = ~np.asarray(valid, dtype=bool)
+    out[outside] = checker[outside, None].astype(np.uint8)
+    return out
+
+
+def add_legend(rgb: np.ndarray) -> np.ndarray:
+    """``rgb`` with :func:`wheel_legend` in its bottom-right corner (1/5 of the short side)."""
+    out = np.array(rgb, copy=True)
+    h, w = out.shape[:2]
+    size = max(min(h, w) // 5, 9)
+    if size + 2 > min(h, w):
+        return out
+    out[h - size - 2 : h, w - size - 2 : w] = 0
+    out[h - size - 1 : h - 1, w - size - 1 : w - 1] = wheel_legend(size)
+    return out
+
+
+def flow_picture(
+    flow: np.ndarray, valid: np.ndarray | None = None, max_magnitude: float | None = None
+) -> np.ndarray:
+    """The colour coding of a flow for viewing: unestimated pixels checkered, wheel legend.
+
+    Parameters
+    ----------
+    flow : (H, W, 2) float
+    valid : (H, W) bool or None
+        Where the flow was estimated (e.g. inside the crop); None = everywhere.
+    max_magnitude : float or None
+        As in :func:`flow_to_rgb`; computed over the valid pixels only.
+
+    Returns
+    -------
+    (H, W, 3) uint8 RGB.
+    """
+    flow = check_flow(flow)
+    if valid is not None and max_magnitude is None:
+        valid = np.asarray(valid, dtype=bool)
+        inside = np.where(valid[..., None], flow, 0.0)
+        magnitude = np.hypot(inside[..., 0], inside[..., 1])
+        finite = magnitude[np.isfinite(magnitude)]
+        largest = float(finite.max()) if finite.size else 0.0
+        max_magnitude = largest if largest > 0 else None
+    rgb = flow_to_rgb(flow, max_magnitude)
+    if valid is not None:
+        rgb = mark_unestimated(rgb, valid)
+    return add_legend(rgb)

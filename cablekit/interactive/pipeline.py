@@ -303,6 +303,7 @@ class SegmentationSession:
         self._flow_queue: queue.Queue = queue.Queue(self.options.queue_size)
         self._corr_queue: queue.Queue = queue.Queue(self.options.queue_size)
         self._closed = False
+        self._done_sent = False
         self._started_at: float | None = None
         if target is not None:
             self.set_target(target)
@@ -364,9 +365,7 @@ class SegmentationSession:
                 self._close_online(state)
             self._closed = True
             if self.options.threaded:
-                self._put(self._flow_queue, _DONE)
-                for t in self._threads:
-                    t.join()
+                self._stop_workers()
             else:
                 self._finish_action()
         self._raise_if_failed()
@@ -386,13 +385,18 @@ class SegmentationSession:
 
     def close(self) -> None:
         """Stop the worker threads without a result (e.g. after an error); idempotent."""
-        if not self._closed:
-            self._closed = True
-            if self._threads:
-                self._error = self._error or InputError("session closed before result()")
-                self._put(self._flow_queue, _DONE)
-                for t in self._threads:
-                    t.join()
+        self._closed = True
+        if any(t.is_alive() for t in self._threads):
+            self._error = self._error or InputError("session closed before result()")
+            self._stop_workers()
+
+    def _stop_workers(self) -> None:
+        """Send the end marker once and wait until both worker threads have returned."""
+        if not self._done_sent:
+            self._done_sent = True
+            self._put(self._flow_queue, _DONE)
+        for t in self._threads:
+            t.join()
 
     def __enter__(self) -> SegmentationSession:
         return self
@@ -619,25 +623,34 @@ def segment_sequence(
     read = time.perf_counter() - t0
     session: SegmentationSession | None = None
     done = 0
-    for samples in plan:
-        for index in samples.indices.tolist():
-            t0 = time.perf_counter()
-            frame = sequence[int(index)]
-            read += time.perf_counter() - t0
-            if session is None:
-                cfg = cfg.resolve_arm_masks(
-                    frame.arm_mask is not None, sequence.metadata.poor_arm_masks
-                )
-                session = SegmentationSession(
-                    flow, metric, cfg, target=target, plan=plan, options=options
-                )
-            session.add_frame(frame)
-            done += 1
-            if progress is not None:
-                progress(done)
-    if session is None:  # no action sample at all
-        cfg = cfg.resolve_arm_masks(cfg.use_arm_masks is True, sequence.metadata.poor_arm_masks)
-        session = SegmentationSession(flow, metric, cfg, target=target, plan=plan, options=options)
-    result = session.result(sequence.name)
+    try:
+        for samples in plan:
+            for index in samples.indices.tolist():
+                t0 = time.perf_counter()
+                frame = sequence[int(index)]
+                read += time.perf_counter() - t0
+                if session is None:
+                    cfg = cfg.resolve_arm_masks(
+                        frame.arm_mask is not None, sequence.metadata.poor_arm_masks
+                    )
+                    session = SegmentationSession(
+                        flow, metric, cfg, target=target, plan=plan, options=options
+                    )
+                session.add_frame(frame)
+                done += 1
+                if progress is not None:
+                    progress(done)
+        if session is None:  # no action sample at all
+            cfg = cfg.resolve_arm_masks(cfg.use_arm_masks is True, sequence.metadata.poor_arm_masks)
+            session = SegmentationSession(
+                flow, metric, cfg, target=target, plan=plan, options=options
+            )
+        result = session.result(sequence.name)
+    except BaseException:
+        # A frame that cannot be read, or Ctrl-C: stop the worker threads before the error
+        # leaves, so none is still inside OpenCV when the interpreter exits (abort, 134).
+        if session is not None:
+            session.close()
+        raise
     result.timings.read = read
     return result

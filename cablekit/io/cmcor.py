@@ -42,6 +42,7 @@ from cablekit.io.images import (
     write_mask,
 )
 from cablekit.io.jsonio import finite_array, read_json, write_json
+from cablekit.io.outputs import check_output_path, write_owner
 from cablekit.sequence import Frame, ImageCrop, Sequence, SequenceMetadata
 
 ACTIONS_FILE = "actions_gripper.json"
@@ -50,6 +51,8 @@ BUFFERS_DIR = "motion_correlation_buffers"
 ANNOTATIONS_DIR = "motion_correlation_annotations"
 MULTIGRASP_FILE = "multigrasp_sequences.json"
 SPLITS = ("validation", "test")
+#: The kind recorded in the ownership file of a sequence folder cablekit writes.
+SEQUENCE_KIND = "CMCor sequence"
 _IMAGE_RE = re.compile(r"^(rgb|depth|arm)_(\d{8})\.png$")
 _ANNOTATION_RE = re.compile(r"^cable_mask_(\d{8})\.png$")
 
@@ -339,11 +342,21 @@ class SequenceWriter:
         The sequence folder to create.
     metadata : SequenceMetadata
         Camera, transforms, crop and the image size every frame must have.
+    option : str
+        The command-line option that named ``path``, for the messages.
+
+    Raises
+    ------
+    InputError
+        When ``path`` exists and is not a sequence cablekit wrote (checked first, and
+        again before the rename), or cannot be written.
     """
 
-    def __init__(self, path: Path, metadata: SequenceMetadata) -> None:
+    def __init__(self, path: Path, metadata: SequenceMetadata, option: str = "") -> None:
         self.path = Path(path)
         self.metadata = metadata
+        self.option = option
+        check_output_path(self.path, SEQUENCE_KIND, option)
         self.directory = _temporary_name(self.path)
         self.directory.mkdir()
         self._actions: list[int] = []
@@ -400,8 +413,14 @@ class SequenceWriter:
             self.abort()
             raise InputError(f"{self.path}: a sequence needs at least one frame")
         data = actions_file_dict(self.metadata, np.array(self._actions), np.array(self._positions))
-        (self.directory / ACTIONS_FILE).write_text(json.dumps(data))
-        move_into_place(self.directory, self.path)
+        try:
+            (self.directory / ACTIONS_FILE).write_text(json.dumps(data))
+            write_owner(self.directory, SEQUENCE_KIND)
+            check_output_path(self.path, SEQUENCE_KIND, self.option)
+            move_into_place(self.directory, self.path)
+        except BaseException:
+            self.abort()
+            raise
 
     def abort(self) -> None:
         """Remove the temporary folder; nothing is left behind."""

@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 
 from cablekit.errors import FormatError, InputError
+from cablekit.io.outputs import check_output_path, mark_png, write_owner
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -69,7 +70,8 @@ def _imwrite(path: Path, image: np.ndarray) -> None:
         ok, buf = cv2.imencode(Path(path).suffix or ".png", image)
         if not ok:
             raise InputError(f"{path}: OpenCV could not encode an image of shape {image.shape}")
-        tmp.write_bytes(buf.tobytes())
+        data = buf.tobytes()
+        tmp.write_bytes(mark_png(data) if data[:4] == b"\x89PNG" else data)
 
 
 def read_image_rgb(path: Path) -> np.ndarray:
@@ -184,41 +186,43 @@ def atomic_directory(path: Path) -> Iterator[Path]:
         yield tmp
 
 
-def check_output_folder(directory: Path, marker: str, what: str) -> None:
-    """Raise unless ``directory`` may receive a result folder.
+def check_output_folder(directory: Path, marker: str, what: str, option: str = "--out") -> None:
+    """Raise unless ``directory`` may receive a result folder of kind ``what``.
 
-    It may be missing, empty, or an older result of the same kind (it holds
-    ``marker``; it is then replaced); a file or a folder holding anything else
-    is refused.
+    It may be missing, empty, or an earlier cablekit result of the same kind
+    holding only the files cablekit wrote (see :mod:`cablekit.io.outputs`); it
+    is then replaced. A file, or a folder holding anything else, is refused.
 
     Parameters
     ----------
     directory : Path
     marker : str
-        A file name every result of this kind holds, e.g. ``result.json``.
+        A file name every result of this kind holds, e.g. ``result.json``
+        (kept for the callers; ownership is decided by the ownership file).
     what : str
-        The kind of result, for the message (``segmentation``, ``reconstruction``).
+        The kind of result (``segmentation``, ``reconstruction``).
+    option : str
+        The option that named the folder, for the messages.
 
     Raises
     ------
     InputError
     """
-    directory = Path(directory)
-    if directory.exists() and not directory.is_dir():
-        raise InputError(f"{directory}: exists and is not a folder")
-    if directory.is_dir() and not (directory / marker).is_file() and any(directory.iterdir()):
-        raise InputError(
-            f"{directory}: exists and is not a cablekit {what} result; refusing to replace it"
-        )
+    del marker
+    check_output_path(Path(directory), what, option, folder=True)
 
 
 @contextlib.contextmanager
 def output_folder(directory: Path, marker: str, what: str) -> Iterator[Path]:
     """:func:`atomic_directory` onto ``directory`` after :func:`check_output_folder`.
 
-    Yields a new empty temporary folder, renamed onto ``directory`` when the
-    block succeeds and removed on an exception.
+    Yields a new empty temporary folder. When the block succeeds the ownership
+    file is added, the destination checked once more (a user may have put a
+    file there meanwhile) and the folder renamed onto ``directory``; on an
+    exception it is removed.
     """
     check_output_folder(directory, marker, what)
     with atomic_directory(directory) as tmp:
         yield tmp
+        write_owner(tmp, what)
+        check_output_folder(directory, marker, what)
