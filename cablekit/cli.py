@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
+from typing import NoReturn
 
 from cablekit import __version__
 from cablekit.errors import CablekitError
@@ -20,35 +22,71 @@ from cablekit.errors import CablekitError
 COMMANDS = ("info", "flow", "segment", "simulate", "evaluate", "explore", "reconstruct", "demo")
 
 
+class CablekitParser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr (``--help`` stays full)."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``PROG: error: MESSAGE (see PROG --help)`` on one line and exit with 2."""
+        text = " ".join(message.split())
+        self.exit(2, f"{self.prog}: error: {text} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every sub-command."""
-    parser = argparse.ArgumentParser(
+    parser = CablekitParser(
         prog="cablekit",
         description="Perceive cables for robot manipulation: interactive segmentation, "
         "grasp sampling, multi-view 3D shape, simulation.",
     )
     parser.add_argument("--version", action="version", version=f"cablekit {__version__}")
-    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    subparsers = parser.add_subparsers(
+        dest="command", metavar="COMMAND", parser_class=CablekitParser
+    )
     for name in COMMANDS:
         importlib.import_module(f"cablekit.commands.{name}").register(subparsers)
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``cablekit`` command; returns the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "func", None):
-        parser.print_help()
-        return 2
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null after a broken pipe, so the exit flush cannot fail again."""
     try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):  # stdout is not a real file (tests capture it)
+        pass
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``cablekit`` command; returns the exit status.
+
+    A :class:`CablekitError` is one line on stderr and status 2; Ctrl-C is one
+    line and status 130; a reader that goes away (``cablekit info SEQ | head``)
+    ends the command quietly with status 141, as SIGPIPE would; running out of
+    memory is one line and status 2.
+    """
+    command = "cablekit"
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not getattr(args, "func", None):
+            parser.print_help()
+            return 2
+        command = f"cablekit {args.command}"
         return int(args.func(args) or 0)
     except CablekitError as exc:
-        print(f"cablekit {args.command}: error: {exc}", file=sys.stderr)
+        message = " ".join(str(exc).split())
+        print(f"{command}: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"cablekit {args.command}: interrupted", file=sys.stderr)
+        print(f"{command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        _silence_stdout()
+        return 141
+    except MemoryError:
+        print(f"{command}: error: out of memory (are the input sizes plausible?)", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

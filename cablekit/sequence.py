@@ -215,6 +215,10 @@ class Sequence:
         return gripper_depth_in_camera(self.metadata, self.actions, self.gripper_positions)
 
 
+#: Largest plausible gripper depth in the camera frame, metres.
+MAX_GRIPPER_DEPTH_M = 100.0
+
+
 def gripper_depth_in_camera(
     metadata: SequenceMetadata, actions: np.ndarray, gripper_positions: np.ndarray
 ) -> float | None:
@@ -231,7 +235,14 @@ def gripper_depth_in_camera(
     if active.size == 0:
         return None
     p = transform_points(metadata.robot_base_to_camera_transform, gripper_positions[active[0]])
-    return float(p[0, 2])
+    z = float(p[0, 2])
+    if not 0.0 < z <= MAX_GRIPPER_DEPTH_M:
+        raise InputError(
+            f"robot_base_to_camera_transform: puts the gripper at depth {z:.3f} m in the camera "
+            f"frame (expected 0..{MAX_GRIPPER_DEPTH_M:g} m in front of it); check the transform "
+            "or give the gripper depth explicitly"
+        )
+    return z
 
 
 # --- actions --------------------------------------------------------------------------------
@@ -311,6 +322,8 @@ def subsample_by_displacement(displacement: np.ndarray, min_step: float = 0.001)
     -------
     (M,) int array of kept positions into ``displacement``.
     """
+    if not (np.isfinite(min_step) and min_step > 0):
+        raise InputError(f"delta_g: expected a positive number of metres, got {min_step}")
     d = np.asarray(displacement, dtype=np.float64).reshape(-1)
     if d.size == 0:
         return np.zeros(0, dtype=np.int64)
@@ -357,6 +370,48 @@ def split_actions(
         keep = subsample_by_displacement(d, min_step)
         out.append(ActionSamples(a, idx[keep], direction, d[keep]))
     return out
+
+
+#: Fewest kept samples an action needs for a correlation (a line fit through 2 points is exact).
+MIN_ACTION_SAMPLES = 3
+
+
+def unusable_actions(sequence: Sequence, plan: list[ActionSamples]) -> list[str]:
+    """One line per problem that makes an action's mask empty or meaningless.
+
+    The target (last) image inside an action (it is then compared with itself),
+    an action with fewer than :data:`MIN_ACTION_SAMPLES` kept samples, and an
+    action whose gripper did not move; an empty list when every action is usable.
+
+    Parameters
+    ----------
+    sequence : Sequence
+    plan : list of ActionSamples
+        :func:`split_actions` of the sequence.
+    """
+    problems = []
+    target_action = int(sequence.actions[sequence.target_index])
+    if target_action >= 0:
+        problems.append(
+            f"the target image {sequence.target_index} belongs to action {target_action} "
+            "(expected action -1: the target is compared with every action image)"
+        )
+    for samples in plan:
+        moved = (
+            float(np.ptp(samples.gripper_displacement))
+            if len(samples.gripper_displacement)
+            else 0.0
+        )
+        if moved == 0.0:
+            problems.append(
+                f"action {samples.action}: the gripper does not move; its mask is empty"
+            )
+        elif len(samples) < MIN_ACTION_SAMPLES:
+            problems.append(
+                f"action {samples.action}: only {len(samples)} sample(s) kept after delta_g "
+                f"sub-sampling (at least {MIN_ACTION_SAMPLES} needed); its mask is empty"
+            )
+    return problems
 
 
 def in_memory_sequence(

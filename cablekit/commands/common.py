@@ -7,7 +7,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
-from cablekit.errors import InputError
+from cablekit.errors import CablekitError, InputError
 from cablekit.flow import DIS_PRESETS, FLOW_METHODS, FlowEstimator, sequence_flow_estimator
 from cablekit.sequence import Sequence
 
@@ -118,6 +118,22 @@ def flow_options(args: argparse.Namespace) -> dict[str, Any]:
             raise InputError(f"--{key.replace('_', '-')}: does not apply to --flow {args.flow}")
         options[key] = None if value == "preset" else value
     return options
+
+
+def with_option_names(exc: CablekitError, names: dict[str, str]) -> CablekitError:
+    """``exc`` with a leading internal field name (``tau_s: ...``) replaced by its option.
+
+    Parameters
+    ----------
+    exc : CablekitError
+    names : dict
+        Internal name -> command-line option, e.g. ``{"tau_s": "--tau-s"}``.
+    """
+    text = str(exc)
+    field, sep, rest = text.partition(":")
+    if sep and field in names:
+        return type(exc)(f"{names[field]}:{rest}")
+    return exc
 
 
 def flow_estimator_from_args(

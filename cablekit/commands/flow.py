@@ -1,4 +1,4 @@
-"""``cablekit flow SEQUENCE_DIR --out DIR``: colour-coded optical flow of chosen frames.
+"""``cablekit flow SEQUENCE --out DIR``: colour-coded optical flow of chosen frames.
 
 For each chosen image k the flow from the target (last) image to k is
 computed in the target frame and written as ``flow_DDDDDDDD.png``: the frame
@@ -42,7 +42,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "key in the bottom-right corner; grey checkers = outside the crop, not estimated). "
         "The folder is written under a temporary name and renamed when complete.",
     )
-    p.add_argument("sequence", type=Path, metavar="SEQUENCE_DIR", help="a CMCor sequence folder")
+    p.add_argument("sequence", type=Path, metavar="SEQUENCE", help="a CMCor sequence folder")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
     add_flow_arguments(p)
     which = p.add_mutually_exclusive_group()

@@ -1,13 +1,14 @@
-"""``cablekit info SEQUENCE_DIR``: what a sequence holds and what it lacks."""
+"""``cablekit info SEQUENCE``: what a sequence holds, what it lacks, what is unusable."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from cablekit.io import read_sequence
-from cablekit.sequence import Sequence, split_actions
+from cablekit.sequence import Sequence, split_actions, unusable_actions
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -18,22 +19,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "and which optional parts are missing.",
     )
     p.add_argument(
-        "sequence_dir", type=Path, help="a folder with actions_gripper.json and rgb_*.png"
+        "sequence",
+        type=Path,
+        metavar="SEQUENCE",
+        help="a CMCor sequence folder (actions_gripper.json and rgb_*.png)",
     )
     p.add_argument(
-        "--min-step", type=float, default=0.001, help="delta_g in metres (default 0.001)"
+        "--delta-g",
+        type=float,
+        default=0.001,
+        metavar="M",
+        help="gripper sample step delta_g, metres, as in segment (default: 0.001)",
     )
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.set_defaults(func=run)
 
 
-def describe(sequence: Sequence, min_step: float) -> dict:
-    """A JSON-ready summary of a sequence."""
+def describe(sequence: Sequence, delta_g: float) -> dict:
+    """A JSON-ready summary of a sequence; ``warnings`` lists the unusable actions."""
     first = sequence[0]
     camera = sequence.camera
     depth = sequence.gripper_depth()
-    actions = split_actions(sequence, min_step)
+    actions = split_actions(sequence, delta_g)
     return {
+        "warnings": unusable_actions(sequence, actions),
         "name": sequence.name,
         "frames": len(sequence),
         "image_size": list(sequence.metadata.image_size),
@@ -81,9 +90,11 @@ def _missing(info: dict) -> list[str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    sequence = read_sequence(args.sequence_dir)
-    info = describe(sequence, args.min_step)
+    sequence = read_sequence(args.sequence)
+    info = describe(sequence, args.delta_g)
     info["missing"] = _missing(info)
+    for line in info["warnings"]:
+        print(f"cablekit info: warning: {line}", file=sys.stderr)
     if args.json:
         print(json.dumps(info, indent=2))
         return 0
@@ -93,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
     for a in info["actions"]:
         print(
             f"action {a['action']:<6} {a['images']} images, {a['samples_kept']} samples kept "
-            f"(delta_g {args.min_step * 1000:g} mm), range {a['gripper_range_m'] * 1000:.1f} mm, "
+            f"(delta_g {args.delta_g * 1000:g} mm), range {a['gripper_range_m'] * 1000:.1f} mm, "
             f"direction {a['direction']}"
         )
     print(f"camera        {info['camera_matrix'] if info['camera_matrix'] else 'unknown'}")

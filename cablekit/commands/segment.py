@@ -1,4 +1,4 @@
-"""``cablekit segment SEQUENCE_DIR --out DIR``: interactive segmentation of a sequence.
+"""``cablekit segment SEQUENCE --out DIR``: interactive segmentation of a sequence.
 
 Runs MSeg, MCor and the no-gripper ablation in one pass (they share the
 accumulators) through the two-stage pipeline (flow || correlation) and writes
@@ -27,7 +27,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from cablekit.commands.common import add_flow_arguments, flow_estimator_from_args
+from cablekit.commands.common import (
+    add_flow_arguments,
+    flow_estimator_from_args,
+    with_option_names,
+)
+from cablekit.errors import CablekitError
 from cablekit.interactive import (
     DEPTH_MODES,
     METHODS,
@@ -39,8 +44,24 @@ from cablekit.interactive import (
     segment_sequence,
     union,
     vote_image,
-    vote_overlay,
 )
+from cablekit.interactive.display import contrasting_vote_overlay
+
+#: Option of each configuration field, for the messages.
+OPTION_NAMES = {
+    "c0_min": "--c0-min",
+    "r2_min": "--r2-min",
+    "tau_s": "--tau-s",
+    "std_min": "--std-min",
+    "tau_n": "--tau-n",
+    "tau_m": "--tau-m",
+    "delta_g": "--delta-g",
+    "arm_margin": "--arm-margin",
+    "beta": "--beta",
+    "photometric_max": "--photometric-max",
+    "use_arm_masks": "--arm-masks on",
+    "gripper depth": "--gripper-depth",
+}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -53,7 +74,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "frames (MSeg), or by the flow standard deviation (flowstd, the no-gripper ablation). "
         "All float images are stored, so thresholds can be changed later.",
     )
-    p.add_argument("sequence", type=Path, metavar="SEQUENCE_DIR", help="a CMCor sequence folder")
+    p.add_argument("sequence", type=Path, metavar="SEQUENCE", help="a CMCor sequence folder")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="result folder")
     p.add_argument("--method", choices=METHODS, default="mcor", help="masks to draw (mcor)")
     add_flow_arguments(p)
@@ -126,6 +147,13 @@ ARM_MASK_VALUES = {"auto": None, "on": True, "off": False}
 
 def config_from_args(args: argparse.Namespace) -> SegmentationConfig:
     """The thresholds: the ``--beta`` row of Table III, then any explicit flag."""
+    try:
+        return _config(args)
+    except CablekitError as exc:
+        raise with_option_names(exc, OPTION_NAMES) from None
+
+
+def _config(args: argparse.Namespace) -> SegmentationConfig:
     base = SegmentationConfig.from_beta(
         args.beta,
         use_arm_masks=ARM_MASK_VALUES[getattr(args, "arm_masks", "auto")],
@@ -147,14 +175,20 @@ def run(args: argparse.Namespace) -> int:
     """Segment one sequence and write its result folder; returns the exit status."""
     from cablekit.io import read_sequence
     from cablekit.io.results import check_result_directory, write_segmentation_result
-    from cablekit.sequence import split_actions
+    from cablekit.sequence import split_actions, unusable_actions
 
     check_result_directory(args.out)
     config = config_from_args(args)
     sequence = read_sequence(args.sequence)
-    metric = metric_depth_for(sequence, args.depth, gripper_depth=args.gripper_depth)
+    try:
+        metric = metric_depth_for(sequence, args.depth, gripper_depth=args.gripper_depth)
+    except CablekitError as exc:
+        raise with_option_names(exc, OPTION_NAMES) from None
     estimator = flow_estimator_from_args(args, sequence, args.sequence)
-    total = sum(len(s) for s in split_actions(sequence, config.delta_g))
+    plan = split_actions(sequence, config.delta_g)
+    for line in unusable_actions(sequence, plan):
+        print(f"cablekit segment: warning: {line}", file=sys.stderr)
+    total = sum(len(s) for s in plan)
     # The two stages hand the GIL back and forth; a short switch interval keeps the flow
     # thread from waiting up to 5 ms behind the correlation thread (process-wide, restored).
     previous = sys.getswitchinterval()
@@ -177,7 +211,9 @@ def run(args: argparse.Namespace) -> int:
     width, height = result.image_size
     votes = vote_image(masks, (height, width))
     target = sequence.target_frame()
-    overlay = vote_overlay(target.rgb, votes, sequence.grasped_segment, len(result.actions))
+    overlay, _ = contrasting_vote_overlay(
+        target.rgb, votes, sequence.grasped_segment, len(result.actions)
+    )
     write_segmentation_result(
         args.out,
         result,

@@ -118,6 +118,8 @@ class SegmentationConfig:
                 continue
             if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
                 raise InputError(f"{f.name}: expected a finite non-negative number, got {value!r}")
+        if self.delta_g <= 0:
+            raise InputError(f"delta_g: expected a positive number of metres, got {self.delta_g}")
         if self.tau_s > 1:
             raise InputError(f"tau_s: expected a value in [0, 1], got {self.tau_s}")
         if self.min_valid_fraction > 1:

@@ -73,3 +73,41 @@ def finite_array(value: object, shape: tuple[int, ...], where: str) -> np.ndarra
     if arr.shape != shape or not np.all(np.isfinite(arr)):
         raise FormatError(f"{where}: expected finite numbers of shape {shape}, got {arr.shape}")
     return arr
+
+
+def json_bool(value: object, where: str) -> bool:
+    """A JSON ``true`` / ``false``; anything else (``"false"``, 0, 1) is refused.
+
+    Raises
+    ------
+    FormatError
+        Naming ``where``.
+    """
+    if isinstance(value, bool):
+        return value
+    raise FormatError(f"{where}: expected true or false, got {value!r}")
+
+
+def json_int(
+    value: object, where: str, minimum: int | None = None, maximum: int | None = None
+) -> int:
+    """A JSON integer (an integral number such as ``2`` or ``2.0``) within the bounds.
+
+    ``true``, ``"0"``, ``0.7``, infinities and numbers outside ``minimum..maximum``
+    are refused instead of being coerced.
+
+    Raises
+    ------
+    FormatError
+        Naming ``where``.
+    """
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise FormatError(f"{where}: expected an integer, got {value!r}")
+    if isinstance(value, float) and not (math.isfinite(value) and value.is_integer()):
+        raise FormatError(f"{where}: expected an integer, got {value!r}")
+    out = int(value)
+    if (minimum is not None and out < minimum) or (maximum is not None and out > maximum):
+        low = "" if minimum is None else f"{minimum}"
+        high = "" if maximum is None else f"{maximum}"
+        raise FormatError(f"{where}: expected an integer in {low}..{high}, got {value!r}")
+    return out
