@@ -32,8 +32,7 @@ def _add_image_options(p: argparse.ArgumentParser) -> None:
 
 
 def _add_scene_options(p: argparse.ArgumentParser) -> None:
-    from cablekit.sim.scene import MOUNTS
-    from cablekit.sim.textures import BACKGROUNDS
+    from cablekit.sim.textures import BACKGROUNDS, MOUNTS
 
     p.add_argument("--seed", type=int, default=0, help="random seed of the scene (default 0)")
     p.add_argument("--background", choices=BACKGROUNDS, default="wood")

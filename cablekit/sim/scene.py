@@ -50,10 +50,13 @@ from cablekit.sim.cables import (
     vertex_body,
 )
 from cablekit.sim.render import OffscreenRenderer, RenderedImages, RenderSettings
-from cablekit.sim.textures import BACKGROUNDS, HOSE_COLORS, ROPE_COLORS, background_texture
-
-#: Mounts: hoses on connectors of a task board, ropes on an aluminium frame (Fig. 1).
-MOUNTS = ("board", "frame")
+from cablekit.sim.textures import (
+    BACKGROUNDS,
+    HOSE_COLORS,
+    MOUNTS,
+    ROPE_COLORS,
+    background_texture,
+)
 
 #: Render group of the static scene geometry (board, room, mounts), left out of segmentation.
 STATIC_GROUP = 2

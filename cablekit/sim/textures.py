@@ -16,6 +16,10 @@ from cablekit.errors import InputError
 #: Background names, in the order of Table I (MCor paper).
 BACKGROUNDS = ("wood", "bushes", "cables", "hoses")
 
+#: Mounts: hoses on connectors of a task board, ropes on an aluminium frame (Fig. 1).
+#: (Kept here, beside the backgrounds, so option lists need not load MuJoCo.)
+MOUNTS = ("board", "frame")
+
 #: Typical garden-hose and rope colours, RGB in [0, 1].
 HOSE_COLORS = (
     (0.10, 0.50, 0.15),
