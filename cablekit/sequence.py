@@ -397,12 +397,9 @@ def unusable_actions(sequence: Sequence, plan: list[ActionSamples]) -> list[str]
             "(expected action -1: the target is compared with every action image)"
         )
     for samples in plan:
-        moved = (
-            float(np.ptp(samples.gripper_displacement))
-            if len(samples.gripper_displacement)
-            else 0.0
-        )
-        if moved == 0.0:
+        positions = sequence.gripper_positions[sequence.action_indices(samples.action)]
+        moved = float(np.abs(positions - positions[0]).max()) if len(positions) else 0.0
+        if len(positions) > 1 and moved == 0.0:
             problems.append(
                 f"action {samples.action}: the gripper does not move; its mask is empty"
             )
