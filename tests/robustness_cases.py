@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import itertools
 import json
 import os
 import shutil
@@ -107,7 +108,7 @@ def _write_multiview(path: Path) -> None:
         uv, _ = c.project(truth)
         m = np.zeros((c.height, c.width), np.uint8)
         pts = np.round(uv * 16).astype(np.int32)
-        for a, b in zip(pts[:-1], pts[1:], strict=True):
+        for a, b in itertools.pairwise(pts):
             cv2.line(m, tuple(a), tuple(b), 1, thickness=3, shift=4)
         masks.append(m.astype(bool))
         images.append(np.where(m[..., None] > 0, np.uint8([190, 40, 35]), np.uint8(215)))
