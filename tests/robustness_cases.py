@@ -76,7 +76,13 @@ def make_bases(root: Path) -> Bases:
 
 def _write_dataset(sequence: Path, root: Path) -> None:
     """A CMCor dataset of two copies of ``sequence`` (validation sim_v, test sim_t)."""
-    from cablekit.io import read_json, read_mask, write_annotation, write_multigrasp
+    from cablekit.io import (
+        MULTIGRASP_FILE,
+        read_json,
+        read_mask,
+        write_annotation,
+        write_multigrasp,
+    )
 
     report = read_json(sequence / "ground_truth" / "cables.json")
     target = int(report["target_index"])  # type: ignore[index]
@@ -85,7 +91,7 @@ def _write_dataset(sequence: Path, root: Path) -> None:
     for name, split in (("sim_v", "validation"), ("sim_t", "test")):
         shutil.copytree(sequence, root / "motion_correlation_buffers" / name)
         write_annotation(root, split, name, target, mask)
-    write_multigrasp(root, [["sim_v"], ["sim_t"]])
+    write_multigrasp(root / MULTIGRASP_FILE, [["sim_v"], ["sim_t"]])
 
 
 def _write_multiview(path: Path) -> None:
@@ -482,7 +488,9 @@ def _out_case(writer: str, name: str, prepare: Callable[[Path], Path], **kw) -> 
         out = prepare(work)
         return [str(out) if a == "OUT" else a for a in WRITERS[writer](bases)]
 
-    owner = {"evaluate": I15, "reconstruct": I13}.get(writer)
+    # The output checks of evaluate and reconstruct go through io's output_folder, fixed
+    # here; only a read-only parent (root cannot test it) is left to their branches.
+    owner = {"evaluate": I15, "reconstruct": I13}.get(writer) if kw.get("nonroot") else None
     return Case(f"{writer}-out-{name}", build, owner=owner, **kw)
 
 
@@ -657,7 +665,7 @@ def _dataset_cases() -> list[Case]:
          I13),
         ("reconstruct-version-words", mv(lambda d: d.update(version="one")), I13),
         ("reconstruct-held-out-string", mv(held_out_string), I13),
-        ("reconstruct-views-not-list", mv(lambda d: d.update(views=3)), I13),
+        ("reconstruct-views-not-list", mv(lambda d: d.update(views=3)), None),
     ]  # fmt: skip
     return [Case(name, build, owner=owner) for name, build, owner in rows]
 

@@ -131,8 +131,19 @@ def write_depth(path: Path, depth_m: np.ndarray) -> None:
 
 
 def move_into_place(tmp: Path, path: Path) -> None:
-    """Rename ``tmp`` onto ``path``; an existing folder there is swapped out, then removed."""
+    """Rename ``tmp`` onto ``path``; an existing folder there is swapped out, then removed.
+
+    Only a folder replaces a folder (the callers check first that it is cablekit's
+    own, see :mod:`cablekit.io.outputs`); a file is never renamed onto a folder.
+
+    Raises
+    ------
+    InputError
+        When ``tmp`` is a file and ``path`` a folder.
+    """
     path = Path(path)
+    if path.is_dir() and not Path(tmp).is_dir():
+        raise InputError(f"{path}: is a folder, refusing to replace it with a file")
     if path.is_dir():
         old = path.with_name(f".{path.name}.old-{os.getpid()}")
         os.replace(path, old)
