@@ -1,0 +1,92 @@
+"""Run the robustness case table and print the counts of each outcome.
+
+Usage (from the repository root)::
+
+    PYTHONPATH=$PWD MUJOCO_GL=egl python tools/robustness_report.py [--jobs 2] [--verbose]
+    PYTHONPATH=/other/checkout ... python tools/robustness_report.py   # another version's code
+
+The cases are those of ``tests/test_robustness.py`` (``tests/robustness_cases.py``);
+the code under test is whichever ``cablekit`` the Python path gives. Prints
+one line per outcome (cases, clean errors, tracebacks, aborts, silent wrong
+results, lost data, other) and, with ``--verbose``, every case that is not
+clean with its reason.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import shutil
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+from robustness_cases import OUTCOMES, all_cases, execute, is_root, judge, make_bases  # noqa: E402
+
+_BASES = None
+_ROOT: Path | None = None
+
+
+def _run_one(index: int) -> tuple[str, str, str, str | None]:
+    case = all_cases()[index]
+    work = Path(tempfile.mkdtemp(prefix=f"{case.name}.", dir=_ROOT))
+    try:
+        run, kept = execute(case, _BASES, work / "work")
+        outcome, reason = judge(case, run, work / "work", kept)
+    except Exception as exc:  # the harness itself failed on this case
+        outcome, reason = "other", f"harness: {exc!r}"
+    finally:
+        for path in work.rglob("*"):  # read-only folders the case made
+            if path.is_dir():
+                path.chmod(0o755)
+        shutil.rmtree(work, ignore_errors=True)
+    return case.name, outcome, reason, case.owner
+
+
+def main(argv: list[str] | None = None) -> int:
+    global _BASES, _ROOT
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--jobs", type=int, default=2, help="parallel processes (default: 2)")
+    parser.add_argument("--verbose", action="store_true", help="list every case not clean")
+    args = parser.parse_args(argv)
+    import cablekit
+
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="cablekit-robustness.") as tmp:
+        _ROOT = Path(tmp)
+        _BASES = make_bases(_ROOT / "bases")
+        cases = all_cases()
+        indices = [i for i, c in enumerate(cases) if not (c.nonroot and is_root())]
+        context = multiprocessing.get_context("fork")
+        with context.Pool(args.jobs) as pool:
+            rows = pool.map(_run_one, indices, chunksize=1)
+    counts = Counter(outcome for _, outcome, _, _ in rows)
+    print(f"cablekit from {Path(cablekit.__file__).parent.parent}")
+    print(f"cases                   {len(rows)}")
+    labels = {
+        "clean": "clean errors",
+        "traceback": "tracebacks",
+        "abort": "aborts",
+        "silent": "silent wrong results",
+        "lost data": "lost user data",
+        "other": "other (exit status, stderr lines, temporaries)",
+    }
+    for outcome in OUTCOMES:
+        print(f"{labels[outcome]:<23} {counts.get(outcome, 0)}")
+    others = Counter(owner for _, o, _, owner in rows if o != "clean" and owner)
+    for owner, n in sorted(others.items()):
+        print(f"  of them {owner}: {n}")
+    if args.verbose:
+        for name, outcome, reason, owner in rows:
+            if outcome != "clean":
+                print(f"{outcome:<10} {name}: {reason}" + (f" [{owner}]" if owner else ""))
+    print(f"({time.perf_counter() - start:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
