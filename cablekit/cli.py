@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import re
 import sys
 from typing import NoReturn
 
@@ -44,7 +45,25 @@ def build_parser() -> argparse.ArgumentParser:
     )
     for name in COMMANDS:
         importlib.import_module(f"cablekit.commands.{name}").register(subparsers)
+    _normalise_help(parser)
     return parser
+
+
+#: ``(default X`` and ``(default=X`` in option help, written ``(default: X`` everywhere.
+_DEFAULT_RE = re.compile(r"\(default[ =](?!:)")
+
+
+def _normalise_help(parser: argparse.ArgumentParser) -> None:
+    """Write every option's default as ``(default: X)`` and ``--out`` as ``--out DIR``."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in dict.fromkeys(action.choices.values()):
+                _normalise_help(sub)
+            continue
+        if isinstance(action.help, str):
+            action.help = _DEFAULT_RE.sub("(default: ", action.help)
+        if "--out" in action.option_strings and action.metavar is None:
+            action.metavar = "DIR"  # every --out is a folder unless its command says FILE
 
 
 def _silence_stdout() -> None:

@@ -175,3 +175,27 @@ def test_cli_usage_errors_are_one_line(capsys):
     with pytest.raises(SystemExit):
         main(["segment", "--help"])
     assert capsys.readouterr().out.count("\n") > 20  # --help stays full
+
+
+def _all_parsers(parser):
+    import argparse
+
+    yield parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in dict.fromkeys(action.choices.values()):
+                yield from _all_parsers(sub)
+
+
+def test_help_writes_defaults_one_way_and_names_outputs_dir():
+    from cablekit.cli import build_parser
+
+    for parser in _all_parsers(build_parser()):
+        for action in parser._actions:
+            text = action.help if isinstance(action.help, str) else ""
+            assert "(default " not in text and "(default=" not in text, (parser.prog, text)
+            if "--out" in action.option_strings and not parser.prog.endswith("preview"):
+                assert action.metavar == "DIR", parser.prog
+    parsers = {p.prog: p for p in _all_parsers(build_parser())}
+    info = {a.dest: a for a in parsers["cablekit info"]._actions}
+    assert "delta_g" in info and info["sequence"].metavar == "SEQUENCE"

@@ -25,7 +25,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from robustness_cases import OUTCOMES, all_cases, execute, is_root, judge, make_bases  # noqa: E402
+from robustness_cases import OUTCOMES, all_cases, execute, is_root, judge, make_bases
 
 _BASES = None
 _ROOT: Path | None = None

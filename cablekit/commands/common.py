@@ -73,7 +73,7 @@ def add_flow_arguments(p: argparse.ArgumentParser) -> None:
         "--flow",
         default="dis",
         choices=FLOW_METHODS,
-        help="optical flow (default dis; oracle = the simulator's ground truth)",
+        help="optical flow; oracle = the simulator's ground truth (default: dis)",
     )
     p.add_argument(
         "--no-crop", action="store_true", help="ignore the sequence's crop and scale factor"
@@ -82,16 +82,18 @@ def add_flow_arguments(p: argparse.ArgumentParser) -> None:
         "--threads", type=int, metavar="N", help="OpenCV threads of the flow (default: OpenCV's)"
     )
     dis = p.add_argument_group("dis options")
-    dis.add_argument("--preset", choices=tuple(DIS_PRESETS), help="DIS preset (ultrafast)")
+    dis.add_argument("--preset", choices=tuple(DIS_PRESETS), help="DIS preset (default: ultrafast)")
     dis.add_argument(
         "--finest-scale",
         type=_finest_scale,
         metavar="N|preset",
-        help="DIS finest pyramid level, or 'preset' for the preset's own (default 0)",
+        help="DIS finest pyramid level, or 'preset' for the preset's own (default: 0)",
     )
-    dis.add_argument("--upscale", type=float, metavar="F", help="resize images by F first (1)")
     dis.add_argument(
-        "--patch-stride", type=int, metavar="PX", help="DIS patch stride (preset's: 4)"
+        "--upscale", type=float, metavar="F", help="resize images by F first (default: 1)"
+    )
+    dis.add_argument(
+        "--patch-stride", type=int, metavar="PX", help="DIS patch stride (default: the preset's, 4)"
     )
     raft = p.add_argument_group("raft options (offline or GPU use)")
     raft.add_argument("--weights", type=Path, metavar="PATH", help="RAFT state-dict file")

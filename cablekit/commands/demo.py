@@ -36,14 +36,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "several grasps, and reconstruct a cable in 3D from a wrist camera.",
     )
     p.add_argument(
-        "--out", type=Path, default=Path("demo_out"), help="output folder (default demo_out)"
+        "--out",
+        type=Path,
+        default=Path("demo_out"),
+        metavar="DIR",
+        help="output folder (default: demo_out)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of every simulated scene (default 0)")
-    p.add_argument("--jobs", type=int, default=2, help="parallel processes (default 2)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every simulated scene (default: 0)")
+    p.add_argument("--jobs", type=int, default=2, help="parallel processes (default: 2)")
     p.add_argument(
         "--steps",
         default="segmentation,explore,multiview",
-        help="comma-separated subset of segmentation,explore,multiview (default all)",
+        help="comma-separated subset of segmentation,explore,multiview (default: all)",
     )
     p.set_defaults(func=run)
 

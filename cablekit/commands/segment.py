@@ -76,27 +76,35 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("sequence", type=Path, metavar="SEQUENCE", help="a CMCor sequence folder")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="result folder")
-    p.add_argument("--method", choices=METHODS, default="mcor", help="masks to draw (mcor)")
+    p.add_argument(
+        "--method", choices=METHODS, default="mcor", help="masks to draw (default: mcor)"
+    )
     add_flow_arguments(p)
     p.add_argument(
         "--beta",
         type=float,
         default=0.4,
-        help=f"Table III row for tau_s, c0_min, R2_min: one of {sorted(TABLE_III)} (0.4)",
+        help=f"Table III row for tau_s, c0_min, R2_min: one of {sorted(TABLE_III)} (default: 0.4)",
     )
     t = p.add_argument_group("thresholds (override --beta's row / Table II)")
     t.add_argument("--c0-min", type=float, metavar="C", help="MCor |c0| threshold")
     t.add_argument("--r2-min", type=float, metavar="R2", help="MCor R^2 threshold")
     t.add_argument("--tau-s", type=float, metavar="S", help="MSeg relative count threshold")
     t.add_argument("--std-min", type=float, metavar="M", help="flowstd threshold, metres")
-    t.add_argument("--tau-n", type=float, metavar="PX", help="noise suppression, pixels (0.67)")
-    t.add_argument("--tau-m", type=float, metavar="PX", help="MSeg motion threshold, px (2.0)")
-    t.add_argument("--delta-g", type=float, metavar="M", help="gripper sample step, m (0.001)")
+    t.add_argument(
+        "--tau-n", type=float, metavar="PX", help="noise suppression, pixels (default: 0.67)"
+    )
+    t.add_argument(
+        "--tau-m", type=float, metavar="PX", help="MSeg motion threshold, px (default: 2.0)"
+    )
+    t.add_argument(
+        "--delta-g", type=float, metavar="M", help="gripper sample step delta_g, m (default: 0.001)"
+    )
     p.add_argument(
         "--depth",
         choices=DEPTH_MODES,
         default="gripper",
-        help="Z of Eq. 3: the gripper depth (default, as in the paper) or per-pixel depth",
+        help="Z of Eq. 3: the gripper depth (as in the paper) or per-pixel depth (default: gripper)",
     )
     p.add_argument("--gripper-depth", type=float, metavar="M", help="override the gripper depth")
     p.add_argument(
@@ -110,7 +118,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--arm-margin",
         type=float,
         metavar="PX",
-        help="dilation of the arm masks, pixels (4)",
+        help="dilation of the arm masks, pixels (default: 4)",
     )
     p.add_argument(
         "--photometric-max",

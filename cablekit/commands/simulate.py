@@ -18,30 +18,33 @@ from cablekit.errors import FormatError, InputError
 
 def _add_image_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
-        "--width", type=int, default=1280, help="image width (default 1280, the real dataset's)"
+        "--width", type=int, default=1280, help="image width (default: 1280, the real dataset's)"
     )
     p.add_argument(
-        "--height", type=int, default=720, help="image height (default 720); intrinsics rescaled"
+        "--height", type=int, default=720, help="image height; intrinsics rescaled (default: 720)"
     )
     p.add_argument(
         "--frames-per-period",
         type=int,
         default=60,
-        help="camera frames per motion period at 15 fps (default 60: ~400 images a sequence)",
+        help="camera frames per motion period at 15 fps (default: 60, ~400 images a sequence)",
     )
 
 
 def _add_scene_options(p: argparse.ArgumentParser) -> None:
     from cablekit.sim.textures import BACKGROUNDS, MOUNTS
 
-    p.add_argument("--seed", type=int, default=0, help="random seed of the scene (default 0)")
-    p.add_argument("--background", choices=BACKGROUNDS, default="wood")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the scene (default: 0)")
+    p.add_argument("--background", choices=BACKGROUNDS, default="wood", help="(default: wood)")
     p.add_argument(
-        "--mount", choices=MOUNTS, default="board", help="board (hoses) or frame (ropes)"
+        "--mount",
+        choices=MOUNTS,
+        default="board",
+        help="board (hoses) or frame (ropes) (default: board)",
     )
-    p.add_argument("--cables", type=int, default=3, help="number of cables, 1-6 (default 3)")
+    p.add_argument("--cables", type=int, default=3, help="number of cables, 1-6 (default: 3)")
     p.add_argument("--entangled", action="store_true", help="a tightly entangled hard case")
-    p.add_argument("--cable", type=int, default=0, help="the cable to grasp (default 0)")
+    p.add_argument("--cable", type=int, default=0, help="the cable to grasp (default: 0)")
     p.add_argument(
         "--vertex", type=int, default=None, help="cable vertex to grasp (default: the middle)"
     )
@@ -64,16 +67,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Writes DIR/motion_correlation_buffers/<seq>, the annotations and "
         "multigrasp_sequences.json. Resumable: finished sequences are skipped.",
     )
-    d.add_argument("--out", type=Path, required=True, help="dataset root folder")
-    d.add_argument("--validation", type=int, default=8, help="validation sequences (default 8)")
-    d.add_argument("--test", type=int, default=66, help="test sequences (default 66)")
-    d.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
-    d.add_argument("--jobs", type=int, default=1, help="parallel processes (default 1)")
+    d.add_argument("--out", type=Path, required=True, metavar="DIR", help="dataset root folder")
+    d.add_argument("--validation", type=int, default=8, help="validation sequences (default: 8)")
+    d.add_argument("--test", type=int, default=66, help="test sequences (default: 66)")
+    d.add_argument("--seed", type=int, default=0, help="dataset seed (default: 0)")
+    d.add_argument("--jobs", type=int, default=1, help="parallel processes (default: 1)")
     d.add_argument(
         "--flow-every",
         type=int,
         default=1,
-        help="write ground-truth flow for every n-th image (default 1; 0 = no flow files); "
+        help="write ground-truth flow for every n-th image; 0 = no flow files (default: 1); "
         "a 1280x720 .flo is 7.4 MB, ~3 GB per sequence",
     )
     _add_image_options(d)
@@ -85,10 +88,19 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Writes one CMCor sequence folder OUT (with OUT/ground_truth/); with "
         "--split, OUT is a dataset root and the annotation is written too.",
     )
-    s.add_argument("--out", type=Path, required=True, help="sequence folder (or dataset root)")
+    s.add_argument(
+        "--out", type=Path, required=True, metavar="DIR", help="sequence folder (or dataset root)"
+    )
     s.add_argument("--split", choices=("validation", "test"), default=None)
-    s.add_argument("--name", default="sim_0000", help="sequence name with --split")
-    s.add_argument("--flow-every", type=int, default=1, help="0 = no flow files (default 1)")
+    s.add_argument(
+        "--name", default="sim_0000", help="sequence name with --split (default: sim_0000)"
+    )
+    s.add_argument(
+        "--flow-every",
+        type=int,
+        default=1,
+        help="ground-truth flow for every n-th image; 0 = no flow files (default: 1)",
+    )
     _add_scene_options(s)
     s.set_defaults(func=run_sequence)
 
@@ -97,8 +109,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="a PNG of the first and target images with the grasp marked",
         description="From a written sequence (--sequence) or by simulating a scene.",
     )
-    v.add_argument("--out", type=Path, required=True, help="PNG file to write")
-    v.add_argument("--sequence", type=Path, default=None, help="a simulated sequence folder")
+    v.add_argument("--out", type=Path, required=True, metavar="FILE", help="PNG file to write")
+    v.add_argument(
+        "--sequence",
+        type=Path,
+        default=None,
+        metavar="SEQUENCE",
+        help="a simulated sequence folder",
+    )
     _add_scene_options(v)
     v.set_defaults(func=run_preview)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
@@ -127,15 +145,25 @@ def _image_scene(width: int, height: int):
     return SceneConfig(width=width, height=height, texture_size=_texture_size(width))
 
 
+#: Option of each scene-configuration field, for the messages.
+SCENE_OPTIONS = {"cable_count": "--cables", "mount": "--mount", "background": "--background"}
+
+
 def _scene_config(args: argparse.Namespace):
     """The :class:`~cablekit.sim.scene.SceneConfig` the image and scene options describe."""
-    return dataclasses.replace(
-        _image_scene(args.width, args.height),
-        background=args.background,
-        mount=args.mount,
-        cable_count=args.cables,
-        entangled=args.entangled,
-    )
+    from cablekit.commands.common import with_option_names
+    from cablekit.errors import CablekitError
+
+    try:
+        return dataclasses.replace(
+            _image_scene(args.width, args.height),
+            background=args.background,
+            mount=args.mount,
+            cable_count=args.cables,
+            entangled=args.entangled,
+        )
+    except CablekitError as exc:
+        raise with_option_names(exc, SCENE_OPTIONS) from None
 
 
 def _interaction(args: argparse.Namespace):

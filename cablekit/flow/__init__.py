@@ -112,7 +112,10 @@ def make_flow_estimator(name: str = "dis", **options: Any) -> FlowEstimator:
         return ContribFlow(name, options.get("threads"))
     if name == "raft":
         if options.get("weights") is None:
-            raise InputError("flow raft: needs weights=PATH, a torchvision RAFT state-dict file")
+            raise InputError(
+                "--flow raft: needs --weights PATH (weights= in Python), a torchvision RAFT "
+                "state-dict file"
+            )
         return RAFTFlow(_config(RAFTConfig, name, options))
     if name == "oracle":
         _only(name, options, ("sequence_dir",))
