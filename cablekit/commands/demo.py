@@ -81,7 +81,9 @@ def demo_commands(out: Path, seed: int, jobs: int) -> dict[str, list[list[str]]]
 
 def run(args: argparse.Namespace) -> int:
     from cablekit.cli import main
+    from cablekit.io.outputs import check_output_root
 
+    check_output_root(args.out)
     steps = [s.strip() for s in args.steps.split(",") if s.strip()]
     commands = demo_commands(args.out, args.seed, args.jobs)
     unknown = [s for s in steps if s not in commands]
