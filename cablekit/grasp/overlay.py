@@ -10,6 +10,11 @@ import numpy as np
 from cablekit.errors import InputError
 from cablekit.grasp.analysis import CableSpline
 from cablekit.grasp.sampler import GraspProposal
+from cablekit.interactive.display import OVERLAY_PALETTE, contrasting_colour
+
+#: Vote colours of :func:`draw_multigrasp`: the overlay palette without yellow and orange
+#: (the proposals' outlines) and red (the spline).
+VOTE_PALETTE = tuple(c for c in OVERLAY_PALETTE if c not in ((250, 230, 30), (255, 140, 20)))
 
 
 def draw_multigrasp(
@@ -21,8 +26,9 @@ def draw_multigrasp(
 ) -> np.ndarray:
     """Overlay votes, grasps, proposals and the cable spline on an image.
 
-    Votes are shades of green (darker = more votes, as in Fig. 4 and 6),
-    executed grasps white ``+`` markers, proposals yellow segment outlines
+    Votes are shades of green as in Fig. 4 and 6 (stronger = more votes), or of
+    magenta, cyan or blue when the voted pixels are themselves green-ish (see
+    :func:`~cablekit.interactive.display.contrasting_colour`), executed grasps white ``+`` markers, proposals yellow segment outlines
     with their index, the spline a red curve.
 
     Parameters
@@ -47,9 +53,9 @@ def draw_multigrasp(
     out = img.astype(np.float32)
     top = max(int(votes.max()), 1)
     alpha = (np.clip(votes, 0, top) / top * 0.75)[..., None]
+    colour = contrasting_colour(img, votes > 0, VOTE_PALETTE)
     shade = np.empty_like(out)
-    shade[...] = (0.0, 200.0, 0.0)
-    shade[..., 1] = 255.0 - 155.0 * np.clip(votes, 0, top) / top
+    shade[...] = colour
     out = np.where(votes[..., None] > 0, (1 - alpha) * out + alpha * shade, out)
     out = np.ascontiguousarray(out.clip(0, 255).astype(np.uint8))
     for i, p in enumerate(proposals):

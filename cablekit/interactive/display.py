@@ -23,7 +23,11 @@ OVERLAY_PALETTE = (
 GRASP_COLOUR = (255, 40, 40)
 
 
-def contrasting_colour(rgb: np.ndarray, region: np.ndarray | None = None) -> tuple[int, int, int]:
+def contrasting_colour(
+    rgb: np.ndarray,
+    region: np.ndarray | None = None,
+    palette: tuple[tuple[int, int, int], ...] = OVERLAY_PALETTE,
+) -> tuple[int, int, int]:
     """The palette colour farthest (RGB distance) from the typical colours under ``region``.
 
     Parameters
@@ -31,6 +35,8 @@ def contrasting_colour(rgb: np.ndarray, region: np.ndarray | None = None) -> tup
     rgb : (H, W, 3) uint8
     region : (H, W) bool or None
         The pixels the colour is drawn on (e.g. the voted pixels); None or empty = all.
+    palette : tuple of (r, g, b)
+        The candidates (default :data:`OVERLAY_PALETTE`), best first on ties.
 
     Returns
     -------
@@ -42,9 +48,9 @@ def contrasting_colour(rgb: np.ndarray, region: np.ndarray | None = None) -> tup
     if region is not None and np.any(region):
         pixels = pixels[np.asarray(region, dtype=bool).reshape(-1)]
     typical = np.percentile(pixels, [10, 50, 90], axis=0)  # (3 percentiles, 3 channels)
-    palette = np.asarray(OVERLAY_PALETTE, dtype=np.float64)
-    distance = np.linalg.norm(palette[:, None, :] - typical[None, :, :], axis=2).min(axis=1)
-    return tuple(int(c) for c in OVERLAY_PALETTE[int(np.argmax(distance))])
+    candidates = np.asarray(palette, dtype=np.float64)
+    distance = np.linalg.norm(candidates[:, None, :] - typical[None, :, :], axis=2).min(axis=1)
+    return tuple(int(c) for c in palette[int(np.argmax(distance))])
 
 
 def contrasting_vote_overlay(
