@@ -653,6 +653,25 @@ def _dataset_cases() -> list[Case]:
             if "held_out" in v:
                 v["held_out"] = "false"
 
+    def truncated_kept(root: Path) -> None:
+        seq = root / "motion_correlation_buffers" / "sim_t"
+        truncate(seq / f"rgb_{first_action_frame(seq):08d}.png")
+
+    def broken_cache(bases: Bases, work: Path) -> list[str]:
+        from cablekit.cli import main
+
+        argv = ["evaluate", str(bases.dataset), "--out", str(work / "eval"), "--jobs", "1"]
+        with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
+            main(argv)
+        for cached in (work / "eval").rglob("action_*.npz"):
+            truncate(cached, 100)
+            break
+        return argv
+
+    cases = [
+        Case("evaluate-kept-truncated", dataset(truncated_kept, "--jobs", "1"), mode="subprocess"),
+        Case("evaluate-broken-cache-entry", broken_cache, expect=0, owner=I15),
+    ]
     rows = [
         ("evaluate-missing-actions", dataset(no_actions), I15),
         ("evaluate-sequence-in-both-splits", dataset(both_splits), I15),
@@ -667,7 +686,7 @@ def _dataset_cases() -> list[Case]:
         ("reconstruct-held-out-string", mv(held_out_string), I13),
         ("reconstruct-views-not-list", mv(lambda d: d.update(views=3)), None),
     ]  # fmt: skip
-    return [Case(name, build, owner=owner) for name, build, owner in rows]
+    return cases + [Case(name, build, owner=owner) for name, build, owner in rows]
 
 
 def all_cases() -> list[Case]:
