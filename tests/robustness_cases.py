@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 #: Outcome classes, in the order the report prints them.
-OUTCOMES = ("clean", "traceback", "abort", "silent", "lost data", "other")
+OUTCOMES = ("clean", "traceback", "abort", "silent", "lost data", "hang", "other")
 
 #: Branches that fix a case listed in the harness but outside this branch's files.
 I15 = "fixed on branch i15"
@@ -743,14 +743,21 @@ def run_inprocess(argv: list[str]) -> Run:
     return Run(int(rc), err.getvalue(), out.getvalue())
 
 
+#: Exit status recorded for a command that had to be killed after its time limit.
+HUNG = -999
+
+
 def run_subprocess(argv: list[str], cwd: Path, timeout: float = 120) -> Run:
-    proc = subprocess.run(
-        [*cablekit_command(), *argv],
-        cwd=cwd,
-        capture_output=True,
-        timeout=timeout,
-        env=_environment(),
-    )  # bytes: text mode would turn the progress bar's \r into line breaks
+    try:
+        proc = subprocess.run(
+            [*cablekit_command(), *argv],
+            cwd=cwd,
+            capture_output=True,
+            timeout=timeout,
+            env=_environment(),
+        )  # bytes: text mode would turn the progress bar's \r into line breaks
+    except subprocess.TimeoutExpired as exc:
+        return Run(HUNG, _text(exc.stderr) + f"\n(killed after {timeout:.0f} s)")
     return Run(proc.returncode, _text(proc.stderr), _text(proc.stdout))
 
 
@@ -815,15 +822,21 @@ def run_pipe(argv: list[str], cwd: Path, timeout: float = 60) -> Run:
 SIGINT_STARTED = {"segment": "segment ", "flow": "flow ", "simulate": "render"}
 
 
-def execute(case: Case, bases: Bases, work: Path) -> tuple[Run, dict[str, bytes]]:
-    """Build the case under ``work``, run it; returns the run and the kept files' content."""
+def execute(
+    case: Case, bases: Bases, work: Path, always_subprocess: bool = False, timeout: float = 120
+) -> tuple[Run, dict[str, bytes]]:
+    """Build the case under ``work``, run it; returns the run and the kept files' content.
+
+    ``always_subprocess`` runs the in-process cases as subprocesses too, each with
+    ``timeout`` seconds (for versions of cablekit that may hang or exhaust memory).
+    """
     work.mkdir(parents=True, exist_ok=True)
     argv = case.build(bases, work)
     kept = {rel: (work / rel).read_bytes() for rel in case.keep if (work / rel).is_file()}
-    if case.mode == "inprocess":
+    if case.mode == "inprocess" and not always_subprocess:
         run = run_inprocess(argv)
-    elif case.mode == "subprocess":
-        run = run_subprocess(argv, work)
+    elif case.mode in ("inprocess", "subprocess"):
+        run = run_subprocess(argv, work, timeout)
     elif case.mode == "sigint":
         run = run_sigint(argv, work, SIGINT_STARTED[argv[0]])
     elif case.mode == "pipe":
@@ -844,6 +857,8 @@ def judge(case: Case, run: Run, work: Path, kept: dict[str, bytes]) -> tuple[str
     if case.expect != 0:
         for tmp in work.rglob(".*.tmp"):
             return "other", f"left a temporary {tmp.relative_to(work)}"
+    if run.returncode == HUNG:
+        return "hang", "killed after its time limit"
     if run.returncode in (134, -6) or "terminate called" in err:
         return "abort", f"exit {run.returncode}"
     if "Traceback" in err or "Exception ignored" in err:

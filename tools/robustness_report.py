@@ -15,55 +15,53 @@ clean with its reason.
 from __future__ import annotations
 
 import argparse
-import multiprocessing
 import shutil
 import sys
 import tempfile
 import time
 from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from robustness_cases import OUTCOMES, all_cases, execute, is_root, judge, make_bases
 
-_BASES = None
-_ROOT: Path | None = None
 
-
-def _run_one(index: int) -> tuple[str, str, str, str | None]:
-    case = all_cases()[index]
-    work = Path(tempfile.mkdtemp(prefix=f"{case.name}.", dir=_ROOT))
+def _run_one(case, bases, root: Path, timeout: float) -> tuple[str, str, str, str | None]:
+    work = Path(tempfile.mkdtemp(prefix=f"{case.name}.", dir=root))
     try:
-        run, kept = execute(case, _BASES, work / "work")
+        run, kept = execute(case, bases, work / "work", always_subprocess=True, timeout=timeout)
         outcome, reason = judge(case, run, work / "work", kept)
     except Exception as exc:  # the harness itself failed on this case
         outcome, reason = "other", f"harness: {exc!r}"
     finally:
         for path in work.rglob("*"):  # read-only folders the case made
-            if path.is_dir():
+            if path.is_dir() and not path.is_symlink():
                 path.chmod(0o755)
         shutil.rmtree(work, ignore_errors=True)
     return case.name, outcome, reason, case.owner
 
 
 def main(argv: list[str] | None = None) -> int:
-    global _BASES, _ROOT
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--jobs", type=int, default=2, help="parallel processes (default: 2)")
+    parser.add_argument("--jobs", type=int, default=2, help="cases run at once (default: 2)")
+    parser.add_argument(
+        "--timeout", type=float, default=120, help="seconds a case may run (default: 120)"
+    )
     parser.add_argument("--verbose", action="store_true", help="list every case not clean")
     args = parser.parse_args(argv)
     import cablekit
 
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="cablekit-robustness.") as tmp:
-        _ROOT = Path(tmp)
-        _BASES = make_bases(_ROOT / "bases")
-        cases = all_cases()
-        indices = [i for i, c in enumerate(cases) if not (c.nonroot and is_root())]
-        context = multiprocessing.get_context("fork")
-        with context.Pool(args.jobs) as pool:
-            rows = pool.map(_run_one, indices, chunksize=1)
+        root = Path(tmp)
+        bases = make_bases(root / "bases")
+        cases = [c for c in all_cases() if not (c.nonroot and is_root())]
+        # Threads, each running one case as a subprocess of the real command (a fork of
+        # this process could deadlock inside OpenCV; a subprocess can be killed on a hang).
+        with ThreadPoolExecutor(args.jobs) as pool:
+            rows = list(pool.map(lambda c: _run_one(c, bases, root, args.timeout), cases))
     counts = Counter(outcome for _, outcome, _, _ in rows)
     print(f"cablekit from {Path(cablekit.__file__).parent.parent}")
     print(f"cases                   {len(rows)}")
@@ -73,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         "abort": "aborts",
         "silent": "silent wrong results",
         "lost data": "lost user data",
+        "hang": "hangs (killed)",
         "other": "other (exit status, stderr lines, temporaries)",
     }
     for outcome in OUTCOMES:
