@@ -213,6 +213,8 @@ def run(args: argparse.Namespace) -> int:
                 progress=lambda done: bar.update(done - bar.n),
                 options=SessionOptions(threaded=not args.sequential),
             )
+    except CablekitError as exc:
+        raise with_option_names(exc, OPTION_NAMES) from None
     finally:
         sys.setswitchinterval(previous)
     masks = result.masks(args.method)
