@@ -212,7 +212,9 @@ class Case:
     gives; ``warning`` a text stderr must hold (exit-0 cases that must not be
     silent); ``keep`` files (relative to ``work``) that must survive with their
     content; ``mode`` "inprocess", "subprocess", "sigint" or "pipe"; ``owner``
-    names the branch that fixes it when it is not this one.
+    names the branch that fixes it when it is not this one; ``risky`` cases may
+    exhaust memory or hang on an unfixed cablekit, so the report runs them as
+    subprocesses with a time limit.
     """
 
     name: str
@@ -223,6 +225,7 @@ class Case:
     mode: str = "inprocess"
     owner: str | None = None
     nonroot: bool = False
+    risky: bool = False
 
 
 def _seq_case(name: str, command: str, edit: Callable[[Path], None], **kw) -> Case:
@@ -362,7 +365,8 @@ def _sequence_cases() -> list[Case]:
     cases = []
     for command in ("info", "segment", "flow"):
         for name, edit in ACTIONS_EDITS.items():
-            cases.append(_seq_case(name, command, _actions_edit(edit)))
+            risky = name == "scale-factor-1000"
+            cases.append(_seq_case(name, command, _actions_edit(edit), risky=risky))
         for name, sedit in SEQUENCE_EDITS.items():
             # info reads image 0 and the headers; segment and flow read the target, not image 0.
             if name == ("rgb-target-truncated" if command == "info" else "rgb-first-truncated"):
@@ -827,13 +831,13 @@ def execute(
 ) -> tuple[Run, dict[str, bytes]]:
     """Build the case under ``work``, run it; returns the run and the kept files' content.
 
-    ``always_subprocess`` runs the in-process cases as subprocesses too, each with
+    ``always_subprocess`` runs the risky in-process cases as subprocesses, each with
     ``timeout`` seconds (for versions of cablekit that may hang or exhaust memory).
     """
     work.mkdir(parents=True, exist_ok=True)
     argv = case.build(bases, work)
     kept = {rel: (work / rel).read_bytes() for rel in case.keep if (work / rel).is_file()}
-    if case.mode == "inprocess" and not always_subprocess:
+    if case.mode == "inprocess" and not (always_subprocess and case.risky):
         run = run_inprocess(argv)
     elif case.mode in ("inprocess", "subprocess"):
         run = run_subprocess(argv, work, timeout)

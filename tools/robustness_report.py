@@ -15,17 +15,24 @@ clean with its reason.
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import shutil
 import sys
 import tempfile
 import time
 from collections import Counter
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from robustness_cases import OUTCOMES, all_cases, execute, is_root, judge, make_bases
+
+
+def _run_named(name: str, bases, root: Path, timeout: float) -> tuple[str, str, str, str | None]:
+    """:func:`_run_one` of the case called ``name`` (cases hold functions: found by name)."""
+    case = next(c for c in all_cases() if c.name == name)
+    return _run_one(case, bases, root, timeout)
 
 
 def _run_one(case, bases, root: Path, timeout: float) -> tuple[str, str, str, str | None]:
@@ -58,10 +65,12 @@ def main(argv: list[str] | None = None) -> int:
         root = Path(tmp)
         bases = make_bases(root / "bases")
         cases = [c for c in all_cases() if not (c.nonroot and is_root())]
-        # Threads, each running one case as a subprocess of the real command (a fork of
-        # this process could deadlock inside OpenCV; a subprocess can be killed on a hang).
-        with ThreadPoolExecutor(args.jobs) as pool:
-            rows = list(pool.map(lambda c: _run_one(c, bases, root, args.timeout), cases))
+        # Worker processes are spawned, not forked (a fork of a process that used OpenCV
+        # threads can deadlock); risky cases run as subprocesses with a time limit.
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(args.jobs, mp_context=context) as pool:
+            futures = [pool.submit(_run_named, c.name, bases, root, args.timeout) for c in cases]
+            rows = [f.result() for f in futures]
     counts = Counter(outcome for _, outcome, _, _ in rows)
     print(f"cablekit from {Path(cablekit.__file__).parent.parent}")
     print(f"cases                   {len(rows)}")
