@@ -492,9 +492,9 @@ def _out_case(writer: str, name: str, prepare: Callable[[Path], Path], **kw) -> 
         out = prepare(work)
         return [str(out) if a == "OUT" else a for a in WRITERS[writer](bases)]
 
-    # The output checks of evaluate and reconstruct go through io's output_folder, fixed
-    # here; only a read-only parent (root cannot test it) is left to their branches.
-    owner = {"evaluate": I15, "reconstruct": I13}.get(writer) if kw.get("nonroot") else None
+    # reconstruct's output checks go through io's output_folder, fixed here (only a
+    # read-only parent, which root cannot test, is left to i13); evaluate's are i15's.
+    owner = {"evaluate": I15, "reconstruct": I13 if kw.get("nonroot") else None}.get(writer)
     return Case(f"{writer}-out-{name}", build, owner=owner, **kw)
 
 
