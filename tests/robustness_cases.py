@@ -471,8 +471,8 @@ def _option_cases() -> list[Case]:
 WRITERS: dict[str, Callable[[Bases], list[str]]] = {
     "segment": lambda b: ["segment", str(b.sequence), "--out", "OUT"],
     "flow": lambda b: ["flow", str(b.sequence), "--out", "OUT", "--every", "5"],
-    "simulate-sequence": lambda b: ["simulate", "sequence", "--out", "OUT", "--width", "32",
-                                    "--height", "18", "--frames-per-period", "4"],
+    "simulate-sequence": lambda b: ["simulate", "sequence", "--out", "OUT", "--width", "64",
+                                    "--height", "36", "--frames-per-period", "4"],
     "simulate-preview": lambda b: ["simulate", "preview", "--out", "OUT", "--sequence",
                                    str(b.sequence)],
     "simulate-dataset": lambda b: ["simulate", "dataset", "--out", "OUT", "--validation", "1",
@@ -545,8 +545,8 @@ def _output_cases() -> list[Case]:
     # simulate sequence pointed at a dataset root (forgetting --split) must not delete it.
     def dataset_root(bases: Bases, work: Path) -> list[str]:
         shutil.copytree(bases.dataset, work / "data")
-        return ["simulate", "sequence", "--out", str(work / "data"), "--width", "32",
-                "--height", "18", "--frames-per-period", "4"]  # fmt: skip
+        return ["simulate", "sequence", "--out", str(work / "data"), "--width", "64",
+                "--height", "36", "--frames-per-period", "4"]  # fmt: skip
 
     cases.append(
         Case("simulate-sequence-out-dataset-root", dataset_root,
