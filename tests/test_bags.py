@@ -152,7 +152,7 @@ def test_bad_inputs_name_the_topic(sim_sequence, tmp_path):
         import_bag(corrupt, tmp_path / "a", ImportConfig(ALL_TOPICS))
     (tmp_path / "mine").mkdir()
     (tmp_path / "mine" / "notes.txt").write_text("keep")
-    with pytest.raises(InputError, match="not a cablekit sequence"):
+    with pytest.raises(InputError, match="was not written by cablekit"):
         import_bag(bag, tmp_path / "mine", ImportConfig(ALL_TOPICS))
     assert (tmp_path / "mine" / "notes.txt").read_text() == "keep"
     assert not (tmp_path / "a").exists()
