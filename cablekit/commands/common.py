@@ -7,7 +7,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
-from cablekit.errors import InputError
+from cablekit.errors import CablekitError, InputError
 from cablekit.flow import DIS_PRESETS, FLOW_METHODS, FlowEstimator, sequence_flow_estimator
 from cablekit.sequence import Sequence
 
@@ -86,7 +86,7 @@ def add_flow_arguments(p: argparse.ArgumentParser) -> None:
         "--flow",
         default="dis",
         choices=FLOW_METHODS,
-        help="optical flow (default dis; oracle = the simulator's ground truth)",
+        help="optical flow; oracle = the simulator's ground truth (default: dis)",
     )
     p.add_argument(
         "--no-crop", action="store_true", help="ignore the sequence's crop and scale factor"
@@ -95,16 +95,18 @@ def add_flow_arguments(p: argparse.ArgumentParser) -> None:
         "--threads", type=int, metavar="N", help="OpenCV threads of the flow (default: OpenCV's)"
     )
     dis = p.add_argument_group("dis options")
-    dis.add_argument("--preset", choices=tuple(DIS_PRESETS), help="DIS preset (ultrafast)")
+    dis.add_argument("--preset", choices=tuple(DIS_PRESETS), help="DIS preset (default: ultrafast)")
     dis.add_argument(
         "--finest-scale",
         type=_finest_scale,
         metavar="N|preset",
-        help="DIS finest pyramid level, or 'preset' for the preset's own (default 0)",
+        help="DIS finest pyramid level, or 'preset' for the preset's own (default: 0)",
     )
-    dis.add_argument("--upscale", type=float, metavar="F", help="resize images by F first (1)")
     dis.add_argument(
-        "--patch-stride", type=int, metavar="PX", help="DIS patch stride (preset's: 4)"
+        "--upscale", type=float, metavar="F", help="resize images by F first (default: 1)"
+    )
+    dis.add_argument(
+        "--patch-stride", type=int, metavar="PX", help="DIS patch stride (default: the preset's, 4)"
     )
     raft = p.add_argument_group("raft options (offline or GPU use)")
     raft.add_argument("--weights", type=Path, metavar="PATH", help="RAFT state-dict file")
@@ -131,6 +133,22 @@ def flow_options(args: argparse.Namespace) -> dict[str, Any]:
             raise InputError(f"--{key.replace('_', '-')}: does not apply to --flow {args.flow}")
         options[key] = None if value == "preset" else value
     return options
+
+
+def with_option_names(exc: CablekitError, names: dict[str, str]) -> CablekitError:
+    """``exc`` with a leading internal field name (``tau_s: ...``) replaced by its option.
+
+    Parameters
+    ----------
+    exc : CablekitError
+    names : dict
+        Internal name -> command-line option, e.g. ``{"tau_s": "--tau-s"}``.
+    """
+    text = str(exc)
+    field, sep, rest = text.partition(":")
+    if sep and field in names:
+        return type(exc)(f"{names[field]}:{rest}")
+    return exc
 
 
 def flow_estimator_from_args(

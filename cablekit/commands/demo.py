@@ -36,14 +36,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "several grasps, and reconstruct a cable in 3D from a wrist camera.",
     )
     p.add_argument(
-        "--out", type=Path, default=Path("demo_out"), help="output folder (default demo_out)"
+        "--out",
+        type=Path,
+        default=Path("demo_out"),
+        metavar="DIR",
+        help="output folder (default: demo_out)",
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of every simulated scene (default 0)")
-    p.add_argument("--jobs", type=int, default=2, help="parallel processes (default 2)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every simulated scene (default: 0)")
+    p.add_argument("--jobs", type=int, default=2, help="parallel processes (default: 2)")
     p.add_argument(
         "--steps",
         default="segmentation,explore,multiview",
-        help="comma-separated subset of segmentation,explore,multiview (default all)",
+        help="comma-separated subset of segmentation,explore,multiview (default: all)",
     )
     p.set_defaults(func=run)
 
@@ -77,7 +81,9 @@ def demo_commands(out: Path, seed: int, jobs: int) -> dict[str, list[list[str]]]
 
 def run(args: argparse.Namespace) -> int:
     from cablekit.cli import main
+    from cablekit.io.outputs import check_output_root
 
+    check_output_root(args.out)
     steps = [s.strip() for s in args.steps.split(",") if s.strip()]
     commands = demo_commands(args.out, args.seed, args.jobs)
     unknown = [s for s in steps if s not in commands]

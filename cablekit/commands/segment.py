@@ -1,4 +1,4 @@
-"""``cablekit segment SEQUENCE_DIR --out DIR``: interactive segmentation of a sequence.
+"""``cablekit segment SEQUENCE --out DIR``: interactive segmentation of a sequence.
 
 Runs MSeg, MCor and the no-gripper ablation in one pass (they share the
 accumulators) through the two-stage pipeline (flow || correlation) and writes
@@ -27,7 +27,12 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from cablekit.commands.common import add_flow_arguments, flow_estimator_from_args
+from cablekit.commands.common import (
+    add_flow_arguments,
+    flow_estimator_from_args,
+    with_option_names,
+)
+from cablekit.errors import CablekitError
 from cablekit.interactive import (
     DEPTH_MODES,
     METHODS,
@@ -39,8 +44,24 @@ from cablekit.interactive import (
     segment_sequence,
     union,
     vote_image,
-    vote_overlay,
 )
+from cablekit.interactive.display import contrasting_vote_overlay
+
+#: Option of each configuration field, for the messages.
+OPTION_NAMES = {
+    "c0_min": "--c0-min",
+    "r2_min": "--r2-min",
+    "tau_s": "--tau-s",
+    "std_min": "--std-min",
+    "tau_n": "--tau-n",
+    "tau_m": "--tau-m",
+    "delta_g": "--delta-g",
+    "arm_margin": "--arm-margin",
+    "beta": "--beta",
+    "photometric_max": "--photometric-max",
+    "use_arm_masks": "--arm-masks on",
+    "gripper depth": "--gripper-depth",
+}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -53,29 +74,37 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "frames (MSeg), or by the flow standard deviation (flowstd, the no-gripper ablation). "
         "All float images are stored, so thresholds can be changed later.",
     )
-    p.add_argument("sequence", type=Path, metavar="SEQUENCE_DIR", help="a CMCor sequence folder")
+    p.add_argument("sequence", type=Path, metavar="SEQUENCE", help="a CMCor sequence folder")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="result folder")
-    p.add_argument("--method", choices=METHODS, default="mcor", help="masks to draw (mcor)")
+    p.add_argument(
+        "--method", choices=METHODS, default="mcor", help="masks to draw (default: mcor)"
+    )
     add_flow_arguments(p)
     p.add_argument(
         "--beta",
         type=float,
         default=0.4,
-        help=f"Table III row for tau_s, c0_min, R2_min: one of {sorted(TABLE_III)} (0.4)",
+        help=f"Table III row for tau_s, c0_min, R2_min: one of {sorted(TABLE_III)} (default: 0.4)",
     )
     t = p.add_argument_group("thresholds (override --beta's row / Table II)")
     t.add_argument("--c0-min", type=float, metavar="C", help="MCor |c0| threshold")
     t.add_argument("--r2-min", type=float, metavar="R2", help="MCor R^2 threshold")
     t.add_argument("--tau-s", type=float, metavar="S", help="MSeg relative count threshold")
     t.add_argument("--std-min", type=float, metavar="M", help="flowstd threshold, metres")
-    t.add_argument("--tau-n", type=float, metavar="PX", help="noise suppression, pixels (0.67)")
-    t.add_argument("--tau-m", type=float, metavar="PX", help="MSeg motion threshold, px (2.0)")
-    t.add_argument("--delta-g", type=float, metavar="M", help="gripper sample step, m (0.001)")
+    t.add_argument(
+        "--tau-n", type=float, metavar="PX", help="noise suppression, pixels (default: 0.67)"
+    )
+    t.add_argument(
+        "--tau-m", type=float, metavar="PX", help="MSeg motion threshold, px (default: 2.0)"
+    )
+    t.add_argument(
+        "--delta-g", type=float, metavar="M", help="gripper sample step delta_g, m (default: 0.001)"
+    )
     p.add_argument(
         "--depth",
         choices=DEPTH_MODES,
         default="gripper",
-        help="Z of Eq. 3: the gripper depth (default, as in the paper) or per-pixel depth",
+        help="Z of Eq. 3: the gripper depth (as in the paper) or per-pixel depth (default: gripper)",
     )
     p.add_argument("--gripper-depth", type=float, metavar="M", help="override the gripper depth")
     p.add_argument(
@@ -89,7 +118,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--arm-margin",
         type=float,
         metavar="PX",
-        help="dilation of the arm masks, pixels (4)",
+        help="dilation of the arm masks, pixels (default: 4)",
     )
     p.add_argument(
         "--photometric-max",
@@ -126,6 +155,13 @@ ARM_MASK_VALUES = {"auto": None, "on": True, "off": False}
 
 def config_from_args(args: argparse.Namespace) -> SegmentationConfig:
     """The thresholds: the ``--beta`` row of Table III, then any explicit flag."""
+    try:
+        return _config(args)
+    except CablekitError as exc:
+        raise with_option_names(exc, OPTION_NAMES) from None
+
+
+def _config(args: argparse.Namespace) -> SegmentationConfig:
     base = SegmentationConfig.from_beta(
         args.beta,
         use_arm_masks=ARM_MASK_VALUES[getattr(args, "arm_masks", "auto")],
@@ -147,14 +183,20 @@ def run(args: argparse.Namespace) -> int:
     """Segment one sequence and write its result folder; returns the exit status."""
     from cablekit.interactive.result_folder import check_result_directory, write_segmentation_result
     from cablekit.io import read_sequence
-    from cablekit.sequence import split_actions
+    from cablekit.sequence import split_actions, unusable_actions
 
     check_result_directory(args.out)
     config = config_from_args(args)
     sequence = read_sequence(args.sequence)
-    metric = metric_depth_for(sequence, args.depth, gripper_depth=args.gripper_depth)
+    try:
+        metric = metric_depth_for(sequence, args.depth, gripper_depth=args.gripper_depth)
+    except CablekitError as exc:
+        raise with_option_names(exc, OPTION_NAMES) from None
     estimator = flow_estimator_from_args(args, sequence, args.sequence)
-    total = sum(len(s) for s in split_actions(sequence, config.delta_g))
+    plan = split_actions(sequence, config.delta_g)
+    for line in unusable_actions(sequence, plan):
+        print(f"cablekit segment: warning: {line}", file=sys.stderr)
+    total = sum(len(s) for s in plan)
     # The two stages hand the GIL back and forth; a short switch interval keeps the flow
     # thread from waiting up to 5 ms behind the correlation thread (process-wide, restored).
     previous = sys.getswitchinterval()
@@ -171,13 +213,17 @@ def run(args: argparse.Namespace) -> int:
                 progress=lambda done: bar.update(done - bar.n),
                 options=SessionOptions(threaded=not args.sequential),
             )
+    except CablekitError as exc:
+        raise with_option_names(exc, OPTION_NAMES) from None
     finally:
         sys.setswitchinterval(previous)
     masks = result.masks(args.method)
     width, height = result.image_size
     votes = vote_image(masks, (height, width))
     target = sequence.target_frame()
-    overlay = vote_overlay(target.rgb, votes, sequence.grasped_segment, len(result.actions))
+    overlay, _ = contrasting_vote_overlay(
+        target.rgb, votes, sequence.grasped_segment, len(result.actions)
+    )
     write_segmentation_result(
         args.out,
         result,
