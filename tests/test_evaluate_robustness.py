@@ -166,7 +166,7 @@ def test_out_is_a_file_or_below_a_file(clean, tmp_path, capsys):
     status, err = _evaluate(clean, f, capsys)
     assert status == 2 and len(err) == 1 and "exists and is not a folder" in err[0]
     status, err = _evaluate(clean, f / "sub", capsys)
-    assert status == 2 and len(err) == 1 and "--out: cannot write to" in err[0]
+    assert status == 2 and len(err) == 1 and f"--out {f / 'sub'}: lies below a file" in err[0]
     assert f.read_text() == "keep"
 
 
@@ -176,7 +176,7 @@ def test_out_is_a_foreign_folder(clean, tmp_path, capsys):
     (out / "report.md").write_text("my notes")
     status, err = _evaluate(clean, out, capsys)
     assert status == 2 and len(err) == 1
-    assert "is not empty and is not a cablekit evaluation output" in err[0]
+    assert "holds files cablekit did not write, not a cablekit evaluation output" in err[0]
     assert (out / "report.md").read_text() == "my notes" and sorted(os.listdir(out)) == ["report.md"]
 
 
@@ -189,7 +189,7 @@ def test_out_in_a_read_only_folder(clean, tmp_path, capsys):
         status, err = _evaluate(clean, parent / "out", capsys)
     finally:
         parent.chmod(0o700)
-    assert status == 2 and len(err) == 1 and "cannot write to" in err[0]
+    assert status == 2 and len(err) == 1 and "is not writable" in err[0]
 
 
 def test_figure_legends_use_method_names():
@@ -206,22 +206,33 @@ def test_figure_legends_use_method_names():
 
 
 def test_claim_output_folder_maps_os_errors(tmp_path, monkeypatch):
-    """A read-only parent (simulated: root may write anywhere) gives a one-line InputError."""
+    """A folder that cannot be made (simulated: root may write anywhere) or a loop: one-line InputError."""
+    import json
     from pathlib import Path
 
     from cablekit.errors import InputError
-    from cablekit.io.output_dir import claim_output_folder
+    from cablekit.io.outputs import OWNER_FILE, claim_output_folder
 
     def refuse(self, *args, **kwargs):
         raise PermissionError(13, "Permission denied", str(self))
 
     monkeypatch.setattr(Path, "mkdir", refuse)
-    with pytest.raises(InputError, match=r"^--out: cannot write to .*/new \(Permission denied\)$"):
-        claim_output_folder(tmp_path / "new", "--out", "evaluation")
+    with pytest.raises(InputError, match=r"^--out .*/new: cannot write there \(Permission denied\)$"):
+        claim_output_folder(tmp_path / "new", "evaluation")
     monkeypatch.undo()
     loop = tmp_path / "loop"
     loop.symlink_to(loop)
-    with pytest.raises(InputError, match=r"^--out: cannot write to"):
-        claim_output_folder(loop / "out", "--out", "evaluation")
-    assert claim_output_folder(tmp_path / "ok", "--out", "evaluation").is_dir()
-    assert (tmp_path / "ok" / ".cablekit-evaluation").read_text() == "evaluation\n"
+    with pytest.raises(InputError, match=r"^--out .*loop/out: goes through a symbolic-link loop$"):
+        claim_output_folder(loop / "out", "evaluation")
+    assert claim_output_folder(tmp_path / "ok", "evaluation").is_dir()
+    owner = json.loads((tmp_path / "ok" / OWNER_FILE).read_text())
+    assert (owner["kind"], owner["files"]) == ("evaluation", [])
+    (tmp_path / "ok" / "cache.npz").write_bytes(b"x")
+    assert claim_output_folder(tmp_path / "ok", "evaluation") == tmp_path / "ok"
+    with pytest.raises(InputError, match=r"holds a cablekit evaluation, not a cablekit exploration"):
+        claim_output_folder(tmp_path / "ok", "exploration")
+    (tmp_path / "user").mkdir()
+    (tmp_path / "user" / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match=r"holds files cablekit did not write"):
+        claim_output_folder(tmp_path / "user", "evaluation")
+    assert (tmp_path / "user" / "notes.txt").read_text() == "mine"

@@ -24,7 +24,7 @@ def test_foreign_folder_is_refused_and_kept(tmp_path, capsys):
     (out / "motion_correlation_buffers" / "cable000_g0" / "mine.txt").write_text("keep")
     status, err = _run(["--out", str(out), *TINY], capsys)
     assert status == 2 and len(err) == 1
-    assert "is not empty and is not a cablekit exploration output" in err[0]
+    assert "holds files cablekit did not write, not a cablekit exploration output" in err[0]
     assert (out / "motion_correlation_buffers" / "cable000_g0" / "mine.txt").read_text() == "keep"
     assert sorted(os.listdir(out)) == ["motion_correlation_buffers"]
 
@@ -35,7 +35,7 @@ def test_out_is_a_file_or_below_one(tmp_path, capsys):
     status, err = _run(["--out", str(f), *TINY], capsys)
     assert status == 2 and len(err) == 1 and "exists and is not a folder" in err[0]
     status, err = _run(["--out", str(f / "x"), *TINY], capsys)
-    assert status == 2 and len(err) == 1 and "--out: cannot write to" in err[0]
+    assert status == 2 and len(err) == 1 and f"--out {f / 'x'}: lies below a file" in err[0]
     assert f.read_text() == "keep"
 
 

@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 from cablekit.errors import InputError
 from cablekit.explore.loop import is_exploration_output
-from cablekit.io.output_dir import claim_output_folder
+from cablekit.io.outputs import claim_output_folder
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -135,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--out: {args.out} exists and is not a folder")
     if not args.report_only:
         config = _config(args)
-        claim_output_folder(args.out, "--out", "exploration", is_exploration_output)
+        claim_output_folder(args.out, "exploration", "--out", is_exploration_output)
         with tqdm(total=config.cables, desc="explore", unit="cable", file=sys.stderr) as bar:
 
             def progress(done: int, message: str) -> None:

@@ -6,7 +6,7 @@
    run through an executor: local processes by default);
    Before any work, the dataset is checked (:mod:`cablekit.evaluate.dataset`: every
    annotated sequence must be complete, have actions and be annotated once, on its
-   target image) and the output folder claimed (:mod:`cablekit.io.output_dir`);
+   target image) and the output folder claimed (:func:`cablekit.io.outputs.claim_output_folder`);
 2. searches the thresholds on the validation split (Table III);
 3. evaluates the test split with the thresholds of every beta, union and
    intersection (Table IV), and the runtimes per stage (Table VI);
@@ -43,7 +43,7 @@ from cablekit.evaluate.outputs import (
     summary_text,
 )
 from cablekit.io import atomic_path, write_csv, write_json
-from cablekit.io.output_dir import claim_output_folder
+from cablekit.io.outputs import claim_output_folder
 
 
 @dataclass
@@ -144,7 +144,7 @@ def run_evaluation(
         )
     if not test:
         raise FormatError(f"{dataset_dir}: no annotated test sequence to evaluate")
-    claim_output_folder(out_dir, "--out", "evaluation", is_evaluation_output)
+    claim_output_folder(out_dir, "evaluation", "--out", is_evaluation_output)
     seconds: dict[str, float] = {}
 
     t0 = time.perf_counter()

@@ -62,7 +62,7 @@ from cablekit.flow import sequence_flow_estimator
 from cablekit.grasp import GraspSampler, SegmentPose, categorize_proposal, segment_pose
 from cablekit.interactive import SessionOptions, segment_sequence
 from cablekit.io import MULTIGRASP_FILE, read_sequence, write_mask, write_multigrasp
-from cablekit.io.output_dir import claim_output_folder
+from cablekit.io.outputs import claim_output_folder
 from cablekit.sim.ground_truth import grasped_segment_mask
 from cablekit.sim.interaction import Grasp, grasp_at_point, record_interaction
 from cablekit.sim.scene import GripperPose, SceneConfig, TaskBoardScene, build_scene
@@ -367,7 +367,7 @@ def explore(
     -------
     list of CableExploration, in cable order.
     """
-    root = claim_output_folder(Path(root), "--out", "exploration", is_exploration_output)
+    root = claim_output_folder(Path(root), "exploration", "--out", is_exploration_output)
     (root / EXPLORATION_DIR).mkdir(parents=True, exist_ok=True)
     fingerprint = config.fingerprint()
     records = []

@@ -25,6 +25,7 @@ import json
 import os
 import struct
 import zlib
+from collections.abc import Callable
 from pathlib import Path
 
 from cablekit.errors import InputError
@@ -207,6 +208,67 @@ def write_owner(directory: Path, kind: str) -> None:
 
     data = {"cablekit": __version__, "kind": kind, "files": _listing(Path(directory))}
     (Path(directory) / OWNER_FILE).write_text(json.dumps(data, indent=1))
+
+
+def claim_output_folder(
+    path: Path,
+    kind: str,
+    option: str = "--out",
+    recognised: Callable[[Path], bool] | None = None,
+) -> Path:
+    """Check, create and claim a folder that a command fills and resumes from; call it first.
+
+    For dataset-scale outputs (``evaluate``, ``explore``) that gather files over
+    several runs: the folder is never replaced, only added to, so it is claimed
+    up front by :data:`OWNER_FILE` of ``kind`` (with an empty file list) and a
+    rerun recognises it.
+
+    Parameters
+    ----------
+    path : Path
+        The output folder.
+    kind : str
+        Kind of output (``"evaluation"``, ``"exploration"``).
+    option : str
+        The option that named it, for the messages.
+    recognised : callable, optional
+        ``recognised(path) -> bool`` for outputs written before the ownership file existed.
+
+    Returns
+    -------
+    Path, the folder (it exists and holds the ownership file when this returns).
+
+    Raises
+    ------
+    InputError
+        The path lies below a file, goes through a symbolic-link loop, cannot be
+        created or written, is a file, or is a non-empty folder that is not a
+        cablekit ``kind`` output.
+    """
+    path = Path(path)
+    check_output_root(path, option)
+    name = f"{option} {path}" if option else str(path)
+    owner = read_owner(path) if path.is_dir() else None
+    if owner is not None or (path.is_dir() and _listing(path)):
+        own = (owner is not None and owner["kind"] == kind) or (
+            owner is None and recognised is not None and recognised(path)
+        )
+        if not own:
+            found = f"a cablekit {owner['kind']}" if owner else "files cablekit did not write"
+            raise InputError(
+                f"{name}: holds {found}, not a cablekit {kind} output; refusing to write "
+                f"into it: {_ADVICE} {option or 'path'}"
+            )
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        if owner is None:
+            from cablekit import __version__
+
+            data = {"cablekit": __version__, "kind": kind, "files": []}
+            (path / OWNER_FILE).write_text(json.dumps(data, indent=1))
+    except OSError as exc:
+        raise InputError(f"{name}: cannot write there ({exc.strerror or type(exc).__name__})") from None
+    return path
 
 
 # --- result files (PNG) -----------------------------------------------------------------
