@@ -19,12 +19,14 @@ from cablekit.multiview.correspondence import (
     EpipolarConfig,
     View,
     epipolar_correspondences,
-    orient_curves,
     same_parameter_correspondences,
 )
 from cablekit.multiview.grasp import SplineGrasp, grasp_from_spline
+from cablekit.multiview.joint import JointConfig, joint_spline
+from cablekit.multiview.orientation import orient_curves_consistently
 from cablekit.multiview.reprojection import (
     ReprojectionSummary,
+    distance_to_polyline,
     reprojection_errors,
     summarize_errors,
 )
@@ -61,6 +63,14 @@ class ShapeConfig:
     grasp_u : float
         Spline parameter of the grasp (paper: 0.5).
     epipolar : EpipolarConfig
+    refine : bool
+        Refine the spline jointly against every view (:mod:`cablekit.multiview.joint`);
+        False = the triangulated spline alone (the paper's method).
+    joint : JointConfig
+    min_orientation_agreement : float
+        Views whose curve direction agrees less than this with their
+        neighbours' (:func:`~cablekit.multiview.orientation.tangent_agreement`)
+        cannot be oriented and are dropped.
     """
 
     correspondence: str = "epipolar"
@@ -73,6 +83,9 @@ class ShapeConfig:
     reference_view: int | None = None
     grasp_u: float = 0.5
     epipolar: EpipolarConfig = field(default_factory=EpipolarConfig)
+    refine: bool = True
+    joint: JointConfig = field(default_factory=JointConfig)
+    min_orientation_agreement: float = 0.3
 
     def __post_init__(self) -> None:
         if self.correspondence not in CORRESPONDENCES:
@@ -111,6 +124,11 @@ class ShapeEstimate:
         Statistics of ``errors`` over the used observations.
     grasp : SplineGrasp
     correspondence : str
+    views_oriented : (n_p,) bool array or None
+        Views whose 2D curve could be oriented like the others (the rest are dropped).
+    refined_from : str or None
+        The start the joint refinement kept (``"triangulation"`` or ``"sweep"``);
+        None without refinement.
     """
 
     spline: BSplineCurve
@@ -123,6 +141,8 @@ class ShapeEstimate:
     summary: ReprojectionSummary
     grasp: SplineGrasp
     correspondence: str
+    views_oriented: np.ndarray | None = None
+    refined_from: str | None = None
 
 
 def triangulate_observations(
@@ -218,8 +238,60 @@ def fit_shape_spline(
     return spline, uu
 
 
+def triangulated_shape(
+    views: list[View], reference: int, cfg: ShapeConfig
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, BSplineCurve, np.ndarray]:
+    """Correspondence, triangulation and the Eq. 6 spline of oriented views.
+
+    Returns
+    -------
+    observations, used, views_kept, points, spline, u
+        As the fields of :class:`ShapeEstimate`.
+    """
+    cameras = [v.camera for v in views]
+    if cfg.correspondence == "same_parameter":
+        obs = same_parameter_correspondences(views, cfg.n_samples)
+        origins, directions = view_rays(cameras, obs)
+        points = nearest_points(origins, directions, min_angle_deg=cfg.min_ray_angle_deg)
+        used = np.ones(obs.shape[:2], dtype=bool)
+        views_kept = np.ones(len(views), dtype=bool)
+        spline, u = fit_shape_spline(points, np.linspace(0.0, 1.0, cfg.n_samples), cfg.n_control)
+    else:
+        obs = epipolar_correspondences(views, cfg.n_samples, reference, cfg.epipolar)
+        used = np.isfinite(obs).all(axis=2)
+        points, used, views_kept = reject_outliers(views, obs, used, cfg)
+        spline, u = fit_shape_spline(points, None, cfg.n_control)
+    return obs, used, views_kept, points, spline, u
+
+
+def curve_reprojection_errors(
+    views: list[View], spline: BSplineCurve, observations: np.ndarray
+) -> np.ndarray:
+    """Distance (pixels) of every observation to the projected 3D curve, ``(n_p, n_s)``.
+
+    The refined spline's parameters no longer match the triangulated samples',
+    so each observation is compared with the nearest point of the projection.
+    """
+    dense = spline.sample(600)
+    out = np.full(observations.shape[:2], np.nan)
+    for i, v in enumerate(views):
+        ok = np.isfinite(observations[i]).all(axis=1)
+        if not ok.any():
+            continue
+        uv, _ = v.camera.project(dense)
+        uv = uv[np.isfinite(uv).all(axis=1)]
+        if len(uv) >= 2:
+            out[i, ok] = distance_to_polyline(observations[i, ok], uv)
+    return out
+
+
 def estimate_shape(views: list[View], config: ShapeConfig | None = None) -> ShapeEstimate:
     """3D spline of the cable from its 2D splines in ``n_p >= 2`` views (Sec. III).
+
+    Steps: orient every view's 2D curve the same way along the cable (dropping
+    views that cannot be), correspondence and triangulation (Eq. 2-6), then,
+    with ``config.refine``, the joint refinement of the spline against every
+    view (:func:`cablekit.multiview.joint.joint_spline`).
 
     Parameters
     ----------
@@ -237,22 +309,46 @@ def estimate_shape(views: list[View], config: ShapeConfig | None = None) -> Shap
     reference = len(views) // 2 if cfg.reference_view is None else int(cfg.reference_view)
     if not 0 <= reference < len(views):
         raise InputError(f"reference_view: expected an index in [0, {len(views)}), got {reference}")
-    views = orient_curves(views, reference)
-    cameras = [v.camera for v in views]
-    if cfg.correspondence == "same_parameter":
-        obs = same_parameter_correspondences(views, cfg.n_samples)
-        origins, directions = view_rays(cameras, obs)
-        points = nearest_points(origins, directions, min_angle_deg=cfg.min_ray_angle_deg)
-        used = np.ones(obs.shape[:2], dtype=bool)
-        views_kept = np.ones(len(views), dtype=bool)
-        spline, u = fit_shape_spline(points, np.linspace(0.0, 1.0, cfg.n_samples), cfg.n_control)
+    orientation = orient_curves_consistently(
+        [v.curve for v in views], reference, cfg.min_orientation_agreement
+    )
+    keep = np.flatnonzero(orientation.oriented)
+    if len(keep) < 2:
+        raise InputError(
+            f"views: only {len(keep)} of {len(views)} views could be oriented along the cable, "
+            "need at least 2"
+        )
+    oriented = [View(views[i].camera, orientation.curves[i]) for i in keep]
+    ref = int(np.flatnonzero(keep == reference)[0])
+    n_p = len(views)
+    try:
+        obs_k, used_k, kept_k, points, spline, u = triangulated_shape(oriented, ref, cfg)
+    except InputError:
+        if not cfg.refine:
+            raise
+        obs_k = np.full((len(keep), cfg.n_samples, 2), np.nan)
+        used_k = np.zeros(obs_k.shape[:2], dtype=bool)
+        kept_k = np.zeros(len(keep), dtype=bool)
+        points = np.full((cfg.n_samples, 3), np.nan)
+        spline, u = None, np.full(cfg.n_samples, np.nan)
+    obs = np.full((n_p,) + obs_k.shape[1:], np.nan)
+    obs[keep] = obs_k
+    used = np.zeros(obs.shape[:2], dtype=bool)
+    used[keep] = used_k
+    views_kept = np.zeros(n_p, dtype=bool)
+    views_kept[keep] = kept_k
+    refined_from = None
+    if cfg.refine:
+        joint = joint_spline(oriented, spline, ref, cfg.joint)
+        spline, refined_from = joint.spline, joint.start
+        views_kept[keep] = True
+        errors = np.full(obs.shape[:2], np.nan)
+        errors[keep] = curve_reprojection_errors(oriented, spline, obs_k)
     else:
-        obs = epipolar_correspondences(views, cfg.n_samples, reference, cfg.epipolar)
-        used = np.isfinite(obs).all(axis=2)
-        points, used, views_kept = reject_outliers(views, obs, used, cfg)
-        spline, u = fit_shape_spline(points, None, cfg.n_control)
-    errors = reprojection_errors(cameras, spline(np.nan_to_num(u)), obs)
-    errors[:, ~np.isfinite(u)] = np.nan
+        cameras = [v.camera for v in oriented]
+        errors = np.full(obs.shape[:2], np.nan)
+        errors[keep] = reprojection_errors(cameras, spline(np.nan_to_num(u)), obs_k)
+        errors[:, ~np.isfinite(u)] = np.nan
     summary = summarize_errors(np.where(used, errors, np.nan))
     return ShapeEstimate(
         spline=spline,
@@ -265,4 +361,6 @@ def estimate_shape(views: list[View], config: ShapeConfig | None = None) -> Shap
         summary=summary,
         grasp=grasp_from_spline(spline, cfg.grasp_u),
         correspondence=cfg.correspondence,
+        views_oriented=orientation.oriented,
+        refined_from=refined_from,
     )

@@ -1,0 +1,145 @@
+"""The 3D curve from all views at once: orientation, depth sweep, joint refinement.
+
+:func:`joint_spline` takes the oriented views and a triangulated starting
+spline (or none), builds each view's distance map, starts a second candidate
+from the depth sweep along the reference view's rays
+(:mod:`cablekit.multiview.sweep`), refines both against every view
+(:mod:`cablekit.multiview.refine`) and keeps the one with the lower robust cost.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cablekit.detect.spline import BSplineCurve, fit_bspline
+from cablekit.errors import InputError
+from cablekit.multiview.correspondence import View
+from cablekit.multiview.distance import centreline_distance_map
+from cablekit.multiview.projection import PinholeViews
+from cablekit.multiview.refine import RefineConfig, ViewData, curve_tips, refine_spline
+from cablekit.multiview.sweep import SweepConfig, depth_sweep
+
+
+@dataclass(frozen=True)
+class JointConfig:
+    """Settings of :func:`joint_spline`.
+
+    Attributes
+    ----------
+    refine : RefineConfig
+    sweep : SweepConfig
+    curve_points : int
+        Dense points of each view's 2D curve.
+    sweep_samples : int
+        Samples of the reference curve in the depth sweep.
+    """
+
+    refine: RefineConfig = field(default_factory=RefineConfig)
+    sweep: SweepConfig = field(default_factory=SweepConfig)
+    curve_points: int = 400
+    sweep_samples: int = 60
+
+
+@dataclass(frozen=True)
+class JointResult:
+    """Result of :func:`joint_spline`.
+
+    Attributes
+    ----------
+    spline : BSplineCurve
+        Refined 3D spline, metres.
+    start : str
+        Which start won: ``"triangulation"`` or ``"sweep"``.
+    cost : float
+        Final robust cost of the winner.
+    """
+
+    spline: BSplineCurve
+    start: str
+    cost: float
+
+
+def undistorted_curves(views: list[View], n: int) -> list[np.ndarray]:
+    """Dense 2D curve of every view in undistorted pixels, ``n`` points each."""
+    out = []
+    for v in views:
+        px = v.curve.sample(n)
+        out.append(v.camera.undistort_pixels(px) if v.camera.has_distortion else px)
+    return out
+
+
+def view_data(views: list[View], curves: list[np.ndarray], config: JointConfig) -> list[ViewData]:
+    """Distance map, curve and tips of every view."""
+    out = []
+    for v, c in zip(views, curves, strict=True):
+        size = (v.camera.width, v.camera.height)
+        out.append(
+            ViewData(
+                centreline_distance_map(c, size),
+                c,
+                curve_tips(c, size, config.refine.border_px),
+            )
+        )
+    return out
+
+
+def depth_interval(views: PinholeViews, spline: BSplineCurve | None) -> tuple[float, float]:
+    """Depths searched by the sweep: around the starting spline's, else 5 cm to 5 m."""
+    if spline is None:
+        return 0.05, 5.0
+    z = views.project(spline.sample(50))[2]
+    z = z[np.isfinite(z) & (z > 0)]
+    if z.size == 0:
+        return 0.05, 5.0
+    return 0.6 * float(np.percentile(z, 2)), 1.6 * float(np.percentile(z, 98))
+
+
+def joint_spline(
+    views: list[View],
+    start: BSplineCurve | None,
+    reference: int,
+    config: JointConfig | None = None,
+) -> JointResult:
+    """Refine the 3D spline against all views from the better of two starts.
+
+    Parameters
+    ----------
+    views : list of View
+        Oriented consistently (:mod:`cablekit.multiview.orientation`), in trajectory order.
+    start : BSplineCurve or None
+        Triangulated starting spline (metres), if any.
+    reference : int
+        View whose rays the depth sweep follows.
+    config : JointConfig, optional
+    """
+    cfg = config or JointConfig()
+    if len(views) < 2:
+        raise InputError(f"views: expected at least 2 views, got {len(views)}")
+    pin = PinholeViews.from_cameras([v.camera for v in views])
+    curves = undistorted_curves(views, cfg.curve_points)
+    data = view_data(views, curves, cfg)
+    starts: dict[str, BSplineCurve] = {}
+    if start is not None:
+        starts["triangulation"] = start
+    others = [i for i in range(len(views)) if i != reference]
+    ref_curve = curves[reference]
+    idx = np.linspace(0, len(ref_curve) - 1, cfg.sweep_samples).round().astype(int)
+    ref_pin = PinholeViews.from_cameras([views[reference].camera])
+    other_pin = PinholeViews.from_cameras([views[i].camera for i in others])
+    pts, _ = depth_sweep(
+        ref_pin,
+        ref_curve[idx],
+        other_pin,
+        [data[i].dmap for i in others],
+        depth_interval(ref_pin, start),
+        cfg.sweep,
+    )
+    starts["sweep"] = fit_bspline(pts, n_control=cfg.refine.n_control)
+    best: JointResult | None = None
+    for name, spline in starts.items():
+        refined, res = refine_spline(spline, pin, data, cfg.refine)
+        if best is None or res.cost < best.cost:
+            best = JointResult(refined, name, float(res.cost))
+    return best

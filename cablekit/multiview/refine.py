@@ -1,0 +1,228 @@
+"""Joint refinement of the 3D spline's control points against every view.
+
+Minimised over the control points ``P`` of the clamped cubic B-spline
+``q(u) = sum_b B_b(u) P_b`` with :func:`scipy.optimize.least_squares` (robust
+``soft_l1`` loss) and its analytic Jacobian, ``dr/dP_b = B_b(u) grad d^T dpi/dX``
+(basis x distance gradient x projection Jacobian). Residual blocks:
+
+* **data**: signed distance of the projected curve ``pi_i(q(u_k))`` to view
+  ``i``'s 2D centre line (:class:`~cablekit.multiview.distance.DistanceMap`),
+  per sample in the image; each view weighted by ``1 / sqrt(n_k)`` so every
+  view counts the same however much of the cable it sees;
+* **coverage**: from points of each view's 2D curve to the nearest point of the
+  projected curve (the parameter of that point is held fixed in the
+  derivative, which is exact at the minimum): the projected curve must reach
+  the whole observed cable, ends included;
+* **ends**: the projected ends ``pi_i(q(0))``, ``pi_i(q(1))`` on the view's
+  2D ends, where those are cable tips (not cut by the image border);
+* **regulariser**: second differences of the control points (bending, and an
+  even spread of the parameter along the cable), in pixels at the cable's depth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from cablekit.detect.spline import BSplineCurve, basis_matrix, clamped_uniform_knots, fit_bspline
+from cablekit.multiview.distance import DistanceMap
+from cablekit.multiview.projection import PinholeViews
+
+
+@dataclass(frozen=True)
+class RefineConfig:
+    """Settings of :func:`refine_spline`.
+
+    Attributes
+    ----------
+    n_control : int
+        Control points of the refined spline (at least the initial spline's).
+    n_eval : int
+        Curve samples of the data term.
+    n_coverage : int
+        Points per view's 2D curve of the coverage term.
+    loss_scale_px : float
+        Scale of the robust loss (pixels): residuals beyond it count linearly.
+    coverage_weight, end_weight : float
+        Weights of the coverage and end terms relative to the data term.
+    bending_weight : float
+        Weight of the control-point second differences (in pixels).
+    border_px : float
+        A 2D end within this distance of the image border is a cut, not a tip.
+    max_nfev : int
+        Evaluation budget of each least-squares solve.
+    """
+
+    n_control: int = 14
+    n_eval: int = 60
+    n_coverage: int = 40
+    loss_scale_px: float = 1.5
+    coverage_weight: float = 0.5
+    end_weight: float = 1.0
+    bending_weight: float = 0.05
+    border_px: float = 3.0
+    max_nfev: int = 60
+
+
+@dataclass(frozen=True)
+class ViewData:
+    """What the refinement uses of one view: its distance map, 2D curve and tips.
+
+    Attributes
+    ----------
+    dmap : DistanceMap
+    curve_px : (M, 2) float array
+        Ordered dense 2D curve, undistorted pixels, oriented like the other views.
+    tips : (2,) bool array
+        Whether the curve's start / end is a cable tip (not at the image border).
+    weight : float
+        Weight of the view (0 leaves it out).
+    """
+
+    dmap: DistanceMap
+    curve_px: np.ndarray
+    tips: np.ndarray
+    weight: float = 1.0
+
+
+def curve_tips(curve_px: np.ndarray, size: tuple[int, int], border_px: float) -> np.ndarray:
+    """Whether each end of a 2D curve lies inside the image (farther than ``border_px``), (2,)."""
+    w, h = size
+    ends = np.asarray(curve_px)[[0, -1]]
+    return (
+        (ends[:, 0] > border_px - 0.5) & (ends[:, 0] < w - 0.5 - border_px)
+        & (ends[:, 1] > border_px - 0.5) & (ends[:, 1] < h - 0.5 - border_px)
+    )
+
+
+class _Problem:
+    """Residuals and Jacobian of the refinement for fixed views and basis."""
+
+    def __init__(self, views: PinholeViews, data: list[ViewData], knots: np.ndarray,
+                 scale_px_per_m: float, cfg: RefineConfig) -> None:
+        self.views, self.data, self.cfg = views, data, cfg
+        self.knots = knots
+        self.n_c = len(knots) - 4
+        self.u = np.linspace(0.0, 1.0, cfg.n_eval)
+        self.B = basis_matrix(self.u, knots)
+        self.u_dense = np.linspace(0.0, 1.0, 4 * cfg.n_eval)
+        self.B_dense = basis_matrix(self.u_dense, knots)
+        self.B_ends = basis_matrix(np.array([0.0, 1.0]), knots)
+        self.cov_pts = np.stack([
+            d.curve_px[np.linspace(0, len(d.curve_px) - 1, cfg.n_coverage).round().astype(int)]
+            for d in data
+        ])
+        self.tips = np.stack([d.tips for d in data]).astype(np.float64)
+        self.tip_px = np.stack([d.curve_px[[0, -1]] for d in data])
+        self._x: np.ndarray | None = None
+        self._value: tuple[np.ndarray, np.ndarray] = (np.zeros(0), np.zeros((0, 0)))
+        self.w = np.array([d.weight for d in data])
+        self.reg = cfg.bending_weight * scale_px_per_m
+        D = np.zeros((self.n_c - 2, self.n_c))
+        for k in range(self.n_c - 2):
+            D[k, k : k + 3] = [1.0, -2.0, 1.0]
+        self.D = D
+
+    def _evaluate(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """All residuals and their Jacobian at control points ``P``, ``(m,)`` and ``(m, 3 n_c)``."""
+        cfg = self.cfg
+        n_v, n_c = len(self.data), self.n_c
+        res, jac = [], []
+        # data term: signed distance of the projected samples to each 2D centre line
+        uv, J, z = self.views.project(self.B @ P)
+        J = np.nan_to_num(J)
+        dist = np.zeros((n_v, len(self.u)))
+        grad = np.zeros((n_v, len(self.u), 2))
+        obs = np.zeros((n_v, len(self.u)), dtype=bool)
+        for i, d in enumerate(self.data):
+            dist[i], grad[i], obs[i] = d.dmap.sample(np.nan_to_num(uv[i], nan=-1e6))
+        obs &= z > 0
+        wi = self.w / np.sqrt(np.maximum(obs.sum(axis=1), 1)) * np.sqrt(cfg.n_eval)
+        g = np.einsum("vsa,vsad->vsd", grad, J) * (obs * wi[:, None])[..., None]
+        res.append((dist * obs * wi[:, None]).ravel())
+        jac.append((self.B[None, :, :, None] * g[:, :, None, :]).reshape(-1, 3 * n_c))
+        # coverage term: 2D curve points to the nearest point of the projected curve
+        uvd, Jd, _ = self.views.project(self.B_dense @ P)
+        proj = np.nan_to_num(uvd, nan=1e6)
+        c = self.cov_pts  # (n_v, m, 2)
+        d2 = ((c[:, :, None, :] - proj[:, None, :, :]) ** 2).sum(-1)
+        near = d2.argmin(axis=2)  # (n_v, m)
+        rows = np.arange(n_v)[:, None]
+        wc = cfg.coverage_weight * np.sqrt(cfg.n_eval / cfg.n_coverage) * self.w[:, None, None]
+        res.append(((proj[rows, near] - c) * wc).ravel())
+        Jn = np.nan_to_num(Jd[rows, near]) * wc[..., None]  # (n_v, m, 2, 3)
+        Bn = self.B_dense[near]  # (n_v, m, n_c)
+        jac.append((Bn[:, :, None, :, None] * Jn[:, :, :, None, :]).reshape(-1, 3 * n_c))
+        # ends on the observed tips
+        uve, Je, _ = self.views.project(self.B_ends @ P)
+        we = (cfg.end_weight * self.w[:, None] * self.tips)[..., None]  # (n_v, 2, 1)
+        res.append((np.nan_to_num(uve - self.tip_px) * we).ravel())
+        Jb = self.B_ends[None, :, None, :, None] * (np.nan_to_num(Je) * we[..., None])[:, :, :, None, :]
+        jac.append(Jb.reshape(-1, 3 * n_c))
+        # bending regulariser
+        res.append(self.reg * (self.D @ P).ravel())
+        jac.append(self.reg * np.kron(self.D, np.eye(3)))
+        return np.concatenate(res), np.vstack(jac)
+
+    def _cached(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self._x is None or not np.array_equal(x, self._x):
+            self._x = x.copy()
+            self._value = self._evaluate(x.reshape(-1, 3))
+        return self._value
+
+    def residuals(self, x: np.ndarray) -> np.ndarray:
+        return self._cached(x)[0]
+
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        return self._cached(x)[1]
+
+
+def refine_spline(
+    initial: BSplineCurve,
+    views: PinholeViews,
+    data: list[ViewData],
+    config: RefineConfig | None = None,
+) -> tuple[BSplineCurve, object]:
+    """Refine a 3D spline against every view's 2D centre line (module docstring).
+
+    Parameters
+    ----------
+    initial : BSplineCurve
+        Starting 3D spline (metres), refitted to ``n_control`` control points.
+    views : PinholeViews
+        The views, undistorted pinhole.
+    data : list of ViewData, one per view.
+    config : RefineConfig, optional
+
+    Returns
+    -------
+    spline : BSplineCurve
+    result : scipy.optimize.OptimizeResult
+        Of the last solve.
+    """
+    cfg = config or RefineConfig()
+    n_c = max(cfg.n_control, len(initial.control_points))
+    knots = clamped_uniform_knots(n_c)
+    pts = initial.sample(max(4 * n_c, 60))
+    P0 = fit_bspline(pts, n_control=n_c).control_points
+    depth = float(np.nanmedian(views.project(P0)[2]))
+    scale = float(np.mean(views.K[:, 0, 0])) / max(depth, 1e-6)
+    problem = _Problem(views, data, knots, scale, cfg)
+    x = P0.ravel()
+    result = None
+    for f_scale in (4.0 * cfg.loss_scale_px, cfg.loss_scale_px):
+        result = least_squares(
+            problem.residuals,
+            x,
+            jac=problem.jacobian,
+            loss="soft_l1",
+            f_scale=f_scale,
+            x_scale="jac",
+            max_nfev=cfg.max_nfev,
+            method="trf",
+            tr_solver="lsmr",
+        )
+        x = result.x
+    return BSplineCurve(knots, x.reshape(-1, 3)), result
