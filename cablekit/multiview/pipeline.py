@@ -18,6 +18,7 @@ from cablekit.detect.model import CableModel2D, CableModelConfig, cable_model_2d
 from cablekit.errors import InputError
 from cablekit.multiview.correspondence import View
 from cablekit.multiview.reprojection import curve_distances
+from cablekit.multiview.selfcheck import SelfCheck, SelfCheckConfig, self_check
 from cablekit.multiview.shape import ShapeConfig, ShapeEstimate, estimate_shape
 
 
@@ -35,12 +36,15 @@ class ReconstructionConfig:
         Colour threshold for views without a mask.
     check_samples : int
         Points of the 3D spline projected into the held-out views.
+    check : SelfCheckConfig
+        Thresholds of the self-check.
     """
 
     shape: ShapeConfig = field(default_factory=ShapeConfig)
     model: CableModelConfig = field(default_factory=CableModelConfig)
     threshold: ColorThreshold = field(default_factory=ColorThreshold)
     check_samples: int = 200
+    check: SelfCheckConfig = field(default_factory=SelfCheckConfig)
 
 
 @dataclass(frozen=True)
@@ -59,6 +63,8 @@ class Reconstruction:
         Input indices of the views kept for checking.
     held_out_errors : list of (check_samples,) float arrays
         Distance in pixels from the projected 3D spline to the held-out view's 2D curve.
+    check : SelfCheck
+        Agreement of the 3D curve with the views used (coverage, chamfer, confidence).
     """
 
     estimate: ShapeEstimate
@@ -66,6 +72,7 @@ class Reconstruction:
     used_views: np.ndarray
     held_out_views: np.ndarray
     held_out_errors: list[np.ndarray]
+    check: SelfCheck | None = None
 
 
 def detect_views(
@@ -105,6 +112,7 @@ def reconstruct(
     models: list[CableModel2D],
     held_out: np.ndarray | None = None,
     config: ReconstructionConfig | None = None,
+    masks: list[np.ndarray | None] | None = None,
 ) -> Reconstruction:
     """3D cable shape from 2D cable models in calibrated views (Sec. III).
 
@@ -116,6 +124,9 @@ def reconstruct(
     held_out : (n,) bool array, optional
         Views not used for the estimate, only to check it.
     config : ReconstructionConfig, optional
+    masks : list of n (H, W) bool arrays or None, optional
+        The cable masks as given (every component), for the self-check's
+        coverage; default: the models' cleaned masks.
     """
     cfg = config or ReconstructionConfig()
     if len(cameras) != len(models):
@@ -131,4 +142,14 @@ def reconstruct(
         curve_distances(cameras[i], points, models[i].curve.sample(2000))
         for i in np.flatnonzero(held)
     ]
-    return Reconstruction(estimate, models, used, np.flatnonzero(held), checks)
+    oriented = used if estimate.views_oriented is None else used[estimate.views_oriented]
+    given = masks if masks is not None else [m.mask for m in models]
+    check = self_check(
+        [cameras[i] for i in oriented],
+        oriented.tolist(),
+        estimate.spline,
+        [models[i].curve.sample(400) for i in oriented],
+        [given[i] for i in oriented],
+        cfg.check,
+    )
+    return Reconstruction(estimate, models, used, np.flatnonzero(held), checks, check)

@@ -1,0 +1,335 @@
+"""Does the 3D curve agree with what the views saw? A self-check without ground truth.
+
+Reprojection error against matched samples stays small even when the shape is
+wrong by centimetres (the matches move with the shape). The check here compares
+the projected 3D curve with every view's evidence directly:
+
+* **per-view coverage**: the share of the view's cable (its 2D centre line, and
+  the medial axis of every mask component, so a part the 2D model missed still
+  counts) within ``coverage_px`` of the projected curve;
+* **per-view chamfer distance** (pixels): the mean of the distances from the
+  projected curve (inside the image) to the 2D centre line and back;
+* **depth constraint**: at each point of the curve, how well the views fix it
+  across the curve. View ``i`` constrains the direction ``g = n^T dpi_i/dX``
+  (``n`` the 2D curve's normal); the smallest eigenvalue of ``sum g g^T`` in
+  the plane normal to the 3D tangent gives a standard deviation for
+  ``sigma_px`` of 2D noise. Where the cable's image runs along the epipolar
+  lines in every view, or the views are close together, it is large;
+* **kinks and loops no view supports**: 3D bends sharper than
+  ``min_bend_radius`` whose projection is not matched by a comparably sharp
+  bend of the 2D curve in any view, and 3D turning well above every view's.
+
+The result states a confidence (``high``, ``medium``, ``low``) with the reasons.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from skimage.morphology import skeletonize
+
+from cablekit.camera import Camera
+from cablekit.detect.spline import BSplineCurve
+from cablekit.multiview.reprojection import distance_to_polyline
+
+
+@dataclass(frozen=True)
+class SelfCheckConfig:
+    """Thresholds of :func:`self_check`.
+
+    Attributes
+    ----------
+    coverage_px : float
+        A point of a view's cable within this distance of the projected curve is covered.
+    min_coverage : float
+        A view covered less than this disagrees.
+    max_chamfer_px : float
+        A view whose chamfer distance exceeds this disagrees.
+    sigma_px : float
+        Assumed 2D centre-line noise, pixels.
+    max_sigma_mm : float
+        Points whose predicted error across the curve exceeds this are poorly constrained.
+    max_unconstrained_share : float
+        Longest poorly constrained stretch (share of the curve) above which
+        confidence is low: shorter ones are bridged by the rest of the curve.
+    min_bend_radius : float
+        3D bends tighter than this (metres) are kinks unless a view shows them.
+    loop_turn_deg : float
+        3D turning this much above every view's 2D turning is an unsupported loop.
+    n_points : int
+        Points of the 3D curve examined.
+    """
+
+    coverage_px: float = 3.0
+    min_coverage: float = 0.95
+    max_chamfer_px: float = 1.5
+    sigma_px: float = 0.3
+    max_sigma_mm: float = 1.0
+    max_unconstrained_share: float = 0.3
+    min_bend_radius: float = 0.008
+    loop_turn_deg: float = 120.0
+    n_points: int = 300
+
+
+@dataclass(frozen=True)
+class ViewCheck:
+    """Agreement of the 3D curve with one view.
+
+    Attributes
+    ----------
+    view : int
+        Input index of the view.
+    coverage : float
+        Share of the view's cable within ``coverage_px`` of the projected curve.
+    chamfer_px : float
+        Mean of the distances curve-to-view and view-to-curve, pixels.
+    agrees : bool
+        ``coverage >= min_coverage`` and ``chamfer_px <= max_chamfer_px``.
+    """
+
+    view: int
+    coverage: float
+    chamfer_px: float
+    agrees: bool
+
+    def to_dict(self) -> dict:
+        return {
+            "view": self.view,
+            "coverage": self.coverage,
+            "chamfer_px": self.chamfer_px,
+            "agrees": self.agrees,
+        }
+
+
+@dataclass(frozen=True)
+class SelfCheck:
+    """Result of :func:`self_check`.
+
+    Attributes
+    ----------
+    views : list of ViewCheck
+    unconstrained_share : float
+        Longest stretch of the curve whose predicted error exceeds
+        ``max_sigma_mm``, as a share of the curve.
+    predicted_error_mm : float
+        Median predicted error across the curve, millimetres.
+    kinks : int
+        Sharp 3D bends no view shows.
+    unsupported_turn_deg : float
+        3D turning in excess of the largest 2D turning of any view, degrees.
+    confidence : str
+        ``"high"``, ``"medium"`` or ``"low"``.
+    warnings : list of str
+        One line per problem found.
+    """
+
+    views: list[ViewCheck]
+    unconstrained_share: float
+    predicted_error_mm: float
+    kinks: int
+    unsupported_turn_deg: float
+    confidence: str
+    warnings: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {
+            "confidence": self.confidence,
+            "warnings": list(self.warnings),
+            "predicted_error_mm": self.predicted_error_mm,
+            "unconstrained_share": self.unconstrained_share,
+            "unsupported_kinks": self.kinks,
+            "unsupported_turn_deg": self.unsupported_turn_deg,
+            "min_view_coverage": min((v.coverage for v in self.views), default=None),
+            "max_view_chamfer_px": max((v.chamfer_px for v in self.views), default=None),
+            "views": [v.to_dict() for v in self.views],
+        }
+
+
+def mask_medial_axis(mask: np.ndarray, min_pixels: int = 20) -> np.ndarray:
+    """Pixels ``(u, v)`` of the skeleton of every mask component of ``min_pixels`` or more, (K, 2)."""
+    from scipy import ndimage
+
+    m = np.asarray(mask, dtype=bool)
+    labels, n = ndimage.label(m, structure=np.ones((3, 3), dtype=bool))
+    if n == 0:
+        return np.zeros((0, 2))
+    sizes = np.bincount(labels.ravel())
+    keep = sizes >= min_pixels
+    keep[0] = False
+    rows, cols = np.nonzero(skeletonize(keep[labels]))
+    return np.column_stack([cols, rows]).astype(np.float64)
+
+
+def turning_deg(points: np.ndarray) -> float:
+    """Total absolute turning of a polyline, degrees."""
+    d = np.diff(points, axis=0)
+    d = d[np.linalg.norm(d, axis=1) > 1e-12]
+    if len(d) < 2:
+        return 0.0
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    return float(np.rad2deg(np.arccos(np.clip((d[1:] * d[:-1]).sum(1), -1, 1)).sum()))
+
+
+def curvature(points: np.ndarray) -> np.ndarray:
+    """Discrete curvature at the inner vertices of a polyline, ``(N - 2,)`` (1 / unit)."""
+    a, b, c = points[:-2], points[1:-1], points[2:]
+    ab, bc, ac = (np.linalg.norm(x, axis=1) for x in (b - a, c - b, c - a))
+    if points.shape[1] == 2:
+        cross = np.abs((b - a)[:, 0] * (c - a)[:, 1] - (b - a)[:, 1] * (c - a)[:, 0])
+    else:
+        cross = np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    return 2.0 * cross / np.maximum(ab * bc * ac, 1e-300)
+
+
+def view_agreement(
+    camera: Camera, points: np.ndarray, curve_px: np.ndarray, axis_px: np.ndarray | None,
+    config: SelfCheckConfig,
+) -> tuple[float, float]:
+    """Coverage and chamfer distance (pixels) of the projected curve in one view."""
+    uv, _ = camera.project(points)
+    ok = np.isfinite(uv).all(axis=1)
+    inside = ok & camera.in_image(np.where(ok[:, None], uv, -1e6))
+    if inside.sum() < 2:
+        return 0.0, float("inf")
+    proj = uv[ok]
+    to_curve = distance_to_polyline(uv[inside], curve_px)
+    from_curve = distance_to_polyline(curve_px, proj)
+    evidence = from_curve
+    if axis_px is not None and len(axis_px):
+        evidence = np.concatenate([from_curve, distance_to_polyline(axis_px, proj)])
+    coverage = float(np.mean(evidence <= config.coverage_px))
+    return coverage, float(0.5 * (to_curve.mean() + from_curve.mean()))
+
+
+def predicted_sigma(
+    cameras: list[Camera], points: np.ndarray, curves: list[np.ndarray], sigma_px: float
+) -> np.ndarray:
+    """Predicted error across the curve at each point (metres) from the views' constraints, ``(N,)``."""
+    tang = np.gradient(points, axis=0)
+    tang /= np.maximum(np.linalg.norm(tang, axis=1, keepdims=True), 1e-300)
+    H = np.zeros((len(points), 3, 3))
+    for cam, curve in zip(cameras, curves, strict=True):
+        uv, _ = cam.project(points)
+        ok = np.isfinite(uv).all(axis=1) & cam.in_image(np.nan_to_num(uv, nan=-1e6))
+        if not ok.any():
+            continue
+        d2 = ((uv[ok, None, :] - curve[None, :, :]) ** 2).sum(-1)
+        k = np.clip(d2.argmin(axis=1), 1, len(curve) - 2)
+        t2 = curve[k + 1] - curve[k - 1]
+        n2 = np.column_stack([-t2[:, 1], t2[:, 0]]) / np.maximum(
+            np.linalg.norm(t2, axis=1, keepdims=True), 1e-300
+        )
+        Y = (points[ok] - cam.center) @ cam.world_T_camera[:3, :3]
+        z = Y[:, 2:3]
+        J = np.zeros((ok.sum(), 2, 3))
+        J[:, 0, 0] = cam.fx / z[:, 0]
+        J[:, 0, 2] = -cam.fx * Y[:, 0] / z[:, 0] ** 2
+        J[:, 1, 1] = cam.fy / z[:, 0]
+        J[:, 1, 2] = -cam.fy * Y[:, 1] / z[:, 0] ** 2
+        J = J @ cam.world_T_camera[:3, :3].T
+        g = np.einsum("sa,sad->sd", n2, J)
+        H[ok] += g[:, :, None] * g[:, None, :]
+    helper = np.where(np.abs(tang[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    e1 = np.cross(tang, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    E = np.stack([e1, np.cross(tang, e1)], axis=2)  # (N, 3, 2): the plane normal to the tangent
+    H2 = np.einsum("nai,nab,nbj->nij", E, H, E)
+    lam = np.linalg.eigvalsh(H2)[:, 0]
+    return sigma_px / np.sqrt(np.maximum(lam, 1e-30))
+
+
+def longest_run(flags: np.ndarray) -> int:
+    """Length of the longest run of True values."""
+    edges = np.diff(np.concatenate([[0], flags.astype(int), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return int((ends - starts).max()) if starts.size else 0
+
+
+def unsupported_kinks(
+    cameras: list[Camera], points: np.ndarray, curves: list[np.ndarray], config: SelfCheckConfig
+) -> int:
+    """Number of 3D bends tighter than ``min_bend_radius`` that no view's 2D curve shows."""
+    kappa = curvature(points)
+    sharp = np.flatnonzero(kappa > 1.0 / config.min_bend_radius) + 1
+    if sharp.size == 0:
+        return 0
+    supported = np.zeros(sharp.size, dtype=bool)
+    for cam, curve in zip(cameras, curves, strict=True):
+        uv, _ = cam.project(points)
+        if not np.isfinite(uv[sharp]).all():
+            continue
+        k3 = curvature(np.nan_to_num(uv))  # projected curvature, 1 / px
+        k2 = np.concatenate([[0.0], curvature(curve), [0.0]])
+        d2 = ((uv[sharp, None, :] - curve[None]) ** 2).sum(-1)
+        near = d2.argmin(axis=1)
+        window = np.array([k2[max(0, i - 3) : i + 4].max() for i in near])
+        supported |= window >= 0.5 * k3[sharp - 1]
+    runs = np.diff(np.concatenate([[False], ~supported, [False]]).astype(int))
+    return int((runs == 1).sum())
+
+
+def self_check(
+    cameras: list[Camera],
+    views: list[int],
+    spline: BSplineCurve,
+    curves: list[np.ndarray],
+    masks: list[np.ndarray | None] | None = None,
+    config: SelfCheckConfig | None = None,
+) -> SelfCheck:
+    """Check a 3D curve against the views it was built from (module docstring).
+
+    Parameters
+    ----------
+    cameras : list of Camera
+        The views used, with poses.
+    views : list of int
+        Their input indices (for the report).
+    spline : BSplineCurve
+        The 3D curve, metres.
+    curves : list of (M, 2) float arrays
+        Dense 2D centre line of each view, observed pixels.
+    masks : list of (H, W) bool arrays or None, optional
+        Each view's cable mask as given (all components).
+    config : SelfCheckConfig, optional
+    """
+    cfg = config or SelfCheckConfig()
+    pts = spline.sample(cfg.n_points)
+    checks, warnings = [], []
+    for k, (cam, curve) in enumerate(zip(cameras, curves, strict=True)):
+        axis = mask_medial_axis(masks[k]) if masks is not None and masks[k] is not None else None
+        cov, cham = view_agreement(cam, pts, curve, axis, cfg)
+        agrees = cov >= cfg.min_coverage and cham <= cfg.max_chamfer_px
+        checks.append(ViewCheck(int(views[k]), cov, cham, bool(agrees)))
+    bad = [c for c in checks if not c.agrees]
+    if bad:
+        worst = min(bad, key=lambda c: c.coverage - c.chamfer_px)
+        warnings.append(
+            f"{len(bad)} of {len(checks)} views disagree with the 3D curve (worst: view "
+            f"{worst.view}, coverage {worst.coverage:.2f}, chamfer {worst.chamfer_px:.2f} px)"
+        )
+    sigma = predicted_sigma(cameras, pts, curves, cfg.sigma_px)
+    loose = longest_run(sigma > 1e-3 * cfg.max_sigma_mm) / len(sigma)
+    if loose > cfg.max_unconstrained_share:
+        warnings.append(
+            f"a stretch of {100 * loose:.0f} % of the curve is poorly constrained across the cable "
+            f"(image tangent along the epipolar lines, or views too close together)"
+        )
+    kinks = unsupported_kinks(cameras, pts, curves, cfg)
+    if kinks:
+        warnings.append(f"{kinks} sharp bend(s) in the 3D curve that no view shows")
+    excess = turning_deg(pts) - max(turning_deg(c) for c in curves)
+    if excess > cfg.loop_turn_deg:
+        warnings.append(
+            f"the 3D curve turns {excess:.0f} degrees more than any view's 2D curve (a loop?)"
+        )
+    if warnings:
+        confidence = "low"
+    elif loose > 0.1 or any(c.coverage < 0.99 or c.chamfer_px > 1.0 for c in checks):
+        confidence = "medium"
+    else:
+        confidence = "high"
+    return SelfCheck(
+        checks, loose, float(1e3 * np.median(sigma)), kinks, float(max(excess, 0.0)),
+        confidence, warnings,
+    )
