@@ -3,8 +3,8 @@
 :func:`joint_spline` takes the oriented views and a triangulated starting
 spline (or none), builds each view's distance map, starts a second candidate
 from the depth sweep along the reference view's rays
-(:mod:`cablekit.multiview.sweep`), refines both against every view
-(:mod:`cablekit.multiview.refine`) and keeps the one with the lower robust cost.
+(:mod:`cablekit.multiview.sweep`), and refines against every view
+(:mod:`cablekit.multiview.refine`) the one whose robust cost is lower.
 """
 
 from __future__ import annotations
@@ -18,7 +18,13 @@ from cablekit.errors import InputError
 from cablekit.multiview.correspondence import View
 from cablekit.multiview.distance import centreline_distance_map
 from cablekit.multiview.projection import PinholeViews
-from cablekit.multiview.refine import RefineConfig, ViewData, curve_tips, refine_spline
+from cablekit.multiview.refine import (
+    RefineConfig,
+    ViewData,
+    curve_tips,
+    refine_spline,
+    start_cost,
+)
 from cablekit.multiview.sweep import SweepConfig, depth_sweep
 
 
@@ -137,9 +143,8 @@ def joint_spline(
         cfg.sweep,
     )
     starts["sweep"] = fit_bspline(pts, n_control=cfg.refine.n_control)
-    best: JointResult | None = None
-    for name, spline in starts.items():
-        refined, res = refine_spline(spline, pin, data, cfg.refine)
-        if best is None or res.cost < best.cost:
-            best = JointResult(refined, name, float(res.cost))
-    return best
+    # refine the start that fits the views better (robust cost before refinement)
+    costs = {name: start_cost(spline, pin, data, cfg.refine) for name, spline in starts.items()}
+    name = min(costs, key=costs.get)
+    refined, res = refine_spline(starts[name], pin, data, cfg.refine)
+    return JointResult(refined, name, float(res.cost))

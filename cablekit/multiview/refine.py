@@ -107,7 +107,7 @@ class _Problem:
         self.n_c = len(knots) - 4
         self.u = np.linspace(0.0, 1.0, cfg.n_eval)
         self.B = basis_matrix(self.u, knots)
-        self.u_dense = np.linspace(0.0, 1.0, 4 * cfg.n_eval)
+        self.u_dense = np.linspace(0.0, 1.0, 2 * cfg.n_eval)
         self.B_dense = basis_matrix(self.u_dense, knots)
         self.B_ends = basis_matrix(np.array([0.0, 1.0]), knots)
         self.cov_pts = np.stack([
@@ -150,9 +150,18 @@ class _Problem:
         d2 = ((c[:, :, None, :] - proj[:, None, :, :]) ** 2).sum(-1)
         near = d2.argmin(axis=2)  # (n_v, m)
         rows = np.arange(n_v)[:, None]
+        # point-to-line along the projected curve's normal; the full offset past its ends
+        n_d = proj.shape[1]
+        tang = proj[rows, np.minimum(near + 1, n_d - 1)] - proj[rows, np.maximum(near - 1, 0)]
+        tang /= np.maximum(np.linalg.norm(tang, axis=2, keepdims=True), 1e-12)
+        normal = np.stack([-tang[..., 1], tang[..., 0]], axis=-1)
+        proj_op = normal[..., :, None] * normal[..., None, :]  # (n_v, m, 2, 2)
+        at_end = (near == 0) | (near == n_d - 1)
+        proj_op[at_end] = np.eye(2)
         wc = cfg.coverage_weight * np.sqrt(cfg.n_eval / cfg.n_coverage) * self.w[:, None, None]
-        res.append(((proj[rows, near] - c) * wc).ravel())
-        Jn = np.nan_to_num(Jd[rows, near]) * wc[..., None]  # (n_v, m, 2, 3)
+        res.append((np.einsum("vmab,vmb->vma", proj_op, proj[rows, near] - c) * wc).ravel())
+        Jn = np.einsum("vmab,vmbd->vmad", proj_op, np.nan_to_num(Jd[rows, near]))
+        Jn = Jn * wc[..., None]  # (n_v, m, 2, 3)
         Bn = self.B_dense[near]  # (n_v, m, n_c)
         jac.append((Bn[:, :, None, :, None] * Jn[:, :, :, None, :]).reshape(-1, 3 * n_c))
         # ends on the observed tips
@@ -179,6 +188,29 @@ class _Problem:
         return self._cached(x)[1]
 
 
+def _problem(
+    initial: BSplineCurve, views: PinholeViews, data: list[ViewData], cfg: RefineConfig
+) -> tuple[_Problem, np.ndarray]:
+    """The refinement problem and the start's control points refitted to ``n_control``."""
+    n_c = max(cfg.n_control, len(initial.control_points))
+    knots = clamped_uniform_knots(n_c)
+    pts = initial.sample(max(4 * n_c, 60))
+    P0 = fit_bspline(pts, n_control=n_c).control_points
+    depth = float(np.nanmedian(views.project(P0)[2]))
+    scale = float(np.mean(views.K[:, 0, 0])) / max(depth, 1e-6)
+    return _Problem(views, data, knots, scale, cfg), P0
+
+
+def start_cost(
+    initial: BSplineCurve, views: PinholeViews, data: list[ViewData], config: RefineConfig
+) -> float:
+    """Robust (``soft_l1``, loose scale) cost of a starting spline before refinement."""
+    problem, P0 = _problem(initial, views, data, config)
+    r = problem.residuals(P0.ravel())
+    f = 4.0 * config.loss_scale_px
+    return float(np.sum(2.0 * f * f * (np.sqrt(1.0 + (r / f) ** 2) - 1.0)))
+
+
 def refine_spline(
     initial: BSplineCurve,
     views: PinholeViews,
@@ -203,13 +235,7 @@ def refine_spline(
         Of the last solve.
     """
     cfg = config or RefineConfig()
-    n_c = max(cfg.n_control, len(initial.control_points))
-    knots = clamped_uniform_knots(n_c)
-    pts = initial.sample(max(4 * n_c, 60))
-    P0 = fit_bspline(pts, n_control=n_c).control_points
-    depth = float(np.nanmedian(views.project(P0)[2]))
-    scale = float(np.mean(views.K[:, 0, 0])) / max(depth, 1e-6)
-    problem = _Problem(views, data, knots, scale, cfg)
+    problem, P0 = _problem(initial, views, data, cfg)
     x = P0.ravel()
     result = None
     for f_scale in (4.0 * cfg.loss_scale_px, cfg.loss_scale_px):
@@ -225,4 +251,4 @@ def refine_spline(
             tr_solver="lsmr",
         )
         x = result.x
-    return BSplineCurve(knots, x.reshape(-1, 3)), result
+    return BSplineCurve(problem.knots, x.reshape(-1, 3)), result

@@ -27,11 +27,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 from skimage.morphology import skeletonize
 
 from cablekit.camera import Camera
 from cablekit.detect.spline import BSplineCurve
-from cablekit.multiview.reprojection import distance_to_polyline
+from cablekit.multiview.distance import resample_polyline
 
 
 @dataclass(frozen=True)
@@ -192,12 +193,14 @@ def view_agreement(
     inside = ok & camera.in_image(np.where(ok[:, None], uv, -1e6))
     if inside.sum() < 2:
         return 0.0, float("inf")
-    proj = uv[ok]
-    to_curve = distance_to_polyline(uv[inside], curve_px)
-    from_curve = distance_to_polyline(curve_px, proj)
+    proj = resample_polyline(uv[ok], 0.5)
+    dense = resample_polyline(curve_px, 0.5)
+    to_curve = cKDTree(dense).query(uv[inside])[0]
+    proj_tree = cKDTree(proj)
+    from_curve = proj_tree.query(dense[:: max(1, len(dense) // 400)])[0]
     evidence = from_curve
     if axis_px is not None and len(axis_px):
-        evidence = np.concatenate([from_curve, distance_to_polyline(axis_px, proj)])
+        evidence = np.concatenate([from_curve, proj_tree.query(axis_px)[0]])
     coverage = float(np.mean(evidence <= config.coverage_px))
     return coverage, float(0.5 * (to_curve.mean() + from_curve.mean()))
 
@@ -214,8 +217,7 @@ def predicted_sigma(
         ok = np.isfinite(uv).all(axis=1) & cam.in_image(np.nan_to_num(uv, nan=-1e6))
         if not ok.any():
             continue
-        d2 = ((uv[ok, None, :] - curve[None, :, :]) ** 2).sum(-1)
-        k = np.clip(d2.argmin(axis=1), 1, len(curve) - 2)
+        k = np.clip(cKDTree(curve).query(uv[ok])[1], 1, len(curve) - 2)
         t2 = curve[k + 1] - curve[k - 1]
         n2 = np.column_stack([-t2[:, 1], t2[:, 0]]) / np.maximum(
             np.linalg.norm(t2, axis=1, keepdims=True), 1e-300
@@ -261,8 +263,7 @@ def unsupported_kinks(
             continue
         k3 = curvature(np.nan_to_num(uv))  # projected curvature, 1 / px
         k2 = np.concatenate([[0.0], curvature(curve), [0.0]])
-        d2 = ((uv[sharp, None, :] - curve[None]) ** 2).sum(-1)
-        near = d2.argmin(axis=1)
+        near = cKDTree(curve).query(uv[sharp])[1]
         window = np.array([k2[max(0, i - 3) : i + 4].max() for i in near])
         supported |= window >= 0.5 * k3[sharp - 1]
     runs = np.diff(np.concatenate([[False], ~supported, [False]]).astype(int))
