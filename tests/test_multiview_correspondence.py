@@ -84,13 +84,16 @@ def test_truncated_views_break_same_parameter_but_not_epipolar():
         return uv[:, 0] > 40 + 25 * i
 
     views = views_of(poses, truth, crop=crop, noise=0.1)
-    paper = estimate_shape(views, ShapeConfig(correspondence="same_parameter"))
+    paper = estimate_shape(views, ShapeConfig(correspondence="same_parameter", refine=False))
     ours = estimate_shape(views, ShapeConfig(correspondence="epipolar"))
     e_paper = shape_error(paper.spline, truth)
     e_ours = shape_error(ours.spline, truth)
     assert e_paper.mean > 1e-3  # millimetres off: samples do not correspond
     assert paper.summary.mean > 2.0
-    assert e_ours.mean < 0.1e-3
+    # the joint refinement also reconstructs the stretch only the least truncated
+    # views show (coverage), less precisely than the rest
+    assert e_ours.mean < 0.25e-3
+    assert e_ours.coverage > e_paper.coverage
     assert ours.summary.mean < 0.3
     # samples the truncated views do not see are simply not observed there
     assert (~np.isfinite(ours.observations).all(axis=2)).sum() > 0

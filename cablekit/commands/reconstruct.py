@@ -34,12 +34,13 @@ import numpy as np
 from cablekit.camera import Camera
 from cablekit.commands.common import parse_list
 from cablekit.detect.mask import ColorThreshold
-from cablekit.errors import InputError
+from cablekit.errors import CablekitError, InputError
 from cablekit.evaluate.figures import new_figure
-from cablekit.io import check_output_folder, output_folder, write_csv, write_json
+from cablekit.io import output_folder, write_csv, write_json
 from cablekit.io.multiview import (
     RESULT_FILE,
     MultiviewCapture,
+    check_output_location,
     read_multiview,
     write_multiview,
     write_ply_polyline,
@@ -88,6 +89,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=int,
         default=None,
         help="reference view of the matching, an index among the views used (default: middle)",
+    )
+    g.add_argument(
+        "--no-refine",
+        action="store_true",
+        help="skip the joint refinement against all views (the paper's triangulated spline)",
     )
     g.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     s = p.add_argument_group("study")
@@ -141,6 +147,7 @@ def config_from_args(args: argparse.Namespace) -> ReconstructionConfig:
         n_control=args.control,
         reject_px=args.reject_px,
         reference_view=args.reference_view,
+        refine=not args.no_refine,
     )
     return ReconstructionConfig(shape=shape)
 
@@ -151,6 +158,7 @@ def settings_dict(config: ReconstructionConfig) -> dict:
         "samples": config.shape.n_samples,
         "control_points": config.shape.n_control,
         "reject_px": config.shape.reject_px,
+        "refine": config.shape.refine,
     }
 
 
@@ -166,8 +174,14 @@ def other_method(config: ReconstructionConfig) -> ReconstructionConfig:
 def summary_dict(result: Reconstruction, ground_truth: np.ndarray | None) -> dict:
     """JSON-ready description of a reconstruction."""
     est = result.estimate
+    oriented = (
+        np.ones(len(result.used_views), bool) if est.views_oriented is None else est.views_oriented
+    )
     out = {
         "correspondence": est.correspondence,
+        "refined_from": est.refined_from,
+        "self_check": result.check.to_dict() if result.check is not None else None,
+        "views_not_oriented": result.used_views[~oriented].tolist(),
         "reprojection": est.summary.to_dict(),
         "views_used": result.used_views.tolist(),
         "views_rejected": result.used_views[~est.views_kept].tolist(),
@@ -191,7 +205,7 @@ def summary_dict(result: Reconstruction, ground_truth: np.ndarray | None) -> dic
 
 def run_reconstruct(input_dir: Path, out: Path, config: ReconstructionConfig, figures: bool) -> int:
     """``cablekit reconstruct INPUT_DIR --out DIR``."""
-    check_output_folder(out, RESULT_FILE, "reconstruction")
+    check_output_location(out, RESULT_FILE, "reconstruction")
     capture = read_multiview(input_dir)
     if capture.cable_color is not None:
         config = replace(
@@ -199,13 +213,22 @@ def run_reconstruct(input_dir: Path, out: Path, config: ReconstructionConfig, fi
         )
     print(f"reconstruct: {len(capture.cameras)} views from {input_dir}", file=sys.stderr)
     models = detect_views(capture.images, capture.masks, config)
-    result = reconstruct(capture.cameras, models, capture.held_out, config)
-    alternative = reconstruct(capture.cameras, models, capture.held_out, other_method(config))
+    masks = [m if m is not None else md.mask for m, md in zip(capture.masks, models, strict=True)]
+    result = reconstruct(capture.cameras, models, capture.held_out, config, masks)
+    try:
+        alternative = reconstruct(
+            capture.cameras, models, capture.held_out, other_method(config), masks
+        )
+    except CablekitError as exc:
+        alternative = None
+        alt_error = {"correspondence": other_method(config).shape.correspondence, "error": str(exc)}
     report = {
         "input": str(input_dir),
         "settings": settings_dict(config),
         **summary_dict(result, capture.ground_truth),
-        "alternative": summary_dict(alternative, capture.ground_truth),
+        "alternative": (
+            alt_error if alternative is None else summary_dict(alternative, capture.ground_truth)
+        ),
     }
     with output_folder(out, RESULT_FILE, "reconstruction") as tmp:
         write_json(tmp / "spline.json", result.estimate.spline.to_dict())
@@ -218,14 +241,13 @@ def run_reconstruct(input_dir: Path, out: Path, config: ReconstructionConfig, fi
                 capture.images[view],
                 capture.cameras[view],
                 result,
-                {
-                    result.estimate.correspondence: result,
-                    alternative.estimate.correspondence: alternative,
-                },
+                {r.estimate.correspondence: r for r in (result, alternative) if r is not None},
                 view,
             )
         write_json(tmp / RESULT_FILE, report)
     print_summary(report)
+    for line in report["self_check"]["warnings"] if report["self_check"] else []:
+        print(f"reconstruct: warning: {line}", file=sys.stderr)
     print(f"reconstruct: wrote {out}", file=sys.stderr)
     return 0
 
@@ -236,21 +258,45 @@ def figure_view(capture: MultiviewCapture) -> int:
     return int(held[0]) if held.size else len(capture.cameras) - 1
 
 
+def _fmt(value: object, digits: int = 3) -> str:
+    """A number for the summary, ``n/a`` when missing (null in the JSON)."""
+    return "n/a" if value is None else f"{value:.{digits}f}"
+
+
 def print_summary(report: dict) -> None:
-    """A few lines on stdout."""
+    """A few lines on stdout: reprojection, self-check and confidence, grasp, alternative."""
     rep = report["reprojection"]
+    grasp = report["grasp"]["position"]
+    where = "n/a" if grasp is None or None in grasp else f"{np.round(grasp, 4).tolist()} m"
     print(
-        f"{report['correspondence']}: reprojection mean {rep['mean_px']:.3f} px, max "
-        f"{rep['max_px']:.3f} px over {rep['count']} samples; grasp at "
-        f"{np.round(report['grasp']['position'], 4).tolist()} m"
+        f"{report['correspondence']}: reprojection mean {_fmt(rep['mean_px'])} px, max "
+        f"{_fmt(rep['max_px'])} px over {rep['count']} samples; grasp at {where}"
     )
+    check = report.get("self_check")
+    if check:
+        print(
+            f"  self-check: confidence {check['confidence']}; view coverage >= "
+            f"{_fmt(check['min_view_coverage'], 2)}, chamfer <= "
+            f"{_fmt(check['max_view_chamfer_px'], 2)} px, predicted error "
+            f"{_fmt(check['predicted_error_mm'], 2)} mm"
+        )
+        for line in check["warnings"]:
+            print(f"  warning: {line}")
     if "ground_truth" in report:
         gt = report["ground_truth"]
-        print(f"  3D error vs ground truth: mean {gt['mean_mm']:.3f} mm, max {gt['max_mm']:.3f} mm")
+        print(
+            f"  3D error vs ground truth: mean {_fmt(gt['mean_mm'])} mm, "
+            f"max {_fmt(gt['max_mm'])} mm"
+        )
     alt = report["alternative"]
-    line = f"{alt['correspondence']}: reprojection mean {alt['reprojection']['mean_px']:.3f} px"
+    if "error" in alt:
+        print(f"{alt['correspondence']}: failed ({alt['error']})")
+        return
+    line = f"{alt['correspondence']}: reprojection mean {_fmt(alt['reprojection']['mean_px'])} px"
     if "ground_truth" in alt:
-        line += f", 3D mean {alt['ground_truth']['mean_mm']:.3f} mm"
+        line += f", 3D mean {_fmt(alt['ground_truth']['mean_mm'])} mm"
+    if alt.get("self_check"):
+        line += f", confidence {alt['self_check']['confidence']}"
     print(line)
 
 
@@ -438,7 +484,7 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
 
     from cablekit.sim.rack import TRAJECTORIES, build_rack_scene, perturb_pose
 
-    check_output_folder(args.out, STUDY_MARKER, "study")
+    check_output_location(args.out, STUDY_MARKER, "study")
     counts = study_counts(args.views)
     trajectories = study_trajectories(args.trajectories, TRAJECTORIES)
     if args.pose_noise_mm < 0 or args.pose_noise_deg < 0:

@@ -90,6 +90,24 @@ class MultiviewCapture:
     ground_truth: np.ndarray | None = None
 
 
+def _number(data: dict, key: str, default: float, where: str, integer: bool = False) -> float:
+    """``data[key]`` as a finite number (bool and strings refused), or ``default`` when absent."""
+    value = data.get(key, default)
+    ok = isinstance(value, int | float) and not isinstance(value, bool) and np.isfinite(value)
+    if not ok or (integer and float(value) != int(value)):
+        kind = "an integer" if integer else "a finite number"
+        raise FormatError(f"{where} {key}: expected {kind}, got {value!r}")
+    return int(value) if integer else float(value)
+
+
+def _flag(data: dict, key: str, where: str) -> bool:
+    """``data[key]`` as a JSON boolean (False when absent)."""
+    value = data.get(key, False)
+    if not isinstance(value, bool):
+        raise FormatError(f"{where} {key}: expected true or false, got {value!r}")
+    return value
+
+
 def _pose(value: object, where: str) -> np.ndarray:
     T = finite_array(value, (4, 4), where)
     R = T[:3, :3]
@@ -129,7 +147,7 @@ def _load_cameras_json(directory: Path) -> dict:
         raise FormatError(f"{path}: expected a JSON object at the top level")
     if data.get("format", FORMAT_NAME) != FORMAT_NAME:
         raise FormatError(f"{path}: format is {data.get('format')!r}, expected {FORMAT_NAME!r}")
-    if int(data.get("version", FORMAT_VERSION)) > FORMAT_VERSION:
+    if _number(data, "version", FORMAT_VERSION, str(path), integer=True) > FORMAT_VERSION:
         raise FormatError(f"{path}: version {data.get('version')} is newer than {FORMAT_VERSION}")
     if not isinstance(data.get("views"), list) or not data["views"]:
         raise FormatError(f"{path}: 'views' must be a non-empty list")
@@ -162,6 +180,9 @@ def read_multiview(directory: Path) -> MultiviewCapture:
         intr.update(
             {k: view[k] for k in ("camera_matrix", "width", "height", "distortion") if k in view}
         )
+        for key in ("width", "height"):
+            if key in intr:
+                _number(intr, key, 0, f"{where} (or intrinsics)", integer=True)
         camera = _camera(intr, _pose(view["world_T_camera"], f"{where} world_T_camera"), where)
         image_path = _file(directory, view.get("image"), f"{where} image")
         image = read_image_rgb(image_path)
@@ -179,7 +200,7 @@ def read_multiview(directory: Path) -> MultiviewCapture:
         cameras.append(camera)
         images.append(image)
         masks.append(mask)
-        held.append(bool(view.get("held_out", False)))
+        held.append(_flag(view, "held_out", where))
     held_out = np.asarray(held, dtype=bool)
     if (~held_out).sum() < 2:
         raise FormatError(
@@ -187,23 +208,32 @@ def read_multiview(directory: Path) -> MultiviewCapture:
         )
     color = data.get("cable_color")
     if color is not None:
-        color = tuple(int(c) for c in finite_array(color, (3,), f"{path} cable_color"))
+        rgb = finite_array(color, (3,), f"{path} cable_color")
+        if np.any(rgb < 0) or np.any(rgb > 255):
+            raise FormatError(f"{path} cable_color: expected 3 values in 0..255, got {color!r}")
+        color = tuple(int(c) for c in rgb)
     if any(m is None for m in masks) and color is None:
         raise FormatError(
             f"{path}: views without a mask need 'cable_color' for the colour threshold"
         )
     gt = data.get("ground_truth_centerline")
     if gt is not None:
-        gt = np.asarray(gt, dtype=np.float64)
+        try:
+            gt = np.asarray(gt, dtype=np.float64)
+        except (TypeError, ValueError):
+            gt = np.zeros((0,))
         if gt.ndim != 2 or gt.shape[1] != 3 or len(gt) < 2 or not np.all(np.isfinite(gt)):
             raise FormatError(f"{path} ground_truth_centerline: expected (M >= 2, 3) finite points")
+    tolerance = _number(data, "color_tolerance", 80.0, str(path))
+    if tolerance <= 0:
+        raise FormatError(f"{path} color_tolerance: expected a positive number, got {tolerance}")
     return MultiviewCapture(
         cameras=cameras,
         images=images,
         masks=masks,
         held_out=held_out,
         cable_color=color,
-        color_tolerance=float(data.get("color_tolerance", 80.0)),
+        color_tolerance=tolerance,
         ground_truth=gt,
     )
 
@@ -286,3 +316,30 @@ def read_ply_polyline(path: Path) -> np.ndarray:
         return np.array([[float(v) for v in line.split()] for line in text[start : start + n]])
     except (OSError, StopIteration, ValueError, IndexError):
         raise FormatError(f"{path}: not a cablekit PLY polyline") from None
+
+
+def check_output_location(directory: Path, marker: str, what: str) -> None:
+    """Refuse an output folder that cannot be written, before any work is done.
+
+    On top of :func:`cablekit.io.check_output_folder` (an existing file, or a
+    folder cablekit did not write), the nearest existing parent must be a
+    writable folder (not a file, not read-only).
+
+    Raises
+    ------
+    InputError
+    """
+    import os
+
+    from cablekit.errors import InputError
+    from cablekit.io.images import check_output_folder
+
+    directory = Path(directory)
+    check_output_folder(directory, marker, what)
+    parent = directory.absolute().parent
+    while not parent.exists() and parent != parent.parent:
+        parent = parent.parent
+    if not parent.is_dir():
+        raise InputError(f"{directory}: cannot be created, {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError(f"{directory}: cannot be created, {parent} is not writable")

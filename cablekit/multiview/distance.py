@@ -68,9 +68,14 @@ class DistanceMap:
         W, H = self.image_size
         with np.errstate(invalid="ignore"):
             observed = (
-                (x >= 0) & (x < w - 1) & (y >= 0) & (y < h - 1)
-                & (uv[:, 0] >= -0.5) & (uv[:, 0] <= W - 0.5)
-                & (uv[:, 1] >= -0.5) & (uv[:, 1] <= H - 0.5)
+                (x >= 0)
+                & (x < w - 1)
+                & (y >= 0)
+                & (y < h - 1)
+                & (uv[:, 0] >= -0.5)
+                & (uv[:, 0] <= W - 0.5)
+                & (uv[:, 1] >= -0.5)
+                & (uv[:, 1] <= H - 0.5)
             )
         x = np.where(observed, x, 0.0)
         y = np.where(observed, y, 0.0)

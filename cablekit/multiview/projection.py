@@ -72,7 +72,7 @@ class PinholeViews:
         fy, cy = self.K[:, 1, 1, None], self.K[:, 1, 2, None]
         uv = np.stack([fx * x + s * y + cx, fy * y + cy], axis=-1)
         # d(x, y)/dY = [[1/z, 0, -x/z], [0, 1/z, -y/z]]; pixels = K2 (x, y)
-        dxy = np.zeros(Y.shape[:2] + (2, 3))
+        dxy = np.zeros((*Y.shape[:2], 2, 3))
         dxy[..., 0, 0] = inv
         dxy[..., 0, 2] = -x * inv
         dxy[..., 1, 1] = inv

@@ -14,7 +14,9 @@ Minimised over the control points ``P`` of the clamped cubic B-spline
   derivative, which is exact at the minimum): the projected curve must reach
   the whole observed cable, ends included;
 * **ends**: the projected ends ``pi_i(q(0))``, ``pi_i(q(1))`` on the view's
-  2D ends, where those are cable tips (not cut by the image border);
+  2D ends, where those are the cable's ends: not at the image border and
+  reaching as far along the cable as any view's. A view cut short (occlusion,
+  crop) keeps no end term, and its data term stops at the cut;
 * **regulariser**: second differences of the control points (bending, and an
   even spread of the parameter along the cable), in pixels at the cable's depth.
 """
@@ -92,16 +94,24 @@ def curve_tips(curve_px: np.ndarray, size: tuple[int, int], border_px: float) ->
     w, h = size
     ends = np.asarray(curve_px)[[0, -1]]
     return (
-        (ends[:, 0] > border_px - 0.5) & (ends[:, 0] < w - 0.5 - border_px)
-        & (ends[:, 1] > border_px - 0.5) & (ends[:, 1] < h - 0.5 - border_px)
+        (ends[:, 0] > border_px - 0.5)
+        & (ends[:, 0] < w - 0.5 - border_px)
+        & (ends[:, 1] > border_px - 0.5)
+        & (ends[:, 1] < h - 0.5 - border_px)
     )
 
 
 class _Problem:
     """Residuals and Jacobian of the refinement for fixed views and basis."""
 
-    def __init__(self, views: PinholeViews, data: list[ViewData], knots: np.ndarray,
-                 scale_px_per_m: float, cfg: RefineConfig) -> None:
+    def __init__(
+        self,
+        views: PinholeViews,
+        data: list[ViewData],
+        knots: np.ndarray,
+        scale_px_per_m: float,
+        cfg: RefineConfig,
+    ) -> None:
         self.views, self.data, self.cfg = views, data, cfg
         self.knots = knots
         self.n_c = len(knots) - 4
@@ -110,11 +120,16 @@ class _Problem:
         self.u_dense = np.linspace(0.0, 1.0, 2 * cfg.n_eval)
         self.B_dense = basis_matrix(self.u_dense, knots)
         self.B_ends = basis_matrix(np.array([0.0, 1.0]), knots)
-        self.cov_pts = np.stack([
-            d.curve_px[np.linspace(0, len(d.curve_px) - 1, cfg.n_coverage).round().astype(int)]
-            for d in data
-        ])
+        self.cov_pts = np.stack(
+            [
+                d.curve_px[np.linspace(0, len(d.curve_px) - 1, cfg.n_coverage).round().astype(int)]
+                for d in data
+            ]
+        )
         self.tips = np.stack([d.tips for d in data]).astype(np.float64)
+        # parameter range each view shows (set by :meth:`set_extents`): beyond a
+        # view's cut end its data term is off
+        self.u_range = np.tile([0.0, 1.0], (len(data), 1))
         self.tip_px = np.stack([d.curve_px[[0, -1]] for d in data])
         self._x: np.ndarray | None = None
         self._value: tuple[np.ndarray, np.ndarray] = (np.zeros(0), np.zeros((0, 0)))
@@ -139,6 +154,7 @@ class _Problem:
         for i, d in enumerate(self.data):
             dist[i], grad[i], obs[i] = d.dmap.sample(np.nan_to_num(uv[i], nan=-1e6))
         obs &= z > 0
+        obs &= (self.u[None] >= self.u_range[:, :1]) & (self.u[None] <= self.u_range[:, 1:])
         wi = self.w / np.sqrt(np.maximum(obs.sum(axis=1), 1)) * np.sqrt(cfg.n_eval)
         g = np.einsum("vsa,vsad->vsd", grad, J) * (obs * wi[:, None])[..., None]
         res.append((dist * obs * wi[:, None]).ravel())
@@ -168,12 +184,36 @@ class _Problem:
         uve, Je, _ = self.views.project(self.B_ends @ P)
         we = (cfg.end_weight * self.w[:, None] * self.tips)[..., None]  # (n_v, 2, 1)
         res.append((np.nan_to_num(uve - self.tip_px) * we).ravel())
-        Jb = self.B_ends[None, :, None, :, None] * (np.nan_to_num(Je) * we[..., None])[:, :, :, None, :]
+        Jb = (
+            self.B_ends[None, :, None, :, None]
+            * (np.nan_to_num(Je) * we[..., None])[:, :, :, None, :]
+        )
         jac.append(Jb.reshape(-1, 3 * n_c))
         # bending regulariser
         res.append(self.reg * (self.D @ P).ravel())
         jac.append(self.reg * np.kron(self.D, np.eye(3)))
         return np.concatenate(res), np.vstack(jac)
+
+    def set_extents(self, P: np.ndarray, slack: float = 0.03) -> None:
+        """Find which 2D ends are the cable's ends and which are cuts (occlusion, crop).
+
+        Each view's 2D ends are located on the projection of the curve ``P``
+        (parameters ``u_lo``, ``u_hi``); the views reaching the farthest (within
+        ``slack``) show the cable's ends; the others are cut short: their end
+        term is dropped and their data term stops at the cut.
+        """
+        uvd, _, _ = self.views.project(self.B_dense @ P)
+        proj = np.nan_to_num(uvd, nan=1e6)
+        ends = np.stack([d.curve_px[[0, -1]] for d in self.data])  # (n_v, 2, 2)
+        near = ((ends[:, :, None, :] - proj[:, None]) ** 2).sum(-1).argmin(axis=2)
+        u_end = self.u_dense[near]  # (n_v, 2)
+        lo, hi = u_end.min(axis=1), u_end.max(axis=1)
+        reach_lo = lo <= lo.min() + slack
+        reach_hi = hi >= hi.max() - slack
+        self.tips = self.tips * np.column_stack([reach_lo, reach_hi])
+        self.u_range = np.column_stack(
+            [np.where(reach_lo, 0.0, lo - 0.5 * slack), np.where(reach_hi, 1.0, hi + 0.5 * slack)]
+        )
 
     def _cached(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if self._x is None or not np.array_equal(x, self._x):
@@ -237,8 +277,17 @@ def refine_spline(
     cfg = config or RefineConfig()
     problem, P0 = _problem(initial, views, data, cfg)
     x = P0.ravel()
+    tips = problem.tips.copy()
     result = None
-    for f_scale in (4.0 * cfg.loss_scale_px, cfg.loss_scale_px):
+    # first stretch the curve over what every view shows (no end terms), then
+    # decide which 2D ends are the cable's and refine with them
+    for stage, f_scale in enumerate((4.0 * cfg.loss_scale_px, cfg.loss_scale_px)):
+        problem.tips = tips.copy()
+        if stage == 0:
+            problem.tips[:] = 0.0
+        else:
+            problem.set_extents(x.reshape(-1, 3))
+        problem._x = None
         result = least_squares(
             problem.residuals,
             x,

@@ -184,7 +184,10 @@ def curvature(points: np.ndarray) -> np.ndarray:
 
 
 def view_agreement(
-    camera: Camera, points: np.ndarray, curve_px: np.ndarray, axis_px: np.ndarray | None,
+    camera: Camera,
+    points: np.ndarray,
+    curve_px: np.ndarray,
+    axis_px: np.ndarray | None,
     config: SelfCheckConfig,
 ) -> tuple[float, float]:
     """Coverage and chamfer distance (pixels) of the projected curve in one view."""
@@ -331,6 +334,11 @@ def self_check(
     else:
         confidence = "high"
     return SelfCheck(
-        checks, loose, float(1e3 * np.median(sigma)), kinks, float(max(excess, 0.0)),
-        confidence, warnings,
+        checks,
+        loose,
+        float(1e3 * np.median(sigma)),
+        kinks,
+        float(max(excess, 0.0)),
+        confidence,
+        warnings,
     )

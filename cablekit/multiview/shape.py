@@ -285,6 +285,41 @@ def curve_reprojection_errors(
     return out
 
 
+def view_disagreement(views: list[View], spline: BSplineCurve, n: int = 200) -> np.ndarray:
+    """Median distance (pixels) from each view's 2D curve to the projected 3D curve, ``(n_p,)``."""
+    dense = spline.sample(600)
+    out = np.full(len(views), np.inf)
+    for i, v in enumerate(views):
+        uv, _ = v.camera.project(dense)
+        uv = uv[np.isfinite(uv).all(axis=1)]
+        if len(uv) >= 2:
+            out[i] = float(np.median(distance_to_polyline(v.curve.sample(n), uv)))
+    return out
+
+
+def refine_and_reject(
+    views: list[View], start: BSplineCurve | None, reference: int, cfg: ShapeConfig
+) -> tuple[BSplineCurve, str, np.ndarray]:
+    """Joint refinement; views still off by more than ``reject_px`` are dropped and it is rerun.
+
+    Returns
+    -------
+    spline : BSplineCurve
+    start : str
+        The start the refinement kept.
+    kept : (n_p,) bool array
+        Views the final spline was refined against.
+    """
+    joint = joint_spline(views, start, reference, cfg.joint)
+    off = view_disagreement(views, joint.spline)
+    kept = off <= cfg.reject_px
+    if kept.all() or kept.sum() < 2 or not kept[reference]:
+        return joint.spline, joint.start, np.ones(len(views), dtype=bool)
+    sub = [v for v, k in zip(views, kept, strict=True) if k]
+    again = joint_spline(sub, joint.spline, int(kept[:reference].sum()), cfg.joint)
+    return again.spline, again.start, kept
+
+
 def estimate_shape(views: list[View], config: ShapeConfig | None = None) -> ShapeEstimate:
     """3D spline of the cable from its 2D splines in ``n_p >= 2`` views (Sec. III).
 
@@ -331,7 +366,7 @@ def estimate_shape(views: list[View], config: ShapeConfig | None = None) -> Shap
         kept_k = np.zeros(len(keep), dtype=bool)
         points = np.full((cfg.n_samples, 3), np.nan)
         spline, u = None, np.full(cfg.n_samples, np.nan)
-    obs = np.full((n_p,) + obs_k.shape[1:], np.nan)
+    obs = np.full((n_p, *obs_k.shape[1:]), np.nan)
     obs[keep] = obs_k
     used = np.zeros(obs.shape[:2], dtype=bool)
     used[keep] = used_k
@@ -339,9 +374,9 @@ def estimate_shape(views: list[View], config: ShapeConfig | None = None) -> Shap
     views_kept[keep] = kept_k
     refined_from = None
     if cfg.refine:
-        joint = joint_spline(oriented, spline, ref, cfg.joint)
-        spline, refined_from = joint.spline, joint.start
-        views_kept[keep] = True
+        spline, refined_from, agree = refine_and_reject(oriented, spline, ref, cfg)
+        views_kept[keep] = agree
+        used[keep] &= agree[:, None]
         errors = np.full(obs.shape[:2], np.nan)
         errors[keep] = curve_reprojection_errors(oriented, spline, obs_k)
     else:

@@ -90,7 +90,9 @@ def sweep_costs(
         w_epi = np.abs((grad * e).sum(axis=1)) / gnorm
         centre = views.t[i]
         to_pt = X.reshape(-1, 3) - centre
-        cosang = np.abs((to_pt * ray_dirs).sum(1)) / np.maximum(np.linalg.norm(to_pt, axis=1), 1e-12)
+        cosang = np.abs((to_pt * ray_dirs).sum(1)) / np.maximum(
+            np.linalg.norm(to_pt, axis=1), 1e-12
+        )
         sin_tri = np.sqrt(np.maximum(0.0, 1.0 - cosang**2))
         w = np.clip(w_epi, 0.05, 1.0) * np.clip(sin_tri / min_sin, 0.0, 1.0)
         c = np.where(obs, np.minimum(d * d, tau2), config.unobserved_cost * tau2)

@@ -147,8 +147,9 @@ def supersampled_camera(camera: Camera, factor: int) -> Camera:
     K = camera.K.copy()
     K[:2, :2] *= factor
     K[:2, 2] = (K[:2, 2] + 0.5) * factor - 0.5
-    return Camera(K, camera.width * factor, camera.height * factor, camera.distortion,
-                  camera.world_T_camera)
+    return Camera(
+        K, camera.width * factor, camera.height * factor, camera.distortion, camera.world_T_camera
+    )
 
 
 def render_tube(camera: Camera, centerline: np.ndarray, radius: float) -> np.ndarray:
@@ -238,4 +239,6 @@ def tube_capture(
             m &= ~o
             hidden.append(o)
         masks.append(m)
-    return TubeCapture(cameras, masks, np.asarray(centerline), hidden if occluder is not None else None)
+    return TubeCapture(
+        cameras, masks, np.asarray(centerline), hidden if occluder is not None else None
+    )
