@@ -53,6 +53,7 @@ from cablekit.multiview.pipeline import (
     reconstruct,
 )
 from cablekit.multiview.shape import CORRESPONDENCES, ShapeConfig
+from cablekit.multiview.study import TUBE_SCENES, tube_scene_row
 
 STUDY_MARKER = "study.json"
 PAPER_FIG6 = {"linear": {2: 4.8, 100: 2.8}}
@@ -123,6 +124,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=float,
         default=0.0,
         help="calibration error: rotation noise per axis of every view, degrees (default 0)",
+    )
+    s.add_argument(
+        "--hard-scenes",
+        default="s_bend,baseline,loop3d,crossing",
+        help="synthetic tube scenes also studied, at the same view counts and trajectories: "
+        "s_bend, baseline (cable along the linear baseline), loop3d, crossing (a second cable "
+        "occluding the target); 'none' for none (default all four)",
     )
     p.set_defaults(func=run)
 
@@ -303,6 +311,21 @@ def print_summary(report: dict) -> None:
 # --- figures --------------------------------------------------------------------------------
 
 
+def equal_aspect_3d(ax, points: np.ndarray) -> None:
+    """One millimetre is as long on every axis of a 3D plot; at most 4 ticks per axis."""
+    from matplotlib.ticker import MaxNLocator
+
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    span = np.maximum(hi - lo, 0.05 * float(np.max(hi - lo)) + 1e-9)
+    mid = 0.5 * (lo + hi)
+    ax.set_xlim(mid[0] - span[0] / 2, mid[0] + span[0] / 2)
+    ax.set_ylim(mid[1] - span[1] / 2, mid[1] + span[1] / 2)
+    ax.set_zlim(mid[2] - span[2] / 2, mid[2] + span[2] / 2)
+    ax.set_box_aspect(tuple(span))
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(4))
+
+
 def plot_shape(path: Path, result: Reconstruction, ground_truth: np.ndarray | None) -> None:
     """Fig. 3: the 3D spline, its XZ and XY projections, the grasp; the ground truth if known."""
     est = result.estimate
@@ -310,23 +333,23 @@ def plot_shape(path: Path, result: Reconstruction, ground_truth: np.ndarray | No
     g = est.grasp
     fig = new_figure(13, 4.2)
     ax = fig.add_subplot(1, 3, 1, projection="3d")
-    ax.plot(q[:, 0], q[:, 1], q[:, 2], "r-", lw=2, label="estimate")
+    ax.plot(q[:, 0], q[:, 1], q[:, 2], "-", color="tab:blue", lw=2, label="estimate")
     if ground_truth is not None:
         t = np.asarray(ground_truth) * 1e3
         ax.plot(t[:, 0], t[:, 1], t[:, 2], "k--", lw=1, label="ground truth")
-    ax.scatter(*(g.position * 1e3), color="b", s=30, label="grasp (u = 0.5)")
-    ax.quiver(*(g.position * 1e3), *(g.axis * 20), color="b")
-    ax.set_box_aspect(tuple(np.maximum(np.ptp(q, axis=0), 0.2 * np.ptp(q[:, 0]))))
+    ax.scatter(*(g.position * 1e3), color="tab:orange", s=30, label="grasp (u = 0.5)")
+    ax.quiver(*(g.position * 1e3), *(g.axis * 20), color="tab:orange")
+    equal_aspect_3d(ax, q)
     ax.set_xlabel("x [mm]")
-    ax.set_ylabel("y [mm]")
+    ax.set_ylabel("y [mm]", labelpad=10)
     ax.set_zlabel("z [mm]")
     ax.legend(loc="upper left", fontsize=8)
     for k, (a, b, name) in enumerate(((0, 2, "XZ"), (0, 1, "XY"))):
         ax2 = fig.add_subplot(1, 3, 2 + k)
-        ax2.plot(q[:, a], q[:, b], "r-", lw=2)
+        ax2.plot(q[:, a], q[:, b], "-", color="tab:blue", lw=2)
         if ground_truth is not None:
             ax2.plot(t[:, a], t[:, b], "k--", lw=1)
-        ax2.plot(g.position[a] * 1e3, g.position[b] * 1e3, "bo")
+        ax2.plot(g.position[a] * 1e3, g.position[b] * 1e3, "o", color="tab:orange")
         ax2.set_xlabel("xyz"[a] + " [mm]")
         ax2.set_ylabel("xyz"[b] + " [mm]")
         ax2.set_title(f"{name} projection")
@@ -350,8 +373,9 @@ def plot_reprojection(
     ax = fig.subplots()
     ax.imshow(image)
     c = result.models[view].curve.sample(400)
-    ax.plot(c[:, 0], c[:, 1], "g-", lw=3, alpha=0.6, label="detected 2D spline")
-    styles = {"epipolar": "r-", "same_parameter": "c--"}
+    ax.plot(c[:, 0], c[:, 1], "-", color="lime", lw=3, alpha=0.6, label="detected 2D spline")
+    # not red: the cable itself often is
+    styles = {"epipolar": "b-", "same_parameter": "c--"}
     for name, res in methods.items():
         uv, _ = camera.project(res.estimate.spline.sample(400))
         ax.plot(uv[:, 0], uv[:, 1], styles.get(name, "m-"), lw=1.2, label=f"3D spline, {name}")
@@ -462,6 +486,23 @@ def _mean_3d(row: dict) -> str:
     return f"{row['mean_3d_mm']:.3f}"
 
 
+STUDY_INTRO = """# Multi-view 3D shape study
+
+Simulated wrist-camera captures of one cable (640x480, f = 600 px): linear and
+circular trajectories, n views each, the paper's same-parameter correspondence
+and epipolar matching (both followed by the joint refinement unless
+`--no-refine`). 3D errors are distances from the estimated spline to the true
+centre line. *Reprojection* is the mean distance (px) of the matched 2D samples
+to the projected spline. *Paper norm* is the paper's "mean error norm" of
+Sec. III-C, `sqrt(e^T e) / (n_s n_p)` over all reprojection errors `e_ij`: the
+Euclidean norm of the error vector divided by the number of samples, so it
+shrinks as 1/sqrt(count) for a fixed per-sample error and is not a mean.
+*Held-out view* is the mean distance (px) from the projected spline to the 2D
+curve of a view not used for the estimate.
+
+"""
+
+
 def study_table(rows: list[dict]) -> str:
     """Markdown table of the study."""
     head = (
@@ -473,6 +514,26 @@ def study_table(rows: list[dict]) -> str:
         f"| {r['trajectory']} | {r['views']} | {r['correspondence']} | {_mean_3d(r)} | "
         f"{r['max_3d_mm']:.3f} | {r['reproj_mean_px']:.3f} | {r['reproj_max_px']:.3f} | "
         f"{r['paper_norm_px']:.4f} | {r['held_out_mean_px']:.3f} | {r['views_kept']:g} |"
+        for r in rows
+    ]
+    return head + "\n".join(lines) + "\n"
+
+
+def hard_scene_table(rows: list[dict]) -> str:
+    """Markdown table of the synthetic tube scenes (empty string for none)."""
+    if not rows:
+        return ""
+    head = (
+        "\n## Harder scenes (synthetic tubes, radius 4 mm, 0.3 m)\n\n"
+        "Target: mean <= 1 mm and >= 95 % of the cable within 2 mm (2 views: <= 3 mm). "
+        "*Flagged*: the self-check's confidence is low (it warns).\n\n"
+        "| scene | trajectory | views | 3D mean [mm] | within 2 mm | target met | confidence "
+        "| flagged |\n| --- | --- | ---: | ---: | ---: | --- | --- | --- |\n"
+    )
+    lines = [
+        f"| {r['scene']} | {r['trajectory']} | {r['views']} | {r['mean_3d_mm']:.3f} | "
+        f"{r['within_2mm']:.2f} | {'yes' if r['meets_target'] else 'no'} | {r['confidence']} | "
+        f"{'yes' if r['flagged'] else 'no'} |"
         for r in rows
     ]
     return head + "\n".join(lines) + "\n"
@@ -491,6 +552,13 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
         raise InputError("--pose-noise-mm, --pose-noise-deg: expected values >= 0")
     if args.trials < 1:
         raise InputError(f"--trials: expected at least 1, got {args.trials}")
+    hard = [] if args.hard_scenes == "none" else parse_list(args.hard_scenes, "hard-scenes", str)
+    for name in hard:
+        if name not in TUBE_SCENES:
+            raise InputError(
+                f"--hard-scenes: expected names from {', '.join(TUBE_SCENES)} or 'none', "
+                f"got {name!r}"
+            )
     noisy = args.pose_noise_mm > 0 or args.pose_noise_deg > 0
     trials = args.trials if noisy else 1
     scene = build_rack_scene(rng=np.random.default_rng(args.seed))
@@ -503,7 +571,13 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
     rows: list[dict] = []
     examples: dict[str, Reconstruction] = {}
     example_capture = None
-    bar = tqdm(total=len(trajectories) * sum(counts), desc="study", unit="view", file=sys.stderr)
+    bar = tqdm(
+        total=len(trajectories) * sum(counts) * (1 + len(hard)),
+        desc="study",
+        unit="view",
+        file=sys.stderr,
+    )
+    hard_rows: list[dict] = []
     try:
         held_mask = held_view.mask if truth_masks else None
         held_model = detect_views([held_view.rgb], [held_mask], config)[0]
@@ -549,6 +623,11 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
                         color_tolerance=threshold.tolerance,
                         ground_truth=truth,
                     )
+        for name in hard:
+            for traj in trajectories:
+                for n in counts:
+                    hard_rows.append(tube_scene_row(name, traj, n, args.seed, config))
+                    bar.update(n)
     finally:
         bar.close()
         scene.close()
@@ -568,9 +647,10 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
         "settings": settings_dict(config),
         "paper_fig6_linear_px": {str(k): v for k, v in PAPER_FIG6["linear"].items()},
         "rows": rows,
+        "hard_scenes": hard_rows,
     }
     with output_folder(args.out, STUDY_MARKER, "study") as tmp:
-        (tmp / "study.md").write_text(study_table(rows))
+        (tmp / "study.md").write_text(STUDY_INTRO + study_table(rows) + hard_scene_table(hard_rows))
         write_csv(tmp / "study.csv", rows)
         if not args.no_figures:
             plot_study(tmp / "study.png", rows)
@@ -588,6 +668,6 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
         if example_capture is not None:
             write_multiview(tmp / "example_input", example_capture)
         write_json(tmp / STUDY_MARKER, report)
-    print(study_table(rows), end="")
+    print(study_table(rows) + hard_scene_table(hard_rows), end="")
     print(f"reconstruct study: wrote {args.out}", file=sys.stderr)
     return 0

@@ -77,12 +77,15 @@ class TubeCapture:
         True centre line, metres, ordered.
     occluder_masks : list of (H, W) bool arrays or None
         Pixels of the occluding cable, per view.
+    images : list of (H, W, 3) uint8 arrays
+        RGB views (red target, blue occluder, grey table), for mask models.
     """
 
     cameras: list[Camera]
     masks: list[np.ndarray]
     centerline: np.ndarray
     occluder_masks: list[np.ndarray] | None = None
+    images: list[np.ndarray] | None = None
 
 
 def _resample(points: np.ndarray, spacing: float) -> np.ndarray:
@@ -184,22 +187,41 @@ def render_tube(camera: Camera, centerline: np.ndarray, radius: float) -> np.nda
     return mask
 
 
-def area_downsample(mask: np.ndarray, factor: int) -> np.ndarray:
-    """Pixels more than half covered by ``mask`` after ``factor`` x ``factor`` binning."""
+def area_coverage(mask: np.ndarray, factor: int) -> np.ndarray:
+    """Covered fraction of each pixel after ``factor`` x ``factor`` binning, ``(H, W)`` float."""
     h, w = mask.shape[0] // factor, mask.shape[1] // factor
-    cover = mask[: h * factor, : w * factor].reshape(h, factor, w, factor).mean(axis=(1, 3))
-    return cover > 0.5
+    return mask[: h * factor, : w * factor].reshape(h, factor, w, factor).mean(axis=(1, 3))
+
+
+def render_coverage(
+    camera: Camera, centerline: np.ndarray, config: TubeCaptureConfig
+) -> np.ndarray:
+    """Tube coverage of one view rendered at ``supersample`` x and area-downsampled, ``(H, W)``."""
+    big = supersampled_camera(camera, config.supersample)
+    spheres = _resample(np.asarray(centerline, dtype=np.float64), 0.25 * config.radius)
+    return area_coverage(render_tube(big, spheres, config.radius), config.supersample)
 
 
 def render_mask(camera: Camera, centerline: np.ndarray, config: TubeCaptureConfig) -> np.ndarray:
-    """Tube mask of one view rendered at ``supersample`` x and area-downsampled, ``(H, W)`` bool."""
-    big = supersampled_camera(camera, config.supersample)
-    spheres = _resample(np.asarray(centerline, dtype=np.float64), 0.25 * config.radius)
-    return area_downsample(render_tube(big, spheres, config.radius), config.supersample)
+    """Tube mask of one view: pixels more than half covered, ``(H, W)`` bool."""
+    return render_coverage(camera, centerline, config) > 0.5
 
 
-def trajectory_poses(kind: str, n: int, config: TubeCaptureConfig) -> np.ndarray:
+def shade_image(
+    target: np.ndarray, occluder: np.ndarray | None, rng: np.random.Generator
+) -> np.ndarray:
+    """An RGB view: a red target and a blue occluder, anti-aliased, on a noisy grey table."""
+    h, w = target.shape
+    image = 190.0 + rng.normal(0.0, 4.0, (h, w, 1)) * np.ones(3)
+    image = image * (1 - target[..., None]) + target[..., None] * np.array([200.0, 40.0, 40.0])
+    if occluder is not None:
+        image = image * (1 - occluder[..., None]) + occluder[..., None] * np.array([40.0, 60, 200])
+    return np.clip(image, 0, 255).astype(np.uint8)
+
+
+def trajectory_poses(kind: str, n: int, config: TubeCaptureConfig | None = None) -> np.ndarray:
     """``n`` camera poses of a linear (along x) or circular (about x) trajectory, ``(n, 4, 4)``."""
+    config = config or TubeCaptureConfig()
     ref = look_at([0.0, 0.0, config.camera_height], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0])
     if kind == "linear":
         return LinearTrajectory(ref, (1.0, 0.0, 0.0), config.linear_length).poses(n)
@@ -231,14 +253,16 @@ def tube_capture(
         cfg.focal_px, cfg.focal_px, (cfg.width - 1) / 2, (cfg.height - 1) / 2, cfg.width, cfg.height
     )
     cameras = [base.with_pose(T) for T in poses]
-    masks, hidden = [], []
+    rng = np.random.default_rng(0)
+    masks, hidden, images = [], [], []
     for cam in cameras:
-        m = render_mask(cam, centerline, cfg)
-        if occluder is not None:
-            o = render_mask(cam, occluder, cfg)
-            m &= ~o
-            hidden.append(o)
-        masks.append(m)
+        cover = render_coverage(cam, centerline, cfg)
+        o = render_coverage(cam, occluder, cfg) if occluder is not None else None
+        if o is not None:
+            cover = cover * (1.0 - o)
+            hidden.append(o > 0.5)
+        masks.append(cover > 0.5)
+        images.append(shade_image(cover, o, rng))
     return TubeCapture(
-        cameras, masks, np.asarray(centerline), hidden if occluder is not None else None
+        cameras, masks, np.asarray(centerline), hidden if occluder is not None else None, images
     )
