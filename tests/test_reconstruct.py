@@ -131,6 +131,11 @@ def test_cli_reconstruct_writes_spline_ply_grasp_and_figures(input_dir, tmp_path
     assert ply.shape == (200, 3)
     assert abs(report["grasp"]["position"][0]) < 2e-3
     assert "3D error vs ground truth" in capsys.readouterr().out
+    check = report["self_check"]
+    assert check["confidence"] == "high" and check["warnings"] == []
+    assert [v["view"] for v in check["views"]] == [0, 1, 2, 3, 4, 5]
+    assert all(v["coverage"] > 0.95 and v["chamfer_px"] < 1.0 for v in check["views"])
+    assert report["views_not_oriented"] == []
     # a second run replaces the first result
     assert main(["reconstruct", str(input_dir), "--out", str(out), "--no-figures"]) == 0
     assert not (out / "shape.png").exists()
@@ -169,6 +174,13 @@ def _edit_cameras(src, dst, edit):
         (lambda d: d.update(views=d["views"][:1]), "at least 2 views"),
         (lambda d: d.update(format="something-else"), "expected 'cablekit-multiview'"),
         (lambda d: [v.pop("mask") for v in d["views"]] and d.pop("cable_color"), "cable_color"),
+        (lambda d: d.update(color_tolerance="a lot"), "color_tolerance: expected a finite number"),
+        (lambda d: d.update(version="one"), "version: expected an integer, got 'one'"),
+        (lambda d: d.update(version=1.5), "version: expected an integer"),
+        (lambda d: d["views"][0].update(held_out="yes"), r"views\[0\] held_out: expected true"),
+        (lambda d: d["intrinsics"].update(width="640"), "width: expected an integer"),
+        (lambda d: d.update(ground_truth_centerline="abc"), "ground_truth_centerline"),
+        (lambda d: d.update(cable_color=[300, 0, 0]), "cable_color: expected 3 values in 0..255"),
     ],
 )
 def test_bad_input_folders_give_one_line_errors(input_dir, tmp_path, edit, message):
@@ -182,3 +194,36 @@ def test_cli_bad_input_is_one_line_on_stderr(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.startswith("cablekit reconstruct: error:") and "\n" not in err
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("edit", ["rotate", "permute"])
+def test_cli_flipped_or_permuted_poses_give_a_clean_result(input_dir, tmp_path, capsys, edit):
+    def change(d):
+        poses = [np.array(v["world_T_camera"]) for v in d["views"]]
+        if edit == "rotate":  # every camera turned 180 degrees about its x axis
+            poses = [T @ np.diag([1.0, -1.0, -1.0, 1.0]) for T in poses]
+        else:
+            poses = [poses[k] for k in (3, 0, 5, 1, 6, 2, 4)]
+        for v, T in zip(d["views"], poses, strict=True):
+            v["world_T_camera"] = T.tolist()
+
+    bad = _edit_cameras(input_dir, tmp_path / "bad", change)
+    code = main(["reconstruct", str(bad), "--out", str(tmp_path / "o"), "--no-figures"])
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err
+    if code == 0:  # a result that says it is wrong
+        report = json.loads((tmp_path / "o" / "reconstruction.json").read_text())
+        assert report["self_check"]["confidence"] == "low"
+        assert "warning:" in captured.err
+    else:
+        assert code == 2 and len(captured.err.strip().splitlines()) == 1
+
+
+def test_cli_checks_the_output_folder_before_computing(input_dir, tmp_path, capsys):
+    blocker = tmp_path / "afile"
+    blocker.write_text("x")
+    for out in (blocker / "below", blocker):
+        assert main(["reconstruct", str(input_dir), "--out", str(out), "--no-figures"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "reconstruct:" in err and "views from" not in err
+    assert blocker.read_text() == "x"
