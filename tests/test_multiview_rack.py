@@ -99,6 +99,8 @@ def test_study_command_writes_table_plot_and_example_input(tmp_path, scene):
         "2,15",
         "--trajectories",
         "linear",
+        "--hard-scenes",
+        "crossing",
     ]
     assert main(args) == 0
     report = json.loads((out / "study.json").read_text())
@@ -111,6 +113,13 @@ def test_study_command_writes_table_plot_and_example_input(tmp_path, scene):
     }
     best = next(r for r in rows if r["views"] == 15 and r["correspondence"] == "epipolar")
     assert best["mean_3d_mm"] <= 0.5 and best["reproj_mean_px"] <= 1.0
+    hard = report["hard_scenes"]
+    assert [(r["scene"], r["views"]) for r in hard] == [("crossing", 2), ("crossing", 15)]
+    # a missed target must not pass unflagged
+    assert all(r["meets_target"] or r["flagged"] for r in hard)
+    text = (out / "study.md").read_text()
+    assert text.startswith("# Multi-view 3D shape study") and "Paper norm" in text
+    assert "## Harder scenes" in text
     for name in ("study.md", "study.csv", "study.png", "shape_linear_15.png"):
         assert (out / name).is_file()
     assert (out / "example_input" / "cameras.json").is_file()
