@@ -63,7 +63,7 @@ class PinholeViews:
             Depth along each optical axis, metres.
         """
         X = np.asarray(points, dtype=np.float64)
-        Y = np.einsum("nji,nsj->nsi", self.R, X[None] - self.t[:, None, :])
+        Y = np.matmul(X[None] - self.t[:, None, :], self.R)  # R^T (X - t), per view
         z = Y[..., 2]
         with np.errstate(divide="ignore", invalid="ignore"):
             inv = np.where(z > 1e-9, 1.0 / z, np.nan)
@@ -78,7 +78,7 @@ class PinholeViews:
         dxy[..., 1, 1] = inv
         dxy[..., 1, 2] = -y * inv
         K2 = self.K[:, :2, :2]
-        dpix = np.einsum("nab,nsbc->nsac", K2, dxy)
+        dpix = np.matmul(K2[:, None], dxy)
         # dY/dX = R^T
-        jac = np.einsum("nsac,ndc->nsad", dpix, self.R)
+        jac = np.matmul(dpix, self.R.transpose(0, 2, 1)[:, None])
         return uv, jac, z

@@ -156,7 +156,7 @@ class _Problem:
         obs &= z > 0
         obs &= (self.u[None] >= self.u_range[:, :1]) & (self.u[None] <= self.u_range[:, 1:])
         wi = self.w / np.sqrt(np.maximum(obs.sum(axis=1), 1)) * np.sqrt(cfg.n_eval)
-        g = np.einsum("vsa,vsad->vsd", grad, J) * (obs * wi[:, None])[..., None]
+        g = np.matmul(grad[..., None, :], J)[..., 0, :] * (obs * wi[:, None])[..., None]
         res.append((dist * obs * wi[:, None]).ravel())
         jac.append((self.B[None, :, :, None] * g[:, :, None, :]).reshape(-1, 3 * n_c))
         # coverage term: 2D curve points to the nearest point of the projected curve

@@ -158,8 +158,14 @@ def mask_medial_axis(mask: np.ndarray, min_pixels: int = 20) -> np.ndarray:
     sizes = np.bincount(labels.ravel())
     keep = sizes >= min_pixels
     keep[0] = False
-    rows, cols = np.nonzero(skeletonize(keep[labels]))
-    return np.column_stack([cols, rows]).astype(np.float64)
+    big = keep[labels]
+    if not big.any():
+        return np.zeros((0, 2))
+    r, c = np.nonzero(big)
+    r0, c0 = max(r.min() - 1, 0), max(c.min() - 1, 0)
+    window = big[r0 : r.max() + 2, c0 : c.max() + 2]
+    rows, cols = np.nonzero(skeletonize(window))
+    return np.column_stack([cols + c0, rows + r0]).astype(np.float64)
 
 
 def turning_deg(points: np.ndarray) -> float:

@@ -26,7 +26,6 @@ from cablekit.multiview.joint import JointConfig, joint_spline
 from cablekit.multiview.orientation import orient_curves_consistently
 from cablekit.multiview.reprojection import (
     ReprojectionSummary,
-    distance_to_polyline,
     reprojection_errors,
     summarize_errors,
 )
@@ -281,8 +280,17 @@ def curve_reprojection_errors(
         uv, _ = v.camera.project(dense)
         uv = uv[np.isfinite(uv).all(axis=1)]
         if len(uv) >= 2:
-            out[i, ok] = distance_to_polyline(observations[i, ok], uv)
+            out[i, ok] = polyline_distance(observations[i, ok], uv)
     return out
+
+
+def polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Distance (pixels) of points to a dense 2D polyline, via a k-d tree of its 0.25 px resampling."""
+    from scipy.spatial import cKDTree
+
+    from cablekit.multiview.distance import resample_polyline
+
+    return cKDTree(resample_polyline(polyline, 0.25)).query(points)[0]
 
 
 def view_disagreement(views: list[View], spline: BSplineCurve, n: int = 200) -> np.ndarray:
@@ -293,7 +301,7 @@ def view_disagreement(views: list[View], spline: BSplineCurve, n: int = 200) -> 
         uv, _ = v.camera.project(dense)
         uv = uv[np.isfinite(uv).all(axis=1)]
         if len(uv) >= 2:
-            out[i] = float(np.median(distance_to_polyline(v.curve.sample(n), uv)))
+            out[i] = float(np.median(polyline_distance(v.curve.sample(n), uv)))
     return out
 
 

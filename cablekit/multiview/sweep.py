@@ -84,7 +84,7 @@ def sweep_costs(
     for i, dmap in enumerate(maps):
         d, grad, obs = dmap.sample(np.nan_to_num(uv[i], nan=-1e6))
         obs &= z[i] > 0
-        e = np.einsum("sab,sb->sa", jac[i], ray_dirs)
+        e = np.matmul(jac[i], ray_dirs[:, :, None])[:, :, 0]
         e /= np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-12)
         gnorm = np.maximum(np.linalg.norm(grad, axis=1), 1e-12)
         w_epi = np.abs((grad * e).sum(axis=1)) / gnorm
