@@ -285,12 +285,16 @@ def curve_reprojection_errors(
 
 
 def polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """Distance (pixels) of points to a dense 2D polyline, via a k-d tree of its 0.25 px resampling."""
+    """Distance (pixels) of points to a 2D polyline: nearest vertex (k-d tree), then its segments."""
     from scipy.spatial import cKDTree
 
-    from cablekit.multiview.distance import resample_polyline
+    from cablekit.multiview.distance import resample_polyline, signed_segment_distance
 
-    return cKDTree(resample_polyline(polyline, 0.25)).query(points)[0]
+    poly = resample_polyline(polyline, 1.0)
+    if len(poly) < 2:
+        return np.linalg.norm(points - poly[0], axis=1)
+    vertex = cKDTree(poly).query(points)[1]
+    return np.abs(signed_segment_distance(points, poly, vertex, reach=2))
 
 
 def view_disagreement(views: list[View], spline: BSplineCurve, n: int = 200) -> np.ndarray:
