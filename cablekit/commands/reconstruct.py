@@ -526,7 +526,7 @@ def hard_scene_table(rows: list[dict]) -> str:
     head = (
         "\n## Harder scenes (synthetic tubes, radius 4 mm, 0.3 m)\n\n"
         "Target: mean <= 1 mm and >= 95 % of the cable within 2 mm (2 views: <= 3 mm). "
-        "*Flagged*: the self-check's confidence is low (it warns).\n\n"
+        "*Flagged*: the self-check's confidence is below high (low: it also warns).\n\n"
         "| scene | trajectory | views | 3D mean [mm] | within 2 mm | target met | confidence "
         "| flagged |\n| --- | --- | ---: | ---: | ---: | --- | --- | --- |\n"
     )

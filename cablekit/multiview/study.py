@@ -106,7 +106,7 @@ def tube_scene_row(
         within_2mm=err.coverage,
         meets_target=meets_target(views, 1e3 * err.mean, err.coverage),
         confidence=check.confidence,
-        flagged=check.confidence == "low",
+        flagged=check.confidence != "high",
         warnings=list(check.warnings),
     )
     return row
