@@ -19,6 +19,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from cablekit.errors import CablekitError
 from cablekit.multiview.metrics import shape_error
 from cablekit.multiview.pipeline import ReconstructionConfig, detect_views, reconstruct
 from cablekit.multiview.study import meets_target
@@ -64,7 +65,7 @@ def main() -> None:
                 t0 = time.perf_counter()
                 try:
                     res = reconstruct(cap.cameras, models, config=config, masks=cap.masks)
-                except Exception as exc:  # report a refused case as a row
+                except CablekitError as exc:  # a refused case is a row too
                     row["error"] = f"{type(exc).__name__}: {exc}"
                 else:
                     err = shape_error(res.estimate.spline, curve, tolerance=0.002)
