@@ -34,12 +34,13 @@ import numpy as np
 from cablekit.camera import Camera
 from cablekit.commands.common import parse_list
 from cablekit.detect.mask import ColorThreshold
-from cablekit.errors import InputError
+from cablekit.errors import CablekitError, InputError
 from cablekit.evaluate.figures import new_figure
-from cablekit.io import check_output_folder, output_folder, write_csv, write_json
+from cablekit.io import output_folder, write_csv, write_json
 from cablekit.io.multiview import (
     RESULT_FILE,
     MultiviewCapture,
+    check_output_location,
     read_multiview,
     write_multiview,
     write_ply_polyline,
@@ -52,6 +53,7 @@ from cablekit.multiview.pipeline import (
     reconstruct,
 )
 from cablekit.multiview.shape import CORRESPONDENCES, ShapeConfig
+from cablekit.multiview.study import TUBE_SCENES, tube_scene_row
 
 STUDY_MARKER = "study.json"
 PAPER_FIG6 = {"linear": {2: 4.8, 100: 2.8}}
@@ -89,6 +91,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="reference view of the matching, an index among the views used (default: middle)",
     )
+    g.add_argument(
+        "--no-refine",
+        action="store_true",
+        help="skip the joint refinement against all views (the paper's triangulated spline)",
+    )
     g.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     s = p.add_argument_group("study")
     s.add_argument("--views", default="2,5,15,50,100", help="view counts (default 2,5,15,50,100)")
@@ -118,6 +125,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=0.0,
         help="calibration error: rotation noise per axis of every view, degrees (default 0)",
     )
+    s.add_argument(
+        "--hard-scenes",
+        default="s_bend,baseline,loop3d,crossing",
+        help="synthetic tube scenes also studied, at the same view counts and trajectories: "
+        "s_bend, baseline (cable along the linear baseline), loop3d, crossing (a second cable "
+        "occluding the target); 'none' for none (default all four)",
+    )
     p.set_defaults(func=run)
 
 
@@ -141,6 +155,7 @@ def config_from_args(args: argparse.Namespace) -> ReconstructionConfig:
         n_control=args.control,
         reject_px=args.reject_px,
         reference_view=args.reference_view,
+        refine=not args.no_refine,
     )
     return ReconstructionConfig(shape=shape)
 
@@ -151,6 +166,7 @@ def settings_dict(config: ReconstructionConfig) -> dict:
         "samples": config.shape.n_samples,
         "control_points": config.shape.n_control,
         "reject_px": config.shape.reject_px,
+        "refine": config.shape.refine,
     }
 
 
@@ -166,8 +182,14 @@ def other_method(config: ReconstructionConfig) -> ReconstructionConfig:
 def summary_dict(result: Reconstruction, ground_truth: np.ndarray | None) -> dict:
     """JSON-ready description of a reconstruction."""
     est = result.estimate
+    oriented = (
+        np.ones(len(result.used_views), bool) if est.views_oriented is None else est.views_oriented
+    )
     out = {
         "correspondence": est.correspondence,
+        "refined_from": est.refined_from,
+        "self_check": result.check.to_dict() if result.check is not None else None,
+        "views_not_oriented": result.used_views[~oriented].tolist(),
         "reprojection": est.summary.to_dict(),
         "views_used": result.used_views.tolist(),
         "views_rejected": result.used_views[~est.views_kept].tolist(),
@@ -191,7 +213,7 @@ def summary_dict(result: Reconstruction, ground_truth: np.ndarray | None) -> dic
 
 def run_reconstruct(input_dir: Path, out: Path, config: ReconstructionConfig, figures: bool) -> int:
     """``cablekit reconstruct INPUT_DIR --out DIR``."""
-    check_output_folder(out, RESULT_FILE, "reconstruction")
+    check_output_location(out, RESULT_FILE, "reconstruction")
     capture = read_multiview(input_dir)
     if capture.cable_color is not None:
         config = replace(
@@ -199,13 +221,22 @@ def run_reconstruct(input_dir: Path, out: Path, config: ReconstructionConfig, fi
         )
     print(f"reconstruct: {len(capture.cameras)} views from {input_dir}", file=sys.stderr)
     models = detect_views(capture.images, capture.masks, config)
-    result = reconstruct(capture.cameras, models, capture.held_out, config)
-    alternative = reconstruct(capture.cameras, models, capture.held_out, other_method(config))
+    masks = [m if m is not None else md.mask for m, md in zip(capture.masks, models, strict=True)]
+    result = reconstruct(capture.cameras, models, capture.held_out, config, masks)
+    try:
+        alternative = reconstruct(
+            capture.cameras, models, capture.held_out, other_method(config), masks
+        )
+    except CablekitError as exc:
+        alternative = None
+        alt_error = {"correspondence": other_method(config).shape.correspondence, "error": str(exc)}
     report = {
         "input": str(input_dir),
         "settings": settings_dict(config),
         **summary_dict(result, capture.ground_truth),
-        "alternative": summary_dict(alternative, capture.ground_truth),
+        "alternative": (
+            alt_error if alternative is None else summary_dict(alternative, capture.ground_truth)
+        ),
     }
     with output_folder(out, RESULT_FILE, "reconstruction") as tmp:
         write_json(tmp / "spline.json", result.estimate.spline.to_dict())
@@ -218,14 +249,13 @@ def run_reconstruct(input_dir: Path, out: Path, config: ReconstructionConfig, fi
                 capture.images[view],
                 capture.cameras[view],
                 result,
-                {
-                    result.estimate.correspondence: result,
-                    alternative.estimate.correspondence: alternative,
-                },
+                {r.estimate.correspondence: r for r in (result, alternative) if r is not None},
                 view,
             )
         write_json(tmp / RESULT_FILE, report)
     print_summary(report)
+    for line in report["self_check"]["warnings"] if report["self_check"] else []:
+        print(f"reconstruct: warning: {line}", file=sys.stderr)
     print(f"reconstruct: wrote {out}", file=sys.stderr)
     return 0
 
@@ -236,25 +266,64 @@ def figure_view(capture: MultiviewCapture) -> int:
     return int(held[0]) if held.size else len(capture.cameras) - 1
 
 
+def _fmt(value: object, digits: int = 3) -> str:
+    """A number for the summary, ``n/a`` when missing (null in the JSON)."""
+    return "n/a" if value is None else f"{value:.{digits}f}"
+
+
 def print_summary(report: dict) -> None:
-    """A few lines on stdout."""
+    """A few lines on stdout: reprojection, self-check and confidence, grasp, alternative."""
     rep = report["reprojection"]
+    grasp = report["grasp"]["position"]
+    where = "n/a" if grasp is None or None in grasp else f"{np.round(grasp, 4).tolist()} m"
     print(
-        f"{report['correspondence']}: reprojection mean {rep['mean_px']:.3f} px, max "
-        f"{rep['max_px']:.3f} px over {rep['count']} samples; grasp at "
-        f"{np.round(report['grasp']['position'], 4).tolist()} m"
+        f"{report['correspondence']}: reprojection mean {_fmt(rep['mean_px'])} px, max "
+        f"{_fmt(rep['max_px'])} px over {rep['count']} samples; grasp at {where}"
     )
+    check = report.get("self_check")
+    if check:
+        print(
+            f"  self-check: confidence {check['confidence']}; view coverage >= "
+            f"{_fmt(check['min_view_coverage'], 2)}, chamfer <= "
+            f"{_fmt(check['max_view_chamfer_px'], 2)} px, predicted error "
+            f"{_fmt(check['predicted_error_mm'], 2)} mm"
+        )
+        for line in check["warnings"]:
+            print(f"  warning: {line}")
     if "ground_truth" in report:
         gt = report["ground_truth"]
-        print(f"  3D error vs ground truth: mean {gt['mean_mm']:.3f} mm, max {gt['max_mm']:.3f} mm")
+        print(
+            f"  3D error vs ground truth: mean {_fmt(gt['mean_mm'])} mm, "
+            f"max {_fmt(gt['max_mm'])} mm"
+        )
     alt = report["alternative"]
-    line = f"{alt['correspondence']}: reprojection mean {alt['reprojection']['mean_px']:.3f} px"
+    if "error" in alt:
+        print(f"{alt['correspondence']}: failed ({alt['error']})")
+        return
+    line = f"{alt['correspondence']}: reprojection mean {_fmt(alt['reprojection']['mean_px'])} px"
     if "ground_truth" in alt:
-        line += f", 3D mean {alt['ground_truth']['mean_mm']:.3f} mm"
+        line += f", 3D mean {_fmt(alt['ground_truth']['mean_mm'])} mm"
+    if alt.get("self_check"):
+        line += f", confidence {alt['self_check']['confidence']}"
     print(line)
 
 
 # --- figures --------------------------------------------------------------------------------
+
+
+def equal_aspect_3d(ax, points: np.ndarray) -> None:
+    """One millimetre is as long on every axis of a 3D plot; at most 4 ticks per axis."""
+    from matplotlib.ticker import MaxNLocator
+
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    span = np.maximum(hi - lo, 0.05 * float(np.max(hi - lo)) + 1e-9)
+    mid = 0.5 * (lo + hi)
+    ax.set_xlim(mid[0] - span[0] / 2, mid[0] + span[0] / 2)
+    ax.set_ylim(mid[1] - span[1] / 2, mid[1] + span[1] / 2)
+    ax.set_zlim(mid[2] - span[2] / 2, mid[2] + span[2] / 2)
+    ax.set_box_aspect(tuple(span))
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(4))
 
 
 def plot_shape(path: Path, result: Reconstruction, ground_truth: np.ndarray | None) -> None:
@@ -264,23 +333,23 @@ def plot_shape(path: Path, result: Reconstruction, ground_truth: np.ndarray | No
     g = est.grasp
     fig = new_figure(13, 4.2)
     ax = fig.add_subplot(1, 3, 1, projection="3d")
-    ax.plot(q[:, 0], q[:, 1], q[:, 2], "r-", lw=2, label="estimate")
+    ax.plot(q[:, 0], q[:, 1], q[:, 2], "-", color="tab:blue", lw=2, label="estimate")
     if ground_truth is not None:
         t = np.asarray(ground_truth) * 1e3
         ax.plot(t[:, 0], t[:, 1], t[:, 2], "k--", lw=1, label="ground truth")
-    ax.scatter(*(g.position * 1e3), color="b", s=30, label="grasp (u = 0.5)")
-    ax.quiver(*(g.position * 1e3), *(g.axis * 20), color="b")
-    ax.set_box_aspect(tuple(np.maximum(np.ptp(q, axis=0), 0.2 * np.ptp(q[:, 0]))))
+    ax.scatter(*(g.position * 1e3), color="tab:orange", s=30, label="grasp (u = 0.5)")
+    ax.quiver(*(g.position * 1e3), *(g.axis * 20), color="tab:orange")
+    equal_aspect_3d(ax, q)
     ax.set_xlabel("x [mm]")
-    ax.set_ylabel("y [mm]")
+    ax.set_ylabel("y [mm]", labelpad=10)
     ax.set_zlabel("z [mm]")
     ax.legend(loc="upper left", fontsize=8)
     for k, (a, b, name) in enumerate(((0, 2, "XZ"), (0, 1, "XY"))):
         ax2 = fig.add_subplot(1, 3, 2 + k)
-        ax2.plot(q[:, a], q[:, b], "r-", lw=2)
+        ax2.plot(q[:, a], q[:, b], "-", color="tab:blue", lw=2)
         if ground_truth is not None:
             ax2.plot(t[:, a], t[:, b], "k--", lw=1)
-        ax2.plot(g.position[a] * 1e3, g.position[b] * 1e3, "bo")
+        ax2.plot(g.position[a] * 1e3, g.position[b] * 1e3, "o", color="tab:orange")
         ax2.set_xlabel("xyz"[a] + " [mm]")
         ax2.set_ylabel("xyz"[b] + " [mm]")
         ax2.set_title(f"{name} projection")
@@ -304,8 +373,9 @@ def plot_reprojection(
     ax = fig.subplots()
     ax.imshow(image)
     c = result.models[view].curve.sample(400)
-    ax.plot(c[:, 0], c[:, 1], "g-", lw=3, alpha=0.6, label="detected 2D spline")
-    styles = {"epipolar": "r-", "same_parameter": "c--"}
+    ax.plot(c[:, 0], c[:, 1], "-", color="lime", lw=3, alpha=0.6, label="detected 2D spline")
+    # not red: the cable itself often is
+    styles = {"epipolar": "b-", "same_parameter": "c--"}
     for name, res in methods.items():
         uv, _ = camera.project(res.estimate.spline.sample(400))
         ax.plot(uv[:, 0], uv[:, 1], styles.get(name, "m-"), lw=1.2, label=f"3D spline, {name}")
@@ -416,6 +486,23 @@ def _mean_3d(row: dict) -> str:
     return f"{row['mean_3d_mm']:.3f}"
 
 
+STUDY_INTRO = """# Multi-view 3D shape study
+
+Simulated wrist-camera captures of one cable (640x480, f = 600 px): linear and
+circular trajectories, n views each, the paper's same-parameter correspondence
+and epipolar matching (both followed by the joint refinement unless
+`--no-refine`). 3D errors are distances from the estimated spline to the true
+centre line. *Reprojection* is the mean distance (px) of the matched 2D samples
+to the projected spline. *Paper norm* is the paper's "mean error norm" of
+Sec. III-C, `sqrt(e^T e) / (n_s n_p)` over all reprojection errors `e_ij`: the
+Euclidean norm of the error vector divided by the number of samples, so it
+shrinks as 1/sqrt(count) for a fixed per-sample error and is not a mean.
+*Held-out view* is the mean distance (px) from the projected spline to the 2D
+curve of a view not used for the estimate.
+
+"""
+
+
 def study_table(rows: list[dict]) -> str:
     """Markdown table of the study."""
     head = (
@@ -432,19 +519,46 @@ def study_table(rows: list[dict]) -> str:
     return head + "\n".join(lines) + "\n"
 
 
+def hard_scene_table(rows: list[dict]) -> str:
+    """Markdown table of the synthetic tube scenes (empty string for none)."""
+    if not rows:
+        return ""
+    head = (
+        "\n## Harder scenes (synthetic tubes, radius 4 mm, 0.3 m)\n\n"
+        "Target: mean <= 1 mm and >= 95 % of the cable within 2 mm (2 views: <= 3 mm). "
+        "*Flagged*: the self-check's confidence is below high (low: it also warns).\n\n"
+        "| scene | trajectory | views | 3D mean [mm] | within 2 mm | target met | confidence "
+        "| flagged |\n| --- | --- | ---: | ---: | ---: | --- | --- | --- |\n"
+    )
+    lines = [
+        f"| {r['scene']} | {r['trajectory']} | {r['views']} | {r['mean_3d_mm']:.3f} | "
+        f"{r['within_2mm']:.2f} | {'yes' if r['meets_target'] else 'no'} | {r['confidence']} | "
+        f"{'yes' if r['flagged'] else 'no'} |"
+        for r in rows
+    ]
+    return head + "\n".join(lines) + "\n"
+
+
 def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
     """``cablekit reconstruct study --out DIR``."""
     from tqdm import tqdm
 
     from cablekit.sim.rack import TRAJECTORIES, build_rack_scene, perturb_pose
 
-    check_output_folder(args.out, STUDY_MARKER, "study")
+    check_output_location(args.out, STUDY_MARKER, "study")
     counts = study_counts(args.views)
     trajectories = study_trajectories(args.trajectories, TRAJECTORIES)
     if args.pose_noise_mm < 0 or args.pose_noise_deg < 0:
         raise InputError("--pose-noise-mm, --pose-noise-deg: expected values >= 0")
     if args.trials < 1:
         raise InputError(f"--trials: expected at least 1, got {args.trials}")
+    hard = [] if args.hard_scenes == "none" else parse_list(args.hard_scenes, "hard-scenes", str)
+    for name in hard:
+        if name not in TUBE_SCENES:
+            raise InputError(
+                f"--hard-scenes: expected names from {', '.join(TUBE_SCENES)} or 'none', "
+                f"got {name!r}"
+            )
     noisy = args.pose_noise_mm > 0 or args.pose_noise_deg > 0
     trials = args.trials if noisy else 1
     scene = build_rack_scene(rng=np.random.default_rng(args.seed))
@@ -457,7 +571,13 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
     rows: list[dict] = []
     examples: dict[str, Reconstruction] = {}
     example_capture = None
-    bar = tqdm(total=len(trajectories) * sum(counts), desc="study", unit="view", file=sys.stderr)
+    bar = tqdm(
+        total=len(trajectories) * sum(counts) * (1 + len(hard)),
+        desc="study",
+        unit="view",
+        file=sys.stderr,
+    )
+    hard_rows: list[dict] = []
     try:
         held_mask = held_view.mask if truth_masks else None
         held_model = detect_views([held_view.rgb], [held_mask], config)[0]
@@ -503,6 +623,11 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
                         color_tolerance=threshold.tolerance,
                         ground_truth=truth,
                     )
+        for name in hard:
+            for traj in trajectories:
+                for n in counts:
+                    hard_rows.append(tube_scene_row(name, traj, n, args.seed, config))
+                    bar.update(n)
     finally:
         bar.close()
         scene.close()
@@ -522,9 +647,10 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
         "settings": settings_dict(config),
         "paper_fig6_linear_px": {str(k): v for k, v in PAPER_FIG6["linear"].items()},
         "rows": rows,
+        "hard_scenes": hard_rows,
     }
     with output_folder(args.out, STUDY_MARKER, "study") as tmp:
-        (tmp / "study.md").write_text(study_table(rows))
+        (tmp / "study.md").write_text(STUDY_INTRO + study_table(rows) + hard_scene_table(hard_rows))
         write_csv(tmp / "study.csv", rows)
         if not args.no_figures:
             plot_study(tmp / "study.png", rows)
@@ -542,6 +668,6 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
         if example_capture is not None:
             write_multiview(tmp / "example_input", example_capture)
         write_json(tmp / STUDY_MARKER, report)
-    print(study_table(rows), end="")
+    print(study_table(rows) + hard_scene_table(hard_rows), end="")
     print(f"reconstruct study: wrote {args.out}", file=sys.stderr)
     return 0
