@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import multiprocessing
 import shutil
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -49,6 +47,26 @@ def _add_scene_options(p: argparse.ArgumentParser) -> None:
     _add_image_options(p)
 
 
+def _add_executor_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--jobs", type=int, default=1, help="local parallel processes (default 1)")
+    p.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="ADDRESS",
+        help="run on a Ray cluster at ADDRESS (host:port or auto; alone: a local Ray "
+        "instance); needs pip install 'cablekit[ray]' and --out on a path every node sees",
+    )
+
+
+def _executor(args: argparse.Namespace):
+    from cablekit.executor import ExecutorConfig
+
+    _check_positive("jobs", args.jobs)
+    return ExecutorConfig(jobs=args.jobs, ray=args.ray)
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "simulate",
@@ -69,7 +87,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     d.add_argument("--validation", type=int, default=8, help="validation sequences (default 8)")
     d.add_argument("--test", type=int, default=66, help="test sequences (default 66)")
     d.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
-    d.add_argument("--jobs", type=int, default=1, help="parallel processes (default 1)")
+    _add_executor_options(d)
     d.add_argument(
         "--flow-every",
         type=int,
@@ -193,15 +211,9 @@ def _check_disk_space(out: Path, sequences: int, config) -> None:
 
 
 def run_dataset(args: argparse.Namespace) -> int:
-    from cablekit.sim.dataset import (
-        DatasetConfig,
-        dataset_jobs,
-        pending_jobs,
-        run_job,
-        write_dataset_index,
-    )
+    from cablekit.sim.dataset import DatasetConfig, plan_dataset, simulate_dataset
 
-    _check_positive("jobs", args.jobs)
+    executor = _executor(args)
     config = DatasetConfig(
         validation=args.validation,
         test=args.test,
@@ -210,26 +222,14 @@ def run_dataset(args: argparse.Namespace) -> int:
         interaction=_interaction(args),
         ground_truth=_ground_truth(args.flow_every),
     )
-    jobs = dataset_jobs(config)
-    todo = pending_jobs(args.out, jobs)
+    jobs, todo = plan_dataset(args.out, config)
     _check_disk_space(args.out, len(todo), config)
     skipped = len(jobs) - len(todo)
     if skipped:
         print(f"{skipped} of {len(jobs)} sequences already complete, skipped", file=sys.stderr)
     with tqdm(total=len(jobs), initial=skipped, unit="seq", desc="simulate") as bar:
-        if args.jobs == 1:
-            for job in todo:
-                run_job(args.out, job)
-                bar.update(1)
-        else:
-            context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(args.jobs, mp_context=context) as pool:
-                futures = [pool.submit(run_job, args.out, job) for job in todo]
-                for future in as_completed(futures):
-                    future.result()
-                    bar.update(1)
-    write_dataset_index(args.out, jobs)
-    print(f"wrote {len(jobs)} sequences to {args.out}")
+        simulate_dataset(args.out, config, executor, bar.update)
+    print(f"wrote {len(jobs)} sequences to {args.out} ({executor.describe()})")
     return 0
 
 

@@ -8,31 +8,43 @@ Sequences are spread round-robin over the configurations (the first
 grasps one cable of its configuration at a random free vertex; sequences on
 the same cable form a multi-grasp group. Everything is deterministic from the
 seed, and each sequence is an independent :class:`SequenceJob`, so they can
-run in parallel processes and a run can be resumed (finished sequences are
-skipped, see :func:`pending_jobs`).
+run through :mod:`cablekit.executor` (local processes or Ray) and a run can
+be resumed (finished sequences are skipped, half-written ones redone, see
+:func:`pending_jobs`). The settings are recorded in ``<root>/simulation.json``
+and a rerun with other settings is refused (:func:`check_dataset_settings`),
+so a dataset never mixes, say, 320x180 and 160x90 sequences.
 """
 
 from __future__ import annotations
 
+import json
 import shutil
-from dataclasses import dataclass, field, replace
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from cablekit.errors import InputError
+from cablekit.errors import FormatError, InputError
+from cablekit.executor import ExecutorConfig, run_tasks
 from cablekit.io import (
     BUFFERS_DIR,
     MULTIGRASP_FILE,
     annotation_dir,
     is_complete_sequence,
+    read_json,
     stale_temporaries,
+    write_json,
     write_multigrasp,
 )
 from cablekit.sim.interaction import InteractionConfig, make_grasp, record_interaction
 from cablekit.sim.scene import SceneConfig, build_scene
 from cablekit.sim.textures import BACKGROUNDS
 from cablekit.sim.writer import GroundTruthConfig, write_recording
+
+#: The settings of a simulated dataset, in its root (written by :func:`record_dataset_settings`).
+SETTINGS_FILE = "simulation.json"
+SETTINGS_KIND = "cablekit simulated dataset"
 
 
 @dataclass(frozen=True)
@@ -228,3 +240,122 @@ def run_job(root: Path, job: SequenceJob) -> str:
 def write_dataset_index(root: Path, jobs: list[SequenceJob]) -> None:
     """Write ``multigrasp_sequences.json`` for the dataset's jobs."""
     write_multigrasp(Path(root) / MULTIGRASP_FILE, multigrasp_groups(jobs))
+
+
+# --- settings of a dataset on disk ----------------------------------------------------------
+
+
+def dataset_settings(config: DatasetConfig) -> dict:
+    """The JSON form of ``config`` as :data:`SETTINGS_FILE` records it."""
+    return json.loads(json.dumps(asdict(config)))
+
+
+def _differences(old: object, new: object, prefix: str = "") -> list[str]:
+    """``"key: old -> new"`` for every leaf where two settings trees differ."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        out = []
+        for key in sorted(set(old) | set(new), key=str):
+            out += _differences(old.get(key), new.get(key), f"{prefix}{key}.")
+        return out
+    return [] if old == new else [f"{prefix[:-1]} {old} -> {new}"]
+
+
+def check_dataset_settings(root: Path, config: DatasetConfig) -> None:
+    """Refuse to add to a dataset simulated with other settings.
+
+    A folder without :data:`SETTINGS_FILE` must hold no sequences yet.
+
+    Raises
+    ------
+    InputError
+        Naming the folder and the first differing settings.
+    FormatError
+        When :data:`SETTINGS_FILE` is not one cablekit wrote.
+    """
+    root = Path(root)
+    path = root / SETTINGS_FILE
+    if not path.is_file():
+        buffers = root / BUFFERS_DIR
+        if buffers.is_dir() and any(is_complete_sequence(p) for p in buffers.iterdir()):
+            raise InputError(
+                f"--out {root}: holds sequences but no {SETTINGS_FILE}, so its settings are "
+                "unknown; simulate into a new folder"
+            )
+        return
+    data = read_json(path)
+    if not isinstance(data, dict) or data.get("kind") != SETTINGS_KIND:
+        raise FormatError(f"{path}: not a cablekit dataset settings file")
+    diff = _differences(data.get("settings"), dataset_settings(config))
+    if diff:
+        shown = "; ".join(diff[:3]) + ("; ..." if len(diff) > 3 else "")
+        raise InputError(
+            f"--out {root}: the dataset there was simulated with other settings ({shown}); "
+            "rerun with the same options or use another folder"
+        )
+
+
+def record_dataset_settings(root: Path, config: DatasetConfig) -> None:
+    """Write :data:`SETTINGS_FILE` (atomically) unless it is there."""
+    path = Path(root) / SETTINGS_FILE
+    if not path.is_file():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_json(
+            path, {"kind": SETTINGS_KIND, "version": 1, "settings": dataset_settings(config)}
+        )
+
+
+# --- running --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DatasetTask:
+    """One sequence to simulate into a dataset root: the executor's task (picklable)."""
+
+    root: Path
+    job: SequenceJob
+
+
+def run_task(task: DatasetTask) -> str:
+    """:func:`run_job` of a :class:`DatasetTask` (the executor's top-level function)."""
+    return run_job(task.root, task.job)
+
+
+def plan_dataset(root: Path, config: DatasetConfig) -> tuple[list[SequenceJob], list[SequenceJob]]:
+    """Every sequence of the dataset in ``root``, and those still to simulate.
+
+    Refuses other settings than recorded (:func:`check_dataset_settings`) and
+    removes the left-overs of interrupted runs (:func:`pending_jobs`).
+    """
+    check_dataset_settings(root, config)
+    jobs = dataset_jobs(config)
+    return jobs, pending_jobs(root, jobs)
+
+
+def simulate_dataset(
+    root: Path,
+    config: DatasetConfig,
+    executor: ExecutorConfig | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> list[SequenceJob]:
+    """Simulate (or complete) a dataset in ``root``; returns all its sequences.
+
+    Checks and records the settings, skips the finished sequences, redoes
+    half-written ones, runs the rest through :func:`cablekit.executor.run_tasks`
+    and writes the multi-grasp index.
+
+    Parameters
+    ----------
+    root : Path
+        The dataset root; with Ray, a path every worker sees.
+    config : DatasetConfig
+    executor : ExecutorConfig
+        Local processes (default: in this process) or Ray.
+    progress : callable or None
+        Called with ``1`` per finished sequence.
+    """
+    root = Path(root)
+    jobs, pending = plan_dataset(root, config)
+    record_dataset_settings(root, config)
+    run_tasks(run_task, [DatasetTask(root, job) for job in pending], executor, progress)
+    write_dataset_index(root, jobs)
+    return jobs
