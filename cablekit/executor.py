@@ -214,6 +214,23 @@ def _connect_ray(ray, address: str) -> bool:
     return True
 
 
+def _cancel_ray_tasks(ray, refs: list, timeout: float = 10.0) -> None:
+    """Cancel queued and kill running tasks, and wait (bounded) until they have stopped.
+
+    Waiting matters for resuming: a rerun must not find a cancelled task still
+    writing its result.
+    """
+    for ref in refs:
+        try:
+            ray.cancel(ref, force=True)
+        except Exception:  # already finished, or the cluster is gone
+            pass
+    try:
+        ray.wait(refs, num_returns=len(refs), timeout=timeout)
+    except Exception:  # the cluster is gone: nothing runs any more
+        pass
+
+
 def _run_ray(fn, tasks, config: ExecutorConfig, progress) -> list:
     ray = import_ray()
     started = _connect_ray(ray, config.ray or "")
@@ -239,11 +256,7 @@ def _run_ray(fn, tasks, config: ExecutorConfig, progress) -> list:
                 progress(1)
         return results
     except BaseException:
-        for ref in refs:
-            try:
-                ray.cancel(ref, force=True)
-            except Exception:  # already finished, or the cluster is gone
-                pass
+        _cancel_ray_tasks(ray, refs)
         raise
     finally:
         if started:

@@ -75,6 +75,22 @@ def test_dataset_command_writes_split_layout_and_resumes(tmp_path, capsys):
     assert "1 of 2 sequences already complete" in capsys.readouterr().err
     assert np.array_equal(read_sequence(dataset.sequence_dir(names[0]))[5].rgb, first)
 
+    # other settings on the same dataset are refused with one line, before simulating anything
+    before = sorted(p.name for p in (out / "motion_correlation_buffers").iterdir())
+    capsys.readouterr()
+    other = [a if a != "120" else "90" for a in args]
+    assert main(other) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "simulated with other settings" in err[0]
+    assert "scene.height 120 -> 90" in err[0] and str(out) in err[0]
+    assert main([*args[:-2], "--jobs", "1", "--seed", "3"]) == 2
+    assert "seed 2 -> 3" in capsys.readouterr().err
+    assert sorted(p.name for p in (out / "motion_correlation_buffers").iterdir()) == before
+    # a dataset without the settings file (older cablekit, or not ours) is not added to
+    (out / "simulation.json").unlink()
+    assert main(args) == 2
+    assert "no simulation.json" in capsys.readouterr().err
+
 
 def test_sequence_and_preview_commands(tmp_path):
     seq_dir = tmp_path / "one"
