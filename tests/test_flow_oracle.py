@@ -58,3 +58,21 @@ def test_oracle_needs_the_index_and_matching_sizes(tmp_path):
 def test_oracle_rejects_a_missing_sequence_folder(tmp_path):
     with pytest.raises(InputError, match="nowhere"):
         make_flow_estimator("oracle", sequence_dir=tmp_path / "nowhere")
+
+
+def test_oracle_reads_compressed_flow_first(tmp_path):
+    from cablekit.io import write_flow_npz
+
+    rng = np.random.default_rng(2)
+    truth = (rng.normal(size=(6, 8, 2)) * 3).astype(np.float32)
+    valid = np.ones((6, 8), bool)
+    valid[1, 2] = False
+    write_middlebury_flo(tmp_path / "ground_truth" / "flow_00000004.flo", np.zeros((6, 8, 2)))
+    step = write_flow_npz(tmp_path / "ground_truth" / "flow_00000004.npz", truth, valid)
+    assert ground_truth_flow_path(tmp_path, 4).name == "flow_00000004.npz"
+    oracle = make_flow_estimator("oracle", sequence_dir=tmp_path)
+    images = np.zeros((6, 8, 3), np.uint8)
+    flow = oracle(images, images, index=4)
+    assert np.abs(flow - np.where(valid[..., None], truth, 0)).max() <= step / 2
+    assert flow[1, 2].tolist() == [0.0, 0.0] and step == 2.0**-12
+    np.testing.assert_array_equal(oracle.valid_mask(6, 8), valid)

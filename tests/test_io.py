@@ -5,7 +5,7 @@ import cv2
 import numpy as np
 import pytest
 
-from cablekit.errors import FormatError
+from cablekit.errors import FormatError, InputError
 from cablekit.io import (
     CMCorDataset,
     SequenceWriter,
@@ -245,3 +245,38 @@ def test_flo_round_trip_and_unknown_values(tmp_path):
     (tmp_path / "g.flo").write_bytes(b"PIEH" + np.array([7, 5], "<i4").tobytes() + b"\0" * 8)
     with pytest.raises(FormatError, match="header says 7x5"):
         read_flo(tmp_path / "g.flo")
+
+
+def test_compressed_flow_error_bound_validity_and_bad_files(tmp_path):
+    from cablekit.io import read_flow_file, read_flow_npz, write_flow_npz
+    from cablekit.io.flo import flow_step
+
+    rng = np.random.default_rng(4)
+    for scale, width in ((0.3, 13), (40.0, 64), (900.0, 9)):
+        flow = (rng.normal(size=(7, width, 2)) * scale).astype(np.float32)
+        valid = rng.random((7, width)) > 0.2
+        flow[0, 0] = np.nan  # not finite: stored as unknown
+        step = write_flow_npz(tmp_path / "f.npz", flow, valid)
+        assert step == flow_step(float(np.abs(flow[valid & np.isfinite(flow).all(2)]).max()))
+        back, v = read_flow_file(tmp_path / "f.npz")
+        assert back.dtype == np.float32 and back.shape == flow.shape
+        np.testing.assert_array_equal(v, valid & np.isfinite(flow).all(axis=2))
+        assert np.abs(back[v] - flow[v]).max() <= step / 2 + 1e-6 * scale
+        assert np.all(back[~v] == 0)
+    assert flow_step(40.0) == 2.0**-9 and flow_step(100.0) == 2.0**-8 and flow_step(5.0) == 2.0**-12
+    assert flow_step(0.0) == 2.0**-12 and flow_step(1000.0) == 2.0**-5
+    # mostly static flow compresses far below the 8 bytes per pixel of .flo
+    flow = np.zeros((360, 640, 2), np.float32)
+    flow[100:140, 200:400] = rng.normal(size=(40, 200, 2)) * 5
+    write_flow_npz(tmp_path / "s.npz", flow)
+    write_flo(tmp_path / "s.flo", flow)
+    assert (tmp_path / "s.npz").stat().st_size < 0.05 * (tmp_path / "s.flo").stat().st_size
+    # bad files: one-line FormatError naming the file
+    (tmp_path / "bad.npz").write_bytes(b"PK\x03\x04 truncated")
+    with pytest.raises(FormatError, match="bad.npz: not a cablekit compressed flow file"):
+        read_flow_npz(tmp_path / "bad.npz")
+    np.savez_compressed(tmp_path / "other.npz", flow=np.zeros((2, 2, 2)))
+    with pytest.raises(FormatError, match="other.npz"):
+        read_flow_npz(tmp_path / "other.npz")
+    with pytest.raises(InputError, match="expected \\(H, W, 2\\)"):
+        write_flow_npz(tmp_path / "x.npz", np.zeros((3, 3)))

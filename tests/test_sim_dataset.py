@@ -57,7 +57,7 @@ def test_dataset_command_writes_split_layout_and_resumes(tmp_path, capsys):
         ann = dataset.annotation(name)
         assert ann.index == seq.target_index
         assert seq.metadata.image_size == (160, 120)
-        assert not any((dataset.sequence_dir(name) / "ground_truth").glob("*.flo"))
+        assert not any((dataset.sequence_dir(name) / "ground_truth").glob("flow_*"))
     assert json.loads((out / "multigrasp_sequences.json").read_text()) == []
     first = read_sequence(dataset.sequence_dir(names[0]))[5].rgb
 
@@ -97,8 +97,9 @@ def test_sequence_and_preview_commands(tmp_path):
     common = ["--width", "160", "--height", "120", "--frames-per-period", "4", "--cables", "2"]
     assert main(["simulate", "sequence", "--out", str(seq_dir), "--flow-every", "10", *common]) == 0
     seq = read_sequence(seq_dir)
-    flows = sorted(p.name for p in (seq_dir / "ground_truth").glob("flow_*.flo"))
-    assert flows[0] == "flow_00000000.flo" and flows[-1] == f"flow_{seq.target_index:08d}.flo"
+    flows = sorted(p.name for p in (seq_dir / "ground_truth").glob("flow_*"))
+    assert flows[0] == "flow_00000000.npz" and flows[-1] == f"flow_{seq.target_index:08d}.npz"
+    assert len(flows) == len(range(0, seq.target_index, 10)) + 1
     png = tmp_path / "preview.png"
     assert main(["simulate", "preview", "--sequence", str(seq_dir), "--out", str(png)]) == 0
     from cablekit.io import read_image_rgb

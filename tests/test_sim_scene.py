@@ -8,7 +8,7 @@ import pytest
 from cablekit.errors import InputError
 from cablekit.flow import warp_by_flow
 from cablekit.flow.oracle import OracleFlow
-from cablekit.io import read_annotation, read_flo, read_mask, read_sequence
+from cablekit.io import read_annotation, read_flow_npz, read_mask, read_sequence
 from cablekit.sequence import split_actions
 from cablekit.sim.interaction import (
     InteractionConfig,
@@ -178,9 +178,9 @@ def test_oracle_flow_warps_images_onto_target(written):
         warped = np.abs(warp_by_flow(image.astype(np.float32), flow) - target).mean(axis=2)
         identity = np.abs(image.astype(np.float32) - target).mean(axis=2)
         assert warped[valid].mean() < 0.5 * identity[valid].mean()
-    flow, valid = read_flo(path / "ground_truth" / f"flow_{peak:08d}.flo")
+    flow, valid = read_flow_npz(path / "ground_truth" / f"flow_{peak:08d}.npz")
     assert np.all(np.isfinite(flow)) and np.all(flow[~valid] == 0)
-    flow, valid = read_flo(path / "ground_truth" / f"flow_{recording.target_index:08d}.flo")
+    flow, valid = read_flow_npz(path / "ground_truth" / f"flow_{recording.target_index:08d}.npz")
     assert np.all(flow[valid] == 0)
 
 

@@ -1,7 +1,9 @@
 """The oracle estimator: ground-truth flow read from a simulated sequence.
 
-The simulator writes ``<sequence>/ground_truth/flow_DDDDDDDD.flo``, the exact
-flow from the target image to image DDDDDDDD in the target frame. Running an
+The simulator writes ``<sequence>/ground_truth/flow_DDDDDDDD.npz`` (compressed,
+see :func:`cablekit.io.write_flow_npz`; older sequences hold
+``flow_DDDDDDDD.flo``, read as well), the exact flow from the target image to
+image DDDDDDDD in the target frame. Running an
 algorithm on it instead of an estimated flow tells the algorithm's own error
 apart from the flow estimator's.
 """
@@ -14,16 +16,22 @@ import numpy as np
 
 from cablekit.errors import FormatError, InputError
 from cablekit.flow.base import check_image_pair, full_valid_mask
-from cablekit.io import read_flo
+from cablekit.io import read_flow_file
 
-#: Folder of a sequence holding the ground truth, and the flow file name pattern.
+#: Folder of a sequence holding the ground truth, and the flow file name patterns:
+#: compressed (what the simulator writes) and Middlebury (older sequences, other tools).
 GROUND_TRUTH_DIR = "ground_truth"
+COMPRESSED_FLOW_FILE = "flow_{index:08d}.npz"
 FLOW_FILE = "flow_{index:08d}.flo"
 
 
 def ground_truth_flow_path(sequence_dir: str | Path, index: int) -> Path:
-    """``<sequence_dir>/ground_truth/flow_DDDDDDDD.flo`` of image ``index``."""
-    return Path(sequence_dir) / GROUND_TRUTH_DIR / FLOW_FILE.format(index=int(index))
+    """The ground-truth flow file of image ``index``: ``ground_truth/flow_DDDDDDDD.npz``,
+    or the ``.flo`` when only that exists (the ``.npz`` name when neither does)."""
+    folder = Path(sequence_dir) / GROUND_TRUTH_DIR
+    compressed = folder / COMPRESSED_FLOW_FILE.format(index=int(index))
+    middlebury = folder / FLOW_FILE.format(index=int(index))
+    return middlebury if middlebury.is_file() and not compressed.is_file() else compressed
 
 
 class OracleFlow:
@@ -52,8 +60,10 @@ class OracleFlow:
         """Ground-truth ``(flow (H, W, 2) float32, valid (H, W) bool)`` of image ``index``."""
         path = ground_truth_flow_path(self.sequence_dir, index)
         if not path.is_file():
-            raise FormatError(f"{path}: ground-truth flow file is missing")
-        return read_flo(path)
+            raise FormatError(
+                f"{path.with_suffix('.flo')}: ground-truth flow file is missing (nor {path.name})"
+            )
+        return read_flow_file(path)
 
     def __call__(
         self, target: np.ndarray, image: np.ndarray, *, index: int | None = None

@@ -24,7 +24,7 @@ from cablekit.io.cmcor import (
     write_multigrasp,
     write_sequence,
 )
-from cablekit.io.flo import read_flo, write_flo
+from cablekit.io.flo import read_flo, read_flow_file, read_flow_npz, write_flo, write_flow_npz
 from cablekit.io.images import (
     atomic_directory,
     atomic_path,
@@ -66,6 +66,8 @@ __all__ = [
     "read_annotation",
     "read_depth",
     "read_flo",
+    "read_flow_file",
+    "read_flow_npz",
     "read_image_rgb",
     "read_json",
     "read_mask",
@@ -77,6 +79,7 @@ __all__ = [
     "write_csv",
     "write_depth",
     "write_flo",
+    "write_flow_npz",
     "write_image_rgb",
     "write_json",
     "write_mask",

@@ -7,7 +7,9 @@ format ignore, inside the writer's temporary folder so a sequence is complete
 only when everything is there::
 
     <sequence>/ground_truth/
-      flow_DDDDDDDD.flo           flow from the target image to image DDDDDDDD
+      flow_DDDDDDDD.npz           flow from the target image to image DDDDDDDD, compressed
+                                  (:func:`cablekit.io.write_flow_npz`; ``.flo`` with
+                                  ``GroundTruthConfig(compress_flow=False)``)
       instance_mask_CC.png        visible pixels of cable CC in the target image
       centerlines.json            3D centre lines of every cable, first and target image
       cables.json                 cables, the grasp, which cables moved and by how much
@@ -32,8 +34,8 @@ from pathlib import Path
 import numpy as np
 
 from cablekit.errors import InputError
-from cablekit.flow.oracle import FLOW_FILE, GROUND_TRUTH_DIR
-from cablekit.io import SequenceWriter, write_annotation, write_flo, write_mask
+from cablekit.flow.oracle import COMPRESSED_FLOW_FILE, FLOW_FILE, GROUND_TRUTH_DIR
+from cablekit.io import SequenceWriter, write_annotation, write_flo, write_flow_npz, write_mask
 from cablekit.sequence import Frame, ImageCrop, Sequence, SequenceMetadata, in_memory_sequence
 from cablekit.sim.ground_truth import (
     cable_motion,
@@ -59,8 +61,10 @@ class GroundTruthConfig:
     flow : bool
         Write ground-truth flow files at all.
     flow_every : int
-        Write the flow of every n-th image (the target's is always written);
-        a 1280x720 .flo is 7.4 MB, so datasets may thin them out.
+        Write the flow of every n-th image (the target's is always written).
+    compress_flow : bool
+        Quantised, zlib-compressed ``.npz`` (error <= 1/1024 px below 64 px of
+        flow; a 1280x720 frame ~10-100 kB) instead of 7.4 MB Middlebury ``.flo``.
     depth_tolerance : float
         Visibility test of the flow, metres.
     segment_radius : float
@@ -74,6 +78,7 @@ class GroundTruthConfig:
 
     flow: bool = True
     flow_every: int = 1
+    compress_flow: bool = True
     depth_tolerance: float = 0.005
     segment_radius: float = 0.04
     moved_threshold: float = 0.003
@@ -235,6 +240,19 @@ class _OrderedIO:
             self._pool.shutdown(wait=True, cancel_futures=True)
 
 
+def write_flow(
+    folder: Path, index: int, flow: np.ndarray, valid: np.ndarray, compress: bool = True
+) -> Path:
+    """Write ground-truth flow of image ``index`` into ``folder``, compressed or as ``.flo``."""
+    if compress:
+        path = folder / COMPRESSED_FLOW_FILE.format(index=index)
+        write_flow_npz(path, flow, valid)
+    else:
+        path = folder / FLOW_FILE.format(index=index)
+        write_flo(path, flow, valid)
+    return path
+
+
 def _write_json(path: Path, data: dict) -> None:
     path.write_text(json.dumps(data, indent=1))
 
@@ -284,7 +302,7 @@ def write_recording(
             [v[i] for v in recording.vertices],
             config.depth_tolerance,
         )
-        write_flo(gt_dir / FLOW_FILE.format(index=i), flow, valid)
+        write_flow(gt_dir, i, flow, valid, config.compress_flow)
 
     with SequenceWriter(path, metadata) as writer, _OrderedIO() as io, _OrderedIO() as flows:
         gt_dir = writer.directory / GROUND_TRUTH_DIR
@@ -309,7 +327,7 @@ def write_recording(
         io.wait()
         if config.flow:
             flow = np.zeros((*target_images.depth.shape, 2), np.float32)
-            write_flo(gt_dir / FLOW_FILE.format(index=n - 1), flow, target_images.depth > 0)
+            write_flow(gt_dir, n - 1, flow, target_images.depth > 0, config.compress_flow)
         for b in scene.cables:
             write_mask(
                 gt_dir / f"instance_mask_{b.index:02d}.png", target_images.cable_ids == b.index
