@@ -273,10 +273,10 @@ def test_compressed_flow_error_bound_validity_and_bad_files(tmp_path):
     assert (tmp_path / "s.npz").stat().st_size < 0.05 * (tmp_path / "s.flo").stat().st_size
     # bad files: one-line FormatError naming the file
     (tmp_path / "bad.npz").write_bytes(b"PK\x03\x04 truncated")
-    with pytest.raises(FormatError, match="bad.npz: not a cablekit compressed flow file"):
+    with pytest.raises(FormatError, match=r"bad\.npz: not a cablekit compressed flow file"):
         read_flow_npz(tmp_path / "bad.npz")
     np.savez_compressed(tmp_path / "other.npz", flow=np.zeros((2, 2, 2)))
-    with pytest.raises(FormatError, match="other.npz"):
+    with pytest.raises(FormatError, match=r"other\.npz"):
         read_flow_npz(tmp_path / "other.npz")
     with pytest.raises(InputError, match="expected \\(H, W, 2\\)"):
         write_flow_npz(tmp_path / "x.npz", np.zeros((3, 3)))

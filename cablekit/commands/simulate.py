@@ -60,6 +60,23 @@ def _add_executor_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_camera_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--camera-effects",
+        choices=("none", "realistic"),
+        default="none",
+        help="what a real camera adds to the RGB images: realistic = shadows, motion blur at "
+        "the gripper's speed (1/60 s exposure), exposure and white-balance drift, sensor noise, "
+        "JPEG quality 90, seeded (default none: clean renders)",
+    )
+
+
+def _camera_effects(args: argparse.Namespace, seed: int):
+    from cablekit.sim.camera_effects import camera_effects
+
+    return camera_effects(args.camera_effects, seed)
+
+
 def _executor(args: argparse.Namespace):
     from cablekit.executor import ExecutorConfig
 
@@ -88,6 +105,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     d.add_argument("--test", type=int, default=66, help="test sequences (default 66)")
     d.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
     _add_executor_options(d)
+    _add_camera_option(d)
     d.add_argument(
         "--flow-every",
         type=int,
@@ -108,6 +126,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument("--split", choices=("validation", "test"), default=None)
     s.add_argument("--name", default="sim_0000", help="sequence name with --split")
     s.add_argument("--flow-every", type=int, default=1, help="0 = no flow files (default 1)")
+    _add_camera_option(s)
     _add_scene_options(s)
     s.set_defaults(func=run_sequence)
 
@@ -171,12 +190,14 @@ def _ground_truth(flow_every: int):
     return GroundTruthConfig(flow=flow_every > 0, flow_every=max(flow_every, 1))
 
 
-def _simulate_scene(args: argparse.Namespace):
+def _simulate_scene(args: argparse.Namespace, effects=None):
     """Build, settle and record the scene the options describe; returns (scene, recording)."""
+    from cablekit.sim.camera_effects import render_settings
     from cablekit.sim.interaction import make_grasp, record_interaction
     from cablekit.sim.scene import build_scene
 
-    scene = build_scene(_scene_config(args), np.random.default_rng(args.seed))
+    rng = np.random.default_rng(args.seed)
+    scene = build_scene(_scene_config(args), rng, render_settings(effects))
     if not 0 <= args.cable < len(scene.cables):
         raise InputError(f"--cable: expected 0..{len(scene.cables) - 1}, got {args.cable}")
     vertex = scene.config.segments // 2 if args.vertex is None else args.vertex
@@ -221,6 +242,7 @@ def run_dataset(args: argparse.Namespace) -> int:
         scene=_image_scene(args.width, args.height),
         interaction=_interaction(args),
         ground_truth=_ground_truth(args.flow_every),
+        camera=_camera_effects(args, args.seed),
     )
     jobs, todo = plan_dataset(args.out, config)
     _check_disk_space(args.out, len(todo), config)
@@ -237,7 +259,8 @@ def run_sequence(args: argparse.Namespace) -> int:
     from cablekit.sim.writer import write_recording
 
     ground_truth = _ground_truth(args.flow_every)
-    scene, recording = _simulate_scene(args)
+    effects = _camera_effects(args, args.seed)
+    scene, recording = _simulate_scene(args, effects)
     try:
         if args.split is None:
             path, annotation = args.out, None
@@ -252,6 +275,7 @@ def run_sequence(args: argparse.Namespace) -> int:
                 ground_truth,
                 annotation,
                 progress=lambda n: bar.update(n - bar.n),
+                effects=effects,
             )
     finally:
         scene.close()

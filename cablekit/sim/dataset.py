@@ -37,6 +37,7 @@ from cablekit.io import (
     write_json,
     write_multigrasp,
 )
+from cablekit.sim.camera_effects import CameraEffects, render_settings
 from cablekit.sim.interaction import InteractionConfig, make_grasp, record_interaction
 from cablekit.sim.scene import SceneConfig, build_scene
 from cablekit.sim.textures import BACKGROUNDS
@@ -68,6 +69,9 @@ class DatasetConfig:
         entanglement are set per configuration.
     interaction : InteractionConfig
     ground_truth : GroundTruthConfig
+    camera : CameraEffects or None
+        What a real camera adds (None: the clean renders); each sequence's
+        noise and drift get their own seed.
     """
 
     validation: int = 8
@@ -79,6 +83,7 @@ class DatasetConfig:
     scene: SceneConfig = field(default_factory=SceneConfig)
     interaction: InteractionConfig = field(default_factory=InteractionConfig)
     ground_truth: GroundTruthConfig = field(default_factory=GroundTruthConfig)
+    camera: CameraEffects | None = None
 
     def __post_init__(self) -> None:
         if self.validation < 0 or self.test < 0 or self.validation + self.test == 0:
@@ -113,6 +118,7 @@ class SequenceJob:
         The grasp.
     interaction : InteractionConfig
     ground_truth : GroundTruthConfig
+    camera : CameraEffects or None
     """
 
     name: str
@@ -124,6 +130,7 @@ class SequenceJob:
     vertex: int
     interaction: InteractionConfig
     ground_truth: GroundTruthConfig
+    camera: CameraEffects | None = None
 
 
 def configuration_scenes(config: DatasetConfig) -> list[tuple[SceneConfig, int]]:
@@ -176,9 +183,18 @@ def dataset_jobs(config: DatasetConfig) -> list[SequenceJob]:
                 vertex=vertex,
                 interaction=config.interaction,
                 ground_truth=config.ground_truth,
+                camera=_sequence_camera(config, i),
             )
         )
     return jobs
+
+
+def _sequence_camera(config: DatasetConfig, i: int) -> CameraEffects | None:
+    """Sequence ``i``'s camera effects: the dataset's, with a seed of its own."""
+    if config.camera is None:
+        return None
+    seed = int(np.random.default_rng([config.seed, 2, i]).integers(2**31))
+    return replace(config.camera, seed=seed)
 
 
 def multigrasp_groups(jobs: list[SequenceJob]) -> list[list[str]]:
@@ -220,7 +236,9 @@ def run_job(root: Path, job: SequenceJob) -> str:
     Runs in a worker process: builds the configuration's scene from its seed,
     settles it, grasps, records the interaction and writes the sequence.
     """
-    scene = build_scene(job.scene, np.random.default_rng(job.scene_seed))
+    scene = build_scene(
+        job.scene, np.random.default_rng(job.scene_seed), render_settings(job.camera)
+    )
     try:
         scene.settle()
         grasp = make_grasp(scene, job.cable, job.vertex, job.interaction.actions)
@@ -231,6 +249,7 @@ def run_job(root: Path, job: SequenceJob) -> str:
             recording,
             job.ground_truth,
             annotation=(Path(root), job.split),
+            effects=job.camera,
         )
     finally:
         scene.close()

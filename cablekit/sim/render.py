@@ -44,6 +44,9 @@ class RenderSettings:
     ----------
     shadows : bool
         Shadow mapping (slow; off by default).
+    shadow_size : int or None
+        Side of the shadow map in pixels (None: the model's ``shadowsize``);
+        on software GL the shadow pass costs about this squared.
     multisample : bool
         4x multi-sample anti-aliasing (off by default).
     znear, zfar : float
@@ -57,6 +60,7 @@ class RenderSettings:
     """
 
     shadows: bool = False
+    shadow_size: int | None = None
     multisample: bool = False
     znear: float = 0.02
     zfar: float = 8.0
@@ -162,6 +166,8 @@ class OffscreenRenderer:
         model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), self.width)
         model.vis.global_.offheight = max(int(model.vis.global_.offheight), self.height)
         model.vis.quality.offsamples = 4 if self.settings.multisample else 0
+        if self.settings.shadow_size is not None:
+            model.vis.quality.shadowsize = int(self.settings.shadow_size)
         self._gl = create_gl_context(self.width, self.height)
         self._context = mujoco.MjrContext(model, int(mujoco.mjtFontScale.mjFONTSCALE_100))
         mujoco.mjr_setBuffer(int(mujoco.mjtFramebuffer.mjFB_OFFSCREEN), self._context)

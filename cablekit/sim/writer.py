@@ -37,6 +37,7 @@ from cablekit.errors import InputError
 from cablekit.flow.oracle import COMPRESSED_FLOW_FILE, FLOW_FILE, GROUND_TRUTH_DIR
 from cablekit.io import SequenceWriter, write_annotation, write_flo, write_flow_npz, write_mask
 from cablekit.sequence import Frame, ImageCrop, Sequence, SequenceMetadata, in_memory_sequence
+from cablekit.sim.camera_effects import CameraEffects, CameraModel
 from cablekit.sim.ground_truth import (
     cable_motion,
     grasped_segment_mask,
@@ -264,6 +265,7 @@ def write_recording(
     config: GroundTruthConfig | None = None,
     annotation: tuple[Path, str] | None = None,
     progress: Callable[[int], None] | None = None,
+    effects: CameraEffects | None = None,
 ) -> Path:
     """Render a recording and write it as a CMCor sequence folder with ground truth.
 
@@ -279,6 +281,11 @@ def write_recording(
         Also write the annotation of the target image there.
     progress : callable or None
         Called with the number of frames written so far.
+    effects : CameraEffects or None
+        What a real camera adds to the RGB images (blur, drift, noise, JPEG);
+        the scene's renderer should have been built with
+        :func:`~cablekit.sim.camera_effects.render_settings` for its shadows.
+        Depth, masks and ground truth stay exact.
 
     Returns
     -------
@@ -288,8 +295,11 @@ def write_recording(
     path = Path(path)
     n = len(recording)
     target_vertices = [v[-1] for v in recording.vertices]
+    camera = None if effects is None else CameraModel(effects, recording, scene.config.fps)
     scene.set_state(recording.states[-1])
     target_images = scene.render()
+    if camera is not None:
+        target_images.rgb = camera(scene, n - 1, target_images.rgb)
     target = target_geometry(target_images, scene.camera, target_vertices)
     metadata = sequence_metadata(scene, config.crop_scale)
 
@@ -308,6 +318,8 @@ def write_recording(
         gt_dir = writer.directory / GROUND_TRUTH_DIR
         gt_dir.mkdir()
         for i, images in render_recording(scene, recording, list(range(n - 1))):
+            if camera is not None:
+                images.rgb = camera(scene, i, images.rgb)
             io.submit(writer.add, to_frame(scene, recording, i, images))
             if i == 0:
                 segment = grasped_segment_mask(
