@@ -38,7 +38,7 @@ from cablekit.sim.render import RenderSettings
 #: ``--camera-effects`` choices.
 CAMERA_EFFECTS = ("none", "realistic")
 GAMMA = 2.2
-#: Levels of the linear-light to 8-bit lookup table.
+#: Levels of the (square-root domain) linear-light to 8-bit lookup table.
 LINEAR_LEVELS = 4096
 
 
@@ -176,11 +176,15 @@ def to_linear(rgb: np.ndarray) -> np.ndarray:
 
 
 def to_8bit(linear: np.ndarray) -> np.ndarray:
-    """Linear light in [0, 1] to 8-bit gamma-encoded values (quantised lookup)."""
-    levels = np.linspace(0.0, 1.0, LINEAR_LEVELS)
+    """Linear light in [0, 1] to 8-bit gamma-encoded values.
+
+    A lookup on ``sqrt(linear)`` quantised to :data:`LINEAR_LEVELS` levels,
+    fine enough to keep every dark 8-bit level apart.
+    """
+    levels = np.linspace(0.0, 1.0, LINEAR_LEVELS) ** 2
     table = np.rint(255.0 * levels ** (1.0 / GAMMA)).astype(np.uint8)
-    index = np.clip(linear * (LINEAR_LEVELS - 1) + 0.5, 0, LINEAR_LEVELS - 1).astype(np.intp)
-    return table[index]
+    root = np.sqrt(np.clip(linear, 0.0, 1.0))
+    return table[(root * (LINEAR_LEVELS - 1) + 0.5).astype(np.intp)]
 
 
 def drift_gains(frames: int, effects: CameraEffects, fps: float, rng: np.random.Generator):
