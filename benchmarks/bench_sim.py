@@ -6,15 +6,25 @@ writing the CMCor folder with ground truth (flow for every image, or none with
 ``--flow-every 0``). With ``--jobs 2`` two sequences run in parallel processes
 and the wall time per sequence is reported too (the dataset command's mode).
 
+With ``--camera-effects none,realistic`` each size runs once per setting and
+the cost of the camera effects per frame is printed. The ground-truth flow is
+written compressed: its size per frame and the error the compression adds
+(measured on a few frames against the exact float flow) are printed, and the
+CPU time per sequence gives the projection of the paper-scale benchmark
+(74 sequences of ~400 images) in core-hours and on a cluster of ``--nodes``
+nodes of ``--cores`` cores each (Ray: ``cablekit simulate dataset --ray``).
+
 Usage::
 
     MUJOCO_GL=egl .venv/bin/python benchmarks/bench_sim.py [--sizes 640x360 1280x720]
         [--frames-per-period 60] [--flow-every 1] [--jobs 1]
+        [--camera-effects none,realistic] [--nodes 4 --cores 16]
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import resource
 import shutil
@@ -26,10 +36,17 @@ from pathlib import Path
 
 import numpy as np
 
+from cablekit.io import read_flow_npz, write_flow_npz
+from cablekit.sim.camera_effects import camera_effects, render_settings
+from cablekit.sim.ground_truth import ground_truth_flow, target_geometry
 from cablekit.sim.interaction import InteractionConfig, make_grasp, record_interaction
 from cablekit.sim.render import RenderedImages
 from cablekit.sim.scene import SceneConfig, build_scene
 from cablekit.sim.writer import GroundTruthConfig, write_recording
+
+#: The paper-scale benchmark: 8 validation + 66 test sequences of about 400 images.
+PAPER_SEQUENCES = 74
+PAPER_FRAMES = 400
 
 
 def cpu_seconds() -> float:
@@ -38,14 +55,41 @@ def cpu_seconds() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def one_sequence(width: int, height: int, fpp: int, flow_every: int, seed: int) -> dict:
+def compression_error(scene, recording, frames: int = 3) -> tuple[float, float]:
+    """Largest |compressed - exact| ground-truth flow (px) on a few action frames, and the
+    largest |flow| there."""
+    target_vertices = [v[-1] for v in recording.vertices]
+    scene.set_state(recording.states[-1])
+    target = target_geometry(scene.render(), scene.camera, target_vertices)
+    moving = np.flatnonzero(recording.actions >= 0)
+    worst = largest = 0.0
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in moving[:: max(1, len(moving) // frames)][:frames]:
+            scene.set_state(recording.states[i])
+            verts = [v[i] for v in recording.vertices]
+            flow, valid = ground_truth_flow(target, scene.render(), scene.camera, target_vertices,
+                                            verts, 0.005)  # fmt: skip
+            write_flow_npz(Path(tmp) / "f.npz", flow, valid)
+            back, _ = read_flow_npz(Path(tmp) / "f.npz")
+            if valid.any():
+                worst = max(worst, float(np.abs(back[valid] - flow[valid]).max()))
+                largest = max(largest, float(np.abs(flow[valid]).max()))
+    return worst, largest
+
+
+def one_sequence(
+    width: int, height: int, fpp: int, flow_every: int, seed: int, effects_name: str = "none"
+) -> dict:
     """Simulate and write one sequence; returns phase timings in seconds."""
     out = Path(tempfile.mkdtemp(prefix="bench_sim_"))
+    effects = camera_effects(effects_name, seed)
     try:
         c0 = cpu_seconds()
         t0 = time.perf_counter()
         scene = build_scene(
-            SceneConfig(width=width, height=height, cable_count=4), np.random.default_rng(seed)
+            SceneConfig(width=width, height=height, cable_count=4),
+            np.random.default_rng(seed),
+            render_settings(effects),
         )
         scene.settle()
         t1 = time.perf_counter()
@@ -53,9 +97,10 @@ def one_sequence(width: int, height: int, fpp: int, flow_every: int, seed: int) 
         recording = record_interaction(scene, grasp, InteractionConfig(frames_per_period=fpp))
         t2 = time.perf_counter()
         gt = GroundTruthConfig(flow=flow_every > 0, flow_every=max(flow_every, 1))
-        write_recording(out / "seq", scene, recording, gt)
+        write_recording(out / "seq", scene, recording, gt, effects=effects)
         t3 = time.perf_counter()
         cpu = cpu_seconds() - c0
+        error, largest = compression_error(scene, recording) if flow_every > 0 else (0.0, 0.0)
         scene.set_state(recording.states[len(recording) // 2])
         renders = []
         for segmentation in (False, True):
@@ -65,7 +110,12 @@ def one_sequence(width: int, height: int, fpp: int, flow_every: int, seed: int) 
             renders.append((time.perf_counter() - r0) / 5)
         scene.close()
         size = sum(f.stat().st_size for f in (out / "seq").rglob("*") if f.is_file())
+        flows = list((out / "seq" / "ground_truth").glob("flow_*"))
         return {
+            "flow_files": len(flows),
+            "flow_megabytes": sum(f.stat().st_size for f in flows) / 1e6,
+            "flow_error": error,
+            "flow_largest": largest,
             "frames": len(recording),
             "build_settle": t1 - t0,
             "physics": t2 - t1,
@@ -88,18 +138,27 @@ def main() -> None:
     parser.add_argument("--frames-per-period", type=int, default=60)
     parser.add_argument("--flow-every", type=int, default=1)
     parser.add_argument("--jobs", type=int, default=1)
+    parser.add_argument("--camera-effects", default="none", help="comma-separated: none,realistic")
+    parser.add_argument("--nodes", type=int, default=4, help="cluster size for the projection")
+    parser.add_argument("--cores", type=int, default=16, help="cores per node for the projection")
     args = parser.parse_args()
     print(f"cores: {os.cpu_count()}, load average before: {os.getloadavg()[0]:.1f}")
-    for size in args.sizes:
+    runs = [(size, e) for size in args.sizes for e in args.camera_effects.split(",")]
+    frame_cost: dict = {}
+    for size, effects_name in runs:
         w, h = (int(x) for x in size.split("x"))
+        size_label, size = size, f"{size} camera {effects_name}"
         if args.jobs == 1:
-            results = [one_sequence(w, h, args.frames_per_period, args.flow_every, 0)]
+            results = [one_sequence(w, h, args.frames_per_period, args.flow_every, 0, effects_name)]
             wall = results[0]["total"]
         else:
             t0 = time.perf_counter()
             with ProcessPoolExecutor(args.jobs, mp_context=get_context("spawn")) as pool:
                 futures = [
-                    pool.submit(one_sequence, w, h, args.frames_per_period, args.flow_every, s)
+                    pool.submit(
+                        one_sequence,
+                        *(w, h, args.frames_per_period, args.flow_every, s, effects_name),
+                    )
                     for s in range(args.jobs)
                 ]
                 results = [f.result() for f in futures]
@@ -122,6 +181,31 @@ def main() -> None:
             f"{wall / len(results):.1f} s per sequence wall with {len(results)} process(es) "
             f"(target at 1280x720: <= 60 s, ratio {60.0 / (wall / len(results)):.2f}x)"
         )
+        frame_cost[(size_label, effects_name)] = r["render_write"] / r["frames"]
+        if r["flow_files"]:
+            mb = r["flow_megabytes"] / r["flow_files"]
+            raw = w * h * 8 / 1e6
+            print(
+                f"{size}: ground-truth flow {mb * 1e3:.0f} kB per frame compressed ({raw:.1f} MB "
+                f"as .flo, {raw / mb:.0f}x smaller); {mb * PAPER_FRAMES:.0f} MB of flow per "
+                f"{PAPER_FRAMES}-image sequence; compression error max {r['flow_error']:.5f} px "
+                f"for flow up to {r['flow_largest']:.1f} px"
+            )
+        core_s = (r["cpu"] - r["build_settle"]) / r["frames"] * PAPER_FRAMES + r["build_settle"]
+        core_h = core_s * PAPER_SEQUENCES / 3600
+        slots = args.nodes * args.cores
+        print(
+            f"{size}: {r['cpu'] / r['frames'] * 1e3:.0f} ms CPU per frame -> {core_s / 60:.1f} "
+            f"core-minutes per {PAPER_FRAMES}-image sequence; the paper-scale benchmark "
+            f"({PAPER_SEQUENCES} sequences) needs {core_h:.1f} core-hours: "
+            f"{core_h / min(args.jobs, os.cpu_count() or 1):.1f} h here with --jobs {args.jobs}, "
+            f"{math.ceil(PAPER_SEQUENCES / slots) * core_s / 60:.0f} min on {args.nodes} nodes x "
+            f"{args.cores} cores (one sequence per core, {PAPER_SEQUENCES} tasks)"
+        )
+    for (size, effects_name), t in frame_cost.items():
+        if effects_name != "none" and (size, "none") in frame_cost:
+            extra = (t - frame_cost[(size, "none")]) * 1e3
+            print(f"{size}: camera effects {effects_name} cost {extra:.0f} ms per frame")
     print(f"load average after: {os.getloadavg()[0]:.1f}")
 
 
