@@ -10,11 +10,23 @@
 4. times the threshold search against a naive per-grid-point mask evaluation
    on the same validation data (ratio measured in this run).
 
+The simulation runs through cablekit's executor (``--jobs N`` local processes
+or ``--ray [ADDRESS]``), with the camera effects (default ``realistic``; a
+comma-separated list such as ``realistic,none`` simulates and evaluates one
+dataset per setting, under ``OUT/camera_<setting>/``). ``--paper-scale`` is the
+paper's run: 8 + 66 sequences of ~400 images at 1280x720 with ground-truth
+flow on every image (compressed) and the task-board crop scaled 1.5x (the
+simulator writes ``scale_factor`` 1.5), with and without camera effects::
+
+    .venv/bin/python benchmarks/bench_evaluate.py --out /shared/bench --paper-scale \
+        --ray auto --jobs 16
+
 Usage::
 
     .venv/bin/python benchmarks/bench_evaluate.py --out /tmp/bench_eval \
         [--data DIR] [--validation 8 --test 66 --width 640 --height 360 --seed 0] \
-        [--flows dis,oracle] [--jobs 2]
+        [--frames-per-period 60 --flow-every 1] [--camera-effects realistic,none] \
+        [--flows dis,oracle] [--jobs 2] [--ray [ADDRESS]] [--paper-scale]
 """
 
 from __future__ import annotations
@@ -35,6 +47,10 @@ def simulate(data: Path, args: argparse.Namespace) -> None:
     cmd += ["--test", str(args.test), "--seed", str(args.seed), "--jobs", str(args.jobs)]
     if args.width:
         cmd += ["--width", str(args.width), "--height", str(args.height)]
+    cmd += ["--frames-per-period", str(args.frames_per_period)]
+    cmd += ["--flow-every", str(args.flow_every), "--camera-effects", args.effects]
+    if args.ray is not None:
+        cmd += ["--ray", args.ray] if args.ray else ["--ray"]
     t = time.perf_counter()
     rc = main(cmd)
     if rc != 0:
@@ -188,9 +204,33 @@ def main() -> None:
     p.add_argument("--height", type=int, default=360)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--frames-per-period", type=int, default=60)
+    p.add_argument("--flow-every", type=int, default=1)
+    p.add_argument("--camera-effects", default="realistic", help="comma-separated list")
+    p.add_argument("--ray", nargs="?", const="", default=None, metavar="ADDRESS")
+    p.add_argument("--paper-scale", action="store_true", help="8 + 66 at 1280x720, both cameras")
     p.add_argument("--flows", default="dis,oracle")
     p.add_argument("--panels", type=int, default=None)
     args = p.parse_args()
+    if args.paper_scale:
+        args.validation, args.test, args.width, args.height = 8, 66, 1280, 720
+        args.frames_per_period, args.flow_every = 60, 1
+        args.camera_effects = "realistic,none"
+    settings = args.camera_effects.split(",")
+    root, data = args.out, args.data
+    for effects in settings:
+        args.effects = effects
+        if len(settings) > 1:
+            args.out = root / f"camera_{effects}"
+            args.data = None if data is None else data / f"camera_{effects}"
+            print(f"\n# camera effects: {effects}\n")
+        t = time.perf_counter()
+        run_benchmark(args)
+        print(f"\ncamera {effects}: simulated and evaluated in {time.perf_counter() - t:.0f} s")
+
+
+def run_benchmark(args: argparse.Namespace) -> None:
+    """Simulate (unless --skip-simulate) and evaluate one dataset; print the tables."""
 
     import matplotlib
 
@@ -200,6 +240,8 @@ def main() -> None:
 
     data = args.data or args.out / "dataset"
     simulate(data, args)
+    disk = sum(f.stat().st_size for f in data.rglob("*") if f.is_file())
+    print(f"dataset {data}: {disk / 1e9:.2f} GB on disk")
     reports = {}
     for flow in args.flows.split(","):
         t = time.perf_counter()
