@@ -111,7 +111,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=int,
         default=1,
         help="write ground-truth flow for every n-th image (default 1; 0 = no flow files); "
-        "a 1280x720 .flo is 7.4 MB, ~3 GB per sequence",
+        "stored compressed (.npz, error <= 1/1024 px below 64 px of flow)",
     )
     _add_image_options(d)
     d.set_defaults(func=run_dataset)
@@ -207,11 +207,13 @@ def _simulate_scene(args: argparse.Namespace, effects=None):
 
 
 def estimated_bytes(config, sequences: int) -> float:
-    """Rough disk use of ``sequences`` simulated sequences (PNGs ~1 byte/pixel, .flo 8)."""
+    """Rough disk use of ``sequences`` simulated sequences (PNGs ~1 byte/pixel; flow 8 bytes
+    a pixel as .flo, at most ~0.3 compressed)."""
     frames = config.interaction.frame_count
     pixels = config.scene.width * config.scene.height
-    flows = frames / config.ground_truth.flow_every if config.ground_truth.flow else 0
-    return sequences * pixels * (1.0 * frames + 8.0 * flows)
+    gt = config.ground_truth
+    flows = frames / gt.flow_every if gt.flow else 0
+    return sequences * pixels * (1.0 * frames + (0.3 if gt.compress_flow else 8.0) * flows)
 
 
 def _check_disk_space(out: Path, sequences: int, config) -> None:
