@@ -31,6 +31,7 @@ from __future__ import annotations
 import ctypes
 import os
 import signal
+import socket
 import sys
 import threading
 from collections.abc import Callable, Sequence
@@ -199,10 +200,25 @@ def import_ray():
     return ray
 
 
+def check_ray_address(address: str, timeout: float = 5.0) -> None:
+    """Fail fast when nothing listens at ``HOST:PORT`` (Ray itself retries for minutes)."""
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit():
+        return  # "auto", "ray://..." or a name Ray resolves itself
+    try:
+        socket.create_connection((host or "127.0.0.1", int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise ExecutorError(
+            f"--ray {address}: no Ray cluster answers there ({exc.strerror or exc})"
+        ) from None
+
+
 def _connect_ray(ray, address: str) -> bool:
     """Initialise Ray for ``address`` unless it already is; returns whether we did."""
     if ray.is_initialized():
         return False
+    if address:
+        check_ray_address(address)
     try:
         if address:
             ray.init(address=address, log_to_driver=False)

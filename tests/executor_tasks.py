@@ -65,3 +65,11 @@ def wait_for(condition, timeout: float, step: float = 0.05) -> bool:
             return True
         time.sleep(step)
     return bool(condition())
+
+
+def die_on_two(x: int) -> int:
+    """Kill the worker process running task 2 (as the OOM killer would)."""
+    if x == 2:
+        os.kill(os.getpid(), 9)
+    time.sleep(0.2)
+    return x

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 from executor_tasks import (
     SlowTask,
+    die_on_two,
     fail_on_three,
     is_alive,
     slow_task,
@@ -22,7 +23,7 @@ from executor_tasks import (
 )
 
 from cablekit.errors import InputError, MissingDependencyError
-from cablekit.executor import ExecutorConfig, run_tasks
+from cablekit.executor import ExecutorConfig, ExecutorError, run_tasks
 
 TESTS = Path(__file__).parent
 
@@ -56,7 +57,7 @@ def _driver(tmp_path: Path, tasks: int, seconds: float) -> subprocess.Popen:
         import sys
         sys.path.insert(0, {str(TESTS)!r})
         from executor_tasks import SlowTask, slow_task
-        from cablekit.executor import ExecutorConfig, run_tasks
+        from cablekit.executor import ExecutorConfig, ExecutorError, run_tasks
         tasks = [SlowTask({str(tmp_path)!r}, i, {seconds}) for i in range({tasks})]
         try:
             run_tasks(slow_task, tasks, ExecutorConfig(jobs=2, parent_poll=0.2))
@@ -107,3 +108,11 @@ def test_slow_task_runs_locally(tmp_path):
     tasks = [SlowTask(str(tmp_path), i, 5) for i in range(3)]
     assert run_tasks(slow_task, tasks, ExecutorConfig(jobs=2)) == [0, 7, 14]
     assert sorted(p.name for p in tmp_path.glob("done_*")) == ["done_0", "done_1", "done_2"]
+
+
+def test_dead_local_worker_and_unreachable_ray_are_one_line_errors():
+    with pytest.raises(ExecutorError, match="a worker process died"):
+        run_tasks(die_on_two, [0, 1, 2, 3, 4], ExecutorConfig(jobs=2))
+    pytest.importorskip("ray")
+    with pytest.raises(ExecutorError, match=r"^--ray 127\.0\.0\.1:1: no Ray cluster answers"):
+        run_tasks(square, [1], ExecutorConfig(ray="127.0.0.1:1"))

@@ -126,3 +126,24 @@ def flow_estimator_from_args(
     """The ``--flow`` estimator for a sequence, on its crop unless ``--no-crop``."""
     crop = None if args.no_crop else sequence.metadata.crop
     return sequence_flow_estimator(args.flow, sequence_dir, crop, **flow_options(args))
+
+
+def add_executor_arguments(p: argparse.ArgumentParser) -> None:
+    """``--jobs N`` (local processes) and ``--ray [ADDRESS]`` for a dataset-scale command."""
+    p.add_argument("--jobs", type=int, default=1, help="local parallel processes (default 1)")
+    p.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="ADDRESS",
+        help="run on a Ray cluster at ADDRESS (host:port or auto; alone: a local Ray "
+        "instance); needs pip install 'cablekit[ray]' and --out on a path every node sees",
+    )
+
+
+def executor_from_args(args: argparse.Namespace):
+    """The :class:`~cablekit.executor.ExecutorConfig` of :func:`add_executor_arguments`."""
+    from cablekit.executor import ExecutorConfig
+
+    return ExecutorConfig(jobs=args.jobs, ray=args.ray)

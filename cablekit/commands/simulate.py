@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from cablekit.commands.common import add_executor_arguments, executor_from_args
 from cablekit.errors import FormatError, InputError
 
 
@@ -47,19 +48,6 @@ def _add_scene_options(p: argparse.ArgumentParser) -> None:
     _add_image_options(p)
 
 
-def _add_executor_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--jobs", type=int, default=1, help="local parallel processes (default 1)")
-    p.add_argument(
-        "--ray",
-        nargs="?",
-        const="",
-        default=None,
-        metavar="ADDRESS",
-        help="run on a Ray cluster at ADDRESS (host:port or auto; alone: a local Ray "
-        "instance); needs pip install 'cablekit[ray]' and --out on a path every node sees",
-    )
-
-
 def _add_camera_option(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--camera-effects",
@@ -75,13 +63,6 @@ def _camera_effects(args: argparse.Namespace, seed: int):
     from cablekit.sim.camera_effects import camera_effects
 
     return camera_effects(args.camera_effects, seed)
-
-
-def _executor(args: argparse.Namespace):
-    from cablekit.executor import ExecutorConfig
-
-    _check_positive("jobs", args.jobs)
-    return ExecutorConfig(jobs=args.jobs, ray=args.ray)
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -104,7 +85,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     d.add_argument("--validation", type=int, default=8, help="validation sequences (default 8)")
     d.add_argument("--test", type=int, default=66, help="test sequences (default 66)")
     d.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
-    _add_executor_options(d)
+    add_executor_arguments(d)
     _add_camera_option(d)
     d.add_argument(
         "--flow-every",
@@ -236,7 +217,7 @@ def _check_disk_space(out: Path, sequences: int, config) -> None:
 def run_dataset(args: argparse.Namespace) -> int:
     from cablekit.sim.dataset import DatasetConfig, plan_dataset, simulate_dataset
 
-    executor = _executor(args)
+    executor = executor_from_args(args)
     config = DatasetConfig(
         validation=args.validation,
         test=args.test,
