@@ -32,7 +32,9 @@ class SlowTask:
 
 def slow_task(task: SlowTask) -> int:
     folder = Path(task.folder)
-    (folder / f"pid_{task.index}_{os.getpid()}").write_text(str(os.getpid()))
+    name = f"pid_{task.index}_{os.getpid()}"
+    (folder / f".{name}.tmp").write_text(str(os.getpid()))
+    os.replace(folder / f".{name}.tmp", folder / name)  # readers never see it empty
     end = time.monotonic() + task.seconds
     while time.monotonic() < end and not (folder / "go").exists():
         time.sleep(0.05)

@@ -48,13 +48,20 @@ def cluster():
     old = os.environ.get("PYTHONPATH")
     # workers import the task functions of these tests, and this cablekit
     os.environ["PYTHONPATH"] = os.pathsep.join([tests, *sys.path])
-    ray.init(
-        num_cpus=2,
-        include_dashboard=False,
-        _node_ip_address="127.0.0.1",
-        object_store_memory=80 * 1024 * 1024,
-        log_to_driver=False,
-    )
+    for attempt in range(3):  # Ray gives a node 30 s to start: on a loaded machine, retry
+        try:
+            ray.init(
+                num_cpus=2,
+                include_dashboard=False,
+                _node_ip_address="127.0.0.1",
+                object_store_memory=80 * 1024 * 1024,
+                log_to_driver=False,
+            )
+            break
+        except Exception as exc:
+            ray.shutdown()
+            if attempt == 2 or "timed out during startup" not in str(exc):
+                raise
     try:
         yield ray.get_runtime_context().gcs_address
     finally:
