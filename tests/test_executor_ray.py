@@ -109,14 +109,13 @@ def test_killed_worker_is_retried_and_the_result_complete(cluster, tmp_path):
         victim = worker_pids(tmp_path, 0)[0]  # os.getpid() as the Ray task reported it
         os.kill(victim, signal.SIGKILL)
         assert wait_for(lambda: not is_alive(victim), 10)
-        # Ray starts task 0 again in a new worker
-        assert wait_for(lambda: len(worker_pids(tmp_path, 0)) == 2, 60)
+        assert not (tmp_path / "done_0").exists()
     finally:
-        (tmp_path / "go").touch()
+        (tmp_path / "go").touch()  # the tasks may finish now; Ray starts task 0 again
         driver.join(60)
     assert "error" not in out, out.get("error")
     assert out["results"] == [0, 7, 14]
-    assert worker_pids(tmp_path, 0)[1] != victim
+    assert len(worker_pids(tmp_path, 0)) == 2 and worker_pids(tmp_path, 0)[1] != victim
     assert [(tmp_path / f"done_{i}").read_text() for i in range(3)] == ["0", "7", "14"]
     assert not list(tmp_path.glob(".done_*"))
 
