@@ -181,7 +181,9 @@ def main() -> None:
             f"{wall / len(results):.1f} s per sequence wall with {len(results)} process(es) "
             f"(target at 1280x720: <= 60 s, ratio {60.0 / (wall / len(results)):.2f}x)"
         )
-        frame_cost[(size_label, effects_name)] = r["render_write"] / r["frames"]
+        frame_cost[(size_label, effects_name)] = (r["render_write"], r["cpu"]) / np.float64(
+            r["frames"]
+        )
         if r["flow_files"]:
             mb = r["flow_megabytes"] / r["flow_files"]
             raw = w * h * 8 / 1e6
@@ -204,8 +206,11 @@ def main() -> None:
         )
     for (size, effects_name), t in frame_cost.items():
         if effects_name != "none" and (size, "none") in frame_cost:
-            extra = (t - frame_cost[(size, "none")]) * 1e3
-            print(f"{size}: camera effects {effects_name} cost {extra:.0f} ms per frame")
+            wall, cpu = (t - frame_cost[(size, "none")]) * 1e3
+            print(
+                f"{size}: camera effects {effects_name} cost {cpu:.0f} ms CPU per frame "
+                f"({wall:.0f} ms wall per frame at this run's load)"
+            )
     print(f"load average after: {os.getloadavg()[0]:.1f}")
 
 
