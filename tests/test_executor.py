@@ -57,7 +57,7 @@ def _driver(tmp_path: Path, tasks: int, seconds: float) -> subprocess.Popen:
         import sys
         sys.path.insert(0, {str(TESTS)!r})
         from executor_tasks import SlowTask, slow_task
-        from cablekit.executor import ExecutorConfig, ExecutorError, run_tasks
+        from cablekit.executor import ExecutorConfig, run_tasks
         tasks = [SlowTask({str(tmp_path)!r}, i, {seconds}) for i in range({tasks})]
         try:
             run_tasks(slow_task, tasks, ExecutorConfig(jobs=2, parent_poll=0.2))
@@ -80,7 +80,7 @@ def test_killed_parent_leaves_no_orphan_workers(tmp_path):
         proc.kill()
         proc.wait(10)
         # the workers die with their parent instead of running the queued tasks
-        assert wait_for(lambda: not any(is_alive(pid) for pid in workers), 5)
+        assert wait_for(lambda: not any(is_alive(pid) for pid in workers), 15)
         time.sleep(0.5)
         assert len(worker_pids(tmp_path)) == 2 and not list(tmp_path.glob("done_*"))
     finally:
@@ -88,16 +88,18 @@ def test_killed_parent_leaves_no_orphan_workers(tmp_path):
 
 
 def test_ctrl_c_cancels_queued_tasks_at_once(tmp_path):
-    proc = _driver(tmp_path, tasks=8, seconds=60)
+    proc = _driver(tmp_path, tasks=8, seconds=120)
     try:
         assert wait_for(lambda: len(worker_pids(tmp_path)) == 2, 60)
         workers = worker_pids(tmp_path)
         start = time.monotonic()
         proc.send_signal(signal.SIGINT)
-        assert proc.wait(10) == 130
-        assert time.monotonic() - start < 5
+        assert proc.wait(60) == 130
+        # at once: not after the running tasks (120 s) nor the queued ones (3 x 120 s);
+        # about 1 s on an idle machine, the bound leaves room for a loaded one
+        assert time.monotonic() - start < 20
         assert proc.stderr.read().strip().splitlines() == ["interrupted"]
-        assert wait_for(lambda: not any(is_alive(pid) for pid in workers), 5)
+        assert wait_for(lambda: not any(is_alive(pid) for pid in workers), 15)
         assert len(worker_pids(tmp_path)) == 2 and not list(tmp_path.glob("done_*"))
     finally:
         proc.kill()

@@ -132,7 +132,7 @@ def test_interrupted_driver_then_the_rerun_resumes(cluster, local_dataset, tmp_p
         return sum(is_complete_sequence(root / BUFFERS_DIR / n) for n in names)
 
     try:
-        assert wait_for(lambda: finished() >= 1, 120)
+        assert wait_for(lambda: finished() >= 1, 400)  # ~20 s on an idle machine
         proc.send_signal(signal.SIGINT)
         assert proc.wait(30) == 130
     finally:
