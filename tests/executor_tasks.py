@@ -75,3 +75,11 @@ def die_on_two(x: int) -> int:
         os.kill(os.getpid(), 9)
     time.sleep(0.2)
     return x
+
+
+def default_sigint() -> None:
+    """``preexec_fn`` for a child that must see Ctrl-C: pytest-xdist workers ignore SIGINT and
+    an ignored signal stays ignored across exec."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)

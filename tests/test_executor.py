@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 from executor_tasks import (
     SlowTask,
+    default_sigint,
     die_on_two,
     fail_on_three,
     is_alive,
@@ -67,7 +68,11 @@ def _driver(tmp_path: Path, tasks: int, seconds: float) -> subprocess.Popen:
     """)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     return subprocess.Popen(
-        [sys.executable, "-c", script], env=env, stderr=subprocess.PIPE, text=True
+        [sys.executable, "-c", script],
+        env=env,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=default_sigint,
     )
 
 

@@ -15,7 +15,14 @@ import threading
 from pathlib import Path
 
 import pytest
-from executor_tasks import SlowTask, is_alive, slow_task, wait_for, worker_pids
+from executor_tasks import (
+    SlowTask,
+    default_sigint,
+    is_alive,
+    slow_task,
+    wait_for,
+    worker_pids,
+)
 
 from cablekit.executor import ExecutorConfig, run_tasks
 from cablekit.io import BUFFERS_DIR, is_complete_sequence
@@ -125,7 +132,9 @@ def test_interrupted_driver_then_the_rerun_resumes(cluster, local_dataset, tmp_p
     args = ["simulate", "dataset", "--out", str(root), *OPTIONS]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
     cmd = [sys.executable, "-m", "cablekit.cli", *args, "--ray", cluster]
-    proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        cmd, env=env, stderr=subprocess.PIPE, text=True, preexec_fn=default_sigint
+    )
     names = [job.name for job in dataset_jobs(CONFIG)]
 
     def finished() -> int:
