@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import multiprocessing
 import shutil
 import sys
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
 
+from cablekit.commands.common import add_executor_arguments, executor_from_args
 from cablekit.errors import FormatError, InputError
 
 
@@ -51,6 +50,23 @@ def _add_scene_options(p: argparse.ArgumentParser) -> None:
     _add_image_options(p)
 
 
+def _add_camera_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--camera-effects",
+        choices=("none", "realistic"),
+        default="none",
+        help="what a real camera adds to the RGB images: realistic = shadows, motion blur at "
+        "the gripper's speed (1/60 s exposure), exposure and white-balance drift, sensor noise, "
+        "JPEG quality 90, seeded (default none: clean renders)",
+    )
+
+
+def _camera_effects(args: argparse.Namespace, seed: int):
+    from cablekit.sim.camera_effects import camera_effects
+
+    return camera_effects(args.camera_effects, seed)
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "simulate",
@@ -71,13 +87,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     d.add_argument("--validation", type=int, default=8, help="validation sequences (default: 8)")
     d.add_argument("--test", type=int, default=66, help="test sequences (default: 66)")
     d.add_argument("--seed", type=int, default=0, help="dataset seed (default: 0)")
-    d.add_argument("--jobs", type=int, default=1, help="parallel processes (default: 1)")
+    add_executor_arguments(d)
+    _add_camera_option(d)
     d.add_argument(
         "--flow-every",
         type=int,
         default=1,
         help="write ground-truth flow for every n-th image; 0 = no flow files (default: 1); "
-        "a 1280x720 .flo is 7.4 MB, ~3 GB per sequence",
+        "stored compressed (.npz, error <= 1/1024 px below 64 px of flow)",
     )
     _add_image_options(d)
     d.set_defaults(func=run_dataset)
@@ -101,6 +118,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=1,
         help="ground-truth flow for every n-th image; 0 = no flow files (default: 1)",
     )
+    _add_camera_option(s)
     _add_scene_options(s)
     s.set_defaults(func=run_sequence)
 
@@ -183,12 +201,14 @@ def _ground_truth(flow_every: int):
     return GroundTruthConfig(flow=flow_every > 0, flow_every=max(flow_every, 1))
 
 
-def _simulate_scene(args: argparse.Namespace):
+def _simulate_scene(args: argparse.Namespace, effects=None):
     """Build, settle and record the scene the options describe; returns (scene, recording)."""
+    from cablekit.sim.camera_effects import render_settings
     from cablekit.sim.interaction import make_grasp, record_interaction
     from cablekit.sim.scene import build_scene
 
-    scene = build_scene(_scene_config(args), np.random.default_rng(args.seed))
+    rng = np.random.default_rng(args.seed)
+    scene = build_scene(_scene_config(args), rng, render_settings(effects))
     if not 0 <= args.cable < len(scene.cables):
         raise InputError(f"--cable: expected 0..{len(scene.cables) - 1}, got {args.cable}")
     vertex = scene.config.segments // 2 if args.vertex is None else args.vertex
@@ -198,11 +218,13 @@ def _simulate_scene(args: argparse.Namespace):
 
 
 def estimated_bytes(config, sequences: int) -> float:
-    """Rough disk use of ``sequences`` simulated sequences (PNGs ~1 byte/pixel, .flo 8)."""
+    """Rough disk use of ``sequences`` simulated sequences (PNGs ~1 byte/pixel; flow 8 bytes
+    a pixel as .flo, at most ~0.3 compressed)."""
     frames = config.interaction.frame_count
     pixels = config.scene.width * config.scene.height
-    flows = frames / config.ground_truth.flow_every if config.ground_truth.flow else 0
-    return sequences * pixels * (1.0 * frames + 8.0 * flows)
+    gt = config.ground_truth
+    flows = frames / gt.flow_every if gt.flow else 0
+    return sequences * pixels * (1.0 * frames + (0.3 if gt.compress_flow else 8.0) * flows)
 
 
 def _check_disk_space(out: Path, sequences: int, config) -> None:
@@ -237,16 +259,10 @@ def _sequence_config(args: argparse.Namespace, ground_truth):
 
 def run_dataset(args: argparse.Namespace) -> int:
     from cablekit.io.outputs import check_output_root
-    from cablekit.sim.dataset import (
-        DatasetConfig,
-        dataset_jobs,
-        pending_jobs,
-        run_job,
-        write_dataset_index,
-    )
+    from cablekit.sim.dataset import DatasetConfig, plan_dataset, simulate_dataset
 
     check_output_root(args.out)
-    _check_positive("jobs", args.jobs)
+    executor = executor_from_args(args)
     config = DatasetConfig(
         validation=args.validation,
         test=args.test,
@@ -254,27 +270,16 @@ def run_dataset(args: argparse.Namespace) -> int:
         scene=_image_scene(args.width, args.height),
         interaction=_interaction(args),
         ground_truth=_ground_truth(args.flow_every),
+        camera=_camera_effects(args, args.seed),
     )
-    jobs = dataset_jobs(config)
-    todo = pending_jobs(args.out, jobs)
+    jobs, todo = plan_dataset(args.out, config)
     _check_disk_space(args.out, len(todo), config)
     skipped = len(jobs) - len(todo)
     if skipped:
         print(f"{skipped} of {len(jobs)} sequences already complete, skipped", file=sys.stderr)
     with tqdm(total=len(jobs), initial=skipped, unit="seq", desc="simulate") as bar:
-        if args.jobs == 1:
-            for job in todo:
-                run_job(args.out, job)
-                bar.update(1)
-        else:
-            context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(args.jobs, mp_context=context) as pool:
-                futures = [pool.submit(run_job, args.out, job) for job in todo]
-                for future in as_completed(futures):
-                    future.result()
-                    bar.update(1)
-    write_dataset_index(args.out, jobs)
-    print(f"wrote {len(jobs)} sequences to {args.out}")
+        simulate_dataset(args.out, config, executor, bar.update)
+    print(f"wrote {len(jobs)} sequences to {args.out} ({executor.describe()})")
     return 0
 
 
@@ -292,7 +297,8 @@ def run_sequence(args: argparse.Namespace) -> int:
         annotation = (args.out, args.split)
     check_output_path(path, SEQUENCE_KIND, "--out" if args.split is None else "")
     _check_disk_space(path, 1, _sequence_config(args, ground_truth))
-    scene, recording = _simulate_scene(args)
+    effects = _camera_effects(args, args.seed)
+    scene, recording = _simulate_scene(args, effects)
     try:
         with tqdm(total=len(recording), unit="img", desc="render") as bar:
             write_recording(
@@ -302,6 +308,7 @@ def run_sequence(args: argparse.Namespace) -> int:
                 ground_truth,
                 annotation,
                 progress=lambda n: bar.update(n - bar.n),
+                effects=effects,
             )
     finally:
         scene.close()
