@@ -161,7 +161,9 @@ def flow_estimator_from_args(
 
 def add_executor_arguments(p: argparse.ArgumentParser) -> None:
     """``--jobs N`` (local processes) and ``--ray [ADDRESS]`` for a dataset-scale command."""
-    p.add_argument("--jobs", type=int, default=1, help="local parallel processes (default 1)")
+    p.add_argument(
+        "--jobs", type=int, default=1, metavar="N", help="local parallel processes (default: 1)"
+    )
     p.add_argument(
         "--ray",
         nargs="?",

@@ -12,7 +12,7 @@ import argparse
 import shlex
 from pathlib import Path
 
-from cablekit.commands.common import parse_list, photometric_max_value
+from cablekit.commands.common import add_executor_arguments, parse_list, photometric_max_value
 from cablekit.evaluate.metrics import PAPER_BETAS
 from cablekit.evaluate.options import (
     ARM_MASK_CHOICES,
@@ -50,13 +50,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         choices=FLOW_CHOICES,
         help="optical flow (default: dis; oracle = simulator ground truth)",
     )
-    p.add_argument(
-        "--jobs",
-        type=int,
-        default=1,
-        metavar="N",
-        help="sequences segmented in parallel (default: 1)",
-    )
+    add_executor_arguments(p)
     p.add_argument(
         "--methods",
         default=",".join(METHODS),
@@ -104,6 +98,8 @@ def _command_line(args: argparse.Namespace) -> str:
     parts = ["cablekit", "evaluate", str(args.dataset_dir), "--out", str(args.out)]
     parts += ["--flow", args.flow, "--jobs", str(args.jobs), "--methods", args.methods]
     parts += ["--betas", args.betas, "--depth", args.depth, "--arm-masks", args.arm_masks]
+    if args.ray is not None:
+        parts += ["--ray", args.ray] if args.ray else ["--ray"]
     if args.photometric_max is not None:
         parts += ["--photometric-max", f"{args.photometric_max:g}"]
     if args.panels is not None:
@@ -116,6 +112,7 @@ def options_from_args(args: argparse.Namespace) -> EvaluationOptions:
     return EvaluationOptions(
         flow=args.flow,
         jobs=args.jobs,
+        ray=args.ray,
         methods=tuple(parse_list(args.methods, "methods", str)),
         betas=tuple(parse_list(args.betas, "betas", float)),
         depth=args.depth,

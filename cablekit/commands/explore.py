@@ -17,6 +17,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from cablekit.commands.common import add_executor_arguments, executor_from_args
 from cablekit.errors import InputError
 from cablekit.explore.loop import is_exploration_output
 from cablekit.io.outputs import claim_output_folder
@@ -77,6 +78,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--no-resume", action="store_true", help="explore every cable again, even finished ones"
     )
+    add_executor_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -142,7 +144,13 @@ def run(args: argparse.Namespace) -> int:
                 bar.set_postfix_str(message, refresh=False)
                 bar.update(done - bar.n)
 
-            explore(args.out, config, progress, resume=not args.no_resume)
+            explore(
+                args.out,
+                config,
+                progress,
+                resume=not args.no_resume,
+                executor=executor_from_args(args),
+            )
     summary = write_exploration_report(args.out, report_dir)
     summary["report_dir"] = str(report_dir)
     _print_summary(summary)

@@ -6,22 +6,18 @@ MCor and the no-gripper ablation in one pass). A job is a plain, picklable
 :class:`SegmentTask` and a top-level function :func:`segment_one`, run through
 an *executor*: any callable ``executor(fn, tasks, progress)`` that calls
 ``fn(task)`` for every task (in any order, on any machine) and returns the
-results in task order, calling ``progress(i)`` once as task ``i`` finishes.
-:func:`local_executor` is the default: in this process for one job, else a
-pool of ``spawn`` processes. A shared executor (local processes or a Ray
-cluster) can be passed to :func:`segment_missing` or
-:func:`~cablekit.evaluate.run_evaluation` unchanged.
+results in task order, calling ``progress(1)`` each time a task finishes.
+The default, :func:`local_executor`, is cablekit's one executor
+(:func:`cablekit.executor.run_tasks`): in this process for one job, else
+local worker processes, or a Ray cluster (``EvaluationOptions.ray``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
-
-import numpy as np
 
 from cablekit.errors import FormatError, InputError
 from cablekit.evaluate.cache import (
@@ -92,42 +88,25 @@ def serial_map(
 ) -> list[R]:
     """The executor protocol in this process, one task after the other."""
     out = []
-    for i, task in enumerate(tasks):
+    for task in tasks:
         out.append(fn(task))
         if progress is not None:
-            progress(i)
+            progress(1)
     return out
 
 
-def local_executor(jobs: int = 1) -> Executor:
-    """The default executor: :func:`serial_map` for one job, else ``jobs`` spawned processes."""
-    if jobs <= 1:
-        return serial_map
+def local_executor(jobs: int = 1, ray: str | None = None) -> Executor:
+    """The default executor: :func:`cablekit.executor.run_tasks` on ``jobs`` processes or Ray."""
+    from cablekit.executor import ExecutorConfig, run_tasks
 
-    def process_map(
+    config = ExecutorConfig(jobs=jobs, ray=ray)
+
+    def run(
         fn: Callable[[T], R], tasks: Sequence[T], progress: Callable[[int], None] | None = None
     ) -> list[R]:
-        import multiprocessing
+        return run_tasks(fn, tasks, config, progress)
 
-        results: list[Any] = [None] * len(tasks)
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
-            pending = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
-            for f in as_completed(pending):
-                results[pending[f]] = f.result()
-                if progress is not None:
-                    progress(pending[f])
-        return results
-
-    return process_map
-
-
-def frames_to_process(sequence_dir: Path) -> int:
-    """Images a sequence's segmentation reads: its action images and the target (progress)."""
-    from cablekit.io import parse_actions_file
-
-    actions = parse_actions_file(Path(sequence_dir) / "actions_gripper.json").actions
-    return int(np.count_nonzero(actions >= 0)) + 1
+    return run
 
 
 def segment_missing(
@@ -159,14 +138,13 @@ def segment_missing(
         return 0
     from tqdm import tqdm
 
-    weights = [frames_to_process(t.sequence_dir) for t in todo]
-    run = executor if executor is not None else local_executor(options.jobs)
+    run = executor if executor is not None else local_executor(options.jobs, options.ray)
     with tqdm(
-        total=sum(weights),
-        unit="img",
+        total=len(todo),
+        unit="seq",
         desc=f"segment ({options.flow})",
         disable=not options.progress,
         dynamic_ncols=True,
     ) as bar:
-        run(segment_one, todo, lambda i: bar.update(weights[i]))
+        run(segment_one, todo, bar.update)
     return len(todo)

@@ -34,6 +34,9 @@ class EvaluationOptions:
         Flow estimator name (``"dis"``; ``"oracle"`` reads the simulator's ground truth).
     jobs : int
         Sequences segmented in parallel processes (each also runs its two pipeline threads).
+    ray : str or None
+        None: local processes. Otherwise the Ray cluster address (``""`` = a local Ray
+        instance); see :class:`cablekit.executor.ExecutorConfig`.
     methods : tuple of str
         Methods to evaluate, any of "mseg", "flowstd", "mcor".
     betas : tuple of float
@@ -58,6 +61,7 @@ class EvaluationOptions:
 
     flow: str = "dis"
     jobs: int = 1
+    ray: str | None = None
     methods: tuple[str, ...] = METHODS
     betas: tuple[float, ...] = PAPER_BETAS
     depth: str = "gripper"

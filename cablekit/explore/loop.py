@@ -41,6 +41,7 @@ import mujoco
 import numpy as np
 
 from cablekit.errors import InputError
+from cablekit.executor import ExecutorConfig, run_tasks
 from cablekit.explore.config import (
     EXPLORATION_DIR,
     EXPLORE_SPLIT,
@@ -344,11 +345,26 @@ def is_exploration_output(path: Path) -> bool:
     return (Path(path) / EXPLORATION_DIR).is_dir()
 
 
+@dataclass(frozen=True)
+class CableTask:
+    """One cable to explore (picklable, for the executor's workers)."""
+
+    root: Path
+    index: int
+    config: ExploreConfig
+
+
+def explore_cable_task(task: CableTask) -> CableExploration:
+    """:func:`explore_cable` of one :class:`CableTask` (the executor's top-level function)."""
+    return explore_cable(task.root, task.index, task.config)
+
+
 def explore(
     root: Path,
     config: ExploreConfig,
     progress: Callable[[int, str], None] | None = None,
     resume: bool = True,
+    executor: ExecutorConfig | None = None,
 ) -> list[CableExploration]:
     """Explore ``config.cables`` cables into a dataset folder; write ``multigrasp_sequences.json``.
 
@@ -362,6 +378,10 @@ def explore(
         ``progress(cables_done, message)``.
     resume : bool
         Reuse cables whose record exists with the same configuration.
+    executor : ExecutorConfig, optional
+        Where the cables run (:func:`cablekit.executor.run_tasks`): default, one after
+        the other in this process. Each cable's scene and choices depend only on
+        ``config.seed`` and its index, so the records are the same wherever they run.
 
     Returns
     -------
@@ -370,23 +390,29 @@ def explore(
     root = claim_output_folder(Path(root), "exploration", "--out", is_exploration_output)
     (root / EXPLORATION_DIR).mkdir(parents=True, exist_ok=True)
     fingerprint = config.fingerprint()
-    records = []
+    records: list[CableExploration | None] = [None] * config.cables
     for i in range(config.cables):
         path = CablePaths(root, f"cable{i:03d}").record
-        record = None
         if resume and path.is_file():
             old = load_cable_record(path)
             if old.config == fingerprint:
-                record = old
-        if record is None:
-            record = explore_cable(
-                root,
-                i,
-                config,
-                None if progress is None else (lambda msg, i=i: progress(i, msg)),
-            )
-        records.append(record)
-        write_multigrasp(root / MULTIGRASP_FILE, [r.sequences for r in records])
+                records[i] = old
+    todo = [i for i, r in enumerate(records) if r is None]
+    done = config.cables - len(todo)
+    if progress is not None and done:
+        progress(done, f"{done} cables resumed")
+
+    def finished(n: int) -> None:
+        nonlocal done
+        done += n
         if progress is not None:
-            progress(i + 1, f"{record.name}: {len(record.grasps)} grasps, {record.stop_reason}")
-    return records
+            progress(done, f"{done} of {config.cables} cables explored")
+
+    tasks = [CableTask(root, i, config) for i in todo]
+    for i, record in zip(
+        todo, run_tasks(explore_cable_task, tasks, executor, finished), strict=True
+    ):
+        records[i] = record
+    explored = [r for r in records if r is not None]
+    write_multigrasp(root / MULTIGRASP_FILE, [r.sequences for r in explored])
+    return explored
