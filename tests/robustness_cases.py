@@ -38,8 +38,6 @@ import numpy as np
 OUTCOMES = ("clean", "traceback", "abort", "silent", "lost data", "hang", "other")
 
 #: Branches that fix a case listed in the harness but outside this branch's files.
-I15 = "fixed on branch i15"
-I13 = "fixed on branch i13"
 
 
 @dataclass
@@ -211,8 +209,7 @@ class Case:
     line (without ``cablekit``); ``expect`` is the exit status a correct cablekit
     gives; ``warning`` a text stderr must hold (exit-0 cases that must not be
     silent); ``keep`` files (relative to ``work``) that must survive with their
-    content; ``mode`` "inprocess", "subprocess", "sigint" or "pipe"; ``owner``
-    names the branch that fixes it when it is not this one; ``risky`` cases may
+    content; ``mode`` "inprocess", "subprocess", "sigint" or "pipe"; ``risky`` cases may
     exhaust memory or hang on an unfixed cablekit, so the report runs them as
     subprocesses with a time limit.
     """
@@ -223,7 +220,6 @@ class Case:
     warning: str | None = None
     keep: tuple[str, ...] = ()
     mode: str = "inprocess"
-    owner: str | None = None
     nonroot: bool = False
     risky: bool = False
 
@@ -494,8 +490,7 @@ def _out_case(writer: str, name: str, prepare: Callable[[Path], Path], **kw) -> 
 
     # reconstruct's output checks go through io's output_folder, fixed here (only a
     # read-only parent, which root cannot test, is left to i13); evaluate's are i15's.
-    owner = {"evaluate": I15, "reconstruct": I13 if kw.get("nonroot") else None}.get(writer)
-    return Case(f"{writer}-out-{name}", build, owner=owner, **kw)
+    return Case(f"{writer}-out-{name}", build, **kw)
 
 
 def _below_file(work: Path) -> Path:
@@ -674,23 +669,23 @@ def _dataset_cases() -> list[Case]:
 
     cases = [
         Case("evaluate-kept-truncated", dataset(truncated_kept, "--jobs", "1"), mode="subprocess"),
-        Case("evaluate-broken-cache-entry", broken_cache, expect=0, owner=I15),
+        Case("evaluate-broken-cache-entry", broken_cache, expect=0),
+        # wrong poses give a result the self-check flags: exit 0 with its warnings
+        Case("reconstruct-rotated-180", mv(rotate_180), expect=0, warning="views disagree"),
+        Case("reconstruct-poses-permuted", mv(permute), expect=0, warning="views disagree"),
     ]
     rows = [
-        ("evaluate-missing-actions", dataset(no_actions), I15),
-        ("evaluate-sequence-in-both-splits", dataset(both_splits), I15),
-        ("evaluate-annotation-index-differs", dataset(wrong_index), I15),
-        ("evaluate-not-a-dataset", dataset(not_a_dataset), I15),
-        ("evaluate-photometric-off", dataset(lambda r: None, "--photometric-max", "offf"), I15),
-        ("reconstruct-rotated-180", mv(rotate_180), I13),
-        ("reconstruct-poses-permuted", mv(permute), I13),
-        ("reconstruct-color-tolerance-words", mv(lambda d: d.update(color_tolerance="a lot")),
-         I13),
-        ("reconstruct-version-words", mv(lambda d: d.update(version="one")), I13),
-        ("reconstruct-held-out-string", mv(held_out_string), I13),
-        ("reconstruct-views-not-list", mv(lambda d: d.update(views=3)), None),
+        ("evaluate-missing-actions", dataset(no_actions)),
+        ("evaluate-sequence-in-both-splits", dataset(both_splits)),
+        ("evaluate-annotation-index-differs", dataset(wrong_index)),
+        ("evaluate-not-a-dataset", dataset(not_a_dataset)),
+        ("evaluate-photometric-off", dataset(lambda r: None, "--photometric-max", "offf")),
+        ("reconstruct-color-tolerance-words", mv(lambda d: d.update(color_tolerance="a lot"))),
+        ("reconstruct-version-words", mv(lambda d: d.update(version="one"))),
+        ("reconstruct-held-out-string", mv(held_out_string)),
+        ("reconstruct-views-not-list", mv(lambda d: d.update(views=3))),
     ]  # fmt: skip
-    return cases + [Case(name, build, owner=owner) for name, build, owner in rows]
+    return cases + [Case(name, build) for name, build in rows]
 
 
 def all_cases() -> list[Case]:

@@ -3,7 +3,7 @@
 Each case of :mod:`robustness_cases` must give its expected exit status (2 for
 bad input, 130 for SIGINT, 141 for a closed pipe, 0 plus a warning for unusable
 actions), at most 2 lines on stderr, no traceback, no abort, and keep every
-user file. Cases fixed on other branches are marked xfail (not strict).
+user file.
 """
 
 from __future__ import annotations
@@ -21,10 +21,7 @@ CASES = all_cases()
 
 
 def _param(case):
-    marks = []
-    if case.owner is not None:
-        marks.append(pytest.mark.xfail(strict=False, reason=case.owner))
-    return pytest.param(case, id=case.name, marks=marks)
+    return pytest.param(case, id=case.name)
 
 
 @pytest.fixture(scope="session")

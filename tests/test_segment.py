@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import cv2
 import numpy as np
 import pytest
 from synthetic import write_synthetic_sequence
@@ -108,8 +109,10 @@ def test_result_folder_contents(sequence, dis_result):
         np.testing.assert_array_equal(mask, result.masks("mcor")[a.action])
         assert entry["mask_pixels"] == int(mask.sum())
         assert len(a.indices) == a.n_samples
-    votes = read_votes(dis_result / "votes.png")
+    votes = read_votes(dis_result)
     np.testing.assert_array_equal(votes, result.votes("mcor"))
+    picture = cv2.imread(str(dis_result / "votes.png"), cv2.IMREAD_UNCHANGED)
+    np.testing.assert_array_equal(picture, np.round(255 * votes / len(result.actions)))
     assert doc["votes"]["union_pixels"] == int((votes >= 1).sum())
     overlay = read_image_rgb(dis_result / "overlay.png")
     assert overlay.shape == (192, 256, 3)

@@ -47,7 +47,7 @@ def _run_one(case, bases, root: Path, timeout: float) -> tuple[str, str, str, st
             if path.is_dir() and not path.is_symlink():
                 path.chmod(0o755)
         shutil.rmtree(work, ignore_errors=True)
-    return case.name, outcome, reason, case.owner
+    return case.name, outcome, reason
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -71,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         with ProcessPoolExecutor(args.jobs, mp_context=context) as pool:
             futures = [pool.submit(_run_named, c.name, bases, root, args.timeout) for c in cases]
             rows = [f.result() for f in futures]
-    counts = Counter(outcome for _, outcome, _, _ in rows)
+    counts = Counter(outcome for _, outcome, _ in rows)
     print(f"cablekit from {Path(cablekit.__file__).parent.parent}")
     print(f"cases                   {len(rows)}")
     labels = {
@@ -85,13 +85,10 @@ def main(argv: list[str] | None = None) -> int:
     }
     for outcome in OUTCOMES:
         print(f"{labels[outcome]:<23} {counts.get(outcome, 0)}")
-    others = Counter(owner for _, o, _, owner in rows if o != "clean" and owner)
-    for owner, n in sorted(others.items()):
-        print(f"  of them {owner}: {n}")
     if args.verbose:
-        for name, outcome, reason, owner in rows:
+        for name, outcome, reason in rows:
             if outcome != "clean":
-                print(f"{outcome:<10} {name}: {reason}" + (f" [{owner}]" if owner else ""))
+                print(f"{outcome:<10} {name}: {reason}")
     print(f"({time.perf_counter() - start:.0f} s)")
     return 0
 

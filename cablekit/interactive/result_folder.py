@@ -20,7 +20,8 @@ Layout (``A`` = action id, two digits or more)::
                                samples were excluded (arm masks, photometric check),
                                valid_count (H, W) float32, N_a(p)
       mask_action_AA.png       M_a of the chosen method, 8-bit 0 / 255
-      votes.png                V(p) = sum_a M_a(p), 8-bit grey (the vote count itself)
+      votes.npz                V(p) = sum_a M_a(p), the vote counts: ``votes`` (H, W) uint16
+      votes.png                the votes for viewing: 8-bit grey, all actions' votes = white
       overlay.png              the target image with the votes in shades of green
                                (optional; written by the command)
 
@@ -48,6 +49,7 @@ import numpy as np
 
 from cablekit.errors import FormatError, InputError
 from cablekit.interactive.config import SegmentationConfig
+from cablekit.interactive.display import votes_for_viewing
 from cablekit.interactive.result import (
     METHODS,
     ActionResult,
@@ -72,6 +74,8 @@ RESULT_FILE = "result.json"
 RESULT_FORMAT = "cablekit-segmentation"
 RESULT_VERSION = 1
 VOTES_FILE = "votes.png"
+#: The vote counts themselves (``votes.png`` is scaled for viewing).
+VOTES_COUNTS_FILE = "votes.npz"
 OVERLAY_FILE = "overlay.png"
 
 
@@ -168,7 +172,7 @@ def write_segmentation_result(
                     "mask_pixels": int(mask.sum()),
                 }
             )
-        write_mask_votes(tmp / VOTES_FILE, votes)
+        write_votes(tmp, votes, len(masks))
         if overlay is not None:
             write_image_rgb(tmp / OVERLAY_FILE, overlay)
         cfg = result.config
@@ -197,17 +201,42 @@ def write_segmentation_result(
     return directory
 
 
-def write_mask_votes(path: Path, votes: np.ndarray) -> None:
-    """Write a vote image as an 8-bit grey PNG holding the vote counts (clipped at 255)."""
-    _imwrite(path, np.clip(np.asarray(votes), 0, 255).astype(np.uint8))
+def write_votes(directory: Path, votes: np.ndarray, n_actions: int) -> None:
+    """Write the vote counts (``votes.npz``) and their picture (``votes.png``) into a folder.
+
+    Parameters
+    ----------
+    directory : Path
+    votes : (H, W) int
+        V(p), the number of actions whose mask holds p.
+    n_actions : int
+        The count drawn white in the picture (every action voted).
+    """
+    counts = np.clip(np.asarray(votes), 0, np.iinfo(np.uint16).max).astype(np.uint16)
+    with open(Path(directory) / VOTES_COUNTS_FILE, "wb") as fh:
+        np.savez_compressed(fh, votes=counts)
+    _imwrite(Path(directory) / VOTES_FILE, votes_for_viewing(counts, n_actions))
 
 
-def read_votes(path: Path) -> np.ndarray:
-    """Read ``votes.png`` back as (H, W) uint16 vote counts."""
-    image = _imread(path, cv2.IMREAD_UNCHANGED)
-    if image.ndim != 2:
-        raise FormatError(f"{path}: expected a single-channel vote PNG")
-    return image.astype(np.uint16)
+def read_votes(directory: Path) -> np.ndarray:
+    """The (H, W) uint16 vote counts of a result folder.
+
+    Results written before ``votes.npz`` existed hold the counts in ``votes.png``.
+    """
+    path = Path(directory) / VOTES_COUNTS_FILE
+    if not path.is_file():
+        image = _imread(Path(directory) / VOTES_FILE, cv2.IMREAD_UNCHANGED)
+        if image.ndim != 2:
+            raise FormatError(f"{directory / VOTES_FILE}: expected a single-channel vote PNG")
+        return image.astype(np.uint16)
+    try:
+        with np.load(path) as data:
+            votes = data["votes"]
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, zlib.error, EOFError) as exc:
+        raise FormatError(f"{path}: not a vote file ({type(exc).__name__})") from None
+    if votes.ndim != 2:
+        raise FormatError(f"{path}: expected (H, W) vote counts, got shape {votes.shape}")
+    return votes.astype(np.uint16)
 
 
 def read_result_json(directory: Path) -> dict:
