@@ -19,7 +19,7 @@ from tqdm import tqdm
 
 from cablekit.commands.common import add_executor_arguments, executor_from_args
 from cablekit.errors import InputError
-from cablekit.explore.loop import is_exploration_output
+from cablekit.explore.runner import is_exploration_output
 from cablekit.io.outputs import claim_output_folder
 
 

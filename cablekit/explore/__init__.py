@@ -4,8 +4,8 @@ One job per module:
 
 - :mod:`~cablekit.explore.config`: :class:`ExploreConfig`, the scene of each cable;
 - :mod:`~cablekit.explore.reachability`: the arm's workspace and a collision-free approach;
-- :mod:`~cablekit.explore.loop`: grasp, act, segment with MCor, propose (Algorithm 1),
-  repeat (:func:`explore`);
+- :mod:`~cablekit.explore.loop`: grasp, act, segment with MCor, propose (Algorithm 1), repeat;
+- :mod:`~cablekit.explore.runner`: many cables, resumable, through the executor (:func:`explore`);
 - :mod:`~cablekit.explore.records`: what is recorded per cable, and its JSON;
 - :mod:`~cablekit.explore.votes`: the votes read back, aligned between grasps;
 - :mod:`~cablekit.explore.report`: Tables VII, VIII, Fig. 5, Fig. 6 analogues
@@ -20,7 +20,7 @@ from cablekit.explore.config import (
     cable_scene_config,
     scaled_sampler_config,
 )
-from cablekit.explore.loop import explore, explore_cable, plan_grasp
+from cablekit.explore.loop import explore_cable, plan_grasp
 from cablekit.explore.reachability import (
     Reachability,
     ReachabilityConfig,
@@ -35,6 +35,7 @@ from cablekit.explore.records import (
     load_exploration,
 )
 from cablekit.explore.report import ReportConfig, multigrasp_picture, write_exploration_report
+from cablekit.explore.runner import explore
 from cablekit.explore.votes import aligned_vote_images, load_multigrasp_cable
 
 __all__ = [
