@@ -13,6 +13,11 @@ import shlex
 from pathlib import Path
 
 from cablekit.commands.common import parse_list, photometric_max_value
+from cablekit.commands.fusion_options import (
+    add_prior_arguments,
+    prior_command_parts,
+    prior_option_values,
+)
 from cablekit.evaluate.metrics import PAPER_BETAS
 from cablekit.evaluate.options import (
     ARM_MASK_CHOICES,
@@ -88,6 +93,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="exclude moving samples whose flow-matched colour differs by more than V (0-255) "
         "from the target's; cablekit segment has it on (default: off, the paper's formulation)",
     )
+    add_prior_arguments(p)
     p.add_argument(
         "--panels",
         type=int,
@@ -106,6 +112,7 @@ def _command_line(args: argparse.Namespace) -> str:
     parts += ["--betas", args.betas, "--depth", args.depth, "--arm-masks", args.arm_masks]
     if args.photometric_max is not None:
         parts += ["--photometric-max", f"{args.photometric_max:g}"]
+    parts += prior_command_parts(args)
     if args.panels is not None:
         parts += ["--panels", str(args.panels)]
     return " ".join(shlex.quote(p) for p in parts)
@@ -122,6 +129,7 @@ def options_from_args(args: argparse.Namespace) -> EvaluationOptions:
         arm_masks=args.arm_masks,
         photometric_max=args.photometric_max,
         panels=args.panels,
+        **prior_option_values(args),
         progress=not args.quiet,
         command=_command_line(args),
     ).check()

@@ -16,6 +16,11 @@ choice is stored in ``result.json`` (``parameters.use_arm_masks``).
 excludes moving samples whose flow-matched colour in image k differs by more
 than V from the target's (occlusions: background the moved cable sweeps over;
 see :mod:`cablekit.interactive.photometric`); ``off`` is the paper's formulation.
+
+``--prior model|truth|none|FILE`` (default none) computes the target image's
+cable probability once (:mod:`cablekit.detect.prior`) and stores it in
+the result folder; ``--method`` then defaults to ``mcor_prior`` (MCor where the
+probability exceeds ``--prior-min``). ``result.json`` records the source.
 """
 
 from __future__ import annotations
@@ -28,10 +33,12 @@ from pathlib import Path
 from tqdm import tqdm
 
 from cablekit.commands.common import add_flow_arguments, flow_estimator_from_args
+from cablekit.errors import InputError
 from cablekit.interactive import (
     DEPTH_MODES,
     METHODS,
     PHOTOMETRIC_MAX,
+    PRIOR_METHODS,
     TABLE_III,
     SegmentationConfig,
     SessionOptions,
@@ -55,7 +62,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("sequence", type=Path, metavar="SEQUENCE_DIR", help="a CMCor sequence folder")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="result folder")
-    p.add_argument("--method", choices=METHODS, default="mcor", help="masks to draw (mcor)")
+    p.add_argument(
+        "--method",
+        choices=METHODS,
+        help="masks to draw (default: mcor_prior with a --prior, else mcor)",
+    )
+    p.add_argument(
+        "--prior",
+        default="none",
+        metavar="model|truth|none|FILE",
+        help="cable prior of the target image: the learned model, the simulator's cable masks "
+        "(truth), a probability .png/.npy, or none (default: none)",
+    )
+    p.add_argument(
+        "--prior-min",
+        type=float,
+        metavar="P",
+        help="prior gate: segment only where the cable probability exceeds P (0.5)",
+    )
+    p.add_argument(
+        "--prior-soft",
+        action="store_true",
+        help="soft gating: also multiply |c0| (MSeg: the count) by the probability",
+    )
     add_flow_arguments(p)
     p.add_argument(
         "--beta",
@@ -130,6 +159,7 @@ def config_from_args(args: argparse.Namespace) -> SegmentationConfig:
         args.beta,
         use_arm_masks=ARM_MASK_VALUES[getattr(args, "arm_masks", "auto")],
         photometric_max=getattr(args, "photometric_max", PHOTOMETRIC_MAX),
+        prior_soft=bool(getattr(args, "prior_soft", False)),
     )
     return base.with_thresholds(
         arm_margin=getattr(args, "arm_margin", None),
@@ -140,17 +170,23 @@ def config_from_args(args: argparse.Namespace) -> SegmentationConfig:
         tau_n=args.tau_n,
         tau_m=args.tau_m,
         delta_g=args.delta_g,
+        prior_min=getattr(args, "prior_min", None),
     )
 
 
 def run(args: argparse.Namespace) -> int:
     """Segment one sequence and write its result folder; returns the exit status."""
+    from cablekit.detect.prior import cable_prior, check_prior_source
     from cablekit.interactive.result_folder import check_result_directory, write_segmentation_result
     from cablekit.io import read_sequence
     from cablekit.sequence import split_actions
 
     check_result_directory(args.out)
     config = config_from_args(args)
+    prior_source = check_prior_source(args.prior)
+    method = args.method or ("mcor" if prior_source == "none" else "mcor_prior")
+    if method in PRIOR_METHODS and prior_source == "none":
+        raise InputError(f"--method {method}: needs --prior model|truth|FILE")
     sequence = read_sequence(args.sequence)
     metric = metric_depth_for(sequence, args.depth, gripper_depth=args.gripper_depth)
     estimator = flow_estimator_from_args(args, sequence, args.sequence)
@@ -173,15 +209,17 @@ def run(args: argparse.Namespace) -> int:
             )
     finally:
         sys.setswitchinterval(previous)
-    masks = result.masks(args.method)
+    target = sequence.target_frame()
+    result.prior = cable_prior(prior_source, target.rgb, args.sequence, sequence.name)
+    result.prior_source = prior_source
+    masks = result.masks(method)
     width, height = result.image_size
     votes = vote_image(masks, (height, width))
-    target = sequence.target_frame()
     overlay = vote_overlay(target.rgb, votes, sequence.grasped_segment, len(result.actions))
     write_segmentation_result(
         args.out,
         result,
-        args.method,
+        method,
         overlay=overlay,
         extra={
             "sequence_dir": str(args.sequence),
@@ -195,7 +233,7 @@ def run(args: argparse.Namespace) -> int:
     )
     photometric = "off" if config.photometric_max is None else f"{config.photometric_max:g}"
     print(
-        f"segmented {sequence.name} ({args.method}, {result.flow} flow, arm masks "
+        f"segmented {sequence.name} ({method}, prior {prior_source}, {result.flow} flow, arm masks "
         f"{'on' if getattr(result.config, 'use_arm_masks', False) else 'off'}, photometric check "
         f"{photometric}, {timings.frames} frames, "
         f"{timings.frames_per_second():.1f} frames/s): {counts or 'no actions'}; "

@@ -121,4 +121,3 @@ def write_cached_result(path: Path, result: SegmentationResult) -> None:
     from cablekit.interactive.result_folder import write_segmentation_result
 
     write_segmentation_result(path, result, "mcor")
-

@@ -48,6 +48,17 @@ class EvaluationOptions:
     photometric_max : float or None
         Photometric consistency check (``SegmentationConfig.photometric_max``);
         None (default) is off, the paper's formulation. Part of the cache key.
+    prior : str
+        Cable prior of each target image (:mod:`cablekit.detect.prior`):
+        "none" (default), "model", "truth" (the simulator's cable masks) or a
+        folder of ``<sequence>.png|.npy``. With a prior the methods ``mcor_prior``
+        and ``mseg_prior`` are added (beside ``mcor`` and ``mseg``). Not part of
+        the cache key (the prior gates the stored images).
+    prior_soft : bool
+        Soft gating of the prior methods (the score multiplied by the probability).
+    objective : str
+        Threshold-search objective: "mean" (default, the paper's: mean F-beta over
+        validation sequences) or "pooled" (F-beta of the summed counts).
     panels : int or None
         Fig. 4-style panels to draw (validation then test sequences); None: all.
     progress : bool
@@ -63,6 +74,9 @@ class EvaluationOptions:
     depth: str = "gripper"
     arm_masks: str = "off"
     photometric_max: float | None = None
+    prior: str = "none"
+    prior_soft: bool = False
+    objective: str = "mean"
     panels: int | None = None
     progress: bool = True
     command: str = ""
@@ -90,6 +104,21 @@ class EvaluationOptions:
             raise InputError(
                 f"--depth: expected one of {', '.join(DEPTH_CHOICES)}, got {self.depth!r}"
             )
+        from cablekit.evaluate.search import OBJECTIVES
+        from cablekit.detect.prior import check_prior_source
+
+        check_prior_source(self.prior)
+        if self.objective not in OBJECTIVES:
+            raise InputError(
+                f"--objective: expected one of {', '.join(OBJECTIVES)}, got {self.objective!r}"
+            )
         if self.panels is not None and self.panels < 0:
             raise InputError(f"--panels: expected 0 or more, got {self.panels}")
         return self
+
+    def evaluated_methods(self) -> tuple[str, ...]:
+        """``methods`` plus, with a prior, ``mseg_prior`` / ``mcor_prior`` for ``mseg`` / ``mcor``."""
+        if self.prior == "none":
+            return tuple(self.methods)
+        extra = tuple(f"{m}_prior" for m in ("mseg", "mcor") if m in self.methods)
+        return tuple(self.methods) + extra

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from cablekit.evaluate.options import EvaluationOptions
-from cablekit.evaluate.scores import METHOD_LABELS, METHODS
+from cablekit.evaluate.scores import ALL_METHODS, METHOD_LABELS
 
 
 def package_versions() -> dict[str, str]:
@@ -77,7 +77,7 @@ def sequence_panel_file(dataset, scores, choices, beta: float, fig_dir: Path, sp
     sequence = dataset.read(scores.name)
     target = sequence.target_frame().rgb
     votes, captions = {}, {}
-    for method in METHODS:
+    for method in ALL_METHODS:
         if (method, beta) not in choices:
             continue
         masks = method_masks(scores, method, choices[(method, beta)].thresholds)
@@ -189,7 +189,7 @@ def per_sequence_markdown(evaluations: list, beta: float, options: EvaluationOpt
     """Per test sequence: recall / precision of each method's union at ``beta``'s thresholds."""
     from cablekit.evaluate.report import markdown_table
 
-    methods = [m for m in METHODS if m in options.methods]
+    methods = [m for m in ALL_METHODS if m in options.evaluated_methods()]
     rows = []
     for e in evaluations:
         line = [e.name]

@@ -29,7 +29,13 @@ from cablekit.evaluate.metrics import (
     metrics_from_confusion,
     union_mask,
 )
-from cablekit.evaluate.scores import METHOD_LABELS, METHODS, SequenceScores, method_masks
+from cablekit.evaluate.scores import (
+    ALL_METHODS,
+    METHOD_LABELS,
+    METHODS,
+    SequenceScores,
+    method_masks,
+)
 from cablekit.evaluate.search import ThresholdChoice
 from cablekit.interactive.config import TABLE_III
 
@@ -133,7 +139,7 @@ def table_iv(
     """Table IV analogue: mean over sequences, ordered like the paper (union per beta, then
     intersection per beta; methods MSeg, ablation, MCor within each beta)."""
     rows = []
-    methods = [m for m in METHODS if m in tuple(methods)]
+    methods = [m for m in ALL_METHODS if m in tuple(methods)]
     for combine in COMBINES:
         for beta in betas:
             for method in methods:
@@ -160,11 +166,12 @@ def table_iii(choices: dict[tuple[str, float], ThresholdChoice]) -> list[dict]:
     rows = []
     for beta in betas:
         row: dict = {"beta": beta}
-        for method in METHODS:
+        for method in ALL_METHODS:
             choice = choices.get((method, beta))
             if choice is None:
                 continue
-            row.update(choice.thresholds)
+            prefix = f"{method}_" if method not in METHODS else ""
+            row.update({f"{prefix}{k}": v for k, v in choice.thresholds.items()})
             row[f"{method}_validation_f_beta"] = choice.validation.f_beta
         paper = PAPER_TABLE_III.get(beta)
         row["paper"] = None if paper is None else dict(paper)

@@ -45,6 +45,29 @@ def table_iii_markdown(rows: list[dict]) -> str:
         std = f"{r['std_min']:.5f}" if "std_min" in r else "–"
         val = " / ".join(_fmt(r.get(f"{m}_validation_f_beta"), 3) for m in METHODS)
         out.append([f"{r['beta']:g}", cell("tau_s"), cell("c0_min"), cell("r2_min"), std, val])
+    table = markdown_table(header, out)
+    prior = prior_table_iii_markdown(rows)
+    return table if not prior else f"{table}\n\nWith the cable prior:\n\n{prior}"
+
+
+def prior_table_iii_markdown(rows: list[dict]) -> str:
+    """The prior methods' chosen thresholds per beta ("" when none was searched)."""
+    keys = [
+        ("mseg_prior_tau_s", "τ_s (MSeg + prior)"),
+        ("mseg_prior_prior_min", "P_min (MSeg + prior)"),
+        ("mcor_prior_c0_min", "c0_min (MCor + prior)"),
+        ("mcor_prior_r2_min", "R²_min (MCor + prior)"),
+        ("mcor_prior_prior_min", "P_min (MCor + prior)"),
+    ]
+    if not any(k in r for r in rows for k, _ in keys):
+        return ""
+    header = ["β", *[label for _, label in keys], "val. F_β MSeg+P / MCor+P"]
+    out = []
+    for r in rows:
+        val = " / ".join(
+            _fmt(r.get(f"{m}_validation_f_beta"), 3) for m in ("mseg_prior", "mcor_prior")
+        )
+        out.append([f"{r['beta']:g}", *[_fmt(r.get(k), 3) for k, _ in keys], val])
     return markdown_table(header, out)
 
 

@@ -89,7 +89,30 @@ def load_scores(dataset, name: str, out_dir: Path, options: EvaluationOptions):
     if annotation is None:
         raise FormatError(f"{dataset.root}: sequence {name} has no annotation")
     result.sequence = name
-    return scores_from_result(result, annotation.mask), result, annotation.index
+    prior = sequence_prior(dataset, name, options)
+    scores = scores_from_result(result, annotation.mask, prior, options.prior_soft)
+    return scores, result, annotation.index
+
+
+def sequence_prior(dataset, name: str, options: EvaluationOptions) -> np.ndarray | None:
+    """The cable prior of a sequence's target image under ``options.prior`` (None: none).
+
+    The learned model runs once per target image; "truth" reads the simulator's
+    cable masks; a folder holds ``<sequence>.png|.npy``.
+    """
+    from cablekit.errors import InputError
+    from cablekit.detect.prior import cable_prior
+
+    if options.prior == "none":
+        return None
+    sequence_dir = dataset.sequence_dir(name)
+    sequence = dataset.read(name)
+    try:
+        return cable_prior(options.prior, sequence.target_frame().rgb, sequence_dir, name)
+    except InputError as exc:
+        if name in str(exc):
+            raise
+        raise InputError(f"sequence {name}: {exc}") from None
 
 
 def run_evaluation(
@@ -158,7 +181,10 @@ def run_evaluation(
         s, result, _ = load_scores(dataset, name, out_dir, options)
         val_scores.append(s)
         timings.append(result.timings.to_dict())
-    choices, counts = search_with_counts(val_scores, options.betas, options.methods)
+    methods = options.evaluated_methods()
+    choices, counts = search_with_counts(
+        val_scores, options.betas, methods, objective=options.objective
+    )
     seconds["threshold search"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -193,7 +219,7 @@ def run_evaluation(
     seconds["multi-grasp"] = time.perf_counter() - t0
 
     t3 = table_iii(choices)
-    t4 = table_iv(evaluations, options.betas, options.methods)
+    t4 = table_iv(evaluations, options.betas, methods)
     t6 = table_vi(timings)
     claims = qualitative_claims(t4, beta)
     t4_dicts = [r.as_dict() for r in t4]
@@ -213,6 +239,9 @@ def run_evaluation(
         "depth": options.depth,
         "arm_masks": options.arm_masks,
         "photometric_max": options.photometric_max,
+        "prior": options.prior,
+        "prior_soft": options.prior_soft,
+        "objective": options.objective,
         "validation": validation,
         "test": test,
         "table_iii": t3,

@@ -10,6 +10,9 @@ image. The masks below are the paper's definitions:
 - MSeg:    M_a = [S_a > tau_s N_a]
 - MCor:    M_a = [|c_{a,0}| > c0_min] and [R_a^2 > R2_min]
 - no-gripper ablation: M_a = [std(d_phi) > std_min]
+- with a cable prior P of the target image (not in the paper): ``mcor_prior``
+  and ``mseg_prior`` are MCor and MSeg where also P > prior_min (with soft
+  gating the score is multiplied by P first).
 
 NaN (undefined) never passes a threshold. Comparisons run in the dtype of
 the stored image (a float32 image is compared with float32 thresholds), the
@@ -28,17 +31,34 @@ import numpy as np
 
 from cablekit.errors import InputError
 from cablekit.interactive.result import (
+    PRIOR_METHODS,
     flowstd_masks,
     mcor_masks,
+    mcor_prior_masks,
     mseg_masks,
+    mseg_prior_masks,
 )
 
-#: Method names used throughout the evaluation (and in the tables).
+#: The paper's methods (``--methods`` of the evaluation; the claims are checked on them).
 METHODS = ("mseg", "flowstd", "mcor")
+#: Every method in table order: the paper's, then those gated by a cable prior.
+ALL_METHODS = (*METHODS, "mseg_prior", "mcor_prior")
 #: Table labels of the methods (Table IV of paper 000).
-METHOD_LABELS = {"mseg": "MSeg", "flowstd": "No gripper ablation", "mcor": "MCor"}
+METHOD_LABELS = {
+    "mseg": "MSeg",
+    "flowstd": "No gripper ablation",
+    "mcor": "MCor",
+    "mseg_prior": "MSeg + prior",
+    "mcor_prior": "MCor + prior",
+}
 #: Names of each method's thresholds, in the order of :func:`method_masks` arguments.
-METHOD_THRESHOLDS = {"mseg": ("tau_s",), "flowstd": ("std_min",), "mcor": ("c0_min", "r2_min")}
+METHOD_THRESHOLDS = {
+    "mseg": ("tau_s",),
+    "flowstd": ("std_min",),
+    "mcor": ("c0_min", "r2_min"),
+    "mseg_prior": ("tau_s", "prior_min"),
+    "mcor_prior": ("c0_min", "r2_min", "prior_min"),
+}
 
 
 @dataclass(frozen=True)
@@ -61,6 +81,10 @@ class SequenceScores:
         N_a, the number of samples of each action after delta_g sub-sampling.
     flow_std : (A, H, W) float
         Standard deviation of d_phi (no-gripper ablation; NaN where undefined).
+    prior : (H, W) float32 or None
+        Cable probability of the target image in [0, 1] (the prior methods need it).
+    prior_soft : bool
+        Soft gating of the prior methods (the score multiplied by the probability).
     """
 
     name: str
@@ -70,9 +94,15 @@ class SequenceScores:
     mseg_count: np.ndarray
     n_samples: np.ndarray
     flow_std: np.ndarray
+    prior: np.ndarray | None = None
+    prior_soft: bool = False
 
     def __post_init__(self) -> None:
         gt = np.asarray(self.ground_truth)
+        if self.prior is not None and np.shape(self.prior) != gt.shape:
+            raise InputError(
+                f"{self.name}: prior must be {gt.shape[0]}x{gt.shape[1]}, got {np.shape(self.prior)}"
+            )
         if gt.ndim != 2:
             raise InputError(f"{self.name}: ground_truth must be HxW, got shape {gt.shape}")
         for field in ("c0", "r2", "mseg_count", "flow_std"):
@@ -112,16 +142,31 @@ def flowstd_action_masks(scores: SequenceScores, std_min: float) -> np.ndarray:
 
 def method_masks(scores: SequenceScores, method: str, thresholds: dict[str, float]) -> np.ndarray:
     """Per-action masks (A, H, W) bool of ``method`` at the named ``thresholds``."""
+    if method in PRIOR_METHODS:
+        if scores.prior is None:
+            raise InputError(f"{scores.name}: method {method} needs a cable prior")
+        if method == "mcor_prior":
+            t3 = (thresholds["c0_min"], thresholds["r2_min"], thresholds["prior_min"])
+            return mcor_prior_masks(scores.c0, scores.r2, scores.prior, t3, scores.prior_soft)
+        t2 = (thresholds["tau_s"], thresholds["prior_min"])
+        return mseg_prior_masks(
+            scores.mseg_count, scores.n_samples, scores.prior, t2, scores.prior_soft
+        )
     if method == "mseg":
         return mseg_action_masks(scores, thresholds["tau_s"])
     if method == "mcor":
         return mcor_action_masks(scores, thresholds["c0_min"], thresholds["r2_min"])
     if method == "flowstd":
         return flowstd_action_masks(scores, thresholds["std_min"])
-    raise InputError(f"method: expected one of {METHODS}, got {method!r}")
+    raise InputError(f"method: expected one of {ALL_METHODS}, got {method!r}")
 
 
-def scores_from_result(result: object, ground_truth: np.ndarray) -> SequenceScores:
+def scores_from_result(
+    result: object,
+    ground_truth: np.ndarray,
+    prior: np.ndarray | None = None,
+    prior_soft: bool = False,
+) -> SequenceScores:
     """:class:`SequenceScores` of a :class:`cablekit.interactive.SegmentationResult`.
 
     Parameters
@@ -131,6 +176,10 @@ def scores_from_result(result: object, ground_truth: np.ndarray) -> SequenceScor
         ``flow_std``, ``n_samples``) in the target frame.
     ground_truth : (H, W) bool
         The annotation of the target image.
+    prior : (H, W) float32, optional
+        Cable prior of the target image (default: the result's own, if any).
+    prior_soft : bool
+        Soft gating of the prior methods.
 
     Raises
     ------
@@ -155,4 +204,6 @@ def scores_from_result(result: object, ground_truth: np.ndarray) -> SequenceScor
         mseg_count=np.stack([a.mseg_count for a in actions]),
         n_samples=np.array([int(a.n_samples) for a in actions]),
         flow_std=np.stack([a.flow_std for a in actions]),
+        prior=prior if prior is not None else getattr(result, "prior", None),
+        prior_soft=bool(prior_soft),
     )

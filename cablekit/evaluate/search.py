@@ -25,6 +25,18 @@ Only pixels that pass the loosest grid point enter the histograms, so a search
 over a 301 x 201 MCor grid on eight 1280x720 sequences takes about a second.
 Ties (equal mean F-beta) go to the first grid point in order: the lowest
 thresholds.
+
+The prior methods (``mcor_prior``, ``mseg_prior``) add the prior's threshold
+``prior_min`` as one more searched dimension. The prior is the same for every
+action, so ``n_{a in S} (M_a n G) = (n_{a in S} M_a) n G`` and the same
+inclusion-exclusion is exact with one more histogram axis (:func:`counts_nd`).
+Their c0 / R^2 grids are coarser (steps of 0.01) to keep the 3D counts small;
+the prior's grid is 0 to 0.95 in steps of 0.05 (reported in Table III).
+
+Objective (``objective``): ``"mean"`` is the paper's mean over validation
+sequences of F-beta; ``"pooled"`` is F-beta of the confusion counts summed
+over every validation pixel, which a single small or empty sequence cannot
+dominate (more robust with few validation sequences).
 """
 
 from __future__ import annotations
@@ -36,7 +48,7 @@ import numpy as np
 
 from cablekit.errors import InputError
 from cablekit.evaluate.metrics import PAPER_BETAS, SegmentationMetrics, recall_precision_f_iou
-from cablekit.evaluate.scores import METHOD_THRESHOLDS, METHODS, SequenceScores
+from cablekit.evaluate.scores import ALL_METHODS, METHOD_THRESHOLDS, METHODS, SequenceScores
 from cablekit.interactive.result import threshold_in_dtype
 
 
@@ -50,6 +62,22 @@ def _default_c0() -> np.ndarray:
 
 def _default_r2() -> np.ndarray:
     return np.round(np.arange(0.0, 1.0 + 1e-9, 0.005), 4)
+
+
+def _default_prior() -> np.ndarray:
+    return np.round(np.arange(0.0, 0.95 + 1e-9, 0.05), 4)
+
+
+def _coarse_c0() -> np.ndarray:
+    return np.round(np.arange(0.0, 1.5 + 1e-9, 0.01), 4)
+
+
+def _coarse_r2() -> np.ndarray:
+    return np.round(np.arange(0.0, 1.0 + 1e-9, 0.01), 4)
+
+
+#: Search objectives of :func:`best_thresholds`.
+OBJECTIVES = ("mean", "pooled")
 
 
 @dataclass(frozen=True)
@@ -67,12 +95,19 @@ class SearchGrids:
     std_min : (n,) float or None
         Ablation thresholds on std(d_phi); None: 401 values from 0 to the 99.9th
         percentile of the validation images' finite positive values.
+    prior_min : (n,) float
+        Cable-prior gates of the prior methods, default 0 to 0.95 in steps of 0.05.
+    prior_c0_min, prior_r2_min : (n,) float
+        The c0_min and R2_min grids of ``mcor_prior`` (default steps of 0.01).
     """
 
     tau_s: np.ndarray = field(default_factory=_default_tau_s)
     c0_min: np.ndarray = field(default_factory=_default_c0)
     r2_min: np.ndarray = field(default_factory=_default_r2)
     std_min: np.ndarray | None = None
+    prior_min: np.ndarray = field(default_factory=_default_prior)
+    prior_c0_min: np.ndarray = field(default_factory=_coarse_c0)
+    prior_r2_min: np.ndarray = field(default_factory=_coarse_r2)
 
 
 @dataclass(frozen=True)
@@ -194,6 +229,66 @@ def counts_2d(
     return tp_u, fp_u, tp_i, fp_i
 
 
+def _suffix_counts_nd(bins: list[np.ndarray], sizes: tuple[int, ...]) -> np.ndarray:
+    """``sizes``-shaped counts of (b_0 > i_0 and b_1 > i_1 and ...), bins (n,) int each."""
+    shape = tuple(n + 1 for n in sizes)
+    flat = np.ravel_multi_index(tuple(bins), shape)
+    hist = np.bincount(flat, minlength=int(np.prod(shape))).reshape(shape)
+    for axis in range(len(shape)):
+        hist = np.flip(np.cumsum(np.flip(hist, axis), axis=axis), axis)
+    return hist[(slice(1, None),) * len(shape)]
+
+
+def counts_nd(
+    action_bins: list[np.ndarray],
+    pixel_bins: list[np.ndarray],
+    ground_truth: np.ndarray,
+    sizes: tuple[int, ...],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Confusion counts over a grid of per-action thresholds and per-pixel gates.
+
+    A pixel of action a passes grid point (i_1, ..., j_1, ...) iff every
+    per-action bin exceeds its i and every per-pixel bin its j; the union over
+    the actions is counted exactly by inclusion-exclusion (module docstring).
+
+    Parameters
+    ----------
+    action_bins : list of (A, H, W) int
+        :func:`pass_bins` of each per-action score on its grid.
+    pixel_bins : list of (H, W) int
+        :func:`pass_bins` of each action-independent score (the prior).
+    ground_truth : (H, W) bool
+    sizes : tuple of int
+        Grid lengths, action grids first.
+
+    Returns
+    -------
+    tp_union, fp_union, tp_inter, fp_inter : (*sizes) int64
+    """
+    n_actions = action_bins[0].shape[0]
+    candidate = np.all([(b > 0) for b in action_bins], axis=0).any(axis=0)
+    for b in pixel_bins:
+        candidate &= b > 0
+    gt = np.asarray(ground_truth, bool)[candidate]
+    a_bins = [b[:, candidate] for b in action_bins]
+    p_bins = [b[candidate] for b in pixel_bins]
+    tp_u = np.zeros(sizes, np.int64)
+    fp_u = np.zeros(sizes, np.int64)
+    tp_i = fp_i = None
+    for size in range(1, n_actions + 1):
+        sign = 1 if size % 2 else -1
+        for subset in itertools.combinations(range(n_actions), size):
+            both = [b[list(subset)].min(axis=0) for b in a_bins] + p_bins
+            tp = _suffix_counts_nd([b[gt] for b in both], sizes)
+            fp = _suffix_counts_nd([b[~gt] for b in both], sizes)
+            tp_u += sign * tp
+            fp_u += sign * fp
+            if size == n_actions:
+                tp_i, fp_i = tp, fp
+    assert tp_i is not None and fp_i is not None
+    return tp_u, fp_u, tp_i, fp_i
+
+
 # --- per method -----------------------------------------------------------------------------
 
 
@@ -229,11 +324,23 @@ class GridCounts:
         pos = self.positives.reshape((-1,) + (1,) * (tp.ndim - 1))
         return recall_precision_f_iou(tp, fp, pos - tp, beta)
 
+    def pooled_metrics(
+        self, beta: float, combine: str = "union"
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Recall, precision, F-beta, IoU of the counts summed over sequences: (*grid)."""
+        tp, fp = (
+            (self.tp_union, self.fp_union) if combine == "union" else (self.tp_inter, self.fp_inter)
+        )
+        tp, fp = tp.sum(axis=0), fp.sum(axis=0)
+        return recall_precision_f_iou(tp, fp, int(self.positives.sum()) - tp, beta)
+
 
 def _sequence_counts(
     scores: SequenceScores, method: str, grids: dict[str, np.ndarray]
 ) -> tuple[np.ndarray, ...]:
     gt = scores.ground_truth
+    if method in ("mcor_prior", "mseg_prior"):
+        return _prior_counts(scores, method, grids)
     if method == "mcor":
         bx = pass_bins(np.abs(scores.c0), grids["c0_min"])
         by = pass_bins(scores.r2, grids["r2_min"])
@@ -249,7 +356,31 @@ def _sequence_counts(
         return counts_1d(bins, gt, len(tau))
     if method == "flowstd":
         return counts_1d(pass_bins(scores.flow_std, grids["std_min"]), gt, len(grids["std_min"]))
-    raise InputError(f"method: expected one of {METHODS}, got {method!r}")
+    raise InputError(f"method: expected one of {ALL_METHODS}, got {method!r}")
+
+
+def _prior_counts(
+    scores: SequenceScores, method: str, grids: dict[str, np.ndarray]
+) -> tuple[np.ndarray, ...]:
+    """:func:`counts_nd` of a prior method: its scores per action, the prior per pixel."""
+    from cablekit.interactive.result import soft_scores
+
+    if scores.prior is None:
+        raise InputError(f"{scores.name}: method {method} needs a cable prior")
+    prior = scores.prior
+    bp = pass_bins(prior, grids["prior_min"])
+    if method == "mcor_prior":
+        c0 = soft_scores(scores.c0, prior) if scores.prior_soft else np.abs(scores.c0)
+        bx = pass_bins(c0, grids["c0_min"])
+        by = pass_bins(scores.r2, grids["r2_min"])
+        sizes = (len(grids["c0_min"]), len(grids["r2_min"]), len(grids["prior_min"]))
+        return counts_nd([bx, by], [bp], scores.ground_truth, sizes)
+    tau = grids["tau_s"]
+    count = soft_scores(scores.mseg_count, prior) if scores.prior_soft else scores.mseg_count
+    bins = np.stack(
+        [pass_bins(count[a], tau * float(scores.n_samples[a])) for a in range(scores.n_actions)]
+    )
+    return counts_nd([bins], [bp], scores.ground_truth, (len(tau), len(grids["prior_min"])))
 
 
 def default_std_grid(sequences: list[SequenceScores], n: int = 401) -> np.ndarray:
@@ -268,10 +399,11 @@ def method_grids(
     The ablation's ``std_min`` grid defaults to :func:`default_std_grid` of ``sequences``.
     """
     if method not in METHOD_THRESHOLDS:
-        raise InputError(f"method: expected one of {METHODS}, got {method!r}")
+        raise InputError(f"method: expected one of {ALL_METHODS}, got {method!r}")
     named = {}
     for name in METHOD_THRESHOLDS[method]:
-        grid = getattr(grids, name)
+        field_name = f"prior_{name}" if method == "mcor_prior" and name != "prior_min" else name
+        grid = getattr(grids, field_name)
         named[name] = np.asarray(default_std_grid(sequences) if grid is None else grid)
     return named
 
@@ -292,12 +424,19 @@ def grid_counts(
     return GridCounts(method, named, *stacked, positives)
 
 
-def best_thresholds(counts: GridCounts, beta: float) -> ThresholdChoice:
-    """The grid point maximising the mean F-beta of the union (first one on ties)."""
+def best_thresholds(counts: GridCounts, beta: float, objective: str = "mean") -> ThresholdChoice:
+    """The grid point maximising the union's F-beta (first one on ties).
+
+    ``objective`` "mean" (the paper's): the mean over sequences; "pooled": of the
+    counts summed over sequences. The returned validation metrics are the
+    per-sequence means at the chosen point either way.
+    """
+    if objective not in OBJECTIVES:
+        raise InputError(f"objective: expected one of {', '.join(OBJECTIVES)}, got {objective!r}")
     recall, precision, f_beta, iou = counts.metrics(beta, "union")
-    mean_f = f_beta.mean(axis=0)
-    flat = int(np.argmax(mean_f))
-    index = np.unravel_index(flat, mean_f.shape)
+    goal = f_beta.mean(axis=0) if objective == "mean" else counts.pooled_metrics(beta)[2]
+    flat = int(np.argmax(goal))
+    index = np.unravel_index(flat, goal.shape)
     thresholds = {
         name: float(grid[i]) for (name, grid), i in zip(counts.grids.items(), index, strict=True)
     }
@@ -317,6 +456,7 @@ def search_thresholds(
     betas: tuple[float, ...] = PAPER_BETAS,
     methods: tuple[str, ...] = METHODS,
     grids: SearchGrids | None = None,
+    objective: str = "mean",
 ) -> dict[tuple[str, float], ThresholdChoice]:
     """Table III: per method and beta, the thresholds maximising mean F-beta of the union.
 
@@ -329,12 +469,14 @@ def search_thresholds(
     methods : tuple of str
         Any of "mseg", "flowstd", "mcor".
     grids : SearchGrids, optional
+    objective : str
+        "mean" (the paper's) or "pooled" (:func:`best_thresholds`).
 
     Returns
     -------
     dict (method, beta) -> ThresholdChoice
     """
-    return search_with_counts(sequences, betas, methods, grids)[0]
+    return search_with_counts(sequences, betas, methods, grids, objective)[0]
 
 
 def search_with_counts(
@@ -342,6 +484,7 @@ def search_with_counts(
     betas: tuple[float, ...] = PAPER_BETAS,
     methods: tuple[str, ...] = METHODS,
     grids: SearchGrids | None = None,
+    objective: str = "mean",
 ) -> tuple[dict[tuple[str, float], ThresholdChoice], dict[str, GridCounts]]:
     """:func:`search_thresholds` that also returns each method's :class:`GridCounts`
     (e.g. to plot the validation F-beta surface)."""
@@ -351,5 +494,5 @@ def search_with_counts(
         counts = grid_counts(sequences, method, grids)
         all_counts[method] = counts
         for beta in betas:
-            out[(method, float(beta))] = best_thresholds(counts, beta)
+            out[(method, float(beta))] = best_thresholds(counts, beta, objective)
     return out, all_counts

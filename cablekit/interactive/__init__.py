@@ -35,6 +35,8 @@ from cablekit.interactive.pipeline import (
 )
 from cablekit.interactive.result import (
     METHODS,
+    PAPER_METHODS,
+    PRIOR_METHODS,
     ActionResult,
     SegmentationResult,
     StageTimings,
@@ -53,7 +55,9 @@ from cablekit.interactive.result import (
 __all__ = [
     "DEPTH_MODES",
     "METHODS",
+    "PAPER_METHODS",
     "PHOTOMETRIC_MAX",
+    "PRIOR_METHODS",
     "TABLE_III",
     "ActionAccumulator",
     "ActionMoments",

@@ -89,6 +89,13 @@ class SegmentationConfig:
         this (any RGB channel, 0-255) is excluded at that pixel, like an
         arm-covered one. None (the default: the paper's formulation) turns
         the check off; ``cablekit segment`` uses :data:`PHOTOMETRIC_MAX`.
+    prior_min : float
+        Cable-prior gate of ``mcor_prior`` / ``mseg_prior``: a pixel can be
+        segmented only where the target image's cable probability exceeds it
+        (in [0, 1]; default 0.5). Not in the paper.
+    prior_soft : bool
+        Soft gating: also multiply the score (``|c0|``, ``S_a``) by the
+        probability before its threshold (default False: hard gate only).
     """
 
     delta_g: float = 0.001
@@ -104,14 +111,17 @@ class SegmentationConfig:
     min_valid_samples: float = 3.0
     min_valid_fraction: float = 0.25
     photometric_max: float | None = None
+    prior_min: float = 0.5
+    prior_soft: bool = False
 
     def __post_init__(self) -> None:
         for name in _FLAGS:
             value = getattr(self, name)
             if value is not None and not isinstance(value, bool | np.bool_):
                 raise InputError(f"{name}: expected True, False or None, got {value!r}")
-        if self.arm_follow_flow is None:
-            raise InputError("arm_follow_flow: expected True or False, got None")
+        for name in _FLAGS[1:]:
+            if getattr(self, name) is None:
+                raise InputError(f"{name}: expected True or False, got None")
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name in _FLAGS or (f.name in _OPTIONAL and value is None):
@@ -120,6 +130,8 @@ class SegmentationConfig:
                 raise InputError(f"{f.name}: expected a finite non-negative number, got {value!r}")
         if self.tau_s > 1:
             raise InputError(f"tau_s: expected a value in [0, 1], got {self.tau_s}")
+        if self.prior_min > 1:
+            raise InputError(f"prior_min: expected a value in [0, 1], got {self.prior_min}")
         if self.min_valid_fraction > 1:
             raise InputError(
                 f"min_valid_fraction: expected a value in [0, 1], got {self.min_valid_fraction}"
@@ -198,7 +210,7 @@ class SegmentationConfig:
 
 
 #: Fields of :class:`SegmentationConfig` that are flags, not numbers.
-_FLAGS = ("use_arm_masks", "arm_follow_flow")
+_FLAGS = ("use_arm_masks", "arm_follow_flow", "prior_soft")
 #: Number fields that may be None (off).
 _OPTIONAL = ("photometric_max",)
 

@@ -7,7 +7,12 @@ recomputing flow:
 
 * MSeg (Eq. 1): ``S_a(p) > tau_s N_a`` (:func:`mseg_mask`);
 * MCor (Eq. 4): ``|c0| > c0_min`` and ``R^2 > R2_min`` (:func:`mcor_mask`);
-* no-gripper ablation: ``std(d_phi) > std_min`` (:func:`flowstd_mask`).
+* no-gripper ablation: ``std(d_phi) > std_min`` (:func:`flowstd_mask`);
+* with a cable prior (not in the paper; :mod:`cablekit.detect.prior`),
+  ``mcor_prior`` and ``mseg_prior``: the same masks where the target image's
+  cable probability exceeds ``prior_min`` (:func:`prior_gate`); with
+  ``prior_soft`` the score (``|c0|``, ``S_a``) is also multiplied by the
+  probability before its threshold (:func:`soft_scores`).
 
 The vote image ``V(p) = sum_a M_a(p)`` (:func:`vote_image`); "union" is
 ``V >= 1`` and "intersection" ``V == A`` (:func:`union`, :func:`intersection`);
@@ -25,8 +30,12 @@ import numpy as np
 from cablekit.errors import InputError
 from cablekit.interactive.config import SegmentationConfig
 
-#: The three interactive segmentation methods (``--method`` of ``cablekit segment``).
-METHODS = ("mcor", "mseg", "flowstd")
+#: The paper's three interactive segmentation methods.
+PAPER_METHODS = ("mcor", "mseg", "flowstd")
+#: MCor and MSeg gated per pixel by a cable prior (not in the paper).
+PRIOR_METHODS = ("mcor_prior", "mseg_prior")
+#: Every method (``--method`` of ``cablekit segment``).
+METHODS = PAPER_METHODS + PRIOR_METHODS
 
 
 @dataclass
@@ -132,6 +141,10 @@ class SegmentationResult:
     flow : str
         Name of the flow estimator.
     timings : StageTimings
+    prior : (H, W) float32 or None
+        Cable probability of the target image in [0, 1] (the prior methods need it).
+    prior_source : str
+        Where the prior came from (``"model"``, ``"truth"``, a file path; ``"none"``).
     """
 
     sequence: str
@@ -142,11 +155,13 @@ class SegmentationResult:
     depth_mode: str = "gripper"
     flow: str = ""
     timings: StageTimings = field(default_factory=StageTimings)
+    prior: np.ndarray | None = None
+    prior_source: str = "none"
 
     def masks(self, method: str, config: SegmentationConfig | None = None) -> list[np.ndarray]:
         """Per-action masks ``M_a`` of one method (thresholds from ``config`` or the stored one)."""
         cfg = config if config is not None else self.config
-        return [action_mask(a, method, cfg) for a in self.actions]
+        return [action_mask(a, method, cfg, self.prior) for a in self.actions]
 
     def votes(self, method: str, config: SegmentationConfig | None = None) -> np.ndarray:
         """Vote image ``V`` of one method (``(H, W)`` uint16)."""
@@ -196,6 +211,54 @@ def flowstd_masks(flow_std: np.ndarray, std_min: float) -> np.ndarray:
     return exceeds(flow_std, std_min)
 
 
+def prior_gate(prior: np.ndarray, prior_min: float) -> np.ndarray:
+    """Cable-prior gate: ``P(p) > prior_min`` (NaN never passes); (H, W) bool."""
+    return exceeds(prior, prior_min)
+
+
+def soft_scores(score: np.ndarray, prior: np.ndarray) -> np.ndarray:
+    """Soft gating: ``|score| * P(p)`` in float32; ``score`` (H, W) or (A, H, W), prior (H, W)."""
+    return (np.abs(np.asarray(score, np.float32)) * np.asarray(prior, np.float32)).astype(
+        np.float32
+    )
+
+
+def mcor_prior_masks(
+    c0: np.ndarray,
+    r2: np.ndarray,
+    prior: np.ndarray,
+    thresholds: tuple[float, float, float],
+    soft: bool = False,
+) -> np.ndarray:
+    """MCor gated by a cable prior: :func:`mcor_masks` and ``P > prior_min``.
+
+    Parameters
+    ----------
+    c0, r2 : (H, W) or (A, H, W) float32
+    prior : (H, W) float32 in [0, 1]
+    thresholds : (c0_min, r2_min, prior_min)
+    soft : bool
+        Threshold ``|c0| P`` instead of ``|c0|`` (:func:`soft_scores`).
+    """
+    c0_min, r2_min, prior_min = thresholds
+    score = soft_scores(c0, prior) if soft else c0
+    return mcor_masks(score, r2, c0_min, r2_min) & prior_gate(prior, prior_min)
+
+
+def mseg_prior_masks(
+    mseg_count: np.ndarray,
+    n_samples: int | np.ndarray,
+    prior: np.ndarray,
+    thresholds: tuple[float, float],
+    soft: bool = False,
+) -> np.ndarray:
+    """MSeg gated by a cable prior: :func:`mseg_masks` (of ``S_a P`` when soft) and
+    ``P > prior_min``; ``thresholds`` = (tau_s, prior_min)."""
+    tau_s, prior_min = thresholds
+    count = soft_scores(mseg_count, prior) if soft else mseg_count
+    return mseg_masks(count, n_samples, tau_s) & prior_gate(prior, prior_min)
+
+
 def mcor_mask(result: ActionResult, c0_min: float, r2_min: float) -> np.ndarray:
     """MCor motion mask of one action (:func:`mcor_masks`), (H, W) bool."""
     return mcor_masks(result.c0, result.r2, c0_min, r2_min)
@@ -211,8 +274,27 @@ def flowstd_mask(result: ActionResult, std_min: float) -> np.ndarray:
     return flowstd_masks(result.flow_std, std_min)
 
 
-def action_mask(result: ActionResult, method: str, config: SegmentationConfig) -> np.ndarray:
-    """The mask of ``method`` (one of :data:`METHODS`) with the thresholds of ``config``."""
+def action_mask(
+    result: ActionResult,
+    method: str,
+    config: SegmentationConfig,
+    prior: np.ndarray | None = None,
+) -> np.ndarray:
+    """The mask of ``method`` (one of :data:`METHODS`) with the thresholds of ``config``.
+
+    The prior methods need ``prior``, the target image's (H, W) cable probability.
+    """
+    if method in PRIOR_METHODS:
+        if prior is None:
+            raise InputError(f"method {method}: needs a cable prior (--prior model|truth|FILE)")
+        if np.shape(prior) != result.shape:
+            raise InputError(f"prior: expected size {result.shape}, got {np.shape(prior)}")
+        soft = bool(config.prior_soft)
+        if method == "mcor_prior":
+            t3 = (config.c0_min, config.r2_min, config.prior_min)
+            return mcor_prior_masks(result.c0, result.r2, prior, t3, soft)
+        t2 = (config.tau_s, config.prior_min)
+        return mseg_prior_masks(result.mseg_count, result.n_samples, prior, t2, soft)
     if method == "mcor":
         return mcor_mask(result, config.c0_min, config.r2_min)
     if method == "mseg":

@@ -23,6 +23,8 @@ Layout (``A`` = action id, two digits or more)::
       votes.png                V(p) = sum_a M_a(p), 8-bit grey (the vote count itself)
       overlay.png              the target image with the votes in shades of green
                                (optional; written by the command)
+      prior.npz                the cable prior of the target image, ``prior`` (H, W)
+                               float32 in [0, 1] (only when the result has one)
 
 ``result.json`` keys: ``format`` (``"cablekit-segmentation"``), ``version`` (1),
 ``sequence``, ``image_size`` ([w, h]), ``target_index``, ``method``,
@@ -30,7 +32,9 @@ Layout (``A`` = action id, two digits or more)::
 :class:`~cablekit.interactive.SegmentationConfig`), ``actions`` (list of
 ``{action, n_samples, file, mask, mask_pixels}``), ``votes``
 (``{file, max, union_pixels, intersection_pixels}``), ``timings``
-(seconds per stage and frames/s) and ``extra`` (anything the writer adds).
+(seconds per stage and frames/s), ``prior`` (``{source, file}``: where the
+cable prior came from, ``"none"`` and no file without one) and ``extra``
+(anything the writer adds).
 
 Every float image of every method is stored, so thresholds can be searched
 later (``--method`` only chooses which masks are drawn). The folder is written
@@ -73,6 +77,7 @@ RESULT_FORMAT = "cablekit-segmentation"
 RESULT_VERSION = 1
 VOTES_FILE = "votes.png"
 OVERLAY_FILE = "overlay.png"
+PRIOR_FILE = "prior.npz"
 
 
 def action_file(action: int) -> str:
@@ -169,6 +174,9 @@ def write_segmentation_result(
                 }
             )
         write_mask_votes(tmp / VOTES_FILE, votes)
+        if result.prior is not None:
+            with open(tmp / PRIOR_FILE, "wb") as fh:
+                np.savez_compressed(fh, prior=np.asarray(result.prior, np.float32))
         if overlay is not None:
             write_image_rgb(tmp / OVERLAY_FILE, overlay)
         cfg = result.config
@@ -191,6 +199,10 @@ def write_segmentation_result(
             },
             "overlay": OVERLAY_FILE if overlay is not None else None,
             "timings": result.timings.to_dict(),
+            "prior": {
+                "source": result.prior_source if result.prior is not None else "none",
+                "file": PRIOR_FILE if result.prior is not None else None,
+            },
             "extra": extra or {},
         }
         write_json(tmp / RESULT_FILE, doc, indent=2)
@@ -253,6 +265,7 @@ def read_segmentation_result(directory: Path) -> SegmentationResult:
                 f"{directory}: action {a.action} images are {a.shape}, expected {(h, w)}"
             )
     timings = doc.get("timings") or {}
+    prior, prior_source = _read_prior(directory, doc, (h, w))
     return SegmentationResult(
         sequence=str(doc.get("sequence", "")),
         image_size=(w, h),
@@ -268,7 +281,27 @@ def read_segmentation_result(directory: Path) -> SegmentationResult:
             wall=float(timings.get("wall_s") or 0.0),
             frames=int(timings.get("frames") or 0),
         ),
+        prior=prior,
+        prior_source=prior_source,
     )
+
+
+def _read_prior(
+    directory: Path, doc: dict, shape: tuple[int, int]
+) -> tuple[np.ndarray | None, str]:
+    """The stored cable prior and its source (None, "none" when the folder has none)."""
+    info = doc.get("prior")
+    if not isinstance(info, dict) or not info.get("file"):
+        return None, "none"
+    path = Path(directory) / str(info["file"])
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            prior = data["prior"].astype(np.float32)
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        raise FormatError(f"{path}: not a cablekit prior file ({exc})") from None
+    if prior.shape != shape:
+        raise FormatError(f"{path}: prior is {prior.shape}, expected {shape}")
+    return prior, str(info.get("source", ""))
 
 
 def read_action_masks(directory: Path) -> list[np.ndarray]:

@@ -1,0 +1,41 @@
+"""Command-line options of the fused MCor (cable prior; not in paper 000), shared by
+``cablekit evaluate`` (and usable by other commands): parse, never compute."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_prior_arguments(p: argparse.ArgumentParser) -> None:
+    """``--prior``, ``--prior-soft`` and ``--objective`` of the evaluation."""
+    p.add_argument(
+        "--prior",
+        default="none",
+        metavar="model|truth|none|DIR",
+        help="cable prior of each target image: the learned model, the simulator's cable masks "
+        "(truth), a folder of <sequence>.png|.npy, or none; adds mcor_prior and mseg_prior "
+        "(default: none)",
+    )
+    p.add_argument(
+        "--prior-soft",
+        action="store_true",
+        help="soft gating: multiply |c0| (MSeg: the count) by the probability before its threshold",
+    )
+    p.add_argument(
+        "--objective",
+        default="mean",
+        choices=("mean", "pooled"),
+        help="threshold search objective: mean F-beta over validation sequences (the paper's) "
+        "or F-beta of the counts pooled over every validation pixel (default: mean)",
+    )
+
+
+def prior_command_parts(args: argparse.Namespace) -> list[str]:
+    """The command-line words of the options of :func:`add_prior_arguments`."""
+    parts = ["--prior", args.prior, "--objective", args.objective]
+    return parts + (["--prior-soft"] if args.prior_soft else [])
+
+
+def prior_option_values(args: argparse.Namespace) -> dict:
+    """The :class:`~cablekit.evaluate.EvaluationOptions` fields of those options."""
+    return {"prior": args.prior, "prior_soft": args.prior_soft, "objective": args.objective}
