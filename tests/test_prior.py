@@ -1,0 +1,200 @@
+"""Cable prior: gated masks, exact threshold search with the prior's gate, prior sources."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from cablekit.detect.prior import cable_prior, check_prior, read_prior_file, truth_prior
+from cablekit.errors import CablekitError, InputError
+from cablekit.evaluate.metrics import confusion, intersection_mask, union_mask
+from cablekit.evaluate.scores import SequenceScores, method_masks
+from cablekit.evaluate.search import SearchGrids, grid_counts, search_thresholds
+from cablekit.interactive.config import SegmentationConfig
+from cablekit.interactive.result import ActionResult, action_mask
+
+
+def _random_scores(rng, name, n_actions=2, shape=(10, 12), soft=False):
+    a = (n_actions, *shape)
+    c0 = rng.uniform(-1, 1, a).astype(np.float32)
+    r2 = rng.uniform(0, 1, a).astype(np.float32)
+    c0[rng.random(a) < 0.1] = np.nan
+    std = rng.uniform(0, 0.01, a).astype(np.float32)
+    n = rng.integers(20, 40, n_actions)
+    count = np.floor(rng.uniform(0, 1, a) * n[:, None, None]).astype(np.float32)
+    gt = rng.random(shape) < 0.3
+    prior = rng.uniform(0, 1, shape).astype(np.float32)
+    return SequenceScores(name, gt, c0, r2, count, n, std, prior, soft)
+
+
+@pytest.mark.parametrize("soft", [False, True])
+@pytest.mark.parametrize("n_actions", [2, 3])
+def test_prior_grid_counts_equal_brute_force_masks(n_actions, soft):
+    rng = np.random.default_rng(5)
+    seqs = [_random_scores(rng, f"s{i}", n_actions, soft=soft) for i in range(2)]
+    grids = SearchGrids(
+        tau_s=np.linspace(0, 1, 6),
+        prior_c0_min=np.linspace(0, 1, 5),
+        prior_r2_min=np.linspace(0, 1, 4),
+        prior_min=np.array([0.0, 0.3, 0.6, 0.9]),
+    )
+    for method in ("mseg_prior", "mcor_prior"):
+        counts = grid_counts(seqs, method, grids)
+        names = list(counts.grids)
+        assert names[-1] == "prior_min"
+        for index in np.ndindex(counts.tp_union.shape[1:]):
+            th = {k: float(counts.grids[k][i]) for k, i in zip(names, index, strict=True)}
+            for s, seq in enumerate(seqs):
+                masks = method_masks(seq, method, th)
+                cu = confusion(union_mask(masks), seq.ground_truth)
+                ci = confusion(intersection_mask(masks), seq.ground_truth)
+                assert counts.tp_union[(s, *index)] == cu.tp
+                assert counts.fp_union[(s, *index)] == cu.fp
+                assert counts.tp_inter[(s, *index)] == ci.tp
+                assert counts.fp_inter[(s, *index)] == ci.fp
+
+
+def _bleeding_scene(name, shift=0):
+    """A cable row (prior 0.9) and a bleeding band beside it (prior 0.2) with the same MCor
+    scores; a bumped neighbour cable (prior 0.9) with a strong but non-linear motion."""
+    shape = (8, 12)
+    c0 = np.zeros((2, *shape), np.float32)
+    r2 = np.zeros((2, *shape), np.float32)
+    prior = np.full(shape, 0.05, np.float32)
+    gt = np.zeros(shape, bool)
+    gt[2, :] = True
+    prior[2, :] = 0.9
+    prior[3, :] = 0.2  # bleeding band, next to the cable
+    c0[0, 2, :], r2[0, 2, :] = 0.5, 0.7
+    c0[0, 3, :], r2[0, 3, :] = 0.5, 0.7  # the band looks like the cable to MCor
+    prior[6, :] = 0.9
+    c0[1, 6, shift:], r2[1, 6, shift:] = 0.8, 0.3
+    count = np.zeros((2, *shape), np.float32)
+    count[0, 2:4] = 30
+    n = np.array([40, 40])
+    std = np.zeros((2, *shape), np.float32)
+    return SequenceScores(name, gt, c0, r2, count, n, std, prior)
+
+
+def test_search_with_prior_gate_removes_the_bleeding_band():
+    seqs = [_bleeding_scene("a"), _bleeding_scene("b", 3)]
+    choice = search_thresholds(seqs, betas=(0.4,), methods=("mcor", "mcor_prior", "mseg_prior"))
+    mcor = choice[("mcor", 0.4)]
+    assert mcor.validation.precision == pytest.approx(0.5)  # the band cannot be told apart
+    gated = choice[("mcor_prior", 0.4)]
+    assert gated.thresholds == {"c0_min": 0.0, "r2_min": 0.3, "prior_min": 0.2}
+    assert gated.validation.f_beta == pytest.approx(1.0)
+    assert choice[("mseg_prior", 0.4)].thresholds == {"tau_s": 0.0, "prior_min": 0.2}
+    pooled = search_thresholds(seqs, (0.4,), ("mcor_prior",), objective="pooled")
+    assert pooled[("mcor_prior", 0.4)].thresholds == gated.thresholds
+    with pytest.raises(InputError, match="objective"):
+        search_thresholds(seqs, (0.4,), ("mcor",), objective="median")
+
+
+def test_action_mask_matches_stacked_prior_masks():
+    rng = np.random.default_rng(2)
+    for soft in (False, True):
+        s = _random_scores(rng, "x", soft=soft)
+        cfg = SegmentationConfig(c0_min=0.3, r2_min=0.4, tau_s=0.5, prior_min=0.5, prior_soft=soft)
+        t = {"c0_min": 0.3, "r2_min": 0.4, "tau_s": 0.5, "prior_min": 0.5}
+        for method in ("mcor_prior", "mseg_prior"):
+            names = ("c0_min", "r2_min", "prior_min") if method == "mcor_prior" else ("tau_s", "prior_min")
+            stacked = method_masks(s, method, {k: t[k] for k in names})
+            for a in range(2):
+                one = ActionResult(a, int(s.n_samples[a]), s.c0[a], s.c0[a], s.r2[a],
+                                   s.flow_std[a], s.mseg_count[a])  # fmt: skip
+                np.testing.assert_array_equal(action_mask(one, method, cfg, s.prior), stacked[a])
+            assert not stacked[:, s.prior <= 0.5].any()
+    one = ActionResult(0, 10, s.c0[0], s.c0[0], s.r2[0], s.flow_std[0], s.mseg_count[0])
+    with pytest.raises(InputError, match="needs a cable prior"):
+        action_mask(one, "mcor_prior", SegmentationConfig())
+    # soft gating: |c0| 0.5 at P 0.8 is 0.4 (passes 0.35), at P 0.6 is 0.3 (fails)
+    c0 = np.full((1, 2), 0.5, np.float32)
+    r2 = np.full((1, 2), 0.9, np.float32)
+    prior = np.array([[0.8, 0.6]], np.float32)
+    soft_cfg = SegmentationConfig(c0_min=0.35, r2_min=0.5, prior_min=0.5, prior_soft=True)
+    one = ActionResult(0, 10, c0, c0, r2, r2, r2)
+    assert action_mask(one, "mcor_prior", soft_cfg, prior).tolist() == [[True, False]]
+    hard = SegmentationConfig(c0_min=0.35, r2_min=0.5, prior_min=0.5)
+    assert action_mask(one, "mcor_prior", hard, prior).tolist() == [[True, True]]
+
+
+def test_prior_sources(tmp_path):
+    rgb = np.zeros((4, 6, 3), np.uint8)
+    grey = np.zeros((4, 6), np.uint8)
+    grey[1, 2] = 255
+    grey[2, 3] = 51
+    cv2.imwrite(str(tmp_path / "p.png"), grey)
+    p = read_prior_file(tmp_path / "p.png", (4, 6))
+    assert p.dtype == np.float32 and p[1, 2] == 1.0 and p[2, 3] == pytest.approx(0.2)
+    np.save(tmp_path / "q.npy", np.full((4, 6), 0.25, np.float32))
+    assert cable_prior(str(tmp_path / "q.npy"), rgb).max() == 0.25
+    (tmp_path / "folder").mkdir()
+    np.save(tmp_path / "folder" / "seq1.npy", np.full((4, 6), 0.75))
+    assert cable_prior(str(tmp_path / "folder"), rgb, sequence="seq1")[0, 0] == 0.75
+    assert cable_prior("none", rgb) is None
+    seq = tmp_path / "seq"
+    (seq / "ground_truth").mkdir(parents=True)
+    a = np.zeros((4, 6), np.uint8)
+    a[0, :2] = 255
+    b = np.zeros((4, 6), np.uint8)
+    b[3, 5] = 255
+    cv2.imwrite(str(seq / "ground_truth" / "instance_mask_00.png"), a)
+    cv2.imwrite(str(seq / "ground_truth" / "instance_mask_01.png"), b)
+    truth = truth_prior(seq, (4, 6))
+    assert truth.sum() == 3 and truth[3, 5] == 1.0 and truth[0, 1] == 1.0
+
+
+def test_bad_priors_are_one_line_errors(tmp_path):
+    rgb = np.zeros((4, 6, 3), np.uint8)
+    np.save(tmp_path / "big.npy", np.full((4, 6), 1.5))
+    np.save(tmp_path / "nan.npy", np.full((4, 6), np.nan))
+    np.save(tmp_path / "small.npy", np.zeros((3, 6)))
+    (tmp_path / "corrupt.png").write_bytes(b"not a png")
+    (tmp_path / "x.txt").write_text("0.5")
+    cases = {
+        "big.npy": "in \\[0, 1\\]",
+        "nan.npy": "NaN",
+        "small.npy": "size 6x4",
+        "corrupt.png": "corrupt",
+        "x.txt": ".png or .npy",
+        "missing.png": "no such file",
+    }
+    for name, message in cases.items():
+        with pytest.raises(CablekitError, match=message) as info:
+            cable_prior(str(tmp_path / name), rgb)
+        assert "\n" not in str(info.value)
+    with pytest.raises(InputError, match="only simulated"):
+        truth_prior(tmp_path, (4, 6))
+    with pytest.raises(InputError, match="expected"):
+        check_prior(np.array(["a"]), (1, 1), "x")
+    with pytest.raises(InputError, match="no seq2"):
+        (tmp_path / "d").mkdir()
+        cable_prior(str(tmp_path / "d"), rgb, sequence="seq2")
+
+
+def test_segment_with_truth_prior_records_it(tmp_path):
+    from tests.synthetic import SyntheticSpec, write_synthetic_sequence
+
+    from cablekit.cli import main
+    from cablekit.interactive.result_folder import read_segmentation_result
+
+    seq = write_synthetic_sequence(tmp_path / "seq", SyntheticSpec(size=(128, 96), thickness=9,
+                                                                   periods=1, step=0.004))  # fmt: skip
+    gt = tmp_path / "seq" / "ground_truth"
+    gt.mkdir(exist_ok=True)
+    cv2.imwrite(str(gt / "instance_mask_00.png"), seq.moved.astype(np.uint8) * 255)
+    cv2.imwrite(str(gt / "instance_mask_01.png"), seq.perturbed.astype(np.uint8) * 255)
+    out = tmp_path / "out"
+    assert main(["segment", str(seq.path), "--out", str(out), "--prior", "truth",
+                 "--flow", "dis"]) == 0  # fmt: skip
+    doc = json.loads((out / "result.json").read_text())
+    assert doc["method"] == "mcor_prior"
+    assert doc["prior"] == {"source": "truth", "file": "prior.npz"}
+    result = read_segmentation_result(out)
+    np.testing.assert_array_equal(result.prior > 0, seq.moved | seq.perturbed)
+    union = np.any(result.masks("mcor_prior"), axis=0)
+    assert union.any() and not union[~(seq.moved | seq.perturbed)].any()
+    assert main(["segment", str(seq.path), "--out", str(tmp_path / "o2"),
+                 "--method", "mcor_prior"]) == 2  # fmt: skip
