@@ -175,10 +175,9 @@ def test_bad_priors_are_one_line_errors(tmp_path):
 
 
 def test_segment_with_truth_prior_records_it(tmp_path):
-    from tests.synthetic import SyntheticSpec, write_synthetic_sequence
-
     from cablekit.cli import main
     from cablekit.interactive.result_folder import read_segmentation_result
+    from tests.synthetic import SyntheticSpec, write_synthetic_sequence
 
     seq = write_synthetic_sequence(tmp_path / "seq", SyntheticSpec(size=(128, 96), thickness=9,
                                                                    periods=1, step=0.004))  # fmt: skip

@@ -104,8 +104,8 @@ class EvaluationOptions:
             raise InputError(
                 f"--depth: expected one of {', '.join(DEPTH_CHOICES)}, got {self.depth!r}"
             )
-        from cablekit.evaluate.search import OBJECTIVES
         from cablekit.detect.prior import check_prior_source
+        from cablekit.evaluate.search import OBJECTIVES
 
         check_prior_source(self.prior)
         if self.objective not in OBJECTIVES:

@@ -100,8 +100,8 @@ def sequence_prior(dataset, name: str, options: EvaluationOptions) -> np.ndarray
     The learned model runs once per target image; "truth" reads the simulator's
     cable masks; a folder holds ``<sequence>.png|.npy``.
     """
-    from cablekit.errors import InputError
     from cablekit.detect.prior import cable_prior
+    from cablekit.errors import InputError
 
     if options.prior == "none":
         return None
