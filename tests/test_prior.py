@@ -99,7 +99,11 @@ def test_action_mask_matches_stacked_prior_masks():
         cfg = SegmentationConfig(c0_min=0.3, r2_min=0.4, tau_s=0.5, prior_min=0.5, prior_soft=soft)
         t = {"c0_min": 0.3, "r2_min": 0.4, "tau_s": 0.5, "prior_min": 0.5}
         for method in ("mcor_prior", "mseg_prior"):
-            names = ("c0_min", "r2_min", "prior_min") if method == "mcor_prior" else ("tau_s", "prior_min")
+            names = (
+                ("c0_min", "r2_min", "prior_min")
+                if method == "mcor_prior"
+                else ("tau_s", "prior_min")
+            )
             stacked = method_masks(s, method, {k: t[k] for k in names})
             for a in range(2):
                 one = ActionResult(a, int(s.n_samples[a]), s.c0[a], s.c0[a], s.r2[a],

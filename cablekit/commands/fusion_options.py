@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import argparse
 
+from cablekit.commands.common import photometric_max_value
+
 
 def add_prior_arguments(p: argparse.ArgumentParser) -> None:
-    """``--prior``, ``--prior-soft`` and ``--objective`` of the evaluation."""
+    """``--prior``, ``--prior-soft``, ``--objective`` and ``--fb-max`` of the evaluation."""
     p.add_argument(
         "--prior",
         default="none",
@@ -22,6 +24,14 @@ def add_prior_arguments(p: argparse.ArgumentParser) -> None:
         help="soft gating: multiply |c0| (MSeg: the count) by the probability before its threshold",
     )
     p.add_argument(
+        "--fb-max",
+        type=photometric_max_value,
+        default=None,
+        metavar="PX|off",
+        help="forward-backward check: exclude moving samples whose flow back from image k "
+        "misses the start by more than PX pixels; computes the flow twice (default: off)",
+    )
+    p.add_argument(
         "--objective",
         default="mean",
         choices=("mean", "pooled"),
@@ -33,9 +43,16 @@ def add_prior_arguments(p: argparse.ArgumentParser) -> None:
 def prior_command_parts(args: argparse.Namespace) -> list[str]:
     """The command-line words of the options of :func:`add_prior_arguments`."""
     parts = ["--prior", args.prior, "--objective", args.objective]
+    if args.fb_max is not None:
+        parts += ["--fb-max", f"{args.fb_max:g}"]
     return parts + (["--prior-soft"] if args.prior_soft else [])
 
 
 def prior_option_values(args: argparse.Namespace) -> dict:
     """The :class:`~cablekit.evaluate.EvaluationOptions` fields of those options."""
-    return {"prior": args.prior, "prior_soft": args.prior_soft, "objective": args.objective}
+    return {
+        "prior": args.prior,
+        "prior_soft": args.prior_soft,
+        "objective": args.objective,
+        "fb_max": args.fb_max,
+    }

@@ -130,6 +130,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "formulation)",
     )
     p.add_argument(
+        "--fb-max",
+        type=_photometric_max,
+        default=None,
+        metavar="PX|off",
+        help="forward-backward check: exclude moving samples whose flow back from image k "
+        "misses the start by more than PX pixels; computes the flow twice (default: off)",
+    )
+    p.add_argument(
         "--sequential", action="store_true", help="run flow and correlation in one thread"
     )
     p.set_defaults(func=run)
@@ -160,6 +168,7 @@ def config_from_args(args: argparse.Namespace) -> SegmentationConfig:
         use_arm_masks=ARM_MASK_VALUES[getattr(args, "arm_masks", "auto")],
         photometric_max=getattr(args, "photometric_max", PHOTOMETRIC_MAX),
         prior_soft=bool(getattr(args, "prior_soft", False)),
+        fb_max=getattr(args, "fb_max", None),
     )
     return base.with_thresholds(
         arm_margin=getattr(args, "arm_margin", None),

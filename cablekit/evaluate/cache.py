@@ -3,7 +3,7 @@
 Every annotated sequence is segmented once (MSeg, MCor and the no-gripper
 ablation in one pass: their float images do not depend on the thresholds) and
 stored as a ``cablekit segment`` result folder under
-``OUT/segmentation/<flow>-<depth>[-arm|-armauto][-pcV]/<sequence>/``. A cached
+``OUT/segmentation/<flow>-<depth>[-arm|-armauto][-pcV][-fbE]/<sequence>/``. A cached
 folder is reused only when it was written with the same flow, depth and
 accumulation parameters (:func:`cache_is_current`), and only when it can be
 read whole: a truncated or otherwise unreadable entry is segmented again.
@@ -34,10 +34,12 @@ def cache_dir(
     sequence: str,
     arm_masks: str = "off",
     photometric_max: float | None = None,
+    fb_max: float | None = None,
 ) -> Path:
     """Folder of the cached segmentation result of one sequence:
-    ``segmentation/<flow>-<depth>[-arm|-armauto][-pcV]/<sequence>`` (``arm_masks``
-    off / on / auto; ``V`` the photometric threshold when the check is on)."""
+    ``segmentation/<flow>-<depth>[-arm|-armauto][-pcV][-fbE]/<sequence>`` (``arm_masks``
+    off / on / auto; ``V`` the photometric threshold when the check is on; ``E`` the
+    forward-backward threshold when that check is on)."""
     if arm_masks not in _ARM_MASK_SUFFIX:
         raise InputError(
             f"arm masks: expected one of {', '.join(ARM_MASK_CHOICES)}, got {arm_masks!r}"
@@ -45,25 +47,33 @@ def cache_dir(
     name = f"{flow}-{depth}{_ARM_MASK_SUFFIX[arm_masks]}"
     if photometric_max is not None:
         name += f"-pc{photometric_max:g}"
+    if fb_max is not None:
+        name += f"-fb{fb_max:g}"
     return Path(out_dir) / "segmentation" / name / sequence
 
 
 def options_cache_dir(out_dir: Path, options: EvaluationOptions, sequence: str) -> Path:
     """:func:`cache_dir` of one sequence under the keys of ``options``."""
     return cache_dir(
-        out_dir, options.flow, options.depth, sequence, options.arm_masks, options.photometric_max
+        out_dir,
+        options.flow,
+        options.depth,
+        sequence,
+        options.arm_masks,
+        options.photometric_max,
+        options.fb_max,
     )
 
 
 def evaluation_config(
-    arm_masks: str = "off", photometric_max: float | None = None
+    arm_masks: str = "off", photometric_max: float | None = None, fb_max: float | None = None
 ) -> SegmentationConfig:
     """The accumulation config of the evaluation (Table II; ``use_arm_masks`` of
-    ``arm_masks``; the photometric check off unless ``photometric_max`` is given)."""
+    ``arm_masks``; the photometric and forward-backward checks off unless given)."""
     from cablekit.interactive.config import SegmentationConfig
 
     return SegmentationConfig(
-        use_arm_masks=ARM_MASK_VALUES[arm_masks], photometric_max=photometric_max
+        use_arm_masks=ARM_MASK_VALUES[arm_masks], photometric_max=photometric_max, fb_max=fb_max
     )
 
 
@@ -71,11 +81,13 @@ def _same_parameters(doc: dict, options: EvaluationOptions) -> bool:
     """Whether a result's ``result.json`` has the flow, depth and accumulation parameters
     of ``options`` (tau_n, tau_m, delta_g, the arm mask choice and, where masks were
     used, their margin and validity limits: the mask thresholds do not matter)."""
-    wanted = evaluation_config(options.arm_masks, options.photometric_max)
+    wanted = evaluation_config(options.arm_masks, options.photometric_max, options.fb_max)
     params = doc.get("parameters") or {}
     if not isinstance(params, dict):
         return False
     if params.get("photometric_max") != wanted.photometric_max:
+        return False
+    if params.get("fb_max") != wanted.fb_max:
         return False
     keys = ["tau_n", "tau_m", "delta_g"]
     used = params.get("use_arm_masks") or False  # results written before arm masks: False

@@ -75,7 +75,7 @@ def segment_one(task: SegmentTask) -> str:
         sequence = read_sequence(task.sequence_dir)
         flow = sequence_flow_estimator(options.flow, task.sequence_dir, sequence.metadata.crop)
         metric = metric_depth_for(sequence, options.depth)
-        config = evaluation_config(options.arm_masks, options.photometric_max)
+        config = evaluation_config(options.arm_masks, options.photometric_max, options.fb_max)
         result = segment_sequence(sequence, flow, config, metric=metric)
     except (InputError, FormatError) as exc:
         if name in str(exc):

@@ -48,6 +48,9 @@ class EvaluationOptions:
     photometric_max : float or None
         Photometric consistency check (``SegmentationConfig.photometric_max``);
         None (default) is off, the paper's formulation. Part of the cache key.
+    fb_max : float or None
+        Forward-backward consistency check, pixels (``SegmentationConfig.fb_max``);
+        None (default) is off. Part of the cache key.
     prior : str
         Cable prior of each target image (:mod:`cablekit.detect.prior`):
         "none" (default), "model", "truth" (the simulator's cable masks) or a
@@ -74,6 +77,7 @@ class EvaluationOptions:
     depth: str = "gripper"
     arm_masks: str = "off"
     photometric_max: float | None = None
+    fb_max: float | None = None
     prior: str = "none"
     prior_soft: bool = False
     objective: str = "mean"
@@ -95,6 +99,8 @@ class EvaluationOptions:
             raise InputError(
                 f"--photometric-max: expected a non-negative number, got {self.photometric_max}"
             )
+        if self.fb_max is not None and not self.fb_max >= 0:
+            raise InputError(f"--fb-max: expected a non-negative number, got {self.fb_max}")
         if self.arm_masks not in ARM_MASK_VALUES:
             raise InputError(
                 f"--arm-masks: expected one of {', '.join(ARM_MASK_CHOICES)}, "

@@ -239,6 +239,7 @@ def run_evaluation(
         "depth": options.depth,
         "arm_masks": options.arm_masks,
         "photometric_max": options.photometric_max,
+        "fb_max": options.fb_max,
         "prior": options.prior,
         "prior_soft": options.prior_soft,
         "objective": options.objective,

@@ -89,6 +89,11 @@ class SegmentationConfig:
         this (any RGB channel, 0-255) is excluded at that pixel, like an
         arm-covered one. None (the default: the paper's formulation) turns
         the check off; ``cablekit segment`` uses :data:`PHOTOMETRIC_MAX`.
+    fb_max : float or None
+        Forward-backward consistency check (not in the paper;
+        :mod:`cablekit.interactive.consistency`): a moving sample with
+        ``|f(p) + b(p + f(p))| > fb_max`` pixels is excluded at that pixel. It
+        needs the backward flow, a second flow per sample. None (default): off.
     prior_min : float
         Cable-prior gate of ``mcor_prior`` / ``mseg_prior``: a pixel can be
         segmented only where the target image's cable probability exceeds it
@@ -111,6 +116,7 @@ class SegmentationConfig:
     min_valid_samples: float = 3.0
     min_valid_fraction: float = 0.25
     photometric_max: float | None = None
+    fb_max: float | None = None
     prior_min: float = 0.5
     prior_soft: bool = False
 
@@ -212,7 +218,7 @@ class SegmentationConfig:
 #: Fields of :class:`SegmentationConfig` that are flags, not numbers.
 _FLAGS = ("use_arm_masks", "arm_follow_flow", "prior_soft")
 #: Number fields that may be None (off).
-_OPTIONAL = ("photometric_max",)
+_OPTIONAL = ("photometric_max", "fb_max")
 
 
 def _field_value(name: str, value: object) -> float | bool | None:

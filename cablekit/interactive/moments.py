@@ -44,6 +44,7 @@ import numpy as np
 from cablekit.errors import InputError
 from cablekit.flow.base import check_flow, warp_by_flow
 from cablekit.interactive.config import SegmentationConfig
+from cablekit.interactive.consistency import forward_backward_mismatch
 from cablekit.interactive.photometric import photometric_mismatch
 from cablekit.interactive.result import ActionResult
 
@@ -329,6 +330,7 @@ class ActionAccumulator:
         index: int | None = None,
         invalid: np.ndarray | None = None,
         image: np.ndarray | None = None,
+        backward: np.ndarray | None = None,
     ) -> None:
         """Add one sample (Eq. 1-3).
 
@@ -352,6 +354,11 @@ class ActionAccumulator:
             given at construction, moving samples that fail
             :func:`~cablekit.interactive.photometric.photometric_mismatch` are
             excluded like ``invalid`` ones (not on the reference sample).
+        backward : (H, W, 2) float array, optional
+            Flow from image k back to the target (frame of image k). With
+            ``config.fb_max``, moving samples that fail
+            :func:`~cablekit.interactive.consistency.forward_backward_mismatch`
+            are excluded (not on the reference sample).
         """
         d_g = float(d_g)
         if not np.isfinite(d_g):
@@ -382,6 +389,11 @@ class ActionAccumulator:
                 self.moments.exclude_pixels(excluded, d_g)
         if cfg.photometric_max is not None and image is not None and self.target is not None:
             fails = photometric_mismatch(self.target, image, flow, indices, cfg.photometric_max)
+            if fails.any():
+                self.moments.exclude_pixels(indices[fails], d_g)
+                indices, r = indices[~fails], r[~fails]
+        if cfg.fb_max is not None and backward is not None:
+            fails = forward_backward_mismatch(flow, backward, indices, cfg.fb_max)
             if fails.any():
                 self.moments.exclude_pixels(indices[fails], d_g)
                 indices, r = indices[~fails], r[~fails]

@@ -37,6 +37,10 @@ Photometric check: with ``config.photometric_max`` set, stage 2 also tests each
 moving sample's flow against the colours of the target and of image k
 (:mod:`cablekit.interactive.photometric`); the stage 1 hand-over then carries
 the frame's image as well (a reference, not a copy).
+
+Forward-backward check: with ``config.fb_max`` set, stage 1 also computes the
+flow from image k back to the target and stage 2 excludes moving samples that
+do not return (:mod:`cablekit.interactive.consistency`): twice the flow.
 """
 
 from __future__ import annotations
@@ -211,6 +215,7 @@ class _FlowSample:
     index: int
     invalid: np.ndarray | None = None
     image: np.ndarray | None = None
+    backward: np.ndarray | None = None
 
 
 @dataclass
@@ -288,6 +293,8 @@ class SegmentationSession:
         self.flow = flow
         self.metric = metric
         self.config = config if config is not None else SegmentationConfig()
+        if self.config.fb_max is not None and getattr(flow, "name", "") == "oracle":
+            raise InputError("fb_max: the forward-backward check needs a computed flow, not oracle")
         self.options = options if options is not None else SessionOptions()
         self.timings = StageTimings()
         self._plan = _plan_lookup(plan) if plan is not None else None
@@ -472,9 +479,14 @@ class SegmentationSession:
             invalid = arm_invalid_mask(
                 frame.arm_mask, cfg.arm_margin, flow if cfg.arm_follow_flow else None
             )
+        backward = None
+        if self.config.fb_max is not None:
+            backward = self.flow(frame.rgb, self._target.rgb)
         self.timings.flow += time.perf_counter() - t0
         image = frame.rgb if self.config.photometric_max is not None else None
-        return _FlowSample(sample.action, sample.d_g, flow, scale, int(frame.index), invalid, image)
+        return _FlowSample(
+            sample.action, sample.d_g, flow, scale, int(frame.index), invalid, image, backward
+        )
 
     def _correlate(self, item: _FlowSample) -> None:
         """Stage 2: add one flow to its action's moments (a new action closes the previous)."""
@@ -491,7 +503,15 @@ class SegmentationSession:
                 self.config,
                 self._target.rgb,  # type: ignore[union-attr]
             )
-        acc.add(item.flow, item.d_g, item.scale, item.index, item.invalid, item.image)  # type: ignore[arg-type]
+        acc.add(
+            item.flow,
+            item.d_g,
+            item.scale,  # type: ignore[arg-type]
+            item.index,
+            item.invalid,
+            item.image,
+            item.backward,
+        )
         self.timings.correlation += time.perf_counter() - t0
         self.timings.frames += 1
 
