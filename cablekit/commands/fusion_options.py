@@ -24,6 +24,12 @@ def add_prior_arguments(p: argparse.ArgumentParser) -> None:
         help="soft gating: multiply |c0| (MSeg: the count) by the probability before its threshold",
     )
     p.add_argument(
+        "--grow",
+        action="store_true",
+        help="grow mcor_prior's confident pixels along the prior while the flow stays coherent "
+        "with the gripper (bounds searched on validation)",
+    )
+    p.add_argument(
         "--fb-max",
         type=photometric_max_value,
         default=None,
@@ -45,6 +51,7 @@ def prior_command_parts(args: argparse.Namespace) -> list[str]:
     parts = ["--prior", args.prior, "--objective", args.objective]
     if args.fb_max is not None:
         parts += ["--fb-max", f"{args.fb_max:g}"]
+    parts += ["--grow"] if args.grow else []
     return parts + (["--prior-soft"] if args.prior_soft else [])
 
 
@@ -55,4 +62,5 @@ def prior_option_values(args: argparse.Namespace) -> dict:
         "prior_soft": args.prior_soft,
         "objective": args.objective,
         "fb_max": args.fb_max,
+        "grow": args.grow,
     }

@@ -130,6 +130,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "formulation)",
     )
     p.add_argument(
+        "--grow",
+        type=float,
+        nargs=2,
+        metavar=("C0", "R2"),
+        help="grow mcor_prior's pixels along the prior where |c0| > C0 and R^2 > R2 "
+        "(default: no growing)",
+    )
+    p.add_argument(
         "--fb-max",
         type=_photometric_max,
         default=None,
@@ -169,6 +177,8 @@ def config_from_args(args: argparse.Namespace) -> SegmentationConfig:
         photometric_max=getattr(args, "photometric_max", PHOTOMETRIC_MAX),
         prior_soft=bool(getattr(args, "prior_soft", False)),
         fb_max=getattr(args, "fb_max", None),
+        grow_c0_min=None if getattr(args, "grow", None) is None else args.grow[0],
+        grow_r2_min=0.4 if getattr(args, "grow", None) is None else args.grow[1],
     )
     return base.with_thresholds(
         arm_margin=getattr(args, "arm_margin", None),

@@ -59,6 +59,9 @@ class EvaluationOptions:
         the cache key (the prior gates the stored images).
     prior_soft : bool
         Soft gating of the prior methods (the score multiplied by the probability).
+    grow : bool
+        Seed growing of ``mcor_prior`` (:mod:`cablekit.interactive.grow`); its bounds
+        are searched on validation on a reported grid (:mod:`cablekit.evaluate.grow_search`).
     objective : str
         Threshold-search objective: "mean" (default, the paper's: mean F-beta over
         validation sequences) or "pooled" (F-beta of the summed counts).
@@ -80,6 +83,7 @@ class EvaluationOptions:
     fb_max: float | None = None
     prior: str = "none"
     prior_soft: bool = False
+    grow: bool = False
     objective: str = "mean"
     panels: int | None = None
     progress: bool = True
@@ -114,6 +118,8 @@ class EvaluationOptions:
         from cablekit.evaluate.search import OBJECTIVES
 
         check_prior_source(self.prior)
+        if self.grow and self.prior == "none":
+            raise InputError("--grow: needs a cable prior (--prior model|truth|DIR)")
         if self.objective not in OBJECTIVES:
             raise InputError(
                 f"--objective: expected one of {', '.join(OBJECTIVES)}, got {self.objective!r}"

@@ -58,6 +58,9 @@ def prior_table_iii_markdown(rows: list[dict]) -> str:
         ("mcor_prior_c0_min", "c0_min (MCor + prior)"),
         ("mcor_prior_r2_min", "R²_min (MCor + prior)"),
         ("mcor_prior_prior_min", "P_min (MCor + prior)"),
+        ("mcor_prior_grow_c0_min", "grow c0 (MCor + prior)"),
+        ("mcor_prior_grow_r2_min", "grow R² (MCor + prior)"),
+        ("mcor_prior_grow_crossing", "grow crossing (MCor + prior)"),
     ]
     if not any(k in r for r in rows for k, _ in keys):
         return ""

@@ -185,6 +185,10 @@ def run_evaluation(
     choices, counts = search_with_counts(
         val_scores, options.betas, methods, objective=options.objective
     )
+    if options.grow:
+        from cablekit.evaluate.grow_search import search_growth
+
+        choices = search_growth(val_scores, choices, options.objective)
     seconds["threshold search"] = time.perf_counter() - t0
 
     t0 = time.perf_counter()
@@ -242,6 +246,7 @@ def run_evaluation(
         "fb_max": options.fb_max,
         "prior": options.prior,
         "prior_soft": options.prior_soft,
+        "grow": options.grow,
         "objective": options.objective,
         "validation": validation,
         "test": test,

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cablekit.errors import InputError
+from cablekit.interactive.grow import GrowBounds
 from cablekit.interactive.result import (
     PRIOR_METHODS,
     flowstd_masks,
@@ -141,13 +142,25 @@ def flowstd_action_masks(scores: SequenceScores, std_min: float) -> np.ndarray:
 
 
 def method_masks(scores: SequenceScores, method: str, thresholds: dict[str, float]) -> np.ndarray:
-    """Per-action masks (A, H, W) bool of ``method`` at the named ``thresholds``."""
+    """Per-action masks (A, H, W) bool of ``method`` at the named ``thresholds``.
+
+    ``mcor_prior`` is grown along the prior when ``thresholds`` has
+    ``grow_c0_min`` and ``grow_r2_min`` (and optionally ``grow_crossing``).
+    """
     if method in PRIOR_METHODS:
         if scores.prior is None:
             raise InputError(f"{scores.name}: method {method} needs a cable prior")
         if method == "mcor_prior":
             t3 = (thresholds["c0_min"], thresholds["r2_min"], thresholds["prior_min"])
-            return mcor_prior_masks(scores.c0, scores.r2, scores.prior, t3, scores.prior_soft)
+            grow = None
+            if "grow_c0_min" in thresholds:
+                grow = GrowBounds(
+                    thresholds["grow_c0_min"],
+                    thresholds["grow_r2_min"],
+                    thresholds["prior_min"],
+                    thresholds.get("grow_crossing", GrowBounds.crossing),
+                )
+            return mcor_prior_masks(scores.c0, scores.r2, scores.prior, t3, scores.prior_soft, grow)
         t2 = (thresholds["tau_s"], thresholds["prior_min"])
         return mseg_prior_masks(
             scores.mseg_count, scores.n_samples, scores.prior, t2, scores.prior_soft

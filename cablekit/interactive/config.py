@@ -101,6 +101,14 @@ class SegmentationConfig:
     prior_soft : bool
         Soft gating: also multiply the score (``|c0|``, ``S_a``) by the
         probability before its threshold (default False: hard gate only).
+    grow_c0_min : float or None
+        Seed growing of ``mcor_prior`` (:mod:`cablekit.interactive.grow`): the
+        lower bound on ``|c0|`` of a grown pixel; None (default): no growing.
+    grow_r2_min : float
+        Lower bound on ``R^2`` of a grown pixel (default 0.4).
+    grow_crossing : float
+        Crossing guard: pixels where the prior is wider than this many times
+        the seeds' typical half-width are not entered (default 1.6; ``inf``: no guard).
     """
 
     delta_g: float = 0.001
@@ -119,6 +127,9 @@ class SegmentationConfig:
     fb_max: float | None = None
     prior_min: float = 0.5
     prior_soft: bool = False
+    grow_c0_min: float | None = None
+    grow_r2_min: float = 0.4
+    grow_crossing: float = 1.6
 
     def __post_init__(self) -> None:
         for name in _FLAGS:
@@ -132,7 +143,12 @@ class SegmentationConfig:
             value = getattr(self, f.name)
             if f.name in _FLAGS or (f.name in _OPTIONAL and value is None):
                 continue
-            if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
+            infinite_ok = f.name == "grow_crossing" and value == np.inf
+            if (
+                not isinstance(value, int | float)
+                or not (np.isfinite(value) or infinite_ok)
+                or value < 0
+            ):
                 raise InputError(f"{f.name}: expected a finite non-negative number, got {value!r}")
         if self.tau_s > 1:
             raise InputError(f"tau_s: expected a value in [0, 1], got {self.tau_s}")
@@ -218,7 +234,7 @@ class SegmentationConfig:
 #: Fields of :class:`SegmentationConfig` that are flags, not numbers.
 _FLAGS = ("use_arm_masks", "arm_follow_flow", "prior_soft")
 #: Number fields that may be None (off).
-_OPTIONAL = ("photometric_max", "fb_max")
+_OPTIONAL = ("photometric_max", "fb_max", "grow_c0_min")
 
 
 def _field_value(name: str, value: object) -> float | bool | None:

@@ -12,7 +12,9 @@ recomputing flow:
   ``mcor_prior`` and ``mseg_prior``: the same masks where the target image's
   cable probability exceeds ``prior_min`` (:func:`prior_gate`); with
   ``prior_soft`` the score (``|c0|``, ``S_a``) is also multiplied by the
-  probability before its threshold (:func:`soft_scores`).
+  probability before its threshold (:func:`soft_scores`); with growing
+  (``grow_c0_min`` set) ``mcor_prior`` is grown along the prior
+  (:mod:`cablekit.interactive.grow`).
 
 The vote image ``V(p) = sum_a M_a(p)`` (:func:`vote_image`); "union" is
 ``V >= 1`` and "intersection" ``V == A`` (:func:`union`, :func:`intersection`);
@@ -29,6 +31,7 @@ import numpy as np
 
 from cablekit.errors import InputError
 from cablekit.interactive.config import SegmentationConfig
+from cablekit.interactive.grow import GrowBounds, grow_masks, grow_seeds
 
 #: The paper's three interactive segmentation methods.
 PAPER_METHODS = ("mcor", "mseg", "flowstd")
@@ -229,6 +232,7 @@ def mcor_prior_masks(
     prior: np.ndarray,
     thresholds: tuple[float, float, float],
     soft: bool = False,
+    grow: GrowBounds | None = None,
 ) -> np.ndarray:
     """MCor gated by a cable prior: :func:`mcor_masks` and ``P > prior_min``.
 
@@ -239,10 +243,26 @@ def mcor_prior_masks(
     thresholds : (c0_min, r2_min, prior_min)
     soft : bool
         Threshold ``|c0| P`` instead of ``|c0|`` (:func:`soft_scores`).
+    grow : GrowBounds, optional
+        Grow each action's mask along the prior (:func:`~cablekit.interactive.grow.grow_seeds`).
     """
     c0_min, r2_min, prior_min = thresholds
     score = soft_scores(c0, prior) if soft else c0
-    return mcor_masks(score, r2, c0_min, r2_min) & prior_gate(prior, prior_min)
+    masks = mcor_masks(score, r2, c0_min, r2_min) & prior_gate(prior, prior_min)
+    if grow is None:
+        return masks
+    if masks.ndim == 2:
+        return grow_seeds(masks, c0, r2, prior, grow)
+    return grow_masks(masks, c0, r2, prior, grow)
+
+
+def grow_bounds(config: SegmentationConfig) -> GrowBounds | None:
+    """The growing bounds of a config (None when ``grow_c0_min`` is None: no growing)."""
+    if config.grow_c0_min is None:
+        return None
+    return GrowBounds(
+        config.grow_c0_min, config.grow_r2_min, config.prior_min, config.grow_crossing
+    )
 
 
 def mseg_prior_masks(
@@ -292,7 +312,7 @@ def action_mask(
         soft = bool(config.prior_soft)
         if method == "mcor_prior":
             t3 = (config.c0_min, config.r2_min, config.prior_min)
-            return mcor_prior_masks(result.c0, result.r2, prior, t3, soft)
+            return mcor_prior_masks(result.c0, result.r2, prior, t3, soft, grow_bounds(config))
         t2 = (config.tau_s, config.prior_min)
         return mseg_prior_masks(result.mseg_count, result.n_samples, prior, t2, soft)
     if method == "mcor":

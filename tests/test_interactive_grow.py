@@ -1,0 +1,116 @@
+"""Seed growing along the cable prior: a hand-made scene with a bumped neighbour and a crossing."""
+
+import numpy as np
+import pytest
+
+from cablekit.errors import InputError
+from cablekit.evaluate.scores import SequenceScores, method_masks
+from cablekit.interactive.config import SegmentationConfig
+from cablekit.interactive.grow import GrowBounds, crossing_mask, grow_seeds
+from cablekit.interactive.result import ActionResult, action_mask, mcor_prior_masks
+
+
+def _scene():
+    """Grasped cable A (rows 10-14): confident in its middle, weak (DIS) at its ends;
+    bumped neighbour B touching A below (rows 15-19, cols 50-69), strong but out of step;
+    static cable C crossing A (cols 40-44); background bleeding above A (row 9)."""
+    h, w = 40, 100
+    prior = np.zeros((h, w), np.float32)
+    c0 = np.zeros((h, w), np.float32)
+    r2 = np.full((h, w), np.nan, np.float32)
+    a = np.zeros((h, w), bool)
+    a[10:15, :] = True
+    b = np.zeros((h, w), bool)
+    b[15:20, 50:70] = True
+    c = np.zeros((h, w), bool)
+    c[:, 40:45] = True
+    prior[a | b | c] = 0.95
+    c0[c], r2[c] = 0.01, 0.05  # static (noise)
+    c0[a], r2[a] = 0.3, 0.6  # the weak ends: A on top of C at the crossing
+    c0[10:15, 55:85], r2[10:15, 55:85] = 0.8, 0.95  # seeds
+    c0[b], r2[b] = 0.6, 0.15  # bumped: large motion, not linear in d_g
+    bleed = np.zeros((h, w), bool)
+    bleed[9, :] = True
+    bleed &= ~c
+    c0[bleed], r2[bleed] = 0.5, 0.9  # bleeding into the background: outside the prior
+    return a, b, c, c0, r2, prior
+
+
+def test_growing_covers_the_grasped_cable_only():
+    a, b, c, c0, r2, prior = _scene()
+    seeds = mcor_prior_masks(c0, r2, prior, (0.5, 0.86, 0.5))
+    assert int(seeds.sum()) == 150 and not seeds[~a].any()
+    bounds = GrowBounds(c0_min=0.1, r2_min=0.4, prior_min=0.5, crossing=np.inf)
+    grown = grow_seeds(seeds, c0, r2, prior, bounds)
+    # the whole cable, through the crossing with C, and nothing of the bumped neighbour
+    np.testing.assert_array_equal(grown, a)
+    # the bound on R^2 is what keeps the bumped neighbour out
+    loose = grow_seeds(seeds, c0, r2, prior, GrowBounds(0.1, 0.1, 0.5, crossing=np.inf))
+    np.testing.assert_array_equal(loose, a | b)
+    # with the crossing guard, growing stops where B touches A (the prior is two cables
+    # wide there): A from column 55 on (225 px), never B
+    guarded = grow_seeds(seeds, c0, r2, prior, GrowBounds(0.1, 0.1, 0.5, crossing=1.6))
+    assert int(guarded.sum()) == 225 and guarded[:, 55:].sum() == 225 and not guarded[b].any()
+    # a static cable is never entered, whatever the R^2 bound
+    assert not loose[c & ~a].any()
+    # no seed, nothing grows
+    assert not grow_seeds(np.zeros_like(a), c0, r2, prior, GrowBounds()).any()
+
+
+def test_crossing_guard_cuts_touching_cables():
+    """Two parallel cables touching along their whole length: the prior there is two cables
+    wide; the guard blocks the contact band, so growth stays on the seeded cable."""
+    h, w = 30, 60
+    prior = np.zeros((h, w), np.float32)
+    prior[5:10, :] = 1.0  # cable A, 5 px wide, alone on cols 0-19
+    prior[10:15, 20:] = 1.0  # cable D touching A from col 20 on
+    seeds = np.zeros((h, w), bool)
+    seeds[5:10, 2:18] = True
+    gate = prior > 0.5
+    guard = crossing_mask(gate, seeds, 1.6)
+    assert guard[5:15, 30].all() and not guard[5:10, :15].any() and guard[10:15, 21].all()
+    c0 = np.where(gate, 0.4, 0.0).astype(np.float32)  # everything moves in step
+    r2 = np.where(gate, 0.9, np.nan).astype(np.float32)
+    guarded = grow_seeds(seeds, c0, r2, prior, GrowBounds(0.1, 0.4, 0.5, crossing=1.6))
+    unguarded = grow_seeds(seeds, c0, r2, prior, GrowBounds(0.1, 0.4, 0.5, crossing=np.inf))
+    assert unguarded[12, 40] and unguarded.sum() == gate.sum()
+    assert not guarded[12, 40]  # D's middle is cut off
+    # growth stops where the prior cannot tell one cable from two: A up to the contact
+    assert guarded[5:10, :15].all() and not guarded[10:].any()
+
+
+def test_growing_through_config_and_scores_agree():
+    a, b, c, c0, r2, prior = _scene()
+    cfg = SegmentationConfig(c0_min=0.5, r2_min=0.86, prior_min=0.5, grow_c0_min=0.1,
+                             grow_r2_min=0.4, grow_crossing=np.inf)  # fmt: skip
+    one = ActionResult(0, 20, c0, c0, r2, r2, r2)
+    expected = a
+    np.testing.assert_array_equal(action_mask(one, "mcor_prior", cfg, prior), expected)
+    scores = SequenceScores("s", a, c0[None], r2[None], r2[None], np.array([20]), r2[None], prior)
+    t = {"c0_min": 0.5, "r2_min": 0.86, "prior_min": 0.5, "grow_c0_min": 0.1, "grow_r2_min": 0.4,
+         "grow_crossing": np.inf}  # fmt: skip
+    np.testing.assert_array_equal(method_masks(scores, "mcor_prior", t)[0], expected)
+    with pytest.raises(InputError, match="grow r2_min"):
+        GrowBounds(r2_min=float("nan"))
+
+
+def test_growth_search_picks_bounds_that_keep_the_neighbour_out():
+    from cablekit.evaluate.grow_search import GrowGrid, search_growth
+    from cablekit.evaluate.search import ThresholdChoice, search_thresholds
+
+    a, b, c, c0, r2, prior = _scene()
+    scores = [SequenceScores("s", a, c0[None], r2[None], r2[None], np.array([20]), r2[None], prior)]
+    exact = search_thresholds(scores, (0.4,), ("mcor_prior",))
+    # the exact search alone already separates A here (its weak ends pass c0 0.2, R^2 0.5)
+    assert exact[("mcor_prior", 0.4)].validation.f_beta == pytest.approx(1.0)
+    assert (
+        search_growth(scores, exact)[("mcor_prior", 0.4)].thresholds
+        == exact[("mcor_prior", 0.4)].thresholds
+    )  # nothing beats it: no growing
+    strict = {"c0_min": 0.5, "r2_min": 0.86, "prior_min": 0.5}
+    seeds_only = ThresholdChoice("mcor_prior", 0.4, strict, exact[("mcor_prior", 0.4)].validation)
+    choices = {("mcor_prior", 0.4): seeds_only}
+    grown = search_growth(scores, choices, grid=GrowGrid((0.1, 0.4), (0.1, 0.4), (np.inf,)))
+    t = grown[("mcor_prior", 0.4)].thresholds
+    assert t["grow_r2_min"] == 0.4 and t["grow_c0_min"] == 0.1
+    assert grown[("mcor_prior", 0.4)].validation.f_beta == pytest.approx(1.0)
