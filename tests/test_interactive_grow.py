@@ -80,7 +80,7 @@ def test_crossing_guard_cuts_touching_cables():
 
 
 def test_growing_through_config_and_scores_agree():
-    a, b, c, c0, r2, prior = _scene()
+    a, _, _, c0, r2, prior = _scene()
     cfg = SegmentationConfig(c0_min=0.5, r2_min=0.86, prior_min=0.5, grow_c0_min=0.1,
                              grow_r2_min=0.4, grow_crossing=np.inf)  # fmt: skip
     one = ActionResult(0, 20, c0, c0, r2, r2, r2)
@@ -98,7 +98,7 @@ def test_growth_search_picks_bounds_that_keep_the_neighbour_out():
     from cablekit.evaluate.grow_search import GrowGrid, search_growth
     from cablekit.evaluate.search import ThresholdChoice, search_thresholds
 
-    a, b, c, c0, r2, prior = _scene()
+    a, _, _, c0, r2, prior = _scene()
     scores = [SequenceScores("s", a, c0[None], r2[None], r2[None], np.array([20]), r2[None], prior)]
     exact = search_thresholds(scores, (0.4,), ("mcor_prior",))
     # the exact search alone already separates A here (its weak ends pass c0 0.2, R^2 0.5)
