@@ -172,9 +172,7 @@ def exploration_summary(
             "checked": len(checks),
             "cables": {n: bool(c.matched) for n, c in checks.items()},
         },
-        "table_viii_registered": mg.table_viii_json_rows(
-            registered.table_viii if registered else []
-        ),
+        "table_viii_registered": mg.table_viii_json_rows(registered.table_viii if registered else []),
         "fig5_registered": mg.grasp_curve_json_rows(registered.curve if registered else []),
         "recall_rises": bool(curve[-1].carried.recall > curve[0].carried.recall),
         "precision_holds": bool(curve[-1].carried.precision >= curve[0].carried.precision - 0.05),
