@@ -55,7 +55,7 @@ def test_evaluate_with_truth_prior_and_growing(dataset, tmp_path, capsys):
     report = (out / "report.md").read_text()
     assert "With the cable prior" in report and "MCor + prior" in report
     # the paper's claims are still checked on the paper's methods
-    assert [c["claim"] for c in results["claims"]][0] == "MCor more precise than MSeg"
+    assert results["claims"][0]["claim"] == "MCor more precise than MSeg"
     # the cache is the one without a prior (the prior only gates the stored images)
     assert (out / "segmentation" / "oracle-gripper" / "seq0" / "result.json").is_file()
 
