@@ -114,3 +114,15 @@ def test_growth_search_picks_bounds_that_keep_the_neighbour_out():
     t = grown[("mcor_prior", 0.4)].thresholds
     assert t["grow_r2_min"] == 0.4 and t["grow_c0_min"] == 0.1
     assert grown[("mcor_prior", 0.4)].validation.f_beta == pytest.approx(1.0)
+
+
+def test_guard_is_off_for_a_prior_without_background():
+    """A prior above the gate everywhere (e.g. a soft model map at prior_min 0) has no
+    cable shape: no guard, growing follows the coherence bounds alone."""
+    a, b, _, c0, r2, prior = _scene()
+    flat = np.maximum(prior, 0.2)
+    seeds = mcor_prior_masks(c0, r2, flat, (0.5, 0.86, 0.1))
+    assert not crossing_mask(flat > 0.1, seeds, 1.6).any()
+    grown = grow_seeds(seeds, c0, r2, flat, GrowBounds(0.1, 0.4, 0.1, crossing=1.6))
+    # A, and the bleeding row above it (now inside the gate: c0 0.5, R^2 0.9)
+    assert grown[a].all() and not grown[b].any() and int(grown[9].sum()) == 95

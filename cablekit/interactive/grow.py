@@ -71,15 +71,19 @@ def typical_half_width(half_width: np.ndarray, seeds: np.ndarray) -> float:
     if not seeds.any():
         return 0.0
     local = cv2.dilate(half_width, np.ones((5, 5), np.uint8))
-    return float(np.median(local[seeds]))
+    return float(np.median(local[seeds].astype(np.float64)))
 
 
 def crossing_mask(gate: np.ndarray, seeds: np.ndarray, ratio: float) -> np.ndarray:
     """Pixels where the prior is wider than one cable (half-width > ratio x typical ``t``),
     dilated by a disc of radius ``ceil(1.5 t)``; (H, W) bool."""
+    if gate.all() or not np.isfinite(ratio):
+        return np.zeros(gate.shape, bool)
     half = prior_half_width(gate)
     typical = typical_half_width(half, seeds)
-    if typical <= 0 or not np.isfinite(ratio):
+    # no cable-shaped prior (a gate with no background, or wider than a quarter of the
+    # image: its distance transform is meaningless) or no guard asked for
+    if not 0 < typical <= min(gate.shape) / 4 or not np.isfinite(ratio):
         return np.zeros(gate.shape, bool)
     core = (half > ratio * typical).astype(np.uint8)
     radius = int(np.ceil(1.5 * typical))
