@@ -89,6 +89,26 @@ class SegmentationConfig:
         this (any RGB channel, 0-255) is excluded at that pixel, like an
         arm-covered one. None (the default: the paper's formulation) turns
         the check off; ``cablekit segment`` uses :data:`PHOTOMETRIC_MAX`.
+    fb_max : float or None
+        Forward-backward consistency check (not in the paper;
+        :mod:`cablekit.interactive.consistency`): a moving sample with
+        ``|f(p) + b(p + f(p))| > fb_max`` pixels is excluded at that pixel. It
+        needs the backward flow, a second flow per sample. None (default): off.
+    prior_min : float
+        Cable-prior gate of ``mcor_prior`` / ``mseg_prior``: a pixel can be
+        segmented only where the target image's cable probability exceeds it
+        (in [0, 1]; default 0.5). Not in the paper.
+    prior_soft : bool
+        Soft gating: also multiply the score (``|c0|``, ``S_a``) by the
+        probability before its threshold (default False: hard gate only).
+    grow_c0_min : float or None
+        Seed growing of ``mcor_prior`` (:mod:`cablekit.interactive.grow`): the
+        lower bound on ``|c0|`` of a grown pixel; None (default): no growing.
+    grow_r2_min : float
+        Lower bound on ``R^2`` of a grown pixel (default 0.4).
+    grow_crossing : float
+        Crossing guard: pixels where the prior is wider than this many times
+        the seeds' typical half-width are not entered (default 1.6; ``inf``: no guard).
     """
 
     delta_g: float = 0.001
@@ -104,24 +124,38 @@ class SegmentationConfig:
     min_valid_samples: float = 3.0
     min_valid_fraction: float = 0.25
     photometric_max: float | None = None
+    fb_max: float | None = None
+    prior_min: float = 0.5
+    prior_soft: bool = False
+    grow_c0_min: float | None = None
+    grow_r2_min: float = 0.4
+    grow_crossing: float = 1.6
 
     def __post_init__(self) -> None:
         for name in _FLAGS:
             value = getattr(self, name)
             if value is not None and not isinstance(value, bool | np.bool_):
                 raise InputError(f"{name}: expected True, False or None, got {value!r}")
-        if self.arm_follow_flow is None:
-            raise InputError("arm_follow_flow: expected True or False, got None")
+        for name in _FLAGS[1:]:
+            if getattr(self, name) is None:
+                raise InputError(f"{name}: expected True or False, got None")
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name in _FLAGS or (f.name in _OPTIONAL and value is None):
                 continue
-            if not isinstance(value, int | float) or not np.isfinite(value) or value < 0:
+            infinite_ok = f.name == "grow_crossing" and value == np.inf
+            if (
+                not isinstance(value, int | float)
+                or not (np.isfinite(value) or infinite_ok)
+                or value < 0
+            ):
                 raise InputError(f"{f.name}: expected a finite non-negative number, got {value!r}")
         if self.delta_g <= 0:
             raise InputError(f"delta_g: expected a positive number of metres, got {self.delta_g}")
         if self.tau_s > 1:
             raise InputError(f"tau_s: expected a value in [0, 1], got {self.tau_s}")
+        if self.prior_min > 1:
+            raise InputError(f"prior_min: expected a value in [0, 1], got {self.prior_min}")
         if self.min_valid_fraction > 1:
             raise InputError(
                 f"min_valid_fraction: expected a value in [0, 1], got {self.min_valid_fraction}"
@@ -200,9 +234,9 @@ class SegmentationConfig:
 
 
 #: Fields of :class:`SegmentationConfig` that are flags, not numbers.
-_FLAGS = ("use_arm_masks", "arm_follow_flow")
+_FLAGS = ("use_arm_masks", "arm_follow_flow", "prior_soft")
 #: Number fields that may be None (off).
-_OPTIONAL = ("photometric_max",)
+_OPTIONAL = ("photometric_max", "fb_max", "grow_c0_min")
 
 
 def _field_value(name: str, value: object) -> float | bool | None:
