@@ -43,10 +43,19 @@ class InferenceConfig:
     max_side : int
         Images whose longer side exceeds this are shrunk for the network and
         the probability map is enlarged back to the input's size.
+    working_width : int or None
+        Scale-aware inference: images wider than this are shrunk to this
+        width (aspect kept) before the network, so cable widths in pixels
+        match the training images, and the probability is enlarged back to
+        the input's size (bilinear, so the 0.5 level stays sharp). ``None``
+        runs every image at its own size (up to ``max_side``). The default,
+        448 px (the shipped model's training width), was chosen on the
+        validation seeds 999 (640x360) and 998 (1280x720).
     """
 
     threads: int = 1
     max_side: int = 2048
+    working_width: int | None = 448
 
 
 def expected_sha256(model_path: Path) -> str:
@@ -82,7 +91,12 @@ class CableMaskModel:
             ) from None
         self.path = Path(path) if path is not None else MODEL_FILE
         self.config = config or InferenceConfig()
-        if self.config.threads < 1 or self.config.max_side < STRIDE:
+        working = self.config.working_width
+        if (
+            self.config.threads < 1
+            or self.config.max_side < STRIDE
+            or (working is not None and working < STRIDE)
+        ):
             raise InputError(
                 f"inference config: threads >= 1 and max_side >= {STRIDE} expected, got {self.config}"
             )
@@ -109,7 +123,7 @@ class CableMaskModel:
         """Cable probability of every pixel, ``(H, W)`` float32 in [0, 1] (see :func:`cable_probability`)."""
         image = as_rgb_float(rgb)
         h, w = image.shape[:2]
-        scale = min(1.0, self.config.max_side / max(h, w))
+        scale = working_scale(w, h, self.config)
         if scale < 1.0:
             size = (max(round(w * scale), 1), max(round(h * scale), 1))
             image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
@@ -127,6 +141,14 @@ class CableMaskModel:
         x = np.ascontiguousarray(padded.transpose(2, 0, 1)[None])
         out = self._session.run(None, {self._input: x})[0]
         return out[0, 0, :h, :w]
+
+
+def working_scale(width: int, height: int, config: InferenceConfig) -> float:
+    """The factor (<= 1) an image of ``width x height`` px is resized by before the network."""
+    scale = min(1.0, config.max_side / max(width, height))
+    if config.working_width is not None:
+        scale = min(scale, config.working_width / width)
+    return scale
 
 
 def as_rgb_float(rgb: np.ndarray) -> np.ndarray:

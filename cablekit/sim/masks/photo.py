@@ -35,12 +35,18 @@ class PhotoConfig:
 def exposure_and_white_balance(
     image: np.ndarray, rng: np.random.Generator, config: PhotoConfig
 ) -> np.ndarray:
-    """Scale by an exposure gain and per-channel white-balance gains, then apply a gamma."""
+    """Scale by an exposure gain and per-channel white-balance gains, then apply a gamma.
+
+    ``image`` is ``(H, W, 3)`` uint8; the result is float32 in [0, 1]. The
+    per-channel curve is pointwise, so it is applied as a 256-entry table.
+    """
     gain = rng.uniform(*config.exposure) * np.clip(
         1 + rng.normal(0, config.white_balance, 3), 0.6, 1.5
     )
-    out = np.clip(image * gain[None, None, :], 0, 1)
-    return out ** rng.uniform(*config.gamma)
+    gamma = rng.uniform(*config.gamma)
+    levels = np.arange(256, dtype=np.float64)[:, None] / 255.0
+    table = np.clip(levels * gain[None, :], 0, 1) ** gamma
+    return cv2.LUT(image, table.astype(np.float32).reshape(256, 1, 3))
 
 
 def vignetting(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -48,7 +54,8 @@ def vignetting(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     h, w = image.shape[:2]
     y, x = np.ogrid[0:h, 0:w]
     r2 = ((x - w / 2) / (w / 2)) ** 2 + ((y - h / 2) / (h / 2)) ** 2
-    return image * (1 - rng.uniform(0.1, 0.5) * np.clip(r2 / 2, 0, 1))[..., None]
+    fall = (1 - rng.uniform(0.1, 0.5) * np.clip(r2 / 2, 0, 1)).astype(np.float32)
+    return image * fall[..., None]
 
 
 def defocus(image: np.ndarray, sigma: float) -> np.ndarray:
@@ -77,8 +84,8 @@ def downscale(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 
 def sensor_noise(image: np.ndarray, rng: np.random.Generator, sigma: float) -> np.ndarray:
     """Signal-dependent Gaussian noise of ``sigma`` (in 8-bit levels at mid-grey)."""
-    s = sigma / 255.0 * np.sqrt(np.clip(image, 0.02, 1) / 0.5)
-    return image + rng.standard_normal(image.shape).astype(np.float32) * s
+    s = np.float32(sigma / 255.0) * np.sqrt(np.clip(image, 0.02, 1) / 0.5)
+    return image + rng.standard_normal(image.shape, dtype=np.float32) * s
 
 
 def jpeg(image: np.ndarray, quality: int) -> np.ndarray:
@@ -93,8 +100,7 @@ def photo_effects(
     """Apply the random photo effects to an ``(H, W, 3)`` uint8 RGB image; returns uint8 RGB."""
     config = config or PhotoConfig()
     scale = rgb.shape[1] / 512.0
-    img = rgb.astype(np.float32) / 255.0
-    img = exposure_and_white_balance(img, rng, config)
+    img = exposure_and_white_balance(np.ascontiguousarray(rgb, dtype=np.uint8), rng, config)
     if rng.random() < config.vignetting_probability:
         img = vignetting(img, rng)
     if rng.random() < config.defocus_probability:

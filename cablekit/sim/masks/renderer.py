@@ -47,6 +47,9 @@ class MaskRenderSettings:
         Side of every texture in pixels.
     max_geom : int
         Capacity of the scene (clutter + cable capsules).
+    shadow_size : int
+        Side of the shadow map in px (512: ~15 % faster than 1024 in software GL
+        at 512x512 images, with shadows still sharper than the soft-light blur).
     max_light : int
         At most this many lights are used from a layout.
     znear, zfar : float
@@ -56,12 +59,13 @@ class MaskRenderSettings:
     texture_slots: int = 6
     texture_size: int = 512
     max_geom: int = 6000
+    shadow_size: int = 512
     max_light: int = 4
     znear: float = 0.01
     zfar: float = 20.0
 
 
-def texture_model(slots: int, size: int) -> mujoco.MjModel:
+def texture_model(slots: int, size: int, shadow_size: int = 512) -> mujoco.MjModel:
     """An empty model with ``slots`` RGB textures of ``size x size`` px (``tex0`` ...)."""
     textures = "".join(
         f'<texture name="tex{i}" type="2d" builtin="flat" rgb1="0.5 0.5 0.5" '
@@ -73,7 +77,10 @@ def texture_model(slots: int, size: int) -> mujoco.MjModel:
         for i in range(slots)
         for j, r in enumerate(TEXTURE_REPEATS)
     )
-    xml = "<mujoco><visual><quality shadowsize='1024' numslices='10' numstacks='4'/></visual>"
+    xml = (
+        f"<mujoco><visual><quality shadowsize='{int(shadow_size)}' numslices='10' "
+        "numstacks='4'/></visual>"
+    )
     xml += f"<asset>{textures}</asset><worldbody/></mujoco>"
     return mujoco.MjModel.from_xml_string(xml)
 
@@ -94,7 +101,7 @@ class MaskRenderer:
         self.settings = settings or MaskRenderSettings()
         self.width, self.height = int(width), int(height)
         s = self.settings
-        self.model = texture_model(s.texture_slots, s.texture_size)
+        self.model = texture_model(s.texture_slots, s.texture_size, s.shadow_size)
         self.model.vis.global_.offwidth = self.width
         self.model.vis.global_.offheight = self.height
         self.model.vis.quality.offsamples = 0
