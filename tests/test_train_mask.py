@@ -49,3 +49,74 @@ def test_tiny_training_run_is_reproducible_and_exports(tmp_path):
     # seeded: the same loss and held-out IoU both times
     assert records[0]["history"][-1]["loss"] == pytest.approx(records[1]["history"][-1]["loss"])
     assert records[0]["holdout"]["pooled_iou"] == pytest.approx(records[1]["holdout"]["pooled_iou"])
+
+
+def test_one_batch_overfits():
+    """The loss, the labels of the crops and the network fit together: one batch is learned."""
+    torch = pytest.importorskip("torch", reason="training needs PyTorch")
+    from cablekit.train.data import AugmentConfig, ImageSet, sample_batch
+    from cablekit.train.mask import bce_dice_loss
+    from cablekit.train.network import CableNet, NetConfig
+
+    rng = np.random.default_rng(3)
+    images = (rng.random((2, 64, 64, 3)) * 150).astype(np.uint8)
+    masks = np.zeros((2, 64, 64), bool)
+    masks[0, 20:26, :] = True  # a horizontal band and a vertical one
+    masks[1, :, 40:44] = True
+    images[masks] = (250, 20, 20)
+    plain = AugmentConfig(
+        crop=64,
+        scale=(1, 1),
+        brightness=0,
+        contrast=0,
+        saturation=0,
+        channel_shuffle_probability=0,
+        grey_probability=0,
+    )
+    x, y = sample_batch([ImageSet(images, masks)], 4, rng, plain)
+    # turned and flipped crops keep each image's mask on its red pixels
+    red = (x[:, 0] > 0.8) & (x[:, 1] < 0.3)
+    assert np.array_equal(red, y[:, 0] > 0.5) and y.sum() > 0
+    torch.manual_seed(0)
+    torch.set_num_threads(1)
+    net = CableNet(NetConfig((8, 8, 16, 16, 16)))
+    opt = torch.optim.Adam(net.parameters(), lr=1e-2)
+    xt, yt = torch.from_numpy(x), torch.from_numpy(y)
+    for _ in range(60):
+        loss = bce_dice_loss(torch, net.logits(xt), yt, 1.0)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    assert float(loss.detach()) < 0.15
+    net.eval()
+    with torch.no_grad():
+        pred = net(xt).numpy() > 0.5
+    inter = np.logical_and(pred, y > 0.5).sum()
+    assert inter / np.logical_or(pred, y > 0.5).sum() > 0.9
+
+
+def test_onnx_weights_load_back_into_cablenet(tmp_path):
+    """--init: the shipped ONNX model, loaded into CableNet, computes what onnxruntime computes."""
+    torch = pytest.importorskip("torch", reason="training needs PyTorch")
+    import onnxruntime as ort
+
+    from cablekit.detect.learned.model import MODEL_FILE
+    from cablekit.errors import FormatError
+    from cablekit.train.network import CableNet, NetConfig
+    from cablekit.train.resume import load_onnx_weights, set_train_mode
+
+    net = CableNet()
+    load_onnx_weights(torch, net, MODEL_FILE)
+    set_train_mode(torch, net, freeze_batchnorm=True)  # frozen norms: train mode = eval function
+    x = np.random.default_rng(5).random((1, 3, 64, 96)).astype(np.float32)
+    session = ort.InferenceSession(str(MODEL_FILE), providers=["CPUExecutionProvider"])
+    expected = session.run(None, {"rgb": x})[0]
+    with torch.no_grad():
+        got = net(torch.from_numpy(x)).numpy()
+    np.testing.assert_allclose(got, expected, atol=1e-4)
+    with pytest.raises(FormatError, match="convolution"):
+        load_onnx_weights(torch, CableNet(NetConfig((4, 4, 8, 8, 8))), MODEL_FILE)
+    bad = tmp_path / "bad.onnx"
+    bad.write_bytes(b"not onnx")
+    with pytest.raises(FormatError, match="bad.onnx"):
+        load_onnx_weights(torch, net, bad)

@@ -50,6 +50,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     m.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     m.add_argument(
+        "--init",
+        type=Path,
+        default=None,
+        help="continue from this exported ONNX model (same widths; batch norms frozen)",
+    )
+    m.add_argument(
         "--threads", type=int, default=defaults.threads, help=f"torch threads ({defaults.threads})"
     )
     m.add_argument(
@@ -77,6 +83,8 @@ def run_mask(args: argparse.Namespace) -> int:
     if args.out.is_dir():
         raise InputError(f"--out {args.out}: is a folder")
     datasets = [read_mask_dataset(d) for d in args.data]
+    if args.init is not None and not args.init.is_file():
+        raise InputError(f"--init {args.init}: no such model file")
     base = TrainConfig()
     config = dataclasses.replace(
         base,
@@ -110,7 +118,7 @@ def run_mask(args: argparse.Namespace) -> int:
                     file=sys.stderr,
                 )
 
-        record = train_mask_model(datasets, args.out, config, report, load)
+        record = train_mask_model(datasets, args.out, config, report, load, init=args.init)
         if bar_train is not None:
             bar_train.close()
     h = record.get("holdout", {})

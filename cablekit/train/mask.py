@@ -23,7 +23,8 @@ from cablekit.errors import InputError
 from cablekit.sim.masks import MaskDataset
 from cablekit.train import require_torch
 from cablekit.train.data import AugmentConfig, ImageSet, load_split, sample_batch
-from cablekit.train.export import export_onnx, write_record
+from cablekit.train.export import export_onnx, file_sha256, write_record
+from cablekit.train.resume import load_onnx_weights, set_train_mode
 
 
 @dataclass(frozen=True)
@@ -140,6 +141,7 @@ def train_mask_model(
     config: TrainConfig,
     report: Callable[[Progress], None] | None = None,
     load_progress: Callable[[int], None] | None = None,
+    init: Path | None = None,
 ) -> dict:
     """Train, evaluate and export; returns the training record (also written beside ``out``).
 
@@ -153,6 +155,9 @@ def train_mask_model(
         Called with a :class:`Progress` every few steps and after each evaluation.
     load_progress : callable, optional
         Called with 1 per image loaded.
+    init : Path, optional
+        An exported ONNX model of the same widths to continue from (its batch
+        norms, folded into the convolutions, stay frozen).
     """
     torch = require_torch()
     from cablekit.train.network import CableNet, NetConfig, conv_flops
@@ -164,6 +169,9 @@ def train_mask_model(
     rng = np.random.default_rng(config.seed)
     train_sets, held_sets = load_split(datasets, config.holdout, load_progress)
     model = CableNet(NetConfig(tuple(config.widths)))
+    frozen = init is not None
+    if frozen:
+        load_onnx_weights(torch, model, Path(init))
     optimiser = torch.optim.AdamW(
         model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
     )
@@ -178,9 +186,10 @@ def train_mask_model(
         "holdout_images": sum(len(s) for s in held_sets),
         "gflop_640x480": conv_flops(model, 480, 640) / 1e9,
         "torch": torch.__version__,
+        "init": {"model": str(init), "sha256": file_sha256(init)} if frozen else None,
         "history": [],
     }
-    model.train()
+    set_train_mode(torch, model, frozen)
     start = time.monotonic()
     running = None
     for step in range(config.steps):
@@ -201,6 +210,7 @@ def train_mask_model(
             report(Progress(done, config.steps, running, elapsed, eta))
         if done % config.eval_every == 0 or done == config.steps:
             metrics = evaluate(torch, model, held_sets)
+            set_train_mode(torch, model, frozen)
             record["history"].append(
                 {"step": done, "loss": running, "elapsed_s": elapsed, **metrics}
             )

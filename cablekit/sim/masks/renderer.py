@@ -48,8 +48,8 @@ class MaskRenderSettings:
     max_geom : int
         Capacity of the scene (clutter + cable capsules).
     shadow_size : int
-        Side of the shadow map in px (512: ~15 % faster than 1024 in software GL
-        at 512x512 images, with shadows still sharper than the soft-light blur).
+        Side of the shadow map in px. (In software GL a shadow costs two extra
+        scene passes; 512 instead of 1024 saved nothing measurable at 512x512.)
     max_light : int
         At most this many lights are used from a layout.
     znear, zfar : float
@@ -59,13 +59,13 @@ class MaskRenderSettings:
     texture_slots: int = 6
     texture_size: int = 512
     max_geom: int = 6000
-    shadow_size: int = 512
+    shadow_size: int = 1024
     max_light: int = 4
     znear: float = 0.01
     zfar: float = 20.0
 
 
-def texture_model(slots: int, size: int, shadow_size: int = 512) -> mujoco.MjModel:
+def texture_model(slots: int, size: int, shadow_size: int = 1024) -> mujoco.MjModel:
     """An empty model with ``slots`` RGB textures of ``size x size`` px (``tex0`` ...)."""
     textures = "".join(
         f'<texture name="tex{i}" type="2d" builtin="flat" rgb1="0.5 0.5 0.5" '
