@@ -11,7 +11,12 @@ Missing sets are generated into ``--out`` first.
     MUJOCO_GL=egl .venv/bin/python benchmarks/bench_mask.py --out bench_mask [--repeats 20]
 
 It also prints the rendering rate of ``cablekit simulate masks`` at 512 x 512
-with one and two processes (target >= 10 images/s on two cores).
+with one and two processes (target >= 10 images/s on two cores), and the
+time per image of each generator stage (layout, scene fill, RGB pass, label
+pass, photo effects, PNG write). The learned model is scored twice: with
+scale-aware inference (images shrunk to the working width, 448 px by
+default) and at full resolution, so the gain of the working width is
+measured in the same run.
 """
 
 from __future__ import annotations
@@ -80,6 +85,45 @@ def render_rate(out: Path, count: int, jobs: int) -> float:
     return count / (time.perf_counter() - start)
 
 
+def render_stages(count: int) -> dict[str, float]:
+    """Milliseconds per 512x512 image of each generator stage (one process, one chunk)."""
+    from cablekit.sim.masks.dataset import texture_bank
+    from cablekit.sim.masks.layout import random_layout
+    from cablekit.sim.masks.photo import photo_effects
+    from cablekit.sim.masks.renderer import MaskRenderer
+
+    config = MaskDatasetConfig(count=count, width=512, height=512, seed=12345)
+    totals: dict[str, float] = {}
+
+    def timed(name, fn, *args):
+        start = time.perf_counter()
+        result = fn(*args)
+        totals[name] = totals.get(name, 0.0) + time.perf_counter() - start
+        return result
+
+    bank = timed("texture bank", texture_bank, config, 0)
+    with MaskRenderer(512, 512, config.render) as r:
+        for i in range(count):
+            rng = np.random.default_rng([config.seed, 1, i])
+            layout = timed("layout", random_layout, rng, config.layout, 512, 512, bank)
+            r._gl.make_current()
+            timed("texture upload", r._upload_textures, layout)
+            timed("scene fill", r._fill_geoms, layout)
+            r._set_lights(layout.lights)
+            r._set_camera(layout.camera)
+            rgb = timed("RGB pass", r._draw_rgb, layout.shadows)
+            ids = timed("label pass", r._draw_segments)
+            photo = timed("photo effects", photo_effects, rgb, rng, config.photo)
+            timed("PNG write (3 files)", _encode_pngs, photo, ids)
+    return {k: 1000.0 * v / count for k, v in totals.items()}
+
+
+def _encode_pngs(rgb: np.ndarray, ids: np.ndarray) -> None:
+    labels = (ids & 0xFF).astype(np.uint8)
+    for image in (rgb, labels, labels):
+        cv2.imencode(".png", image)
+
+
 def _count(ds, limit: int) -> int:
     return min(ds.count, limit) if limit > 0 else ds.count
 
@@ -93,19 +137,31 @@ def main() -> None:
     parser.add_argument(
         "--render-count", type=int, default=32, help="images for the rendering rate (0 = skip)"
     )
+    parser.add_argument(
+        "--skip-ridge", action="store_true", help="leave the (slow) ridge-filter rows out"
+    )
     args = parser.parse_args()
     if args.render_count > 0:
         for jobs in (1, 2):
             rate = render_rate(args.out, args.render_count, jobs)
             print(f"simulate masks, 512x512: {rate:.2f} images/s with {jobs} process(es)")
+        stages = render_stages(min(args.render_count, 16))
+        print(
+            "generator stages, ms per 512x512 image: "
+            + ", ".join(f"{k} {v:.1f}" for k, v in stages.items())
+        )
     sets = {name: dataset(args.out, name, *rest) for name, *rest in SETS}
     model = CableMaskModel(args.model, InferenceConfig(threads=1))
-    ridges = {m: RidgeConfig(method=m) for m in ("sato", "frangi")}
+    full = CableMaskModel(args.model, InferenceConfig(threads=1, working_width=None))
+    ridges = {} if args.skip_ridge else {m: RidgeConfig(method=m) for m in ("sato", "frangi")}
 
     rgb, _ = sets["test_640x360"].load(0)
     image = cv2.resize(rgb, (640, 480), interpolation=cv2.INTER_LINEAR)
     cv2.setNumThreads(1)
-    speed = {"learned (ONNX)": time_ms(model.probability, image, args.repeats)}
+    speed = {
+        "learned (ONNX)": time_ms(model.probability, image, args.repeats),
+        "learned, full resolution": time_ms(full.probability, image, args.repeats),
+    }
     for m, cfg in ridges.items():
         speed[f"{m} ridge"] = time_ms(
             lambda x, c=cfg: ridge_response(x, c), image, max(args.repeats // 5, 2)
@@ -135,7 +191,10 @@ def main() -> None:
         rows = {
             "learned (ONNX)": [
                 mask_scores(model.probability(x) > learned_threshold, t) for x, t in images
-            ]
+            ],
+            "learned, full resolution": [
+                mask_scores(full.probability(x) > learned_threshold, t) for x, t in images
+            ],
         }
         for m, cfg in ridges.items():
             rows[f"{m} ridge"] = [
@@ -147,11 +206,12 @@ def main() -> None:
                 f"| {method} | {speed[method]:.1f} | {name} ({len(images)}, seed {ds.seed}) | "
                 f"{p:.3f} | {mean:.3f} | {dist:.2f} |"
             )
-    ratio = speed["sato ridge"] / speed["learned (ONNX)"]
-    print(
-        f"\nlearned model: {speed['learned (ONNX)']:.1f} ms per 640x480 image on one core "
-        f"(target <= 30 ms), {ratio:.1f}x faster than the Sato ridge filter"
-    )
+    line = f"\nlearned model: {speed['learned (ONNX)']:.1f} ms per 640x480 image on one core"
+    line += " (target <= 30 ms)"
+    if "sato ridge" in speed:
+        ratio = speed["sato ridge"] / speed["learned (ONNX)"]
+        line += f", {ratio:.1f}x faster than the Sato ridge filter"
+    print(line)
 
 
 if __name__ == "__main__":

@@ -118,5 +118,5 @@ def test_onnx_weights_load_back_into_cablenet(tmp_path):
         load_onnx_weights(torch, CableNet(NetConfig((4, 4, 8, 8, 8))), MODEL_FILE)
     bad = tmp_path / "bad.onnx"
     bad.write_bytes(b"not onnx")
-    with pytest.raises(FormatError, match="bad.onnx"):
+    with pytest.raises(FormatError, match=r"bad\.onnx"):
         load_onnx_weights(torch, net, bad)

@@ -77,7 +77,11 @@ def load_onnx_weights(torch, model, path: Path) -> None:
                     f"the network expects {tuple(module.weight.shape)}"
                 )
             module.weight.copy_(torch.from_numpy(np.array(weight)))
-            b = torch.from_numpy(np.array(bias)) if bias is not None else torch.zeros(weight.shape[0])
+            b = (
+                torch.from_numpy(np.array(bias))
+                if bias is not None
+                else torch.zeros(weight.shape[0])
+            )
             norm = norms.get(id(module))
             if norm is None:
                 module.bias.copy_(b)
