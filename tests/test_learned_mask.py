@@ -108,3 +108,20 @@ def test_boundary_distance_of_a_shifted_line():
     pred = np.roll(truth, 3, axis=0)
     # boundary rows 5, 7 (truth) and 8, 10 (prediction): nearest distances 3, 1, 1, 3 px
     assert boundary_distance(pred, truth) == pytest.approx(2.0, abs=0.05)
+
+
+def test_working_width_sets_the_network_scale():
+    from cablekit.detect.learned import InferenceConfig
+    from cablekit.detect.learned.model import working_scale
+
+    default = InferenceConfig()
+    assert default.working_width == 448
+    assert working_scale(1280, 720, default) == pytest.approx(0.35)
+    assert working_scale(320, 240, default) == 1.0  # never enlarged
+    assert working_scale(1280, 720, InferenceConfig(working_width=None)) == 1.0
+    assert working_scale(4000, 100, InferenceConfig(working_width=None, max_side=2000)) == 0.5
+    with pytest.raises(InputError, match="inference config"):
+        CableMaskModel(config=InferenceConfig(working_width=8))
+    # a wide image runs at 448 px and comes back at its own size
+    prob = CableMaskModel().probability(np.zeros((90, 1000, 3), np.uint8))
+    assert prob.shape == (90, 1000)

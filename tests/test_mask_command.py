@@ -89,3 +89,9 @@ def test_missing_input_and_bad_threshold(tmp_path, capsys):
         == 2
     )
     assert "--threshold" in capsys.readouterr().err
+    bad_width = ["--working-width", "8"]
+    assert main(["mask", str(tmp_path / "a.png"), "--out", str(tmp_path / "o"), *bad_width]) == 2
+    assert "--working-width" in capsys.readouterr().err
+    full = ["--working-width", "0"]
+    assert main(["mask", str(tmp_path / "a.png"), "--out", str(tmp_path / "o"), *full]) == 0
+    assert (tmp_path / "o" / "a.png").is_file()

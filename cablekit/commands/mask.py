@@ -30,6 +30,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--threads", type=int, default=1, help="onnxruntime threads (default 1)")
     p.add_argument("--model", type=Path, default=None, help="another ONNX model (with .sha256)")
+    p.add_argument(
+        "--working-width",
+        type=int,
+        default=448,
+        help="shrink wider images to this width for the network, so cable widths match "
+        "training (default 448; 0 = full resolution)",
+    )
     p.set_defaults(func=run)
 
 
@@ -52,9 +59,12 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--threshold: expected a value in (0, 1), got {args.threshold}")
     if args.threads < 1:
         raise InputError(f"--threads: expected >= 1, got {args.threads}")
+    if args.working_width < 0 or 0 < args.working_width < 32:
+        raise InputError(f"--working-width: expected 0 or >= 32, got {args.working_width}")
     files = image_files(args.input)
     folder = MaskOutputFolder(args.out, files)
-    model = CableMaskModel(args.model, InferenceConfig(threads=args.threads))
+    working = args.working_width or None
+    model = CableMaskModel(args.model, InferenceConfig(threads=args.threads, working_width=working))
     for path in tqdm(files, unit="img", desc="mask", disable=len(files) == 1):
         names = [f"{path.stem}.png"]
         if args.probability:
