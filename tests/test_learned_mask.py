@@ -23,10 +23,10 @@ from cablekit.sim.masks import MaskDatasetConfig, generate_chunk
 
 #: Held-out simulated images: this seed is never used in training.
 HELD_OUT_SEED = 4242
-#: Lower bound of the pooled IoU on them. The shipped model (2400 steps, 38 min on the two shared
-#: cores) reaches 0.43 on these four images and 0.30 on its held-out training images; the issue's
-#: target of 0.90 is not reached yet. Predicting every pixel as cable gives about 0.03.
-IOU_BOUND = 0.35
+#: Lower bound of the pooled IoU on them. The shipped model (2400 steps from scratch, then 4000
+#: fine-tuning steps from it) reaches 0.49 on these four images with the default working width;
+#: the issue's target of 0.90 is not reached yet. Predicting every pixel as cable gives about 0.03.
+IOU_BOUND = 0.42
 
 
 def test_shipped_model_files_are_consistent():
@@ -108,3 +108,20 @@ def test_boundary_distance_of_a_shifted_line():
     pred = np.roll(truth, 3, axis=0)
     # boundary rows 5, 7 (truth) and 8, 10 (prediction): nearest distances 3, 1, 1, 3 px
     assert boundary_distance(pred, truth) == pytest.approx(2.0, abs=0.05)
+
+
+def test_working_width_sets_the_network_scale():
+    from cablekit.detect.learned import InferenceConfig
+    from cablekit.detect.learned.model import working_scale
+
+    default = InferenceConfig()
+    assert default.working_width == 448
+    assert working_scale(1280, 720, default) == pytest.approx(0.35)
+    assert working_scale(320, 240, default) == 1.0  # never enlarged
+    assert working_scale(1280, 720, InferenceConfig(working_width=None)) == 1.0
+    assert working_scale(4000, 100, InferenceConfig(working_width=None, max_side=2000)) == 0.5
+    with pytest.raises(InputError, match="inference config"):
+        CableMaskModel(config=InferenceConfig(working_width=8))
+    # a wide image runs at 448 px and comes back at its own size
+    prob = CableMaskModel().probability(np.zeros((90, 1000, 3), np.uint8))
+    assert prob.shape == (90, 1000)
