@@ -52,28 +52,33 @@ from cablekit.evaluate.scores import ALL_METHODS, METHOD_THRESHOLDS, METHODS, Se
 from cablekit.interactive.result import threshold_in_dtype
 
 
+def _grid(stop: float, step: float) -> np.ndarray:
+    """Thresholds 0, step, ..., stop (inclusive), rounded to 4 decimals."""
+    return np.round(np.arange(0.0, stop + 1e-9, step), 4)
+
+
 def _default_tau_s() -> np.ndarray:
-    return np.round(np.arange(0.0, 1.0 + 1e-9, 0.005), 4)
+    return _grid(1.0, 0.005)
 
 
 def _default_c0() -> np.ndarray:
-    return np.round(np.arange(0.0, 1.5 + 1e-9, 0.005), 4)
+    return _grid(1.5, 0.005)
 
 
 def _default_r2() -> np.ndarray:
-    return np.round(np.arange(0.0, 1.0 + 1e-9, 0.005), 4)
+    return _grid(1.0, 0.005)
 
 
 def _default_prior() -> np.ndarray:
-    return np.round(np.arange(0.0, 0.95 + 1e-9, 0.05), 4)
+    return _grid(0.95, 0.05)
 
 
 def _coarse_c0() -> np.ndarray:
-    return np.round(np.arange(0.0, 1.5 + 1e-9, 0.01), 4)
+    return _grid(1.5, 0.01)
 
 
 def _coarse_r2() -> np.ndarray:
-    return np.round(np.arange(0.0, 1.0 + 1e-9, 0.01), 4)
+    return _grid(1.0, 0.01)
 
 
 #: Search objectives of :func:`best_thresholds`.

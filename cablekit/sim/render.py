@@ -134,7 +134,39 @@ def depth_from_buffer(buffer: np.ndarray, near: float, far: float) -> np.ndarray
     return z
 
 
-class OffscreenRenderer:
+class GLResources:
+    """An owner of an off-screen GL context (``_gl``) and its MuJoCo render context (``_context``).
+
+    Both are freed by :meth:`close`, at the end of a ``with`` block, or on garbage collection.
+    """
+
+    _gl = None
+    _context = None
+
+    def close(self) -> None:
+        """Free the GL resources."""
+        if self._context is not None:
+            self._gl.make_current()
+            self._context.free()
+            self._context = None
+        if self._gl is not None:
+            self._gl.free()
+            self._gl = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:  # interpreter shutdown: GL may already be gone
+            pass
+
+
+class OffscreenRenderer(GLResources):
     """A reusable offscreen renderer for one model and image size.
 
     Parameters
@@ -184,29 +216,6 @@ class OffscreenRenderer:
         mujoco.mjv_defaultFreeCamera(model, self._mjv_camera)
         self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
         self._flex_to_cable = {c.flex_id: c.index for c in self.cables}
-
-    # --- life cycle -------------------------------------------------------------------------
-    def close(self) -> None:
-        """Free the GL resources (also on garbage collection)."""
-        if getattr(self, "_context", None) is not None:
-            self._gl.make_current()
-            self._context.free()
-            self._context = None
-        if getattr(self, "_gl", None) is not None:
-            self._gl.free()
-            self._gl = None
-
-    def __enter__(self) -> OffscreenRenderer:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def __del__(self) -> None:
-        try:
-            self.close()
-        except Exception:  # interpreter shutdown: GL may already be gone
-            pass
 
     # --- rendering ------------------------------------------------------------------------
     def render(

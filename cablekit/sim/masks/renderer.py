@@ -19,7 +19,7 @@ import numpy as np
 from cablekit.camera import Camera
 from cablekit.errors import InputError
 from cablekit.sim.masks.layout import Light, MaskLayout, Primitive
-from cablekit.sim.render import create_gl_context, gl_frustum
+from cablekit.sim.render import GLResources, create_gl_context, gl_frustum
 
 #: The texture repetitions each slot has a material for (``Primitive.texrepeat`` picks one).
 TEXTURE_REPEATS = (1, 3, 8, 20)
@@ -85,7 +85,7 @@ def texture_model(slots: int, size: int, shadow_size: int = 1024) -> mujoco.MjMo
     return mujoco.MjModel.from_xml_string(xml)
 
 
-class MaskRenderer:
+class MaskRenderer(GLResources):
     """Render :class:`MaskLayout` scenes at one image size.
 
     Parameters
@@ -122,27 +122,6 @@ class MaskRenderer:
             int(mujoco.mjtCatBit.mjCAT_ALL),
             self._scene,
         )
-
-    def close(self) -> None:
-        """Free the GL resources."""
-        if getattr(self, "_context", None) is not None:
-            self._gl.make_current()
-            self._context.free()
-            self._context = None
-            self._gl.free()
-            self._gl = None
-
-    def __enter__(self) -> MaskRenderer:
-        return self
-
-    def __exit__(self, *exc) -> None:
-        self.close()
-
-    def __del__(self) -> None:
-        try:
-            self.close()
-        except Exception:  # interpreter shutdown: GL may already be gone
-            pass
 
     # --- one image ------------------------------------------------------------------------
     def render(self, layout: MaskLayout) -> tuple[np.ndarray, np.ndarray]:
