@@ -477,10 +477,15 @@ WRITERS: dict[str, Callable[[Bases], list[str]]] = {
     "demo": lambda b: ["demo", "--out", "OUT", "--steps", "multiview"],
     "evaluate": lambda b: ["evaluate", str(b.dataset), "--out", "OUT"],
     "reconstruct": lambda b: ["reconstruct", str(b.multiview), "--out", "OUT", "--no-figures"],
+    "mask": lambda b: ["mask", str(b.sequence / "rgb_00000000.png"), "--out", "OUT"],
+    "view": lambda b: ["view", str(b.sequence), "--save", "OUT"],
+    "export-bag": lambda b: ["export-bag", str(b.sequence), "--out", "OUT"],
 }  # fmt: skip
 
 #: Which writer produces a single file (the others write folders).
-FILE_WRITERS = ("simulate-preview",)
+FILE_WRITERS = ("simulate-preview", "view", "export-bag")
+#: Writers that add files to an existing folder (never deleting one): no user-folder case.
+ADDING_WRITERS = ("demo", "simulate-dataset", "mask")
 
 
 def _out_case(writer: str, name: str, prepare: Callable[[Path], Path], **kw) -> Case:
@@ -488,8 +493,6 @@ def _out_case(writer: str, name: str, prepare: Callable[[Path], Path], **kw) -> 
         out = prepare(work)
         return [str(out) if a == "OUT" else a for a in WRITERS[writer](bases)]
 
-    # reconstruct's output checks go through io's output_folder, fixed here (only a
-    # read-only parent, which root cannot test, is left to i13); evaluate's are i15's.
     return Case(f"{writer}-out-{name}", build, **kw)
 
 
@@ -529,7 +532,7 @@ def _output_cases() -> list[Case]:
             ("symlink-loop", _symlink_loop, ()),
             ("existing-file", _existing_file, ("out",)),
         ]
-        if writer not in FILE_WRITERS and writer not in ("demo", "simulate-dataset"):
+        if writer not in FILE_WRITERS and writer not in ADDING_WRITERS:
             kinds.append(("user-folder", _user_folder, ("out/precious.txt",)))
         if writer in FILE_WRITERS:
             kinds.append(("user-folder", _user_folder, ("out/precious.txt",)))

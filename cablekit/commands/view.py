@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 from cablekit.errors import InputError
 from cablekit.io import atomic_path
+from cablekit.io.outputs import check_output_location
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -55,6 +56,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--save {save}: expected a .rrd file name")
     if save is not None and save.is_dir():
         raise InputError(f"--save {save}: is a folder")
+    if save is not None:
+        check_output_location(save, "--save")
     total = None
     if kind == "sequence":
         from cablekit.io import read_sequence

@@ -15,6 +15,7 @@ import numpy as np
 from cablekit.errors import FormatError, InputError
 from cablekit.io.images import atomic_path
 from cablekit.io.jsonio import read_json, write_json
+from cablekit.io.outputs import check_output_root
 
 #: Image suffixes ``cablekit mask`` reads (case-insensitive).
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
@@ -63,8 +64,7 @@ class MaskOutputFolder:
 
     def __init__(self, directory: Path, inputs: list[Path]) -> None:
         self.directory = Path(directory)
-        if self.directory.exists() and not self.directory.is_dir():
-            raise InputError(f"--out {self.directory}: exists and is not a folder")
+        check_output_root(self.directory)
         self._inputs = {p.resolve() for p in inputs}
         self._owned = self._read_record()
 

@@ -132,6 +132,21 @@ def check_output_path(path: Path, kind: str, option: str = "--out", folder: bool
             )
 
 
+def check_output_location(path: Path, option: str = "--out") -> None:
+    """Raise unless a new file or folder can be made at ``path`` (its ownership is not checked).
+
+    For outputs with an ownership rule of their own (a bag, a recording): the
+    path must not lie below a file, go through a symbolic-link loop or need a
+    folder that cannot be written.
+    """
+    path = Path(path)
+    name = f"{option} {path}" if option else str(path)
+    problem = _stat_problem(path)
+    if problem is not None:
+        raise InputError(f"{name}: {problem}")
+    _check_parent(path, name)
+
+
 def check_output_root(path: Path, option: str = "--out") -> None:
     """Raise unless ``path`` can be a folder that results are added to (never replaced).
 

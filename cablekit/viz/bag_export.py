@@ -39,6 +39,7 @@ from cablekit.io.bags_write import (
     open_bag_writer,
     pose_message,
 )
+from cablekit.io.outputs import check_output_location
 
 SEG = "/cablekit/segmentation"
 REC = "/cablekit/reconstruction"
@@ -92,8 +93,9 @@ def is_cablekit_export(path: Path) -> bool:
 
 
 def check_export_target(path: Path) -> None:
-    """Refuse to replace anything but an earlier cablekit bag at ``path``."""
+    """Refuse to replace anything but an earlier cablekit bag at ``path``, or a bad place."""
     path = Path(path)
+    check_output_location(path)
     if path.exists() and not is_cablekit_export(path):
         raise InputError(f"{path}: exists and is not a cablekit export; refusing to replace it")
 
