@@ -415,3 +415,18 @@ def test_cli_unaligned_depth_needs_its_camera_info(sim_sequence, tmp_path, capsy
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["cablekit import-bag: error: --depth-unaligned: needs --depth and --depth-info (its CameraInfo)"]
+
+
+def test_bag_writer_never_replaces_a_user_file(tmp_path):
+    from cablekit.io.bags_write import open_bag_writer
+
+    user = tmp_path / "notes.mcap"
+    user.write_text("mine")
+    with pytest.raises(InputError, match="exists and is not a cablekit export"):
+        with open_bag_writer(user, "mcap"):
+            pass
+    assert user.read_text() == "mine"
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(InputError, match="lies below a file"):
+        with open_bag_writer(tmp_path / "afile" / "b.mcap", "mcap"):
+            pass

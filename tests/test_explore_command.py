@@ -64,3 +64,20 @@ def test_help_uses_the_conventions(capsys):
     text = " ".join(capsys.readouterr().out.split())
     assert "--out DIR" in text and "(default: 16)" in text and "(default: oracle)" in text
     assert "(default: 20)" in text and "(16)" not in text
+
+
+def test_cable_outputs_are_deleted_only_inside_an_exploration(tmp_path):
+    from cablekit.errors import InputError
+    from cablekit.explore.records import CablePaths, remove_cable_outputs
+    from cablekit.io.outputs import claim_output_folder
+
+    user = tmp_path / "motion_correlation_buffers" / "cable000_g0"
+    user.mkdir(parents=True)
+    with pytest.raises(InputError, match="not a cablekit exploration output; refusing to delete"):
+        remove_cable_outputs(CablePaths(tmp_path, "cable000"))
+    assert user.is_dir()
+    mine = tmp_path / "mine"
+    (mine / "motion_correlation_buffers" / "cable000_g0").mkdir(parents=True)
+    claim_output_folder(mine, "exploration", recognised=lambda p: True)
+    remove_cable_outputs(CablePaths(mine, "cable000"))
+    assert not (mine / "motion_correlation_buffers" / "cable000_g0").exists()

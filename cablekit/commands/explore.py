@@ -19,6 +19,7 @@ from tqdm import tqdm
 
 from cablekit.commands.common import add_executor_arguments, executor_from_args
 from cablekit.errors import InputError
+from cablekit.explore.config import EXPLORATION_KIND
 from cablekit.explore.runner import is_exploration_output
 from cablekit.io.outputs import claim_output_folder
 
@@ -137,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--out: {args.out} exists and is not a folder")
     if not args.report_only:
         config = _config(args)
-        claim_output_folder(args.out, "exploration", "--out", is_exploration_output)
+        claim_output_folder(args.out, EXPLORATION_KIND, "--out", is_exploration_output)
         with tqdm(total=config.cables, desc="explore", unit="cable", file=sys.stderr) as bar:
 
             def progress(done: int, message: str) -> None:

@@ -78,22 +78,31 @@ def _stamp_ns(args: argparse.Namespace, sequence: Path | None) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cablekit.viz.bag_export import ExportSources, check_export_target, export_results_bag
+    from cablekit.io.bags_write import check_bag_target
+    from cablekit.viz.bag_export import ExportSources, export_results_bag
 
     found = _sources(args.paths)
     if set(found) == {"sequence"}:
         from cablekit.io import read_sequence
         from cablekit.io.bags_write import SequenceBagOptions, write_sequence_bag
 
-        check_export_target(args.out)
+        check_bag_target(args.out)
         sequence = read_sequence(found["sequence"])
         with tqdm(total=len(sequence), desc="export-bag", unit="img", file=sys.stderr) as bar:
-            write_sequence_bag(sequence, args.out, SequenceBagOptions(args.storage), None, lambda n: bar.update(n - bar.n))
+            write_sequence_bag(
+                sequence,
+                args.out,
+                SequenceBagOptions(args.storage),
+                None,
+                lambda n: bar.update(n - bar.n),
+            )
         print(f"export-bag: recorded {len(sequence)} frames of {found['sequence']} to {args.out}")
         return 0
     if args.storage != "mcap":
         raise InputError("--storage: results are written as MCAP only")
-    sources = ExportSources(found.get("segmentation"), found.get("reconstruction"), found.get("sequence"))
+    sources = ExportSources(
+        found.get("segmentation"), found.get("reconstruction"), found.get("sequence")
+    )
     topics = export_results_bag(sources, args.out, _stamp_ns(args, sources.sequence), args.frame)
     print(f"export-bag: wrote {len(topics)} topics to {args.out}: {', '.join(topics)}")
     return 0

@@ -25,6 +25,8 @@ from cablekit.sim.writer import GroundTruthConfig
 
 #: Folder (beside ``motion_correlation_buffers``) holding the exploration records.
 EXPLORATION_DIR = "exploration"
+#: The kind of the output folder an exploration claims (:mod:`cablekit.io.outputs`).
+EXPLORATION_KIND = "exploration"
 #: Split the explored sequences are annotated in.
 EXPLORE_SPLIT = "test"
 #: Flow estimators the loop can run MCor with.

@@ -15,9 +15,10 @@ import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-from cablekit.errors import FormatError
-from cablekit.explore.config import EXPLORATION_DIR, EXPLORE_SPLIT
+from cablekit.errors import FormatError, InputError
+from cablekit.explore.config import EXPLORATION_DIR, EXPLORATION_KIND, EXPLORE_SPLIT
 from cablekit.io import ANNOTATIONS_DIR, BUFFERS_DIR, atomic_path
+from cablekit.io.outputs import read_owner
 
 
 @dataclass
@@ -163,9 +164,16 @@ class CablePaths:
 
 
 def remove_cable_outputs(paths: CablePaths) -> None:
-    """Delete what an earlier run wrote for a cable (its record, masks, sequences, annotations)."""
+    """Delete what an earlier run wrote for a cable (its record, masks, sequences, annotations).
+
+    Only inside a folder claimed as an exploration output
+    (:func:`cablekit.io.outputs.claim_output_folder`); anything else is refused.
+    """
     import shutil
 
+    owner = read_owner(paths.root)
+    if owner is None or owner["kind"] != EXPLORATION_KIND:
+        raise InputError(f"{paths.root}: not a cablekit exploration output; refusing to delete in it")
     paths.record.unlink(missing_ok=True)
     shutil.rmtree(paths.folder, ignore_errors=True)
     for folder in (paths.buffers, paths.root / ANNOTATIONS_DIR / EXPLORE_SPLIT):

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cablekit.executor import ExecutorConfig, run_tasks
-from cablekit.explore.config import EXPLORATION_DIR, ExploreConfig
+from cablekit.explore.config import EXPLORATION_DIR, EXPLORATION_KIND, ExploreConfig
 from cablekit.explore.loop import explore_cable
 from cablekit.explore.records import CableExploration, CablePaths, load_cable_record
 from cablekit.io import MULTIGRASP_FILE, write_multigrasp
@@ -68,7 +68,7 @@ def explore(
     -------
     list of CableExploration, in cable order.
     """
-    root = claim_output_folder(Path(root), "exploration", "--out", is_exploration_output)
+    root = claim_output_folder(Path(root), EXPLORATION_KIND, "--out", is_exploration_output)
     (root / EXPLORATION_DIR).mkdir(parents=True, exist_ok=True)
     fingerprint = config.fingerprint()
     records: list[CableExploration | None] = [None] * config.cables

@@ -35,8 +35,10 @@ from cablekit.io.bags import (
     TF_TYPE,
     _rosbags,
     get_typestore,
+    open_bag,
 )
 from cablekit.io.images import _temporary_name, depth_to_millimetres, move_into_place
+from cablekit.io.outputs import check_output_location
 from cablekit.sequence import Sequence
 
 STORAGES = ("sqlite3", "mcap", "ros1")
@@ -80,7 +82,9 @@ class SequenceBagOptions:
         if self.storage not in STORAGES:
             raise InputError(f"storage: expected one of {STORAGES}, got {self.storage!r}")
         if self.depth_encoding not in ("16UC1", "32FC1"):
-            raise InputError(f"depth_encoding: expected 16UC1 or 32FC1, got {self.depth_encoding!r}")
+            raise InputError(
+                f"depth_encoding: expected 16UC1 or 32FC1, got {self.depth_encoding!r}"
+            )
         if self.gripper not in ("tf", "pose"):
             raise InputError(f"gripper: expected tf or pose, got {self.gripper!r}")
 
@@ -133,6 +137,23 @@ class BagWriter:
         return self.types["std_msgs/msg/Header"](**extra, stamp=stamp, frame_id=frame_id)
 
 
+def is_cablekit_bag(path: Path) -> bool:
+    """Whether ``path`` is a bag cablekit wrote (it has :data:`INFO_TOPIC`)."""
+    try:
+        with open_bag(path) as reader:
+            return INFO_TOPIC in reader.topics
+    except Exception:
+        return False
+
+
+def check_bag_target(path: Path, option: str = "--out") -> None:
+    """Refuse to write a bag at ``path`` unless it is new or an earlier cablekit bag."""
+    path = Path(path)
+    check_output_location(path, option)
+    if path.exists() and not is_cablekit_bag(path):
+        raise InputError(f"{path}: exists and is not a cablekit export; refusing to replace it")
+
+
 @contextlib.contextmanager
 def open_bag_writer(path: Path, storage: str) -> Iterator[BagWriter]:
     """A :class:`BagWriter` onto ``path`` (written under a temporary name, renamed when done).
@@ -148,6 +169,7 @@ def open_bag_writer(path: Path, storage: str) -> Iterator[BagWriter]:
     ros1 = storage == "ros1"
     store = get_typestore("ros1_noetic" if ros1 else "ros2_humble")
     path = Path(path)
+    check_bag_target(path)
     single_mcap = storage == "mcap" and path.suffix == ".mcap"
     stage = _temporary_name(path)
     stage.mkdir()
@@ -187,7 +209,9 @@ def png_message(w: BagWriter, header: Any, bgr: np.ndarray) -> Any:
     ok, buf = cv2.imencode(".png", bgr)
     if not ok:
         raise InputError(f"cannot PNG-encode an image of shape {bgr.shape}")
-    return w.types[COMPRESSED_TYPE](header=header, format="rgb8; png compressed bgr8", data=buf.reshape(-1))
+    return w.types[COMPRESSED_TYPE](
+        header=header, format="rgb8; png compressed bgr8", data=buf.reshape(-1)
+    )
 
 
 def camera_info_message(
@@ -200,7 +224,9 @@ def camera_info_message(
     roi = w.types["sensor_msgs/msg/RegionOfInterest"](
         x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
     )
-    values = dict(zip(names, (dist, K.reshape(-1), np.eye(3).reshape(-1), P.reshape(-1)), strict=True))
+    values = dict(
+        zip(names, (dist, K.reshape(-1), np.eye(3).reshape(-1), P.reshape(-1)), strict=True)
+    )
     model = "rational_polynomial" if dist.size == 8 else "plumb_bob"
     return w.types[CAMERA_INFO_TYPE](
         header=header, height=size[1], width=size[0], distortion_model=model,

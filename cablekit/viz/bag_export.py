@@ -31,15 +31,15 @@ from scipy.spatial.transform import Rotation
 
 from cablekit import __version__
 from cablekit.errors import InputError
-from cablekit.io.bags import CAMERA_INFO_TYPE, IMAGE_TYPE, INFO_TOPIC, POSE_TYPE, open_bag
+from cablekit.io.bags import CAMERA_INFO_TYPE, IMAGE_TYPE, INFO_TOPIC, POSE_TYPE
 from cablekit.io.bags_write import (
     BagWriter,
     camera_info_message,
+    check_bag_target,
     image_message,
     open_bag_writer,
     pose_message,
 )
-from cablekit.io.outputs import check_output_location
 
 SEG = "/cablekit/segmentation"
 REC = "/cablekit/reconstruction"
@@ -83,23 +83,6 @@ class ExportSources:
         return {k: None if v is None else str(v) for k, v in self.__dict__.items()}
 
 
-def is_cablekit_export(path: Path) -> bool:
-    """Whether ``path`` is a bag this module wrote (it has :data:`INFO_TOPIC`)."""
-    try:
-        with open_bag(path) as reader:
-            return INFO_TOPIC in reader.topics
-    except Exception:
-        return False
-
-
-def check_export_target(path: Path) -> None:
-    """Refuse to replace anything but an earlier cablekit bag at ``path``, or a bad place."""
-    path = Path(path)
-    check_output_location(path)
-    if path.exists() and not is_cablekit_export(path):
-        raise InputError(f"{path}: exists and is not a cablekit export; refusing to replace it")
-
-
 def _quaternion_along(tangent: np.ndarray) -> np.ndarray:
     """Quaternions (x, y, z, w) rotating the x axis onto each unit tangent ``(N, 3)``."""
     x = np.array([1.0, 0.0, 0.0])
@@ -111,8 +94,12 @@ def _quaternion_along(tangent: np.ndarray) -> np.ndarray:
 
 
 def _pose_of(w: BagWriter, position: np.ndarray, quat: np.ndarray) -> Any:
-    point = w.types["geometry_msgs/msg/Point"](x=float(position[0]), y=float(position[1]), z=float(position[2]))
-    q = w.types["geometry_msgs/msg/Quaternion"](x=float(quat[0]), y=float(quat[1]), z=float(quat[2]), w=float(quat[3]))
+    point = w.types["geometry_msgs/msg/Point"](
+        x=float(position[0]), y=float(position[1]), z=float(position[2])
+    )
+    q = w.types["geometry_msgs/msg/Quaternion"](
+        x=float(quat[0]), y=float(quat[1]), z=float(quat[2]), w=float(quat[3])
+    )
     return w.types["geometry_msgs/msg/Pose"](position=point, orientation=q)
 
 
@@ -170,7 +157,11 @@ def _export_segmentation(w: BagWriter, t: int, directory: Path, sequence) -> lis
         topics.append(topic)
     if (directory / OVERLAY_FILE).is_file():
         w.add(f"{SEG}/overlay", IMAGE_TYPE)
-        w.write(f"{SEG}/overlay", t, image_message(w, h, read_image_rgb(directory / OVERLAY_FILE), "rgb8"))
+        w.write(
+            f"{SEG}/overlay",
+            t,
+            image_message(w, h, read_image_rgb(directory / OVERLAY_FILE), "rgb8"),
+        )
         topics.append(f"{SEG}/overlay")
     if sequence is not None:
         target = sequence.target_frame()
@@ -180,7 +171,11 @@ def _export_segmentation(w: BagWriter, t: int, directory: Path, sequence) -> lis
         if sequence.metadata.camera_matrix is not None:
             w.add("/camera/color/camera_info", CAMERA_INFO_TYPE)
             size = sequence.metadata.image_size
-            w.write("/camera/color/camera_info", t, camera_info_message(w, h, sequence.metadata.camera_matrix, size))
+            w.write(
+                "/camera/color/camera_info",
+                t,
+                camera_info_message(w, h, sequence.metadata.camera_matrix, size),
+            )
             topics.append("/camera/color/camera_info")
     return topics
 
@@ -208,7 +203,9 @@ def _export_reconstruction(w: BagWriter, t: int, directory: Path, frame: str) ->
     if source and (Path(source) / "cameras.json").is_file():
         cameras = read_multiview(Path(source)).cameras
         poses = [
-            _pose_of(w, c.world_T_camera[:3, 3], Rotation.from_matrix(c.world_T_camera[:3, :3]).as_quat())
+            _pose_of(
+                w, c.world_T_camera[:3, 3], Rotation.from_matrix(c.world_T_camera[:3, :3]).as_quat()
+            )
             for c in cameras
         ]
         w.add(f"{REC}/cameras", "geometry_msgs/msg/PoseArray")
@@ -230,7 +227,7 @@ def export_results_bag(
 
     if sources.segmentation is None and sources.reconstruction is None:
         raise InputError("export-bag: nothing to export (a segmentation or reconstruction result)")
-    check_export_target(out)
+    check_bag_target(out)
     sequence = read_sequence(sources.sequence) if sources.sequence is not None else None
     topics = [INFO_TOPIC]
     with open_bag_writer(Path(out), "mcap") as w:
@@ -244,4 +241,4 @@ def export_results_bag(
     return topics
 
 
-__all__ = ["ExportSources", "check_export_target", "export_results_bag", "is_cablekit_export"]
+__all__ = ["ExportSources", "export_results_bag"]
