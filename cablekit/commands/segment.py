@@ -26,7 +26,6 @@ probability exceeds ``--prior-min``). ``result.json`` records the source.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
@@ -35,6 +34,7 @@ from tqdm import tqdm
 from cablekit.commands.common import (
     add_flow_arguments,
     flow_estimator_from_args,
+    photometric_max_value,
     with_option_names,
 )
 from cablekit.errors import CablekitError, InputError
@@ -148,7 +148,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--photometric-max",
-        type=_photometric_max,
+        type=photometric_max_value,
         default=PHOTOMETRIC_MAX,
         metavar="V|off",
         help="exclude moving samples whose flow-matched colour differs by more than V (RGB, "
@@ -165,7 +165,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--fb-max",
-        type=_photometric_max,
+        type=photometric_max_value,
         default=None,
         metavar="PX|off",
         help="forward-backward check: exclude moving samples whose flow back from image k "
@@ -175,19 +175,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--sequential", action="store_true", help="run flow and correlation in one thread"
     )
     p.set_defaults(func=run)
-
-
-def _photometric_max(text: str) -> float | None:
-    """``--photometric-max``: a non-negative number or ``off`` (None)."""
-    if text.strip().lower() == "off":
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"expected a non-negative number or 'off', got {text!r}")
-    return value
 
 
 #: ``--arm-masks`` values and the ``use_arm_masks`` they give (None = auto).

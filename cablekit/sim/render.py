@@ -134,6 +134,32 @@ def depth_from_buffer(buffer: np.ndarray, near: float, far: float) -> np.ndarray
     return z
 
 
+def set_gl_camera(scene: mujoco.MjvScene, camera: Camera, near: float, far: float) -> None:
+    """Point the scene's GL cameras along ``camera`` with its exact pinhole frustum.
+
+    Parameters
+    ----------
+    scene : mujoco.MjvScene
+    camera : Camera
+        Intrinsics (through :func:`gl_frustum`) and ``world_T_camera``.
+    near, far : float
+        Clipping distances, metres.
+    """
+    pose = camera.world_T_camera
+    center, half_width, bottom, top = gl_frustum(camera, near)
+    for gl_camera in scene.camera:
+        gl_camera.pos[:] = pose[:3, 3]
+        gl_camera.forward[:] = pose[:3, 2]
+        gl_camera.up[:] = -pose[:3, 1]
+        gl_camera.frustum_center = center
+        gl_camera.frustum_width = half_width
+        gl_camera.frustum_bottom = bottom
+        gl_camera.frustum_top = top
+        gl_camera.frustum_near = near
+        gl_camera.frustum_far = far
+        gl_camera.orthographic = 0
+
+
 class GLResources:
     """An owner of an off-screen GL context (``_gl``) and its MuJoCo render context (``_context``).
 
@@ -275,20 +301,7 @@ class OffscreenRenderer(GLResources):
             self._scene,
         )
         add_cable_capsules(self._scene, data, self.cables)
-        pose = camera.world_T_camera
-        near, far = self.settings.znear, self.settings.zfar
-        center, half_width, bottom, top = gl_frustum(camera, near)
-        for gl_camera in self._scene.camera:
-            gl_camera.pos[:] = pose[:3, 3]
-            gl_camera.forward[:] = pose[:3, 2]
-            gl_camera.up[:] = -pose[:3, 1]
-            gl_camera.frustum_center = center
-            gl_camera.frustum_width = half_width
-            gl_camera.frustum_bottom = bottom
-            gl_camera.frustum_top = top
-            gl_camera.frustum_near = near
-            gl_camera.frustum_far = far
-            gl_camera.orthographic = 0
+        set_gl_camera(self._scene, camera, self.settings.znear, self.settings.zfar)
 
     def _render_segmentation(self) -> tuple[np.ndarray, np.ndarray]:
         """Second pass with id colours; returns ``(cable_ids, geom_ids)`` int32 images."""

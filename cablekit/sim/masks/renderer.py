@@ -19,7 +19,7 @@ import numpy as np
 from cablekit.camera import Camera
 from cablekit.errors import InputError
 from cablekit.sim.masks.layout import Light, MaskLayout, Primitive
-from cablekit.sim.render import GLResources, create_gl_context, gl_frustum
+from cablekit.sim.render import GLResources, create_gl_context, set_gl_camera
 
 #: The texture repetitions each slot has a material for (``Primitive.texrepeat`` picks one).
 TEXTURE_REPEATS = (1, 3, 8, 20)
@@ -209,20 +209,7 @@ class MaskRenderer(GLResources):
             dst.texid = -1
 
     def _set_camera(self, camera: Camera) -> None:
-        pose = camera.world_T_camera
-        near, far = self.settings.znear, self.settings.zfar
-        center, half_width, bottom, top = gl_frustum(camera, near)
-        for gl_camera in self._scene.camera:
-            gl_camera.pos[:] = pose[:3, 3]
-            gl_camera.forward[:] = pose[:3, 2]
-            gl_camera.up[:] = -pose[:3, 1]
-            gl_camera.frustum_center = center
-            gl_camera.frustum_width = half_width
-            gl_camera.frustum_bottom = bottom
-            gl_camera.frustum_top = top
-            gl_camera.frustum_near = near
-            gl_camera.frustum_far = far
-            gl_camera.orthographic = 0
+        set_gl_camera(self._scene, camera, self.settings.znear, self.settings.zfar)
 
     def _draw_rgb(self, shadows: bool) -> np.ndarray:
         flags = self._scene.flags
