@@ -41,6 +41,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=defaults.augment.crop,
         help=f"crop size in px ({defaults.augment.crop})",
     )
+    m.add_argument(
+        "--widths",
+        type=_widths,
+        default=defaults.widths,
+        help="CableNet channel widths at 1/2 ... 1/32, five integers "
+        f"({','.join(map(str, defaults.widths))})",
+    )
     m.add_argument("--lr", type=float, default=defaults.learning_rate, help="peak learning rate")
     m.add_argument(
         "--holdout",
@@ -63,6 +70,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     m.set_defaults(func=run_mask)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+
+def _widths(text: str) -> tuple[int, ...]:
+    """``--widths 16,24,40,64,96`` -> five positive channel counts."""
+    try:
+        widths = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        widths = ()
+    if len(widths) != 5 or min(widths) < 1:
+        raise argparse.ArgumentTypeError(f"expected five positive integers, got {text!r}")
+    return widths
 
 
 def _train_defaults():
@@ -95,6 +113,7 @@ def run_mask(args: argparse.Namespace) -> int:
         seed=args.seed,
         threads=args.threads,
         eval_every=args.eval_every,
+        widths=args.widths,
         augment=dataclasses.replace(base.augment, crop=args.crop),
     )
     if config.augment.crop < 32 or config.augment.crop % 32:

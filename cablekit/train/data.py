@@ -21,7 +21,7 @@ from cablekit.sim.masks import MaskDataset
 class AugmentConfig:
     """Crop size (px), zoom range, share of crops centred on a cable pixel, colour jitter."""
 
-    crop: int = 160
+    crop: int = 192
     scale: tuple[float, float] = (0.5, 1.6)
     cable_centred_probability: float = 0.5
     brightness: float = 0.25

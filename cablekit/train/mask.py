@@ -54,7 +54,7 @@ class TrainConfig:
     augment : AugmentConfig
     """
 
-    steps: int = 2400
+    steps: int = 7000
     batch: int = 8
     learning_rate: float = 4e-3
     weight_decay: float = 1e-4
@@ -63,7 +63,7 @@ class TrainConfig:
     seed: int = 0
     threads: int = 1
     eval_every: int = 250
-    widths: tuple[int, int, int, int, int] = (12, 20, 32, 48, 80)
+    widths: tuple[int, int, int, int, int] = (16, 24, 40, 64, 96)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
 
     def __post_init__(self) -> None:

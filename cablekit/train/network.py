@@ -24,7 +24,7 @@ STRIDE = 32
 class NetConfig:
     """Channel widths at 1/2, 1/4, 1/8, 1/16 and 1/32 of the input size."""
 
-    widths: tuple[int, int, int, int, int] = (12, 20, 32, 48, 80)
+    widths: tuple[int, int, int, int, int] = (16, 24, 40, 64, 96)
 
 
 def conv_bn(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
