@@ -89,6 +89,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_prior_arguments(p)
     p.add_argument(
+        "--score-mask",
+        action="store_true",
+        help="also score the learned cable mask and the Sato / Frangi ridge baselines on each "
+        "target image against the simulator's instance masks (mask_scores.csv; simulated "
+        "sequences only)",
+    )
+    p.add_argument(
         "--panels",
         type=int,
         default=None,
@@ -109,6 +116,8 @@ def _command_line(args: argparse.Namespace) -> str:
     if args.photometric_max is not None:
         parts += ["--photometric-max", f"{args.photometric_max:g}"]
     parts += prior_command_parts(args)
+    if args.score_mask:
+        parts += ["--score-mask"]
     if args.panels is not None:
         parts += ["--panels", str(args.panels)]
     return " ".join(shlex.quote(p) for p in parts)
@@ -125,6 +134,7 @@ def options_from_args(args: argparse.Namespace) -> EvaluationOptions:
         depth=args.depth,
         arm_masks=args.arm_masks,
         photometric_max=args.photometric_max,
+        score_mask=args.score_mask,
         panels=args.panels,
         **prior_option_values(args),
         progress=not args.quiet,

@@ -68,6 +68,11 @@ class EvaluationOptions:
     objective : str
         Threshold-search objective: "mean" (default, the paper's: mean F-beta over
         validation sequences) or "pooled" (F-beta of the summed counts).
+    score_mask : bool
+        Also score the learned cable mask and the Sato / Frangi ridge baselines on
+        every target image against the simulator's instance masks
+        (:mod:`cablekit.evaluate.mask_scoring`, ``mask_scores.csv``); needs test
+        sequences with ``ground_truth/instance_mask_*.png``. Not part of the cache key.
     panels : int or None
         Fig. 4-style panels to draw (validation then test sequences); None: all.
     progress : bool
@@ -89,6 +94,7 @@ class EvaluationOptions:
     prior_soft: bool = False
     grow: bool = False
     objective: str = "mean"
+    score_mask: bool = False
     panels: int | None = None
     progress: bool = True
     command: str = ""

@@ -10,8 +10,12 @@
 2. searches the thresholds on the validation split (Table III);
 3. evaluates the test split with the thresholds of every beta, union and
    intersection (Table IV), and the runtimes per stage (Table VI);
-4. writes ``report.md``, ``table_iii.csv``, ``table_iv.csv``, ``per_sequence.csv``,
+4. with ``score_mask``, scores the learned cable mask and the ridge baselines on
+   every target image against the simulator's instance masks
+   (:mod:`cablekit.evaluate.mask_scoring`);
+5. writes ``report.md``, ``table_iii.csv``, ``table_iv.csv``, ``per_sequence.csv``,
    ``table_viii.csv`` (when the dataset groups sequences into multi-grasp cables),
+   ``mask_scores.csv`` (with ``score_mask``),
    ``results.json`` and figures under ``figures/`` (:mod:`cablekit.evaluate.outputs`).
 
 It runs unchanged on the real CMCor layout and on simulated datasets
@@ -30,6 +34,15 @@ from cablekit.errors import FormatError
 from cablekit.evaluate.cache import options_cache_dir
 from cablekit.evaluate.dataset import evaluation_splits
 from cablekit.evaluate.jobs import Executor, segment_missing
+from cablekit.evaluate.mask_scoring import (
+    MASK_SCORES_FILE,
+    check_mask_scoring,
+    mask_score_rows,
+    mask_scores_json,
+    mask_scores_markdown,
+    remove_stale_mask_scores,
+    score_masks,
+)
 from cablekit.evaluate.options import EvaluationOptions
 from cablekit.evaluate.outputs import (
     multigrasp_table,
@@ -167,6 +180,8 @@ def run_evaluation(
         )
     if not test:
         raise FormatError(f"{dataset_dir}: no annotated test sequence to evaluate")
+    if options.score_mask:
+        check_mask_scoring(dataset, test)
     claim_output_folder(out_dir, "evaluation", "--out", is_evaluation_output)
     seconds: dict[str, float] = {}
 
@@ -222,6 +237,12 @@ def run_evaluation(
     t8, n_groups = multigrasp_table(groups, grasps, beta)
     seconds["multi-grasp"] = time.perf_counter() - t0
 
+    mask_report = None
+    if options.score_mask:
+        t0 = time.perf_counter()
+        mask_report = score_masks(dataset, validation, test, options, executor)
+        seconds["mask scores"] = time.perf_counter() - t0
+
     t3 = table_iii(choices)
     t4 = table_iv(evaluations, options.betas, methods)
     t6 = table_vi(timings)
@@ -236,6 +257,10 @@ def run_evaluation(
     if t8_rows:
         write_csv(out_dir / "table_viii.csv", t8_rows)
     write_csv(out_dir / "per_sequence.csv", per_sequence_rows(evaluations))
+    if mask_report is not None:
+        write_csv(out_dir / MASK_SCORES_FILE, mask_score_rows(mask_report))
+    else:
+        remove_stale_mask_scores(out_dir / MASK_SCORES_FILE)
     versions = package_versions()
     results = {
         "dataset": str(Path(dataset_dir).resolve()),
@@ -254,6 +279,7 @@ def run_evaluation(
         "table_iv": t4_dicts,
         "table_vi": [r.__dict__ for r in t6],
         "table_viii": t8_rows,
+        "mask_scores": None if mask_report is None else mask_scores_json(mask_report),
         "claims": [{"claim": c, "holds": h} for c, h in claims],
         "versions": versions,
         "command": options.command,
@@ -264,6 +290,8 @@ def run_evaluation(
     tables = {"iii": t3, "iv": t4, "vi": t6, "viii": t8}
     sizes = {"validation": len(validation), "test": len(test), "groups": n_groups}
     text = summary_text(tables, sizes, claims, beta, options.flow)
+    if mask_report is not None:
+        text += "\n\n" + mask_scores_markdown(mask_report)
     per_seq_md = per_sequence_markdown(evaluations, beta, options)
     header = {
         "dataset": Path(dataset_dir).resolve(),
