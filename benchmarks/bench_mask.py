@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import resource
 import time
 from pathlib import Path
 
@@ -32,6 +33,7 @@ import numpy as np
 from cablekit.detect.learned import CableMaskModel, InferenceConfig, mask_scores, pooled_iou
 from cablekit.detect.learned.ridge import RidgeConfig, ridge_response
 from cablekit.sim.masks import INDEX_FILE, MaskDatasetConfig, read_mask_dataset, write_mask_dataset
+from cablekit.sim.masks.dataset import PNG_COMPRESSION
 
 #: (name, seed, count, width, height) of the sets; seeds 999-1001 are never used in training.
 SETS = (
@@ -77,16 +79,27 @@ def best_threshold(responses, truths) -> float:
     return best
 
 
-def render_rate(out: Path, count: int, jobs: int) -> float:
-    """Images per second of ``simulate masks`` at 512x512 with ``jobs`` processes (files included)."""
+def cpu_seconds() -> float:
+    """CPU seconds of this process and its finished children (user + system)."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
+        resource.RUSAGE_CHILDREN
+    )
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def render_rate(out: Path, count: int, jobs: int) -> tuple[float, float]:
+    """``simulate masks`` at 512x512 with ``jobs`` processes (files and process start included):
+    images per second (wall clock) and CPU milliseconds per image (all processes)."""
     config = MaskDatasetConfig(count=count, width=512, height=512, seed=12345)
-    start = time.perf_counter()
+    cpu, start = cpu_seconds(), time.perf_counter()
     write_mask_dataset(out / "render_rate", config, jobs=jobs)
-    return count / (time.perf_counter() - start)
+    wall = time.perf_counter() - start
+    return count / wall, 1000.0 * (cpu_seconds() - cpu) / count
 
 
 def render_stages(count: int) -> dict[str, float]:
-    """Milliseconds per 512x512 image of each generator stage (one process, one chunk)."""
+    """CPU milliseconds per 512x512 image of each generator stage (one process, one chunk;
+    CPU time, so that other load on the machine does not count)."""
     from cablekit.sim.masks.dataset import texture_bank
     from cablekit.sim.masks.layout import random_layout
     from cablekit.sim.masks.photo import photo_effects
@@ -96,9 +109,9 @@ def render_stages(count: int) -> dict[str, float]:
     totals: dict[str, float] = {}
 
     def timed(name, fn, *args):
-        start = time.perf_counter()
+        start = time.process_time()
         result = fn(*args)
-        totals[name] = totals.get(name, 0.0) + time.perf_counter() - start
+        totals[name] = totals.get(name, 0.0) + time.process_time() - start
         return result
 
     bank = timed("texture bank", texture_bank, config, 0)
@@ -121,7 +134,7 @@ def render_stages(count: int) -> dict[str, float]:
 def _encode_pngs(rgb: np.ndarray, ids: np.ndarray) -> None:
     labels = (ids & 0xFF).astype(np.uint8)
     for image in (rgb, labels, labels):
-        cv2.imencode(".png", image)
+        cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
 
 
 def _count(ds, limit: int) -> int:
@@ -143,11 +156,15 @@ def main() -> None:
     args = parser.parse_args()
     if args.render_count > 0:
         for jobs in (1, 2):
-            rate = render_rate(args.out, args.render_count, jobs)
-            print(f"simulate masks, 512x512: {rate:.2f} images/s with {jobs} process(es)")
+            rate, cpu = render_rate(args.out, args.render_count, jobs)
+            print(
+                f"simulate masks, 512x512, {args.render_count} images: {rate:.2f} images/s "
+                f"with {jobs} process(es), {cpu:.0f} CPU ms per image "
+                f"(at most {2000 / cpu:.1f} images/s on two free cores)"
+            )
         stages = render_stages(min(args.render_count, 16))
         print(
-            "generator stages, ms per 512x512 image: "
+            "generator stages, CPU ms per 512x512 image: "
             + ", ".join(f"{k} {v:.1f}" for k, v in stages.items())
         )
     sets = {name: dataset(args.out, name, *rest) for name, *rest in SETS}

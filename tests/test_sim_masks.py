@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -149,3 +151,47 @@ def test_bad_sizes_are_refused():
         MaskDatasetConfig(count=0)
     with pytest.raises(InputError, match="--size"):
         MaskDatasetConfig(width=8)
+
+
+def test_simplify_chain_keeps_corners_breaks_and_the_tolerance():
+    line = np.column_stack([np.linspace(0, 1, 11), np.zeros(11), np.zeros(11)])
+    assert curves.simplify_chain(line, np.full(11, 1e-6)).tolist() == [0, 10]
+    assert curves.simplify_chain(line, np.full(11, 1e-6), np.array([4])).tolist() == [0, 4, 10]
+    corner = np.array([[0.0, 0, 0], [0.5, 0, 0], [1, 0, 0], [1, 0.5, 0], [1, 1, 0]])
+    assert curves.simplify_chain(corner, np.full(5, 0.01)).tolist() == [0, 2, 4]
+    # a quarter circle of radius 1 m, 201 points: chords within the tolerance, far fewer points
+    a = np.linspace(0, np.pi / 2, 201)
+    arc = np.column_stack([np.cos(a), np.sin(a), np.zeros_like(a)])
+    kept = curves.simplify_chain(arc, np.full(201, 1e-3))
+    # a chord spanning angle t deviates 1 - cos(t / 2) from the arc: <= 1 mm needs t <= 0.0894
+    assert 17 <= len(kept) <= 40 and kept[0] == 0 and kept[-1] == 200
+    for i, j in itertools.pairwise(kept):
+        d, _, _ = curves.interval_sq_distances(arc, np.array([i]), np.array([j]))
+        assert np.sqrt(d).max(initial=0.0) <= 1e-3
+    # no tolerance: every point stays
+    assert len(curves.simplify_chain(arc, np.zeros(201))) == 201
+
+
+def test_cable_primitives_simplified_without_merging_stripes():
+    x = np.linspace(-0.2, 0.2, 81)
+    line = np.column_stack([x, np.zeros_like(x), np.full_like(x, 0.005)])
+    full = cable_primitives(np.random.default_rng(0), line, 0.005, label=2)
+    short = cable_primitives(np.random.default_rng(0), line, 0.005, 2, np.full(81, 1e-4))
+    assert len(full) == 80 and all(p.label == 2 for p in short)
+    colours = {tuple(p.rgba) for p in full}
+    assert {tuple(p.rgba) for p in short} == colours
+    # seed 0 draws a striped cable: 40 runs of 2 capsules; one capsule per run on a line
+    runs = 1 + sum(not np.array_equal(a.rgba, b.rgba) for a, b in itertools.pairwise(full))
+    assert runs == 40 and len(short) == runs
+    total = sum(2 * p.size[2] for p in short)
+    assert total == pytest.approx(0.4)
+
+
+def test_jobs_give_the_same_bytes(tmp_path):
+    config = MaskDatasetConfig(count=3, width=64, height=48, seed=11, chunk=1)
+    write_mask_dataset(tmp_path / "one", config, jobs=1)
+    write_mask_dataset(tmp_path / "two", config, jobs=2)
+    files = sorted(p.relative_to(tmp_path / "one") for p in (tmp_path / "one").rglob("*.png"))
+    assert len(files) == 9
+    for name in files:
+        assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes()

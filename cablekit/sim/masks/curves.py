@@ -144,3 +144,72 @@ def capsule_chain(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarra
     y = np.cross(z, x)
     rotations = np.stack([x, y, z], axis=2)
     return 0.5 * (a + b), rotations, 0.5 * length
+
+
+def interval_sq_distances(
+    points: np.ndarray, first: np.ndarray, last: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Squared distances (m^2) of the points strictly inside each interval from its chord.
+
+    For every pair ``(first[k], last[k])`` the points ``first[k] + 1 .. last[k] - 1`` are
+    measured against the segment ``points[first[k]] - points[last[k]]``. Returns the
+    distances, the point index and the interval index of each measured point (grouped
+    by interval, in order).
+    """
+    lengths = last - first - 1
+    offsets = np.cumsum(lengths) - lengths
+    interval = np.repeat(np.arange(len(first)), lengths)
+    index = np.arange(int(lengths.sum())) - offsets[interval] + first[interval] + 1
+    p = points[first][interval]
+    d = (points[last] - points[first])[interval]
+    inner = points[index] - p
+    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-24)
+    t = np.minimum(np.maximum(np.einsum("ij,ij->i", inner, d) / dd, 0.0), 1.0)
+    off = inner - t[:, None] * d
+    return np.einsum("ij,ij->i", off, off), index, interval
+
+
+def simplify_chain(
+    points: np.ndarray, tolerance: np.ndarray, breaks: np.ndarray | None = None
+) -> np.ndarray:
+    """Indices of the points a simplified polyline keeps (Douglas-Peucker, per-point tolerance).
+
+    Every dropped point lies within ``tolerance[i]`` metres of the kept segment
+    that replaces it, so a capsule chain through the kept points draws the same
+    silhouette to within the tolerance, with far fewer capsules. All intervals of
+    one subdivision level are measured at once.
+
+    Parameters
+    ----------
+    points : (N, 3) array, metres
+    tolerance : (N,) array, metres
+        Allowed deviation at each point (e.g. a fraction of the pixel size at its depth).
+    breaks : (M,) int array, optional
+        Indices always kept (e.g. where a striped cable changes colour).
+
+    Returns
+    -------
+    (K,) int array, increasing; always holds ``0`` and ``N - 1``.
+    """
+    n = len(points)
+    keep = np.zeros(n, bool)
+    keep[[0, n - 1]] = True
+    if breaks is not None and len(breaks):
+        keep[np.asarray(breaks, int)] = True
+    tol2 = np.square(tolerance)
+    anchors = np.flatnonzero(keep)
+    first, last = anchors[:-1], anchors[1:]
+    while True:
+        wide = last - first >= 2
+        first, last = first[wide], last[wide]
+        if not len(first):
+            return np.flatnonzero(keep)
+        dist2, index, interval = interval_sq_distances(points, first, last)
+        excess = dist2 - tol2[index]
+        order = np.lexsort((-excess, interval))  # per interval, the worst point first
+        heads = order[np.searchsorted(interval[order], np.arange(len(first)))]
+        split = excess[heads] > 0
+        middle = index[heads][split]
+        keep[middle] = True
+        first = np.concatenate([first[split], middle])
+        last = np.concatenate([middle, last[split]])

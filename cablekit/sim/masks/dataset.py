@@ -10,15 +10,18 @@ Layout of a mask dataset folder::
 Image ``i`` depends only on ``(seed, i)``: images are drawn in chunks of
 ``chunk`` that share a texture bank seeded by ``(seed, chunk index)``, and
 each image has its own generator seeded by ``(seed, i)``, so the result does
-not depend on the number of processes.
+not depend on the number of processes. Chunks are the tasks of cablekit's
+executor (:func:`cablekit.executor.run_tasks`: local processes or Ray); a
+worker process rasterises in its own thread (``LP_NUM_THREADS=0`` for Mesa's
+llvmpipe unless set), which costs less CPU than llvmpipe's thread pool when
+the processes already fill the cores, and gives the same pixels.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
+import os
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -35,6 +38,9 @@ from cablekit.sim.masks.textures import random_texture
 
 #: The index file every mask dataset holds.
 INDEX_FILE = "masks.json"
+#: zlib level of the written PNGs: 1 (fastest) writes noisy photos ~25 % faster than
+#: OpenCV's default 3, for files ~2 % larger.
+PNG_COMPRESSION = 1
 #: ``kind`` written into the index file.
 DATASET_KIND = "cablekit-mask-dataset"
 
@@ -133,8 +139,28 @@ def write_chunk(config: MaskDatasetConfig, chunk: int, folder: Path) -> list[int
     return counts
 
 
+@dataclass(frozen=True)
+class ChunkTask:
+    """One chunk of a mask dataset to render into ``folder`` (picklable, for the executor).
+
+    ``worker`` marks a task run in a worker process (GL rasterises in one thread there).
+    """
+
+    config: MaskDatasetConfig
+    chunk: int
+    folder: Path
+    worker: bool = False
+
+
+def write_chunk_task(task: ChunkTask) -> list[int]:
+    """:func:`write_chunk` of a :class:`ChunkTask` (the executor's top-level function)."""
+    if task.worker:
+        os.environ.setdefault("LP_NUM_THREADS", "0")
+    return write_chunk(task.config, task.chunk, task.folder)
+
+
 def _write_png(path: Path, image: np.ndarray) -> None:
-    if not cv2.imwrite(str(path), image):
+    if not cv2.imwrite(str(path), image, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION]):
         raise InputError(f"{path}: could not write the image")
 
 
@@ -147,6 +173,7 @@ def write_mask_dataset(
     config: MaskDatasetConfig,
     jobs: int = 1,
     progress: Callable[[int], None] | None = None,
+    ray: str | None = None,
 ) -> Path:
     """Render a mask dataset into the folder ``out`` (written under a temporary name).
 
@@ -159,36 +186,36 @@ def write_mask_dataset(
         Processes rendering chunks in parallel (the result does not depend on it).
     progress : callable, optional
         Called with the number of images done whenever a chunk finishes.
+    ray : str or None
+        Run the chunks on a Ray cluster at this address instead (``""``: a local
+        instance; see :class:`cablekit.executor.ExecutorConfig`); ``out`` must be on a
+        path every node sees.
     """
-    if jobs < 1:
-        raise InputError(f"--jobs: expected >= 1, got {jobs}")
+    from cablekit.executor import ExecutorConfig, run_tasks
+
+    executor = ExecutorConfig(jobs=jobs, ray=ray)
     chunks = range((config.count + config.chunk - 1) // config.chunk)
+    worker = jobs > 1 or ray is not None
     with output_folder(Path(out), INDEX_FILE, "mask dataset") as tmp:
         for sub in ("images", "masks", "instances"):
             (tmp / sub).mkdir()
-        counts: dict[int, list[int]] = {}
         done = 0
-        if jobs == 1:
-            results = (write_chunk(config, c, tmp) for c in chunks)
-        else:
-            pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
-            results = pool.map(write_chunk, [config] * len(chunks), chunks, [tmp] * len(chunks))
-        try:
-            for chunk, chunk_counts in zip(chunks, results, strict=True):
-                counts[chunk] = chunk_counts
-                done += len(chunk_counts)
-                if progress is not None:
-                    progress(done)
-        finally:
-            if jobs > 1:
-                pool.shutdown(cancel_futures=True)
+
+        def chunk_done(n: int) -> None:
+            nonlocal done
+            done += n
+            if progress is not None:
+                progress(min(done * config.chunk, config.count))
+
+        tasks = [ChunkTask(config, c, tmp, worker) for c in chunks]
+        counts = run_tasks(write_chunk_task, tasks, executor, chunk_done)
         index = {
             "kind": DATASET_KIND,
             "seed": config.seed,
             "count": config.count,
             "size": [config.width, config.height],
             "config": _config_dict(config),
-            "cable_counts": [n for c in chunks for n in counts[c]],
+            "cable_counts": [n for c in counts for n in c],
         }
         write_json(tmp / INDEX_FILE, index)
     return Path(out)

@@ -87,6 +87,10 @@ class LayoutConfig:
     wall_probability: float = 0.6
     shadow_probability: float = 0.85
     max_capsules_per_cable: int = 260
+    #: capsule chains are simplified until they deviate from the drawn centre line by at most
+    #: this many pixels (at each point's depth); 0 keeps every point (slower: the renderer's
+    #: cost grows with the number of capsules)
+    chain_tolerance_px: float = 0.5
     #: relative frequency of lying, hanging, dangling cables and harness bundles
     shape_weights: tuple[float, float, float, float] = (0.5, 0.2, 0.12, 0.18)
 
@@ -292,12 +296,35 @@ def cable_colours(rng: np.random.Generator, count: int) -> np.ndarray:
     return colours
 
 
+def pixel_tolerance(points: np.ndarray, camera: Camera, pixels: float) -> np.ndarray:
+    """``(N,)`` metres that ``pixels`` px span at each point's depth (points behind the camera:
+    the value at 1 cm)."""
+    camera_T_world = camera.camera_T_world
+    depth = points @ camera_T_world[2, :3] + camera_T_world[2, 3]
+    focal = float(max(camera.K[0, 0], camera.K[1, 1]))
+    return pixels * np.maximum(depth, 0.01) / focal
+
+
 def cable_primitives(
-    rng: np.random.Generator, points: np.ndarray, radius: float, label: int
+    rng: np.random.Generator,
+    points: np.ndarray,
+    radius: float,
+    label: int,
+    tolerance: np.ndarray | None = None,
 ) -> list[Primitive]:
-    """The capsule chain of one cable with its colours and material."""
+    """The capsule chain of one cable with its colours and material.
+
+    With ``tolerance`` (``(N,)`` metres per point) the chain is simplified
+    (:func:`~cablekit.sim.masks.curves.simplify_chain`) without merging across a
+    colour change; the colours are drawn per segment of the full chain either way.
+    """
+    colours = cable_colours(rng, len(points) - 1)
+    if tolerance is not None:
+        changes = np.flatnonzero(np.any(colours[1:] != colours[:-1], axis=1)) + 1
+        kept = curves.simplify_chain(points, tolerance, changes)
+        points, colours = points[kept], colours[kept[:-1]]
     centers, rotations, half = curves.capsule_chain(points)
-    colours = cable_colours(rng, len(centers))
+    rgba = np.hstack([colours, np.ones((len(colours), 1))])
     specular = float(rng.choice([rng.uniform(0.0, 0.15), rng.uniform(0.3, 1.0)]))
     shininess = float(rng.uniform(0.05, 0.9))
     # let neighbouring capsules overlap slightly so the chain shows no seams
@@ -307,12 +334,12 @@ def cable_primitives(
             size=np.array([radius, radius, h]),
             position=c,
             rotation=R,
-            rgba=np.r_[col, 1.0],
+            rgba=col,
             specular=specular,
             shininess=shininess,
             label=label,
         )
-        for c, R, h, col in zip(centers, rotations, half, colours, strict=True)
+        for c, R, h, col in zip(centers, rotations, half, rgba, strict=True)
     ]
 
 
@@ -369,8 +396,10 @@ def random_layout(
         rng, config, slots, target, extent
     )
     lines, radii = random_cables(rng, config, target, extent)
+    px = config.chain_tolerance_px
     for k, (points, radius) in enumerate(zip(lines, radii, strict=True)):
-        primitives += cable_primitives(rng, points, radius, label=k + 1)
+        tolerance = pixel_tolerance(points, camera, px) if px > 0 else None
+        primitives += cable_primitives(rng, points, radius, k + 1, tolerance)
     return MaskLayout(
         camera=camera,
         primitives=primitives,

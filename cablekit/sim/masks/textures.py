@@ -12,7 +12,33 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from cablekit.sim.textures import bushes_texture, smooth_noise, wood_texture
+from cablekit.sim.textures import bushes_texture, wood_texture
+from cablekit.sim.textures import smooth_noise as full_resolution_noise
+
+#: Blur scale (px) from which :func:`smooth_noise` draws the noise at a lower resolution.
+COARSE_SCALE = 4.0
+
+
+def smooth_noise(rng: np.random.Generator, shape: tuple[int, int], scale: float) -> np.ndarray:
+    """Gaussian-blurred white noise, zero mean and unit std, ``(H, W)`` float32.
+
+    Like :func:`cablekit.sim.textures.smooth_noise`, but noise blurred over
+    ``scale >= COARSE_SCALE`` px is drawn and blurred on a grid ``scale / 2`` times
+    coarser, then enlarged (bicubic): the same smooth field for a fraction of the
+    cost of a wide blur at full resolution.
+    """
+    if scale < COARSE_SCALE:
+        return full_resolution_noise(rng, shape, scale)
+    factor = scale / 2.0
+    h, w = shape
+    small = (max(int(np.ceil(h / factor)) + 2, 2), max(int(np.ceil(w / factor)) + 2, 2))
+    noise = cv2.GaussianBlur(rng.standard_normal(small).astype(np.float32), (0, 0), 2.0)
+    full = cv2.resize(
+        noise,
+        (int(np.ceil(small[1] * factor)), int(np.ceil(small[0] * factor))),
+        interpolation=cv2.INTER_CUBIC,
+    )[:h, :w]
+    return (full - full.mean()) / max(float(full.std()), 1e-6)
 
 
 def _random_colour(rng: np.random.Generator, saturation: float = 0.6) -> np.ndarray:
