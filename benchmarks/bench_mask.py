@@ -33,7 +33,7 @@ import numpy as np
 from cablekit.detect.learned import CableMaskModel, InferenceConfig, mask_scores, pooled_iou
 from cablekit.detect.learned.ridge import RidgeConfig, ridge_response
 from cablekit.sim.masks import INDEX_FILE, MaskDatasetConfig, read_mask_dataset, write_mask_dataset
-from cablekit.sim.masks.dataset import PNG_COMPRESSION
+from cablekit.sim.masks.dataset import PNG_PARAMS
 
 #: (name, seed, count, width, height) of the sets; seeds 999-1001 are never used in training.
 SETS = (
@@ -81,8 +81,9 @@ def best_threshold(responses, truths) -> float:
 
 def cpu_seconds() -> float:
     """CPU seconds of this process and its finished children (user + system)."""
-    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(
-        resource.RUSAGE_CHILDREN
+    own, children = (
+        resource.getrusage(resource.RUSAGE_SELF),
+        resource.getrusage(resource.RUSAGE_CHILDREN),
     )
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
@@ -134,7 +135,7 @@ def render_stages(count: int) -> dict[str, float]:
 def _encode_pngs(rgb: np.ndarray, ids: np.ndarray) -> None:
     labels = (ids & 0xFF).astype(np.uint8)
     for image in (rgb, labels, labels):
-        cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION])
+        cv2.imencode(".png", image, PNG_PARAMS)
 
 
 def _count(ds, limit: int) -> int:

@@ -38,9 +38,19 @@ from cablekit.sim.masks.textures import random_texture
 
 #: The index file every mask dataset holds.
 INDEX_FILE = "masks.json"
-#: zlib level of the written PNGs: 1 (fastest) writes noisy photos ~25 % faster than
-#: OpenCV's default 3, for files ~2 % larger.
-PNG_COMPRESSION = 1
+#: PNG settings of the written images: zlib level 1 with run-length matching and the
+#: "up" row filter. On noisy rendered photos this encodes ~3x faster than OpenCV's
+#: defaults (adaptive filters, level 3) for files ~2 % smaller; lossless either way.
+#: (OpenCV < 4.10 has no filter choice and uses its default filters.)
+PNG_PARAMS = [
+    cv2.IMWRITE_PNG_COMPRESSION,
+    1,
+    cv2.IMWRITE_PNG_STRATEGY,
+    cv2.IMWRITE_PNG_STRATEGY_RLE,
+]
+if hasattr(cv2, "IMWRITE_PNG_FILTER"):
+    PNG_PARAMS += [cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
+
 #: ``kind`` written into the index file.
 DATASET_KIND = "cablekit-mask-dataset"
 
@@ -114,13 +124,38 @@ def render_sample(
     return MaskSample(photo_effects(rgb, rng, config.photo), instances)
 
 
+#: The renderer this process reuses from chunk to chunk, by (width, height, settings).
+_SHARED_RENDERER: dict[tuple, MaskRenderer] = {}
+
+
+def shared_renderer(width: int, height: int, settings: MaskRenderSettings) -> MaskRenderer:
+    """This process's renderer for ``width x height`` and ``settings``, created once.
+
+    A GL context and the model's upload cost about 0.2 s of CPU, 15 ms per image of a
+    16-image chunk; the renderer holds no state from one image to the next (every
+    image writes its textures, geoms, lights and camera), so reusing it gives the
+    same pixels. One is kept at a time; :func:`release_shared_renderer` closes it.
+    """
+    key = (int(width), int(height), settings)
+    if key not in _SHARED_RENDERER:
+        release_shared_renderer()
+        _SHARED_RENDERER[key] = MaskRenderer(width, height, settings)
+    return _SHARED_RENDERER[key]
+
+
+def release_shared_renderer() -> None:
+    """Close the renderer :func:`shared_renderer` keeps (if any)."""
+    while _SHARED_RENDERER:
+        _SHARED_RENDERER.popitem()[1].close()
+
+
 def generate_chunk(config: MaskDatasetConfig, chunk: int) -> list[tuple[int, MaskSample]]:
     """Render every image of chunk ``chunk``; returns ``(index, sample)`` pairs."""
     first = chunk * config.chunk
     indices = range(first, min(first + config.chunk, config.count))
     bank = texture_bank(config, chunk)
-    with MaskRenderer(config.width, config.height, config.render) as renderer:
-        return [(i, render_sample(renderer, config, bank, i)) for i in indices]
+    renderer = shared_renderer(config.width, config.height, config.render)
+    return [(i, render_sample(renderer, config, bank, i)) for i in indices]
 
 
 def _file_name(index: int) -> str:
@@ -160,7 +195,7 @@ def write_chunk_task(task: ChunkTask) -> list[int]:
 
 
 def _write_png(path: Path, image: np.ndarray) -> None:
-    if not cv2.imwrite(str(path), image, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION]):
+    if not cv2.imwrite(str(path), image, PNG_PARAMS):
         raise InputError(f"{path}: could not write the image")
 
 
@@ -208,7 +243,10 @@ def write_mask_dataset(
                 progress(min(done * config.chunk, config.count))
 
         tasks = [ChunkTask(config, c, tmp, worker) for c in chunks]
-        counts = run_tasks(write_chunk_task, tasks, executor, chunk_done)
+        try:
+            counts = run_tasks(write_chunk_task, tasks, executor, chunk_done)
+        finally:
+            release_shared_renderer()
         index = {
             "kind": DATASET_KIND,
             "seed": config.seed,

@@ -20,11 +20,13 @@ from cablekit.sim.masks import curves
 
 @dataclass
 class Primitive:
-    """One geom: ``kind`` in plane/box/cylinder/capsule/sphere/ellipsoid.
+    """One geom: ``kind`` in plane/box/cylinder/capsule/sphere/ellipsoid/tube.
 
     ``size`` follows MuJoCo (half sizes; capsule ``(r, r, half_length)``),
     ``rotation`` is the 3x3 world-from-geom matrix, ``texture`` a slot or -1 and
-    ``texrepeat`` an index into the renderer's ``TEXTURE_REPEATS``.
+    ``texrepeat`` an index into the renderer's ``TEXTURE_REPEATS``. A ``"tube"``
+    is a whole solid-colour cable: radius ``size[0]`` around the ``(N, 3)`` centre
+    line ``path`` (world frame; ``position`` and ``rotation`` unused).
     """
 
     kind: str
@@ -38,6 +40,7 @@ class Primitive:
     texture: int = -1
     texrepeat: int = 0
     label: int = 0
+    path: np.ndarray | None = None
 
 
 @dataclass
@@ -91,6 +94,8 @@ class LayoutConfig:
     #: this many pixels (at each point's depth); 0 keeps every point (slower: the renderer's
     #: cost grows with the number of capsules)
     chain_tolerance_px: float = 0.5
+    #: solid-colour cables as one tube mesh each (the renderer's cost is per drawn geom)
+    tubes: bool = True
     #: relative frequency of lying, hanging, dangling cables and harness bundles
     shape_weights: tuple[float, float, float, float] = (0.5, 0.2, 0.12, 0.18)
 
@@ -311,22 +316,39 @@ def cable_primitives(
     radius: float,
     label: int,
     tolerance: np.ndarray | None = None,
+    tubes: bool = False,
 ) -> list[Primitive]:
     """The capsule chain of one cable with its colours and material.
 
     With ``tolerance`` (``(N,)`` metres per point) the chain is simplified
     (:func:`~cablekit.sim.masks.curves.simplify_chain`) without merging across a
     colour change; the colours are drawn per segment of the full chain either way.
+    With ``tubes``, a solid-colour cable is one ``"tube"`` primitive along the
+    (simplified) points instead (striped cables stay capsule chains).
     """
     colours = cable_colours(rng, len(points) - 1)
     if tolerance is not None:
         changes = np.flatnonzero(np.any(colours[1:] != colours[:-1], axis=1)) + 1
         kept = curves.simplify_chain(points, tolerance, changes)
         points, colours = points[kept], colours[kept[:-1]]
-    centers, rotations, half = curves.capsule_chain(points)
     rgba = np.hstack([colours, np.ones((len(colours), 1))])
     specular = float(rng.choice([rng.uniform(0.0, 0.15), rng.uniform(0.3, 1.0)]))
     shininess = float(rng.uniform(0.05, 0.9))
+    if tubes and not np.any(rgba != rgba[0]):
+        return [
+            Primitive(
+                kind="tube",
+                size=np.array([radius, 0.0, 0.0]),
+                position=np.zeros(3),
+                rotation=np.eye(3),
+                rgba=rgba[0],
+                specular=specular,
+                shininess=shininess,
+                label=label,
+                path=np.asarray(points, float),
+            )
+        ]
+    centers, rotations, half = curves.capsule_chain(points)
     # let neighbouring capsules overlap slightly so the chain shows no seams
     return [
         Primitive(
@@ -399,7 +421,7 @@ def random_layout(
     px = config.chain_tolerance_px
     for k, (points, radius) in enumerate(zip(lines, radii, strict=True)):
         tolerance = pixel_tolerance(points, camera, px) if px > 0 else None
-        primitives += cable_primitives(rng, points, radius, k + 1, tolerance)
+        primitives += cable_primitives(rng, points, radius, k + 1, tolerance, config.tubes)
     return MaskLayout(
         camera=camera,
         primitives=primitives,

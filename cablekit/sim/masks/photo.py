@@ -83,9 +83,19 @@ def downscale(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 
 
 def sensor_noise(image: np.ndarray, rng: np.random.Generator, sigma: float) -> np.ndarray:
-    """Signal-dependent Gaussian noise of ``sigma`` (in 8-bit levels at mid-grey)."""
-    s = np.float32(sigma / 255.0) * np.sqrt(np.clip(image, 0.02, 1) / 0.5)
-    return image + rng.standard_normal(image.shape, dtype=np.float32) * s
+    """Signal-dependent Gaussian noise of ``sigma`` (in 8-bit levels at mid-grey).
+
+    One ``(H, W)`` field of independent standard normals is drawn; the channels take it
+    circularly shifted by different random offsets, so every pixel's three values are
+    independent draws (a third of the random numbers of one field per channel).
+    """
+    h, w = image.shape[:2]
+    field = rng.standard_normal((h, w), dtype=np.float32)
+    shifts = rng.integers(1, h * w, 2)
+    flat = field.reshape(-1)
+    noise = np.stack([flat, np.roll(flat, int(shifts[0])), np.roll(flat, int(shifts[1]))], 1)
+    scale = cv2.sqrt(np.clip(image, 0.02, 1.0) * np.float32(2.0)) * np.float32(sigma / 255.0)
+    return image + noise.reshape(h, w, 3) * scale
 
 
 def jpeg(image: np.ndarray, quality: int) -> np.ndarray:

@@ -1,12 +1,15 @@
 """Fast rendering of randomised mask scenes: one GL context, geoms written into the scene.
 
 No physics and no model recompilation per image: the model holds only texture
-slots; every table, wall, clutter object and cable capsule of a
+slots and tube-mesh slots; every table, wall, clutter object and cable of a
 :class:`~cablekit.sim.masks.layout.MaskLayout` is written straight into an
 ``mjvScene`` (``mjv_initGeom``), the lights and the camera too, then drawn
 twice: RGB with shadows, and a segmentation pass whose ids give the cable
 instance of every pixel. The mask therefore matches the rendering exactly,
-occlusions included.
+occlusions included. A solid-colour cable (a ``"tube"`` primitive) is one
+mesh (:mod:`cablekit.sim.masks.tubes`) closed by two spheres; when the slots
+run out, or the line has more points than a slot has rings, it is drawn as a
+capsule chain instead.
 """
 
 from __future__ import annotations
@@ -18,7 +21,9 @@ import numpy as np
 
 from cablekit.camera import Camera
 from cablekit.errors import InputError
+from cablekit.sim.masks import curves
 from cablekit.sim.masks.layout import Light, MaskLayout, Primitive
+from cablekit.sim.masks.tubes import tube_slot_xml, tube_vertices
 from cablekit.sim.render import GLResources, create_gl_context, set_gl_camera
 
 #: The texture repetitions each slot has a material for (``Primitive.texrepeat`` picks one).
@@ -54,6 +59,10 @@ class MaskRenderSettings:
         At most this many lights are used from a layout.
     znear, zfar : float
         Clipping distances in metres.
+    tube_slots : int
+        Cables drawn as tube meshes per image (the rest as capsule chains).
+    tube_rings, tube_sides : int
+        Rings (centre-line points) a tube slot holds, and vertices per ring.
     """
 
     texture_slots: int = 6
@@ -63,10 +72,16 @@ class MaskRenderSettings:
     max_light: int = 4
     znear: float = 0.01
     zfar: float = 20.0
+    tube_slots: int = 12
+    tube_rings: int = 192
+    tube_sides: int = 12
 
 
-def texture_model(slots: int, size: int, shadow_size: int = 1024) -> mujoco.MjModel:
-    """An empty model with ``slots`` RGB textures of ``size x size`` px (``tex0`` ...)."""
+def texture_model(
+    slots: int, size: int, shadow_size: int = 1024, tubes: tuple[int, int, int] = (0, 2, 3)
+) -> mujoco.MjModel:
+    """An empty model with ``slots`` RGB textures of ``size x size`` px (``tex0`` ...) and
+    ``tubes = (count, rings, sides)`` tube-mesh slots (``tube0`` ...)."""
     textures = "".join(
         f'<texture name="tex{i}" type="2d" builtin="flat" rgb1="0.5 0.5 0.5" '
         f'width="{size}" height="{size}"/>'
@@ -81,7 +96,9 @@ def texture_model(slots: int, size: int, shadow_size: int = 1024) -> mujoco.MjMo
         f"<mujoco><visual><quality shadowsize='{int(shadow_size)}' numslices='10' "
         "numstacks='4'/></visual>"
     )
-    xml += f"<asset>{textures}</asset><worldbody/></mujoco>"
+    count, rings, sides = tubes
+    meshes = "".join(tube_slot_xml(f"tube{i}", rings, sides) for i in range(count))
+    xml += f"<asset>{textures}{meshes}</asset><worldbody/></mujoco>"
     return mujoco.MjModel.from_xml_string(xml)
 
 
@@ -101,7 +118,12 @@ class MaskRenderer(GLResources):
         self.settings = settings or MaskRenderSettings()
         self.width, self.height = int(width), int(height)
         s = self.settings
-        self.model = texture_model(s.texture_slots, s.texture_size, s.shadow_size)
+        self.model = texture_model(
+            s.texture_slots,
+            s.texture_size,
+            s.shadow_size,
+            (s.tube_slots, s.tube_rings, s.tube_sides),
+        )
         self.model.vis.global_.offwidth = self.width
         self.model.vis.global_.offheight = self.height
         self.model.vis.quality.offsamples = 0
@@ -170,15 +192,18 @@ class MaskRenderer(GLResources):
     def _fill_geoms(self, layout: MaskLayout) -> np.ndarray:
         """Write every primitive into the scene; returns the instance label of each geom."""
         scene = self._scene
-        items = list(layout.primitives)
+        items = self._expand(layout.primitives)
         if len(items) > scene.maxgeom:
             raise InputError(f"mask scene: {len(items)} geoms exceed max_geom {scene.maxgeom}")
         scene.ngeom = 0
         labels = np.zeros(len(items), dtype=np.uint8)
         category = int(mujoco.mjtCatBit.mjCAT_STATIC)
-        for i, prim in enumerate(items):
+        for i, (prim, slot) in enumerate(items):
             geom = scene.geoms[i]
-            _init_geom(geom, prim)
+            if slot is None:
+                _init_geom(geom, prim)
+            else:
+                self._init_tube(geom, prim, slot)
             geom.category = category
             geom.segid = i
             geom.objtype = int(mujoco.mjtObj.mjOBJ_GEOM)
@@ -186,6 +211,51 @@ class MaskRenderer(GLResources):
             labels[i] = prim.label
             scene.ngeom = i + 1
         return labels
+
+    def _expand(self, primitives: list[Primitive]) -> list[tuple[Primitive, int | None]]:
+        """The geoms to draw: each primitive with ``None``, a tube as its mesh slot and two
+        end spheres (or as a capsule chain when no slot fits)."""
+        s = self.settings
+        out: list[tuple[Primitive, int | None]] = []
+        used = 0
+        for prim in primitives:
+            if prim.kind != "tube":
+                out.append((prim, None))
+            elif used < s.tube_slots and 2 <= len(prim.path) <= s.tube_rings:
+                out.append((prim, used))
+                used += 1
+                out += [(_end_sphere(prim, prim.path[k]), None) for k in (0, -1)]
+            else:
+                out += [(c, None) for c in _capsules(prim)]
+        return out
+
+    def _init_tube(self, geom: mujoco.MjvGeom, prim: Primitive, slot: int) -> None:
+        """Fill tube-mesh slot ``slot`` with ``prim``'s tube, upload it, point ``geom`` at it."""
+        s = self.settings
+        vertices, normals = tube_vertices(
+            prim.path, float(prim.size[0]), s.tube_rings, s.tube_sides
+        )
+        model = self.model
+        adr, n = int(model.mesh_vertadr[slot]), int(model.mesh_vertnum[slot])
+        model.mesh_vert[adr : adr + n] = vertices
+        nadr = int(model.mesh_normaladr[slot])
+        model.mesh_normal[nadr : nadr + n] = normals
+        mujoco.mjr_uploadMesh(model, self._context, slot)
+        mujoco.mjv_initGeom(
+            geom,
+            int(mujoco.mjtGeom.mjGEOM_MESH),
+            np.ones(3),
+            np.zeros(3),
+            np.eye(3).ravel(),
+            np.asarray(prim.rgba, dtype=np.float32),
+        )
+        geom.dataid = 2 * slot  # the mesh itself (2 * slot + 1 is its convex hull)
+        geom.specular = prim.specular
+        geom.shininess = prim.shininess
+        geom.reflectance = 0.0
+        geom.emission = prim.emission
+        geom.castshadow = 1
+        geom.matid = -1
 
     def _set_lights(self, lights: list[Light]) -> None:
         scene = self._scene
@@ -238,6 +308,42 @@ class MaskRenderer(GLResources):
             flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
         ids = ids[::-1].astype(np.int32)
         return ids[..., 0] | (ids[..., 1] << 8) | (ids[..., 2] << 16)
+
+
+def _end_sphere(prim: Primitive, centre: np.ndarray) -> Primitive:
+    """A sphere closing a tube at ``centre`` (its radius, colour, material and label)."""
+    r = float(prim.size[0])
+    return Primitive(
+        kind="sphere",
+        size=np.array([r, r, r]),
+        position=np.asarray(centre, float),
+        rotation=np.eye(3),
+        rgba=prim.rgba,
+        specular=prim.specular,
+        shininess=prim.shininess,
+        emission=prim.emission,
+        label=prim.label,
+    )
+
+
+def _capsules(prim: Primitive) -> list[Primitive]:
+    """A tube primitive as the capsule chain along its path."""
+    centers, rotations, half = curves.capsule_chain(prim.path)
+    r = float(prim.size[0])
+    return [
+        Primitive(
+            kind="capsule",
+            size=np.array([r, r, h]),
+            position=c,
+            rotation=R,
+            rgba=prim.rgba,
+            specular=prim.specular,
+            shininess=prim.shininess,
+            emission=prim.emission,
+            label=prim.label,
+        )
+        for c, R, h in zip(centers, rotations, half, strict=True)
+    ]
 
 
 def _init_geom(geom: mujoco.MjvGeom, prim: Primitive) -> None:

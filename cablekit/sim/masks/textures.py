@@ -12,7 +12,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from cablekit.sim.textures import bushes_texture, wood_texture
+from cablekit.sim.textures import bushes_texture
 from cablekit.sim.textures import smooth_noise as full_resolution_noise
 
 #: Blur scale (px) from which :func:`smooth_noise` draws the noise at a lower resolution.
@@ -146,9 +146,16 @@ def stripes_texture(rng: np.random.Generator, size: int) -> np.ndarray:
 
 
 def wood(rng: np.random.Generator, size: int) -> np.ndarray:
-    """cablekit's plain-wood table top, tinted."""
-    img = wood_texture(rng, size, size).astype(np.float32)
-    return np.clip(img * rng.uniform(0.5, 1.2, 3), 0, 255).astype(np.uint8)
+    """Plain wood (plywood, cardboard) as cablekit's table top draws it (warm base colour,
+    wavy grain), with the coarse-grid :func:`smooth_noise`, tinted."""
+    base = np.array([0.72, 0.56, 0.38]) * rng.uniform(0.85, 1.1)
+    y = np.mgrid[0:size, 0:size][0].astype(np.float32)
+    warp = 25.0 * smooth_noise(rng, (size, size), 60.0)
+    grain = np.sin(2 * np.pi * (y + warp) / rng.uniform(9.0, 16.0)) * 0.5 + 0.5
+    fine = smooth_noise(rng, (size, size), 1.5)
+    tone = 1.0 + 0.06 * smooth_noise(rng, (size, size), 120.0) - 0.08 * grain + 0.03 * fine
+    img = base[None, None, :] * tone[..., None] * rng.uniform(0.5, 1.2, 3)
+    return _to_uint8(img)
 
 
 def bushes(rng: np.random.Generator, size: int) -> np.ndarray:
