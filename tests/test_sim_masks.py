@@ -14,11 +14,12 @@ from cablekit.sim.masks import (
     curves,
     generate_chunk,
     read_mask_dataset,
+    tubes,
     write_mask_dataset,
 )
 from cablekit.sim.masks.layout import Light, MaskLayout, Primitive, cable_primitives, look_at
 from cablekit.sim.masks.photo import photo_effects
-from cablekit.sim.masks.renderer import MaskRenderer
+from cablekit.sim.masks.renderer import MaskRenderer, MaskRenderSettings
 
 W, H = 96, 72
 
@@ -195,3 +196,64 @@ def test_jobs_give_the_same_bytes(tmp_path):
     assert len(files) == 9
     for name in files:
         assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes()
+
+
+def test_tube_mesh_geometry():
+    line = np.column_stack([np.linspace(0, 0.4, 5), np.zeros(5), np.zeros(5)])
+    vertices, normals = tubes.tube_vertices(line, 0.1, rings=8, sides=6)
+    assert vertices.shape == normals.shape == (48, 3)
+    ring = vertices.reshape(8, 6, 3)
+    np.testing.assert_allclose(np.hypot(ring[:5, :, 1], ring[:5, :, 2]), 0.1, atol=1e-6)
+    np.testing.assert_allclose(ring[:5, :, 0], np.repeat(line[:, :1], 6, 1), atol=1e-6)
+    np.testing.assert_array_equal(ring[5:], np.repeat(ring[4:5], 3, 0))  # unused rings collapse
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-6)
+    faces = tubes.tube_faces(8, 6)
+    assert faces.shape == (2 * 7 * 6, 3) and faces.max() == 47
+    # every non-degenerate triangle faces outwards
+    a, b, c = (vertices[faces[:, k]].astype(float) for k in range(3))
+    n = np.cross(b - a, c - a)
+    centre = (a + b + c) / 3
+    outward = centre - np.column_stack([centre[:, 0], np.zeros((len(centre), 2))])
+    big = np.linalg.norm(n, axis=1) > 1e-9
+    assert big.sum() == 2 * 4 * 6 and np.all(np.einsum("ij,ij->i", n[big], outward[big]) > 0)
+    # frames of a helix stay perpendicular to the line and of unit length
+    t = np.linspace(0, 6 * np.pi, 200)
+    helix = np.column_stack([np.cos(t), np.sin(t), 0.1 * t])
+    u, v = tubes.ring_frames(helix)
+    tangent = np.gradient(helix, axis=0)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    assert np.abs(np.einsum("ij,ij->i", u, tangent)).max() < 0.02
+    np.testing.assert_allclose(np.linalg.norm(u, axis=1), 1.0, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(v, axis=1), 1.0, atol=0.02)
+
+
+def _red_cable_scene(tubes_on: bool):
+    table = _flat("plane", (2, 2, 0.1), (0, 0, 0), (1, 1, 1, 1))
+    x = np.linspace(-0.4, 0.4, 40)
+    line = np.column_stack([x, 0.05 * np.sin(8 * x), np.full_like(x, 0.01)])
+    cable = cable_primitives(np.random.default_rng(3), line, 0.01, 1, None, tubes_on)
+    for p in cable:
+        p.rgba, p.emission, p.specular = np.array([1.0, 0, 0, 1]), 1.0, 0.0
+    box = _flat("box", (0.04, 0.1, 0.05), (0.1, 0, 0.05), (0, 0, 1, 1))
+    return _layout([table, *cable, box]), cable
+
+
+def test_tube_mask_matches_rendered_cable_and_capsule_fallback(renderer):
+    layout, cable = _red_cable_scene(True)
+    assert [p.kind for p in cable] == ["tube"]  # seed 3: a solid-colour cable
+    rgb, instances = renderer.render(layout)
+    mask = instances > 0
+    red = (rgb[..., 0] > 150) & (rgb[..., 1] < 80) & (rgb[..., 2] < 80)
+    assert mask.sum() > 150
+    assert (red & mask).sum() / mask.sum() > 0.97 and (red & ~mask).sum() <= 2
+    blue = (rgb[..., 2] > 150) & (rgb[..., 0] < 80)
+    assert blue.sum() > 100 and not (blue & mask).any()
+    # no tube slot: the same cable as a capsule chain covers the same pixels
+    with MaskRenderer(W, H, MaskRenderSettings(tube_slots=0)) as fallback:
+        _, capsules = fallback.render(layout)
+    chain = capsules > 0
+    assert (mask & chain).sum() / (mask | chain).sum() > 0.95
+    layout_capsules, cable_capsules = _red_cable_scene(False)
+    assert len(cable_capsules) == 39
+    _, reference = renderer.render(layout_capsules)
+    assert ((reference > 0) & chain).sum() / ((reference > 0) | chain).sum() > 0.99
