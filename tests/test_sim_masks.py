@@ -249,7 +249,7 @@ def test_tube_mask_matches_rendered_cable_and_capsule_fallback(renderer):
     blue = (rgb[..., 2] > 150) & (rgb[..., 0] < 80)
     assert blue.sum() > 100 and not (blue & mask).any()
     # no tube slot: the same cable as a capsule chain covers the same pixels
-    with MaskRenderer(W, H, MaskRenderSettings(tube_slots=0)) as fallback:
+    with MaskRenderer(W, H, MaskRenderSettings(tube_slots=())) as fallback:
         _, capsules = fallback.render(layout)
     chain = capsules > 0
     assert (mask & chain).sum() / (mask | chain).sum() > 0.95

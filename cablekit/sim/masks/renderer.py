@@ -59,10 +59,13 @@ class MaskRenderSettings:
         At most this many lights are used from a layout.
     znear, zfar : float
         Clipping distances in metres.
-    tube_slots : int
-        Cables drawn as tube meshes per image (the rest as capsule chains).
-    tube_rings, tube_sides : int
-        Rings (centre-line points) a tube slot holds, and vertices per ring.
+    tube_slots : tuple of (count, rings)
+        Tube-mesh slots: ``count`` slots of ``rings`` rings (centre-line points) each.
+        A cable takes the smallest free slot its line fits (re-uploading a slot costs
+        about its size: ~0.8 ms for 64 rings, ~2 ms for 192); cables that find none
+        are drawn as capsule chains.
+    tube_sides : int
+        Vertices per ring.
     """
 
     texture_slots: int = 6
@@ -72,16 +75,19 @@ class MaskRenderSettings:
     max_light: int = 4
     znear: float = 0.01
     zfar: float = 20.0
-    tube_slots: int = 12
-    tube_rings: int = 192
+    tube_slots: tuple[tuple[int, int], ...] = ((8, 64), (4, 192))
     tube_sides: int = 12
+
+    def slot_rings(self) -> list[int]:
+        """Rings of every tube slot, in slot (mesh id) order."""
+        return [rings for count, rings in self.tube_slots for _ in range(count)]
 
 
 def texture_model(
-    slots: int, size: int, shadow_size: int = 1024, tubes: tuple[int, int, int] = (0, 2, 3)
+    slots: int, size: int, shadow_size: int = 1024, tubes: tuple[list[int], int] = ([], 3)
 ) -> mujoco.MjModel:
     """An empty model with ``slots`` RGB textures of ``size x size`` px (``tex0`` ...) and
-    ``tubes = (count, rings, sides)`` tube-mesh slots (``tube0`` ...)."""
+    ``tubes = (rings of each slot, sides)`` tube-mesh slots (``tube0`` ...)."""
     textures = "".join(
         f'<texture name="tex{i}" type="2d" builtin="flat" rgb1="0.5 0.5 0.5" '
         f'width="{size}" height="{size}"/>'
@@ -96,8 +102,8 @@ def texture_model(
         f"<mujoco><visual><quality shadowsize='{int(shadow_size)}' numslices='10' "
         "numstacks='4'/></visual>"
     )
-    count, rings, sides = tubes
-    meshes = "".join(tube_slot_xml(f"tube{i}", rings, sides) for i in range(count))
+    rings, sides = tubes
+    meshes = "".join(tube_slot_xml(f"tube{i}", n, sides) for i, n in enumerate(rings))
     xml += f"<asset>{textures}{meshes}</asset><worldbody/></mujoco>"
     return mujoco.MjModel.from_xml_string(xml)
 
@@ -122,7 +128,7 @@ class MaskRenderer(GLResources):
             s.texture_slots,
             s.texture_size,
             s.shadow_size,
-            (s.tube_slots, s.tube_rings, s.tube_sides),
+            (s.slot_rings(), s.tube_sides),
         )
         self.model.vis.global_.offwidth = self.width
         self.model.vis.global_.offheight = self.height
@@ -215,15 +221,16 @@ class MaskRenderer(GLResources):
     def _expand(self, primitives: list[Primitive]) -> list[tuple[Primitive, int | None]]:
         """The geoms to draw: each primitive with ``None``, a tube as its mesh slot and two
         end spheres (or as a capsule chain when no slot fits)."""
-        s = self.settings
         out: list[tuple[Primitive, int | None]] = []
-        used = 0
+        free = sorted((n, slot) for slot, n in enumerate(self.settings.slot_rings()))
         for prim in primitives:
             if prim.kind != "tube":
                 out.append((prim, None))
-            elif used < s.tube_slots and 2 <= len(prim.path) <= s.tube_rings:
-                out.append((prim, used))
-                used += 1
+                continue
+            fits = [k for k, (n, _) in enumerate(free) if 2 <= len(prim.path) <= n]
+            if fits:
+                _, slot = free.pop(fits[0])
+                out.append((prim, slot))
                 out += [(_end_sphere(prim, prim.path[k]), None) for k in (0, -1)]
             else:
                 out += [(c, None) for c in _capsules(prim)]
@@ -233,7 +240,10 @@ class MaskRenderer(GLResources):
         """Fill tube-mesh slot ``slot`` with ``prim``'s tube, upload it, point ``geom`` at it."""
         s = self.settings
         vertices, normals = tube_vertices(
-            prim.path, float(prim.size[0]), s.tube_rings, s.tube_sides
+            prim.path,
+            float(prim.size[0]),
+            int(self.model.mesh_vertnum[slot]) // s.tube_sides,
+            s.tube_sides,
         )
         model = self.model
         adr, n = int(model.mesh_vertadr[slot]), int(model.mesh_vertnum[slot])
