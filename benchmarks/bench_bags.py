@@ -59,7 +59,9 @@ def synthetic_sequence(n: int, width: int, height: int) -> Sequence:
     cam = Camera.cmcor_default(width, height)
 
     def load(i: int) -> Frame:
-        return Frame(i, np.roll(base, i, axis=1), np.roll(depth, i, axis=1), None, pos[i], int(actions[i]))
+        return Frame(
+            i, np.roll(base, i, axis=1), np.roll(depth, i, axis=1), None, pos[i], int(actions[i])
+        )
 
     meta = SequenceMetadata((width, height), cam.K, np.eye(4))
     return Sequence("bench", actions, pos, meta, load)
@@ -91,7 +93,9 @@ def png_floor(sequence: Sequence, frames: int) -> float:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", type=Path, help="scratch folder (default: a new temporary one, removed)")
+    p.add_argument(
+        "--out", type=Path, help="scratch folder (default: a new temporary one, removed)"
+    )
     p.add_argument("--frames", type=int, default=400)
     p.add_argument("--width", type=int, default=1280)
     p.add_argument("--height", type=int, default=720)
@@ -121,7 +125,9 @@ def main() -> None:
     t = time.perf_counter()
     count = bare_read(bag)
     t_read = time.perf_counter() - t
-    topics = BagTopics(TOPICS["colour"], TOPICS["camera_info"], TOPICS["depth"], actions=TOPICS["actions"])
+    topics = BagTopics(
+        TOPICS["colour"], TOPICS["camera_info"], TOPICS["depth"], actions=TOPICS["actions"]
+    )
     config = ImportConfig(topics)
     t = time.perf_counter()
     with open_bag(bag) as reader:
@@ -132,8 +138,12 @@ def main() -> None:
     t_import = time.perf_counter() - t
     n = report.frames
     png = png_floor(sequence, min(20, args.frames))
-    print(f"bare read + deserialise   {t_read:7.2f} s  {count} messages  {args.frames / t_read:7.1f} frames/s")
-    print(f"import, first pass        {t_index:7.2f} s                  {args.frames / t_index:7.1f} frames/s")
+    print(
+        f"bare read + deserialise   {t_read:7.2f} s  {count} messages  {args.frames / t_read:7.1f} frames/s"
+    )
+    print(
+        f"import, first pass        {t_index:7.2f} s                  {args.frames / t_index:7.1f} frames/s"
+    )
     print(f"import-bag, whole         {t_import:7.2f} s  {n} frames     {n / t_import:7.1f} frames/s "
           f"({t_import / t_read:.1f}x the bare read; PNG encoding of colour + depth is the rest)")  # fmt: skip
     print(f"PNG encoding alone        {png * 1000:7.1f} ms per frame (colour + depth, one thread): "

@@ -11,9 +11,9 @@ Missing sets are generated into ``--out`` first.
     MUJOCO_GL=egl .venv/bin/python benchmarks/bench_mask.py --out bench_mask [--repeats 20]
 
 It also prints the rendering rate of ``cablekit simulate masks`` at 512 x 512
-with one and two processes (target >= 10 images/s on two cores), and the
-time per image of each generator stage (layout, scene fill, RGB pass, label
-pass, photo effects, PNG write). The learned model is scored twice: with
+with one and two processes (target >= 10 images/s on two cores) and the CPU
+time per image of each generator stage (``bench_mask_render.py`` alone
+measures just that). The learned model is scored twice: with
 scale-aware inference (images shrunk to the working width, 448 px by
 default) and at full resolution, so the gain of the working width is
 measured in the same run.
@@ -22,18 +22,18 @@ measured in the same run.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
-import resource
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
+from bench_mask_render import render_rate, render_stages
 
 from cablekit.detect.learned import CableMaskModel, InferenceConfig, mask_scores, pooled_iou
 from cablekit.detect.learned.ridge import RidgeConfig, ridge_response
 from cablekit.sim.masks import INDEX_FILE, MaskDatasetConfig, read_mask_dataset, write_mask_dataset
-from cablekit.sim.masks.dataset import PNG_PARAMS
 
 #: (name, seed, count, width, height) of the sets; seeds 999-1001 are never used in training.
 SETS = (
@@ -79,65 +79,6 @@ def best_threshold(responses, truths) -> float:
     return best
 
 
-def cpu_seconds() -> float:
-    """CPU seconds of this process and its finished children (user + system)."""
-    own, children = (
-        resource.getrusage(resource.RUSAGE_SELF),
-        resource.getrusage(resource.RUSAGE_CHILDREN),
-    )
-    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
-
-
-def render_rate(out: Path, count: int, jobs: int) -> tuple[float, float]:
-    """``simulate masks`` at 512x512 with ``jobs`` processes (files and process start included):
-    images per second (wall clock) and CPU milliseconds per image (all processes)."""
-    config = MaskDatasetConfig(count=count, width=512, height=512, seed=12345)
-    cpu, start = cpu_seconds(), time.perf_counter()
-    write_mask_dataset(out / "render_rate", config, jobs=jobs)
-    wall = time.perf_counter() - start
-    return count / wall, 1000.0 * (cpu_seconds() - cpu) / count
-
-
-def render_stages(count: int) -> dict[str, float]:
-    """CPU milliseconds per 512x512 image of each generator stage (one process, one chunk;
-    CPU time, so that other load on the machine does not count)."""
-    from cablekit.sim.masks.dataset import texture_bank
-    from cablekit.sim.masks.layout import random_layout
-    from cablekit.sim.masks.photo import photo_effects
-    from cablekit.sim.masks.renderer import MaskRenderer
-
-    config = MaskDatasetConfig(count=count, width=512, height=512, seed=12345)
-    totals: dict[str, float] = {}
-
-    def timed(name, fn, *args):
-        start = time.process_time()
-        result = fn(*args)
-        totals[name] = totals.get(name, 0.0) + time.process_time() - start
-        return result
-
-    bank = timed("texture bank", texture_bank, config, 0)
-    with MaskRenderer(512, 512, config.render) as r:
-        for i in range(count):
-            rng = np.random.default_rng([config.seed, 1, i])
-            layout = timed("layout", random_layout, rng, config.layout, 512, 512, bank)
-            r._gl.make_current()
-            timed("texture upload", r._upload_textures, layout)
-            timed("scene fill", r._fill_geoms, layout)
-            r._set_lights(layout.lights)
-            r._set_camera(layout.camera)
-            rgb = timed("RGB pass", r._draw_rgb, layout.shadows)
-            ids = timed("label pass", r._draw_segments)
-            photo = timed("photo effects", photo_effects, rgb, rng, config.photo)
-            timed("PNG write (3 files)", _encode_pngs, photo, ids)
-    return {k: 1000.0 * v / count for k, v in totals.items()}
-
-
-def _encode_pngs(rgb: np.ndarray, ids: np.ndarray) -> None:
-    labels = (ids & 0xFF).astype(np.uint8)
-    for image in (rgb, labels, labels):
-        cv2.imencode(".png", image, PNG_PARAMS)
-
-
 def _count(ds, limit: int) -> int:
     return min(ds.count, limit) if limit > 0 else ds.count
 
@@ -149,21 +90,22 @@ def main() -> None:
     parser.add_argument("--model", type=Path, default=None, help="ONNX model (default: shipped)")
     parser.add_argument("--limit", type=int, default=0, help="use only the first N images per set")
     parser.add_argument(
-        "--render-count", type=int, default=32, help="images for the rendering rate (0 = skip)"
+        "--render-count", type=int, default=96, help="images for the rendering rate (0 = skip)"
     )
     parser.add_argument(
         "--skip-ridge", action="store_true", help="leave the (slow) ridge-filter rows out"
     )
     args = parser.parse_args()
     if args.render_count > 0:
+        config = MaskDatasetConfig(count=args.render_count, width=512, height=512, seed=12345)
         for jobs in (1, 2):
-            rate, cpu = render_rate(args.out, args.render_count, jobs)
+            rate, cpu = render_rate(args.out, config, jobs)
             print(
                 f"simulate masks, 512x512, {args.render_count} images: {rate:.2f} images/s "
                 f"with {jobs} process(es), {cpu:.0f} CPU ms per image "
                 f"(at most {2000 / cpu:.1f} images/s on two free cores)"
             )
-        stages = render_stages(min(args.render_count, 16))
+        stages = render_stages(dataclasses.replace(config, count=min(args.render_count, 16)))
         print(
             "generator stages, CPU ms per 512x512 image: "
             + ", ".join(f"{k} {v:.1f}" for k, v in stages.items())
