@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import json
+
 import cv2
 import numpy as np
 import pytest
 
 from cablekit.cli import main
-from cablekit.io.mask_outputs import RECORD_FILE
+from cablekit.io import write_mask
+from cablekit.io.mask_outputs import RECORD_FILE, RECORD_KIND
+from cablekit.io.outputs import is_cablekit_png
 
 
 def _image(path, h=48, w=64, seed=0):
@@ -27,7 +31,8 @@ def test_single_image_with_probability_and_overlay(tmp_path, capsys):
     assert prob.shape == (50, 70)
     assert np.array_equal(mask == 255, prob > 127) or np.mean((mask == 255) != (prob > 127)) < 0.01
     assert cv2.imread(str(out / "photo_overlay.png")).shape == (50, 70, 3)
-    assert (out / RECORD_FILE).is_file()
+    assert not (out / RECORD_FILE).exists()  # ownership is the PNGs' cablekit chunk
+    assert all(is_cablekit_png(p) for p in out.iterdir())
     assert "wrote 1 mask" in capsys.readouterr().out
 
 
@@ -44,7 +49,7 @@ def test_folder_keeps_foreign_files_and_reruns(tmp_path):
     (out / "keep.txt").write_text("mine")
     assert main(["mask", str(src), "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == sorted(
-        ["a.png", "b.png", "grey.png", "keep.txt", RECORD_FILE]
+        ["a.png", "b.png", "grey.png", "keep.txt"]
     )
     assert cv2.imread(str(out / "grey.png"), cv2.IMREAD_UNCHANGED).shape == (30, 40)
     # a second run replaces only its own outputs
@@ -63,6 +68,37 @@ def test_foreign_file_of_the_same_name_is_not_overwritten(tmp_path, capsys):
     assert (out / "a.png").read_bytes() == b"someone else's"
     # writing into the input folder never overwrites the input
     assert main(["mask", str(src), "--out", str(tmp_path)]) == 2
+
+
+def test_outputs_are_checked_before_any_work_and_cablekit_pngs_are_replaced(tmp_path, capsys):
+    src = tmp_path / "in"
+    src.mkdir()
+    _image(src / "a.png", seed=1)
+    _image(src / "b.png", seed=2)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "b_overlay.png").write_bytes(b"not ours")
+    assert main(["mask", str(src), "--out", str(out), "--overlay"]) == 2
+    assert "b_overlay.png: exists and was not written by cablekit mask" in capsys.readouterr().err
+    assert sorted(p.name for p in out.iterdir()) == ["b_overlay.png"]  # a.png not written either
+    # a PNG another cablekit command wrote is cablekit's own: replaced
+    (out / "b_overlay.png").unlink()
+    write_mask(out / "a.png", np.ones((4, 4), bool))
+    assert main(["mask", str(src), "--out", str(out)]) == 0
+    assert cv2.imread(str(out / "a.png"), cv2.IMREAD_UNCHANGED).shape == (48, 64)
+
+
+def test_folder_of_an_earlier_version_with_its_record(tmp_path):
+    src = _image(tmp_path / "a.png")
+    out = tmp_path / "out"
+    out.mkdir()
+    cv2.imwrite(str(out / "a_probability.png"), np.zeros((4, 4), np.uint8))  # no cablekit chunk
+    record = {"kind": RECORD_KIND, "files": ["a.png", "a_probability.png"]}
+    (out / RECORD_FILE).write_text(json.dumps(record))
+    assert main(["mask", str(src), "--out", str(out), "--probability"]) == 0
+    assert cv2.imread(str(out / "a_probability.png"), cv2.IMREAD_UNCHANGED).shape == (48, 64)
+    (out / RECORD_FILE).write_text("[1, 2]")
+    assert main(["mask", str(src), "--out", str(out)]) == 2
 
 
 @pytest.mark.parametrize(

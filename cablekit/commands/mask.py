@@ -65,17 +65,14 @@ def run(args: argparse.Namespace) -> int:
     folder = MaskOutputFolder(args.out, files)
     working = args.working_width or None
     model = CableMaskModel(args.model, InferenceConfig(threads=args.threads, working_width=working))
-    for path in tqdm(files, unit="img", desc="mask", disable=len(files) == 1):
-        names = [f"{path.stem}.png"]
-        if args.probability:
-            names.append(f"{path.stem}_probability.png")
-        if args.overlay:
-            names.append(f"{path.stem}_overlay.png")
-        targets = [folder.claim(n) for n in names]
+    suffixes = [""] + ["_probability"] * args.probability + ["_overlay"] * args.overlay
+    outputs = [folder.claim_all([f"{p.stem}{s}.png" for s in suffixes]) for p in files]
+    for path, targets in tqdm(
+        list(zip(files, outputs, strict=True)), unit="img", desc="mask", disable=len(files) == 1
+    ):
         rgb = read_image_rgb(path)
         prob = model.probability(rgb)
         mask = prob > args.threshold
-        folder.record(names)
         write_mask(targets[0], mask)
         if args.probability:
             write_probability_png(targets[1], prob)

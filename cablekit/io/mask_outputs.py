@@ -1,8 +1,12 @@
 """Files of ``cablekit mask``: the input images, and an output folder it may write into.
 
-The output folder keeps a record (:data:`RECORD_FILE`) of the files cablekit
-wrote there; a file of the same name that is not in the record belongs to
-someone else and is never overwritten. Nothing is ever deleted.
+Masks are added to any folder (other files stay untouched). Each output file
+follows cablekit's one rule for result files (:mod:`cablekit.io.outputs`): an
+existing file of the same name is replaced only when it is a PNG that
+cablekit wrote (its ``Software: cablekit`` text chunk); anything else, or an
+input image, is refused before any work. Nothing is ever deleted. Folders
+written by earlier versions kept a record of their files
+(:data:`RECORD_FILE`); the files it lists count as cablekit's too.
 """
 
 from __future__ import annotations
@@ -14,12 +18,12 @@ import numpy as np
 
 from cablekit.errors import FormatError, InputError
 from cablekit.io.images import atomic_path
-from cablekit.io.jsonio import read_json, write_json
-from cablekit.io.outputs import check_output_root
+from cablekit.io.jsonio import read_json
+from cablekit.io.outputs import check_output_path, check_output_root, mark_png
 
 #: Image suffixes ``cablekit mask`` reads (case-insensitive).
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
-#: The record of what cablekit wrote into an output folder.
+#: The record of what earlier versions of cablekit wrote into an output folder (read only).
 RECORD_FILE = "cablekit-mask.json"
 RECORD_KIND = "cablekit-mask-output"
 
@@ -66,9 +70,10 @@ class MaskOutputFolder:
         self.directory = Path(directory)
         check_output_root(self.directory)
         self._inputs = {p.resolve() for p in inputs}
-        self._owned = self._read_record()
+        self._recorded = self._read_record()
 
     def _read_record(self) -> set[str]:
+        """Files an earlier version recorded in :data:`RECORD_FILE` (empty without one)."""
         path = self.directory / RECORD_FILE
         if not path.is_file():
             return set()
@@ -87,24 +92,27 @@ class MaskOutputFolder:
         Raises
         ------
         InputError
-            When the file is an input image or an existing file cablekit did not write.
+            When the file is an input image, or exists and is not a PNG cablekit
+            wrote (nor listed in an earlier version's record).
         """
         path = self.directory / name
         if path.resolve() in self._inputs:
             raise InputError(f"{path}: is an input image; choose another --out folder")
-        if path.exists() and name not in self._owned:
-            raise InputError(
-                f"{path}: exists and was not written by cablekit mask; refusing to overwrite it"
-            )
+        if name in self._recorded and path.is_file():
+            return path
+        try:
+            check_output_path(path, "mask", option="", folder=False)
+        except InputError as exc:
+            if path.is_file() and "not written by cablekit" in str(exc):
+                raise InputError(
+                    f"{path}: exists and was not written by cablekit mask; refusing to overwrite it"
+                ) from None
+            raise InputError(f"--out {exc}") from None
         return path
 
-    def record(self, names: list[str]) -> None:
-        """Add ``names`` to the folder's record (written atomically)."""
-        self._owned.update(names)
-        self.directory.mkdir(parents=True, exist_ok=True)
-        write_json(
-            self.directory / RECORD_FILE, {"kind": RECORD_KIND, "files": sorted(self._owned)}
-        )
+    def claim_all(self, names: list[str]) -> list[Path]:
+        """:meth:`claim` every name first (before any work); their paths in order."""
+        return [self.claim(n) for n in names]
 
 
 def write_probability_png(path: Path, probability: np.ndarray) -> None:
@@ -116,4 +124,4 @@ def write_probability_png(path: Path, probability: np.ndarray) -> None:
     if not ok:
         raise InputError(f"{path}: could not encode the probability map")
     with atomic_path(Path(path)) as tmp:
-        tmp.write_bytes(buf.tobytes())
+        tmp.write_bytes(mark_png(buf.tobytes()))
