@@ -91,9 +91,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--score-mask",
         action="store_true",
-        help="also score the learned cable mask and the Sato / Frangi ridge baselines on each "
-        "target image against the simulator's instance masks (mask_scores.csv; simulated "
-        "sequences only)",
+        help="also score the learned mask and Sato / Frangi ridge filters on each target image "
+        "against the simulator's instance masks (mask_scores.csv)",
     )
     p.add_argument(
         "--panels",
@@ -116,8 +115,7 @@ def _command_line(args: argparse.Namespace) -> str:
     if args.photometric_max is not None:
         parts += ["--photometric-max", f"{args.photometric_max:g}"]
     parts += prior_command_parts(args)
-    if args.score_mask:
-        parts += ["--score-mask"]
+    parts += ["--score-mask"] if args.score_mask else []
     if args.panels is not None:
         parts += ["--panels", str(args.panels)]
     return " ".join(shlex.quote(p) for p in parts)
