@@ -89,6 +89,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_prior_arguments(p)
     p.add_argument(
+        "--score-mask",
+        action="store_true",
+        help="also score the learned mask and Sato / Frangi ridge filters on each target image "
+        "against the simulator's instance masks (mask_scores.csv)",
+    )
+    p.add_argument(
         "--panels",
         type=int,
         default=None,
@@ -109,6 +115,7 @@ def _command_line(args: argparse.Namespace) -> str:
     if args.photometric_max is not None:
         parts += ["--photometric-max", f"{args.photometric_max:g}"]
     parts += prior_command_parts(args)
+    parts += ["--score-mask"] if args.score_mask else []
     if args.panels is not None:
         parts += ["--panels", str(args.panels)]
     return " ".join(shlex.quote(p) for p in parts)
@@ -125,6 +132,7 @@ def options_from_args(args: argparse.Namespace) -> EvaluationOptions:
         depth=args.depth,
         arm_masks=args.arm_masks,
         photometric_max=args.photometric_max,
+        score_mask=args.score_mask,
         panels=args.panels,
         **prior_option_values(args),
         progress=not args.quiet,

@@ -20,11 +20,13 @@ from cablekit.sim.masks import curves
 
 @dataclass
 class Primitive:
-    """One geom: ``kind`` in plane/box/cylinder/capsule/sphere/ellipsoid.
+    """One geom: ``kind`` in plane/box/cylinder/capsule/sphere/ellipsoid/tube.
 
     ``size`` follows MuJoCo (half sizes; capsule ``(r, r, half_length)``),
     ``rotation`` is the 3x3 world-from-geom matrix, ``texture`` a slot or -1 and
-    ``texrepeat`` an index into the renderer's ``TEXTURE_REPEATS``.
+    ``texrepeat`` an index into the renderer's ``TEXTURE_REPEATS``. A ``"tube"``
+    is a whole solid-colour cable: radius ``size[0]`` around the ``(N, 3)`` centre
+    line ``path`` (world frame; ``position`` and ``rotation`` unused).
     """
 
     kind: str
@@ -38,6 +40,7 @@ class Primitive:
     texture: int = -1
     texrepeat: int = 0
     label: int = 0
+    path: np.ndarray | None = None
 
 
 @dataclass
@@ -87,6 +90,12 @@ class LayoutConfig:
     wall_probability: float = 0.6
     shadow_probability: float = 0.85
     max_capsules_per_cable: int = 260
+    #: capsule chains are simplified until they deviate from the drawn centre line by at most
+    #: this many pixels (at each point's depth); 0 keeps every point (slower: the renderer's
+    #: cost grows with the number of capsules)
+    chain_tolerance_px: float = 0.5
+    #: solid-colour cables as one tube mesh each (the renderer's cost is per drawn geom)
+    tubes: bool = True
     #: relative frequency of lying, hanging, dangling cables and harness bundles
     shape_weights: tuple[float, float, float, float] = (0.5, 0.2, 0.12, 0.18)
 
@@ -292,14 +301,54 @@ def cable_colours(rng: np.random.Generator, count: int) -> np.ndarray:
     return colours
 
 
+def pixel_tolerance(points: np.ndarray, camera: Camera, pixels: float) -> np.ndarray:
+    """``(N,)`` metres that ``pixels`` px span at each point's depth (points behind the camera:
+    the value at 1 cm)."""
+    camera_T_world = camera.camera_T_world
+    depth = points @ camera_T_world[2, :3] + camera_T_world[2, 3]
+    focal = float(max(camera.K[0, 0], camera.K[1, 1]))
+    return pixels * np.maximum(depth, 0.01) / focal
+
+
 def cable_primitives(
-    rng: np.random.Generator, points: np.ndarray, radius: float, label: int
+    rng: np.random.Generator,
+    points: np.ndarray,
+    radius: float,
+    label: int,
+    tolerance: np.ndarray | None = None,
+    tubes: bool = False,
 ) -> list[Primitive]:
-    """The capsule chain of one cable with its colours and material."""
-    centers, rotations, half = curves.capsule_chain(points)
-    colours = cable_colours(rng, len(centers))
+    """The capsule chain of one cable with its colours and material.
+
+    With ``tolerance`` (``(N,)`` metres per point) the chain is simplified
+    (:func:`~cablekit.sim.masks.curves.simplify_chain`) without merging across a
+    colour change; the colours are drawn per segment of the full chain either way.
+    With ``tubes``, a solid-colour cable is one ``"tube"`` primitive along the
+    (simplified) points instead (striped cables stay capsule chains).
+    """
+    colours = cable_colours(rng, len(points) - 1)
+    if tolerance is not None:
+        changes = np.flatnonzero(np.any(colours[1:] != colours[:-1], axis=1)) + 1
+        kept = curves.simplify_chain(points, tolerance, changes)
+        points, colours = points[kept], colours[kept[:-1]]
+    rgba = np.hstack([colours, np.ones((len(colours), 1))])
     specular = float(rng.choice([rng.uniform(0.0, 0.15), rng.uniform(0.3, 1.0)]))
     shininess = float(rng.uniform(0.05, 0.9))
+    if tubes and not np.any(rgba != rgba[0]):
+        return [
+            Primitive(
+                kind="tube",
+                size=np.array([radius, 0.0, 0.0]),
+                position=np.zeros(3),
+                rotation=np.eye(3),
+                rgba=rgba[0],
+                specular=specular,
+                shininess=shininess,
+                label=label,
+                path=np.asarray(points, float),
+            )
+        ]
+    centers, rotations, half = curves.capsule_chain(points)
     # let neighbouring capsules overlap slightly so the chain shows no seams
     return [
         Primitive(
@@ -307,12 +356,12 @@ def cable_primitives(
             size=np.array([radius, radius, h]),
             position=c,
             rotation=R,
-            rgba=np.r_[col, 1.0],
+            rgba=col,
             specular=specular,
             shininess=shininess,
             label=label,
         )
-        for c, R, h, col in zip(centers, rotations, half, colours, strict=True)
+        for c, R, h, col in zip(centers, rotations, half, rgba, strict=True)
     ]
 
 
@@ -369,8 +418,10 @@ def random_layout(
         rng, config, slots, target, extent
     )
     lines, radii = random_cables(rng, config, target, extent)
+    px = config.chain_tolerance_px
     for k, (points, radius) in enumerate(zip(lines, radii, strict=True)):
-        primitives += cable_primitives(rng, points, radius, label=k + 1)
+        tolerance = pixel_tolerance(points, camera, px) if px > 0 else None
+        primitives += cable_primitives(rng, points, radius, k + 1, tolerance, config.tubes)
     return MaskLayout(
         camera=camera,
         primitives=primitives,
