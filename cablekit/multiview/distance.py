@@ -96,6 +96,90 @@ class DistanceMap:
         return d, grad, observed
 
 
+@dataclass(frozen=True)
+class DistanceStack:
+    """The distance maps of several views in one flat array, sampled in one call.
+
+    Attributes
+    ----------
+    values : (sum h_i w_i,) float array
+        Every view's window, row by row, one after the other.
+    offset : (n,) int array
+        Start of view ``i``'s window in ``values``.
+    shape : (n, 2) int array
+        ``(h_i, w_i)`` of each window.
+    origin : (n, 2) float array
+        Pixel ``(u, v)`` of each window's first value.
+    image_size : (n, 2) float array
+        ``(width, height)`` of each image.
+    """
+
+    values: np.ndarray
+    offset: np.ndarray
+    shape: np.ndarray
+    origin: np.ndarray
+    image_size: np.ndarray
+
+    @classmethod
+    def from_maps(cls, maps: list[DistanceMap]) -> DistanceStack:
+        sizes = np.array([m.values.size for m in maps], dtype=np.int64)
+        return cls(
+            np.concatenate([m.values.ravel() for m in maps]),
+            np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64),
+            np.array([m.values.shape for m in maps], dtype=np.int64),
+            np.stack([np.asarray(m.origin, dtype=np.float64) for m in maps]),
+            np.array([m.image_size for m in maps], dtype=np.float64),
+        )
+
+    def sample(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`DistanceMap.sample` of every view at once.
+
+        Parameters
+        ----------
+        uv : (n, N, 2) float array
+            Pixels ``(u, v)`` per view; NaN counts as not observed.
+
+        Returns
+        -------
+        d : (n, N) float array
+        grad : (n, N, 2) float array
+        observed : (n, N) bool array
+        """
+        uv = np.asarray(uv, dtype=np.float64)
+        h = self.shape[:, 0, None]
+        w = self.shape[:, 1, None]
+        x = uv[..., 0] - self.origin[:, 0, None]
+        y = uv[..., 1] - self.origin[:, 1, None]
+        W, H = self.image_size[:, 0, None], self.image_size[:, 1, None]
+        with np.errstate(invalid="ignore"):
+            observed = (
+                (x >= 0)
+                & (x < w - 1)
+                & (y >= 0)
+                & (y < h - 1)
+                & (uv[..., 0] >= -0.5)
+                & (uv[..., 0] <= W - 0.5)
+                & (uv[..., 1] >= -0.5)
+                & (uv[..., 1] <= H - 0.5)
+            )
+        x = np.where(observed, x, 0.0)
+        y = np.where(observed, y, 0.0)
+        c0 = np.minimum(x.astype(np.int64), w - 2)
+        r0 = np.minimum(y.astype(np.int64), h - 2)
+        fx, fy = x - c0, y - r0
+        k = self.offset[:, None] + r0 * w + c0
+        v = self.values
+        v00, v01 = v[k], v[k + 1]
+        v10, v11 = v[k + w], v[k + w + 1]
+        observed &= np.isfinite(v00) & np.isfinite(v01) & np.isfinite(v10) & np.isfinite(v11)
+        d = (1 - fx) * (1 - fy) * v00 + fx * (1 - fy) * v01 + (1 - fx) * fy * v10 + fx * fy * v11
+        gx = (1 - fy) * (v01 - v00) + fy * (v11 - v10)
+        gy = (1 - fx) * (v10 - v00) + fx * (v11 - v01)
+        d = np.where(observed, d, 0.0)
+        grad = np.stack([np.where(observed, gx, 0.0), np.where(observed, gy, 0.0)], axis=-1)
+        return d, grad, observed
+
+
 def resample_polyline(points: np.ndarray, spacing: float) -> np.ndarray:
     """Points ``spacing`` apart (same unit) along an ordered polyline, ``(M, D)``."""
     p = np.asarray(points, dtype=np.float64)
@@ -125,21 +209,20 @@ def signed_segment_distance(
     (N,) float array, positive where ``(segment direction) x (point - foot) > 0``.
     """
     m = len(polyline)
-    best = np.full(len(points), np.inf)
-    signed = np.zeros(len(points))
-    for off in range(-reach, reach):
-        k = np.clip(vertex + off, 0, m - 2)
-        a, b = polyline[k], polyline[k + 1]
-        ab = b - a
-        t = np.clip(((points - a) * ab).sum(1) / np.maximum((ab * ab).sum(1), 1e-12), 0, 1)
-        foot = a + t[:, None] * ab
-        rel = points - foot
-        dist = np.linalg.norm(rel, axis=1)
-        cross = ab[:, 0] * rel[:, 1] - ab[:, 1] * rel[:, 0]
-        better = dist < best
-        best = np.where(better, dist, best)
-        signed = np.where(better, np.where(cross >= 0, dist, -dist), signed)
-    return signed
+    k = np.clip(np.asarray(vertex)[:, None] + np.arange(-reach, reach), 0, m - 2)  # (N, 2 reach)
+    a = polyline[k]
+    ab = polyline[k + 1] - a
+    rel = points[:, None, :] - a
+    t = (rel * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12)
+    t = np.clip(t, 0.0, 1.0)
+    rel -= t[..., None] * ab  # point - foot
+    dist2 = (rel * rel).sum(-1)
+    best = dist2.argmin(axis=1)
+    rows = np.arange(len(points))
+    r, d = rel[rows, best], np.sqrt(dist2[rows, best])
+    e = ab[rows, best]
+    cross = e[:, 0] * r[:, 1] - e[:, 1] * r[:, 0]
+    return np.where(cross >= 0, d, -d)
 
 
 def centreline_distance_map(
@@ -175,6 +258,6 @@ def centreline_distance_map(
     # exact values in a band around the line (NaN beyond: not observed)
     band = np.flatnonzero(approx.ravel() <= margin)
     values = np.full(h * w, np.nan)
-    values[band] = signed_segment_distance(grid[band], poly, vertex[band], reach=3)
+    values[band] = signed_segment_distance(grid[band], poly, vertex[band], reach=2)
     values = values.reshape(h, w)
     return DistanceMap(values, lo, (int(image_size[0]), int(image_size[1])), poly)

@@ -95,7 +95,7 @@ def depth_interval(views: PinholeViews, spline: BSplineCurve | None) -> tuple[fl
     """Depths searched by the sweep: around the starting spline's, else 5 cm to 5 m."""
     if spline is None:
         return 0.05, 5.0
-    z = views.project(spline.sample(50))[2]
+    z = views.project(spline.sample(50), False)[2]
     z = z[np.isfinite(z) & (z > 0)]
     if z.size == 0:
         return 0.05, 5.0

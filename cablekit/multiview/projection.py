@@ -46,18 +46,22 @@ class PinholeViews:
     def __len__(self) -> int:
         return len(self.t)
 
-    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def project(
+        self, points: np.ndarray, with_jacobian: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
         """Pixels, their Jacobian and depth of world points in every view.
 
         Parameters
         ----------
         points : (N, 3) float array, metres.
+        with_jacobian : bool
+            False skips the Jacobian (returned as None).
 
         Returns
         -------
         uv : (n, N, 2) float array
             Undistorted pixels ``(u, v)``; NaN at or behind a camera.
-        jac : (n, N, 2, 3) float array
+        jac : (n, N, 2, 3) float array or None
             ``d(u, v) / dX`` in pixels per metre.
         z : (n, N) float array
             Depth along each optical axis, metres.
@@ -71,14 +75,12 @@ class PinholeViews:
         fx, s, cx = self.K[:, 0, 0, None], self.K[:, 0, 1, None], self.K[:, 0, 2, None]
         fy, cy = self.K[:, 1, 1, None], self.K[:, 1, 2, None]
         uv = np.stack([fx * x + s * y + cx, fy * y + cy], axis=-1)
-        # d(x, y)/dY = [[1/z, 0, -x/z], [0, 1/z, -y/z]]; pixels = K2 (x, y)
-        dxy = np.zeros((*Y.shape[:2], 2, 3))
-        dxy[..., 0, 0] = inv
-        dxy[..., 0, 2] = -x * inv
-        dxy[..., 1, 1] = inv
-        dxy[..., 1, 2] = -y * inv
-        K2 = self.K[:, :2, :2]
-        dpix = np.matmul(K2[:, None], dxy)
-        # dY/dX = R^T
-        jac = np.matmul(dpix, self.R.transpose(0, 2, 1)[:, None])
-        return uv, jac, z
+        if not with_jacobian:
+            return uv, None, z
+        # d(x, y)/dY = [[1/z, 0, -x/z], [0, 1/z, -y/z]]; pixels = K2 (x, y); dY/dX = R^T,
+        # whose rows are the columns of R
+        r0, r1, r2 = (self.R[:, None, :, k] for k in range(3))  # (n, 1, 3)
+        du = (fx * inv)[..., None] * r0 + (s * inv)[..., None] * r1
+        du -= ((fx * x + s * y) * inv)[..., None] * r2
+        dv = (fy * inv)[..., None] * r1 - (fy * y * inv)[..., None] * r2
+        return uv, np.stack([du, dv], axis=-2), z

@@ -29,7 +29,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from cablekit.detect.spline import BSplineCurve, basis_matrix, clamped_uniform_knots, fit_bspline
-from cablekit.multiview.distance import DistanceMap
+from cablekit.multiview.distance import DistanceMap, DistanceStack
 from cablekit.multiview.projection import PinholeViews
 
 
@@ -55,6 +55,11 @@ class RefineConfig:
         A 2D end within this distance of the image border is a cut, not a tip.
     max_nfev : int
         Evaluation budget of each least-squares solve.
+    tolerance : float
+        ``ftol`` and ``xtol`` of each solve (relative change of cost / step).
+    tr_solver : str
+        Trust-region solver of :func:`scipy.optimize.least_squares`: ``"lsmr"``
+        (iterative; measured faster here) or ``"exact"`` (dense SVD).
     """
 
     n_control: int = 14
@@ -66,6 +71,8 @@ class RefineConfig:
     bending_weight: float = 0.05
     border_px: float = 3.0
     max_nfev: int = 60
+    tolerance: float = 1e-4
+    tr_solver: str = "lsmr"
 
 
 @dataclass(frozen=True)
@@ -131,41 +138,63 @@ class _Problem:
         # view's cut end its data term is off
         self.u_range = np.tile([0.0, 1.0], (len(data), 1))
         self.tip_px = np.stack([d.curve_px[[0, -1]] for d in data])
+        self.stack = DistanceStack.from_maps([d.dmap for d in data])
         self._x: np.ndarray | None = None
-        self._value: tuple[np.ndarray, np.ndarray] = (np.zeros(0), np.zeros((0, 0)))
+        self._res = np.zeros(0)
+        self._jac: np.ndarray | None = None
         self.w = np.array([d.weight for d in data])
         self.reg = cfg.bending_weight * scale_px_per_m
         D = np.zeros((self.n_c - 2, self.n_c))
         for k in range(self.n_c - 2):
             D[k, k : k + 3] = [1.0, -2.0, 1.0]
         self.D = D
+        self.reg_jac = self.reg * np.kron(D, np.eye(3))
 
-    def _evaluate(self, P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """All residuals and their Jacobian at control points ``P``, ``(m,)`` and ``(m, 3 n_c)``."""
-        cfg = self.cfg
-        n_v, n_c = len(self.data), self.n_c
-        res, jac = [], []
-        # data term: signed distance of the projected samples to each 2D centre line
-        uv, J, z = self.views.project(self.B @ P)
-        J = np.nan_to_num(J)
-        dist = np.zeros((n_v, len(self.u)))
-        grad = np.zeros((n_v, len(self.u), 2))
-        obs = np.zeros((n_v, len(self.u)), dtype=bool)
-        for i, d in enumerate(self.data):
-            dist[i], grad[i], obs[i] = d.dmap.sample(np.nan_to_num(uv[i], nan=-1e6))
+    def _evaluate(
+        self, P: np.ndarray, with_jacobian: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """All residuals and (optionally) their Jacobian at control points ``P``.
+
+        Returns ``(m,)`` residuals and the ``(m, 3 n_c)`` Jacobian (None when
+        ``with_jacobian`` is False).
+        """
+        parts = [
+            self._data_term(P, with_jacobian),
+            self._coverage_term(P, with_jacobian),
+            self._end_term(P, with_jacobian),
+            (self.reg * (self.D @ P).ravel(), self.reg_jac),
+        ]
+        res = np.concatenate([r for r, _ in parts])
+        if not with_jacobian:
+            return res, None
+        return res, np.vstack([j for _, j in parts])
+
+    def _data_term(self, P: np.ndarray, with_jacobian: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distance of the projected samples to each view's 2D centre line."""
+        uv, J, z = self.views.project(self.B @ P, with_jacobian)
+        dist, grad, obs = self.stack.sample(uv)
         obs &= z > 0
-        obs &= (self.u[None] >= self.u_range[:, :1]) & (self.u[None] <= self.u_range[:, 1:])
-        wi = self.w / np.sqrt(np.maximum(obs.sum(axis=1), 1)) * np.sqrt(cfg.n_eval)
-        g = np.matmul(grad[..., None, :], J)[..., 0, :] * (obs * wi[:, None])[..., None]
-        res.append((dist * obs * wi[:, None]).ravel())
-        jac.append((self.B[None, :, :, None] * g[:, :, None, :]).reshape(-1, 3 * n_c))
-        # coverage term: 2D curve points to the nearest point of the projected curve
-        uvd, Jd, _ = self.views.project(self.B_dense @ P)
+        obs &= self.in_range
+        wi = self.w / np.sqrt(np.maximum(obs.sum(axis=1), 1)) * np.sqrt(self.cfg.n_eval)
+        wo = obs * wi[:, None]
+        res = (dist * wo).ravel()
+        if not with_jacobian:
+            return res, None
+        g = np.einsum("vsa,vsad->vsd", grad, np.nan_to_num(J)) * wo[..., None]
+        return res, (self.B[None, :, :, None] * g[:, :, None, :]).reshape(-1, 3 * self.n_c)
+
+    def _coverage_term(
+        self, P: np.ndarray, with_jacobian: bool
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """From points of each view's 2D curve to the nearest point of the projected curve."""
+        cfg = self.cfg
+        uvd, Jd, _ = self.views.project(self.B_dense @ P, with_jacobian)
         proj = np.nan_to_num(uvd, nan=1e6)
         c = self.cov_pts  # (n_v, m, 2)
-        d2 = ((c[:, :, None, :] - proj[:, None, :, :]) ** 2).sum(-1)
-        near = d2.argmin(axis=2)  # (n_v, m)
-        rows = np.arange(n_v)[:, None]
+        # nearest projected point: argmin of |p|^2 - 2 c . p (the |c|^2 term is constant)
+        score = (proj * proj).sum(-1)[:, None, :] - 2.0 * np.matmul(c, proj.transpose(0, 2, 1))
+        near = score.argmin(axis=2)  # (n_v, m)
+        rows = np.arange(len(c))[:, None]
         # point-to-line along the projected curve's normal; the full offset past its ends
         n_d = proj.shape[1]
         tang = proj[rows, np.minimum(near + 1, n_d - 1)] - proj[rows, np.maximum(near - 1, 0)]
@@ -175,24 +204,26 @@ class _Problem:
         at_end = (near == 0) | (near == n_d - 1)
         proj_op[at_end] = np.eye(2)
         wc = cfg.coverage_weight * np.sqrt(cfg.n_eval / cfg.n_coverage) * self.w[:, None, None]
-        res.append((np.einsum("vmab,vmb->vma", proj_op, proj[rows, near] - c) * wc).ravel())
+        res = (np.einsum("vmab,vmb->vma", proj_op, proj[rows, near] - c) * wc).ravel()
+        if not with_jacobian:
+            return res, None
         Jn = np.einsum("vmab,vmbd->vmad", proj_op, np.nan_to_num(Jd[rows, near]))
         Jn = Jn * wc[..., None]  # (n_v, m, 2, 3)
         Bn = self.B_dense[near]  # (n_v, m, n_c)
-        jac.append((Bn[:, :, None, :, None] * Jn[:, :, :, None, :]).reshape(-1, 3 * n_c))
-        # ends on the observed tips
-        uve, Je, _ = self.views.project(self.B_ends @ P)
-        we = (cfg.end_weight * self.w[:, None] * self.tips)[..., None]  # (n_v, 2, 1)
-        res.append((np.nan_to_num(uve - self.tip_px) * we).ravel())
+        return res, (Bn[:, :, None, :, None] * Jn[:, :, :, None, :]).reshape(-1, 3 * self.n_c)
+
+    def _end_term(self, P: np.ndarray, with_jacobian: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """Projected ends on the observed tips."""
+        uve, Je, _ = self.views.project(self.B_ends @ P, with_jacobian)
+        we = (self.cfg.end_weight * self.w[:, None] * self.tips)[..., None]  # (n_v, 2, 1)
+        res = (np.nan_to_num(uve - self.tip_px) * we).ravel()
+        if not with_jacobian:
+            return res, None
         Jb = (
             self.B_ends[None, :, None, :, None]
             * (np.nan_to_num(Je) * we[..., None])[:, :, :, None, :]
         )
-        jac.append(Jb.reshape(-1, 3 * n_c))
-        # bending regulariser
-        res.append(self.reg * (self.D @ P).ravel())
-        jac.append(self.reg * np.kron(self.D, np.eye(3)))
-        return np.concatenate(res), np.vstack(jac)
+        return res, Jb.reshape(-1, 3 * self.n_c)
 
     def set_extents(self, P: np.ndarray, slack: float = 0.03) -> None:
         """Find which 2D ends are the cable's ends and which are cuts (occlusion, crop).
@@ -202,7 +233,7 @@ class _Problem:
         ``slack``) show the cable's ends; the others are cut short: their end
         term is dropped and their data term stops at the cut.
         """
-        uvd, _, _ = self.views.project(self.B_dense @ P)
+        uvd, _, _ = self.views.project(self.B_dense @ P, False)
         proj = np.nan_to_num(uvd, nan=1e6)
         ends = np.stack([d.curve_px[[0, -1]] for d in self.data])  # (n_v, 2, 2)
         near = ((ends[:, :, None, :] - proj[:, None]) ** 2).sum(-1).argmin(axis=2)
@@ -215,17 +246,27 @@ class _Problem:
             [np.where(reach_lo, 0.0, lo - 0.5 * slack), np.where(reach_hi, 1.0, hi + 0.5 * slack)]
         )
 
-    def _cached(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if self._x is None or not np.array_equal(x, self._x):
-            self._x = x.copy()
-            self._value = self._evaluate(x.reshape(-1, 3))
-        return self._value
+    @property
+    def in_range(self) -> np.ndarray:
+        """Samples inside each view's parameter range, ``(n_v, n_eval)`` bool."""
+        return (self.u[None] >= self.u_range[:, :1]) & (self.u[None] <= self.u_range[:, 1:])
+
+    def reset(self) -> None:
+        """Forget the cached evaluation (after changing the terms)."""
+        self._x = None
+        self._jac = None
 
     def residuals(self, x: np.ndarray) -> np.ndarray:
-        return self._cached(x)[0]
+        if self._x is None or not np.array_equal(x, self._x):
+            self._x = x.copy()
+            self._res, self._jac = self._evaluate(x.reshape(-1, 3), with_jacobian=False)
+        return self._res
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
-        return self._cached(x)[1]
+        if self._jac is None or not np.array_equal(x, self._x):
+            self._x = x.copy()
+            self._res, self._jac = self._evaluate(x.reshape(-1, 3))
+        return self._jac
 
 
 def _problem(
@@ -236,7 +277,7 @@ def _problem(
     knots = clamped_uniform_knots(n_c)
     pts = initial.sample(max(4 * n_c, 60))
     P0 = fit_bspline(pts, n_control=n_c).control_points
-    depth = float(np.nanmedian(views.project(P0)[2]))
+    depth = float(np.nanmedian(views.project(P0, False)[2]))
     scale = float(np.mean(views.K[:, 0, 0])) / max(depth, 1e-6)
     return _Problem(views, data, knots, scale, cfg), P0
 
@@ -287,7 +328,7 @@ def refine_spline(
             problem.tips[:] = 0.0
         else:
             problem.set_extents(x.reshape(-1, 3))
-        problem._x = None
+        problem.reset()
         result = least_squares(
             problem.residuals,
             x,
@@ -296,8 +337,10 @@ def refine_spline(
             f_scale=f_scale,
             x_scale="jac",
             max_nfev=cfg.max_nfev,
+            ftol=cfg.tolerance,
+            xtol=cfg.tolerance,
             method="trf",
-            tr_solver="lsmr",
+            tr_solver=cfg.tr_solver,
         )
         x = result.x
     return BSplineCurve(problem.knots, x.reshape(-1, 3)), result

@@ -147,25 +147,36 @@ class SelfCheck:
         }
 
 
-def mask_medial_axis(mask: np.ndarray, min_pixels: int = 20) -> np.ndarray:
-    """Pixels ``(u, v)`` of the skeleton of every mask component of ``min_pixels`` or more, (K, 2)."""
+def mask_medial_axis(mask: np.ndarray, min_pixels: int = 20, factor: int = 2) -> np.ndarray:
+    """Pixels ``(u, v)`` of the skeleton of every mask component of ``min_pixels`` or more, (K, 2).
+
+    The skeleton is taken on the mask binned ``factor`` x ``factor`` (a bin is
+    cable when any of its pixels is), which places it within about ``factor / 2``
+    pixels of the full-resolution one at a fraction of the cost.
+    """
     from scipy import ndimage
 
     m = np.asarray(mask, dtype=bool)
-    labels, n = ndimage.label(m, structure=np.ones((3, 3), dtype=bool))
+    rows = np.flatnonzero(m.any(axis=1))
+    if rows.size == 0:
+        return np.zeros((0, 2))
+    cols = np.flatnonzero(m.any(axis=0))
+    r0, c0 = rows[0] - rows[0] % factor, cols[0] - cols[0] % factor
+    window = m[r0 : rows[-1] + 1, c0 : cols[-1] + 1]
+    h, w = -(-window.shape[0] // factor) * factor, -(-window.shape[1] // factor) * factor
+    padded = np.zeros((h + 2 * factor, w + 2 * factor), dtype=bool)
+    padded[factor : factor + window.shape[0], factor : factor + window.shape[1]] = window
+    small = padded.reshape(padded.shape[0] // factor, factor, -1, factor).any(axis=(1, 3))
+    labels, n = ndimage.label(small, structure=np.ones((3, 3), dtype=bool))
     if n == 0:
         return np.zeros((0, 2))
-    sizes = np.bincount(labels.ravel())
+    sizes = np.bincount(labels.ravel()) * factor * factor
     keep = sizes >= min_pixels
     keep[0] = False
-    big = keep[labels]
-    if not big.any():
-        return np.zeros((0, 2))
-    r, c = np.nonzero(big)
-    r0, c0 = max(r.min() - 1, 0), max(c.min() - 1, 0)
-    window = big[r0 : r.max() + 2, c0 : c.max() + 2]
-    rows, cols = np.nonzero(skeletonize(window))
-    return np.column_stack([cols + c0, rows + r0]).astype(np.float64)
+    rr, cc = np.nonzero(skeletonize(keep[labels]))
+    u = (cc - 1) * factor + (factor - 1) / 2 + c0
+    v = (rr - 1) * factor + (factor - 1) / 2 + r0
+    return np.column_stack([u, v]).astype(np.float64)
 
 
 def turning_deg(points: np.ndarray) -> float:
@@ -286,6 +297,7 @@ def self_check(
     curves: list[np.ndarray],
     masks: list[np.ndarray | None] | None = None,
     config: SelfCheckConfig | None = None,
+    axes: list[np.ndarray | None] | None = None,
 ) -> SelfCheck:
     """Check a 3D curve against the views it was built from (module docstring).
 
@@ -302,12 +314,18 @@ def self_check(
     masks : list of (H, W) bool arrays or None, optional
         Each view's cable mask as given (all components).
     config : SelfCheckConfig, optional
+    axes : list of (K, 2) float arrays or None, optional
+        The masks' medial axes (:func:`mask_medial_axis`), when already known;
+        replaces ``masks``.
     """
     cfg = config or SelfCheckConfig()
     pts = spline.sample(cfg.n_points)
     checks, warnings = [], []
     for k, (cam, curve) in enumerate(zip(cameras, curves, strict=True)):
-        axis = mask_medial_axis(masks[k]) if masks is not None and masks[k] is not None else None
+        if axes is not None:
+            axis = axes[k]
+        else:
+            axis = mask_medial_axis(masks[k]) if masks is not None and masks[k] is not None else None
         cov, cham = view_agreement(cam, pts, curve, axis, cfg)
         agrees = cov >= cfg.min_coverage and cham <= cfg.max_chamfer_px
         checks.append(ViewCheck(int(views[k]), cov, cham, bool(agrees)))

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cablekit.multiview.distance import DistanceMap
+from cablekit.multiview.distance import DistanceMap, DistanceStack
 from cablekit.multiview.projection import PinholeViews
 
 
@@ -81,9 +81,10 @@ def sweep_costs(
     total = np.zeros(n_s * n_d)
     weight = np.zeros(n_s * n_d)
     ray_dirs = np.repeat(rays / np.linalg.norm(rays, axis=1, keepdims=True), n_d, axis=0)
-    for i, dmap in enumerate(maps):
-        d, grad, obs = dmap.sample(np.nan_to_num(uv[i], nan=-1e6))
-        obs &= z[i] > 0
+    dist, grads, observed = DistanceStack.from_maps(maps).sample(uv)
+    observed &= z > 0
+    for i in range(len(maps)):
+        d, grad, obs = dist[i], grads[i], observed[i]
         e = np.matmul(jac[i], ray_dirs[:, :, None])[:, :, 0]
         e /= np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-12)
         gnorm = np.maximum(np.linalg.norm(grad, axis=1), 1e-12)
