@@ -99,12 +99,24 @@ def test_pipeline_on_drawn_tubes_is_sub_millimetre():
 def test_colour_threshold_replaces_missing_masks():
     cap = synthetic_capture(with_masks=False)
     from cablekit.detect.mask import ColorThreshold
+    from cablekit.multiview.masks import MaskSourceConfig
     from cablekit.multiview.pipeline import ReconstructionConfig
 
-    cfg = ReconstructionConfig(threshold=ColorThreshold(cap.cable_color))
+    cfg = ReconstructionConfig(
+        threshold=ColorThreshold(cap.cable_color), masks=MaskSourceConfig("colour")
+    )
     models = detect_views(cap.images, cap.masks, cfg)
     result = reconstruct(cap.cameras, models, cap.held_out, cfg)
     assert shape_error(result.estimate.spline, cap.ground_truth).mean < 0.3e-3
+
+
+def test_learned_masks_replace_missing_masks_by_default():
+    cap = synthetic_capture(with_masks=False)
+    models = detect_views(cap.images, cap.masks)  # the shipped model, hysteresis 0.15 / 0.5
+    result = reconstruct(cap.cameras, models, cap.held_out)
+    # 0.52 mm with the shipped model (test IoU 0.39-0.45 on its own simulated photos)
+    assert shape_error(result.estimate.spline, cap.ground_truth).mean < 1.5e-3
+    assert result.check.confidence in ("high", "medium", "low")
 
 
 def test_cli_reconstruct_writes_spline_ply_grasp_and_figures(input_dir, tmp_path, capsys):
@@ -173,7 +185,6 @@ def _edit_cameras(src, dst, edit):
         (lambda d: d["intrinsics"].update(width=320), "image is 640x480"),
         (lambda d: d.update(views=d["views"][:1]), "at least 2 views"),
         (lambda d: d.update(format="something-else"), "expected 'cablekit-multiview'"),
-        (lambda d: [v.pop("mask") for v in d["views"]] and d.pop("cable_color"), "cable_color"),
         (lambda d: d.update(color_tolerance="a lot"), "color_tolerance: expected a finite number"),
         (lambda d: d.update(version="one"), "version: expected an integer, got 'one'"),
         (lambda d: d.update(version=1.5), "version: expected an integer"),
@@ -187,6 +198,27 @@ def test_bad_input_folders_give_one_line_errors(input_dir, tmp_path, edit, messa
     bad = _edit_cameras(input_dir, tmp_path / "bad", edit)
     with pytest.raises(FormatError, match=message):
         read_multiview(bad)
+
+
+def test_cli_views_without_masks_get_learned_masks_or_need_a_colour(input_dir, tmp_path, capsys):
+    def unmask(d):
+        for v in d["views"]:
+            v.pop("mask")
+        d.pop("cable_color")
+
+    bare = _edit_cameras(input_dir, tmp_path / "bare", unmask)
+    args = ["reconstruct", str(bare), "--no-figures", "--out"]
+    assert main([*args, str(tmp_path / "c"), "--masks", "colour"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--masks colour" in err and "cable_color" in err and "\n" not in err
+    assert main([*args, str(tmp_path / "l")]) == 0
+    assert "7 without a mask: learned masks" in capsys.readouterr().err
+    report = json.loads((tmp_path / "l" / "reconstruction.json").read_text())
+    assert report["settings"]["masks"] == "learned"
+    assert report["masks_computed"] == [0, 1, 2, 3, 4, 5, 6]
+    assert report["ground_truth"]["mean_mm"] < 1.5
+    assert main([*args, str(tmp_path / "t"), "--masks", "truth"]) == 2
+    assert "with INPUT_DIR" in capsys.readouterr().err
 
 
 def test_cli_bad_input_is_one_line_on_stderr(tmp_path, capsys):

@@ -18,7 +18,9 @@ Input folder of ``cablekit reconstruct INPUT_DIR``::
         "distortion": [k1, k2, p1, p2, k3]         # optional, OpenCV model, zeros
       },
       "cable_color": [200, 40, 40],                # optional: RGB of the cable for the colour
-      "color_tolerance": 80,                       #   threshold of views without a mask
+      "color_tolerance": 80,                       #   threshold (--masks colour) of views
+                                                   #   without a mask; by default those views
+                                                   #   get the learned mask
       "views": [
         {
           "image": "images/view_000.png",          # relative to INPUT_DIR
@@ -212,10 +214,6 @@ def read_multiview(directory: Path) -> MultiviewCapture:
         if np.any(rgb < 0) or np.any(rgb > 255):
             raise FormatError(f"{path} cable_color: expected 3 values in 0..255, got {color!r}")
         color = tuple(int(c) for c in rgb)
-    if any(m is None for m in masks) and color is None:
-        raise FormatError(
-            f"{path}: views without a mask need 'cable_color' for the colour threshold"
-        )
     gt = data.get("ground_truth_centerline")
     if gt is not None:
         try:

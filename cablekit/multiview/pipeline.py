@@ -13,10 +13,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cablekit.camera import Camera
-from cablekit.detect.mask import ColorThreshold, threshold_mask
+from cablekit.detect.mask import ColorThreshold
 from cablekit.detect.model import CableModel2D, CableModelConfig, cable_model_2d
 from cablekit.errors import InputError
 from cablekit.multiview.correspondence import View
+from cablekit.multiview.masks import MaskSourceConfig, view_mask
 from cablekit.multiview.reprojection import curve_distances
 from cablekit.multiview.selfcheck import SelfCheck, SelfCheckConfig, self_check
 from cablekit.multiview.shape import ShapeConfig, ShapeEstimate, estimate_shape
@@ -33,7 +34,9 @@ class ReconstructionConfig:
     model : CableModelConfig
         2D cable model per view.
     threshold : ColorThreshold
-        Colour threshold for views without a mask.
+        Colour threshold for views without a mask (with ``masks.source == "colour"``).
+    masks : MaskSourceConfig
+        How views without a mask are segmented (default: the learned model).
     check_samples : int
         Points of the 3D spline projected into the held-out views.
     check : SelfCheckConfig
@@ -43,6 +46,7 @@ class ReconstructionConfig:
     shape: ShapeConfig = field(default_factory=ShapeConfig)
     model: CableModelConfig = field(default_factory=CableModelConfig)
     threshold: ColorThreshold = field(default_factory=ColorThreshold)
+    masks: MaskSourceConfig = field(default_factory=MaskSourceConfig)
     check_samples: int = 200
     check: SelfCheckConfig = field(default_factory=SelfCheckConfig)
 
@@ -75,12 +79,12 @@ class Reconstruction:
     check: SelfCheck | None = None
 
 
-def detect_views(
+def fill_masks(
     images: list[np.ndarray | None],
     masks: list[np.ndarray | None],
     config: ReconstructionConfig | None = None,
-) -> list[CableModel2D]:
-    """2D cable model of every view, from its mask or, lacking one, a colour threshold.
+) -> list[np.ndarray]:
+    """Every view's cable mask: the given one, else from ``config.masks`` (learned or colour).
 
     Parameters
     ----------
@@ -94,12 +98,33 @@ def detect_views(
         raise InputError(
             f"images, masks: expected equal lengths, got {len(images)} and {len(masks)}"
         )
-    models = []
+    out = []
     for i, (image, mask) in enumerate(zip(images, masks, strict=True)):
         if mask is None:
             if image is None:
                 raise InputError(f"view {i}: needs a mask or an image")
-            mask = threshold_mask(image, cfg.threshold)
+            mask = view_mask(image, cfg.masks, cfg.threshold)
+        out.append(np.asarray(mask, dtype=bool))
+    return out
+
+
+def detect_views(
+    images: list[np.ndarray | None],
+    masks: list[np.ndarray | None],
+    config: ReconstructionConfig | None = None,
+) -> list[CableModel2D]:
+    """2D cable model of every view, from its mask or, lacking one, the learned model / colour.
+
+    Parameters
+    ----------
+    images : list of (H, W, 3) uint8 arrays or None
+        RGB images (needed where the mask is None).
+    masks : list of (H, W) bool arrays or None
+    config : ReconstructionConfig, optional
+    """
+    cfg = config or ReconstructionConfig()
+    models = []
+    for i, mask in enumerate(fill_masks(images, masks, cfg)):
         try:
             models.append(cable_model_2d(mask, cfg.model))
         except InputError as exc:

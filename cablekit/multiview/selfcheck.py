@@ -39,6 +39,11 @@ from cablekit.multiview.distance import resample_polyline
 class SelfCheckConfig:
     """Thresholds of :func:`self_check`.
 
+    The defaults were calibrated on the tuning captures (seeds 100 and 101 of
+    every curve family, linear and circular, 2 to 30 views) of
+    ``benchmarks/multiview_selfcheck.py`` so that every case that missed the
+    issue's target got confidence ``low``.
+
     Attributes
     ----------
     coverage_px : float
@@ -51,6 +56,8 @@ class SelfCheckConfig:
         Assumed 2D centre-line noise, pixels.
     max_sigma_mm : float
         Points whose predicted error across the curve exceeds this are poorly constrained.
+    max_predicted_mm : float
+        A median predicted error above this (millimetres) makes confidence low.
     max_unconstrained_share : float
         Longest poorly constrained stretch (share of the curve) above which
         confidence is low: shorter ones are bridged by the rest of the curve.
@@ -63,10 +70,11 @@ class SelfCheckConfig:
     """
 
     coverage_px: float = 3.0
-    min_coverage: float = 0.95
-    max_chamfer_px: float = 1.5
+    min_coverage: float = 0.975
+    max_chamfer_px: float = 0.6
     sigma_px: float = 0.3
     max_sigma_mm: float = 1.0
+    max_predicted_mm: float = 1.4
     max_unconstrained_share: float = 0.3
     min_bend_radius: float = 0.008
     loop_turn_deg: float = 120.0
@@ -325,7 +333,9 @@ def self_check(
         if axes is not None:
             axis = axes[k]
         else:
-            axis = mask_medial_axis(masks[k]) if masks is not None and masks[k] is not None else None
+            axis = (
+                mask_medial_axis(masks[k]) if masks is not None and masks[k] is not None else None
+            )
         cov, cham = view_agreement(cam, pts, curve, axis, cfg)
         agrees = cov >= cfg.min_coverage and cham <= cfg.max_chamfer_px
         checks.append(ViewCheck(int(views[k]), cov, cham, bool(agrees)))
@@ -342,6 +352,12 @@ def self_check(
         warnings.append(
             f"a stretch of {100 * loose:.0f} % of the curve is poorly constrained across the cable "
             f"(image tangent along the epipolar lines, or views too close together)"
+        )
+    predicted = float(1e3 * np.median(sigma))
+    if predicted > cfg.max_predicted_mm:
+        warnings.append(
+            f"the views fix the curve poorly: predicted error across the cable {predicted:.1f} mm "
+            "(median)"
         )
     kinks = unsupported_kinks(cameras, pts, curves, cfg)
     if kinks:
@@ -360,7 +376,7 @@ def self_check(
     return SelfCheck(
         checks,
         loose,
-        float(1e3 * np.median(sigma)),
+        predicted,
         kinks,
         float(max(excess, 0.0)),
         confidence,
