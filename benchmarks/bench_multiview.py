@@ -30,14 +30,19 @@ from cablekit.multiview.synthetic import (
 N_VIEWS, N_SAMPLES = 15, 50
 
 
-def best_time(fn, rounds: int = 3) -> tuple[float, object]:
-    """Best seconds of ``rounds`` calls and the last result."""
-    best, out = np.inf, None
+def best_time(fn, rounds: int = 3) -> tuple[float, float, object]:
+    """Best wall-clock and best process CPU seconds of ``rounds`` calls, and the last result.
+
+    The CPU time (all threads of this process) is printed too because on a
+    shared machine the wall-clock time includes waiting for a core.
+    """
+    best, best_cpu, out = np.inf, np.inf, None
     for _ in range(rounds):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
         best = min(best, time.perf_counter() - t0)
-    return best, out
+        best_cpu = min(best_cpu, time.process_time() - c0)
+    return best, best_cpu, out
 
 
 def main() -> None:
@@ -50,25 +55,26 @@ def main() -> None:
     full = ReconstructionConfig()
     full = replace(full, shape=replace(full.shape, n_samples=N_SAMPLES))
     today = replace(full, shape=replace(full.shape, refine=False))
-    t_today, r_today = best_time(lambda: reconstruct(cap.cameras, models, config=today))
-    t_full, r_full = best_time(
+    t_today, c_today, r_today = best_time(lambda: reconstruct(cap.cameras, models, config=today))
+    t_full, c_full, r_full = best_time(
         lambda: reconstruct(cap.cameras, models, config=full, masks=cap.masks)
     )
     e_today = shape_error(r_today.estimate.spline, curve, tolerance=0.002)
     e_full = shape_error(r_full.estimate.spline, curve, tolerance=0.002)
     print(f"{N_VIEWS} views 640x480, {N_SAMPLES} samples (2D detection once: {t_detect:.2f} s)")
     print(
-        f"  today (triangulation only):  {t_today * 1e3:7.1f} ms   3D mean "
+        f"  today (triangulation only):  {t_today * 1e3:7.1f} ms (CPU {c_today * 1e3:6.1f} ms)  3D mean "
         f"{1e3 * e_today.mean:.3f} mm, within 2 mm {e_today.coverage:.2f}"
     )
     print(
-        f"  joint refinement + check:    {t_full * 1e3:7.1f} ms   3D mean "
+        f"  joint refinement + check:    {t_full * 1e3:7.1f} ms (CPU {c_full * 1e3:6.1f} ms)  3D mean "
         f"{1e3 * e_full.mean:.3f} mm, within 2 mm {e_full.coverage:.2f}, "
         f"confidence {r_full.check.confidence}"
     )
     print(
-        f"  ratio joint / today: {t_full / t_today:.1f}x; target <= 1 s: "
-        f"{'met' if t_full <= 1.0 else 'MISSED'}"
+        f"  ratio joint / today: {t_full / t_today:.1f}x (CPU {c_full / c_today:.1f}x); "
+        f"target <= 1 s: {'met' if t_full <= 1.0 else 'MISSED'} (wall), "
+        f"{'met' if c_full <= 1.0 else 'MISSED'} (CPU)"
     )
 
 
