@@ -135,6 +135,16 @@ def test_self_check_flags_a_cable_along_the_baseline_seen_twice():
     assert any("poorly constrained" in w for w in row["warnings"])
 
 
+def test_self_check_flags_a_loop_missed_by_a_millimetre():
+    # tuning capture: 5 views of the 3D loop along the linear baseline, 1.1 mm mean and only
+    # about 80 % within 2 mm; one view's chamfer (0.84 px) exceeds the calibrated 0.6 px
+    # (a met target stays <= 0.3 px with rendered masks)
+    row = tube_scene_row("loop3d", "linear", 5, seed=100)
+    assert not row["meets_target"] and row["within_2mm"] < 0.9
+    assert row["flagged"] and row["confidence"] == "low"
+    assert any("disagree" in w for w in row["warnings"])
+
+
 def test_meets_target():
     assert meets_target(2, 2.9, 0.1) and not meets_target(2, 3.1, 1.0)
     assert meets_target(15, 0.9, 0.96) and not meets_target(15, 0.9, 0.90)

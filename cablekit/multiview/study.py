@@ -6,7 +6,8 @@ that crosses itself in the image, and an S-bend with a second cable crossing
 above it (occluding part of it). A row reports the 3D error against the true
 centre line, the share of the cable within 2 mm, whether the issue's target is
 met (<= 1 mm and >= 95 % within 2 mm; <= 3 mm with 2 views) and what the
-self-check said, so that a missed target left unflagged shows.
+self-check said (flagged: confidence low, with a warning), so that a missed
+target left unflagged shows.
 """
 
 from __future__ import annotations
@@ -106,7 +107,7 @@ def tube_scene_row(
         within_2mm=err.coverage,
         meets_target=meets_target(views, 1e3 * err.mean, err.coverage),
         confidence=check.confidence,
-        flagged=check.confidence != "high",
+        flagged=check.confidence == "low",
         warnings=list(check.warnings),
     )
     return row
