@@ -39,10 +39,11 @@ from cablekit.multiview.distance import resample_polyline
 class SelfCheckConfig:
     """Thresholds of :func:`self_check`.
 
-    The defaults were calibrated on the tuning captures (seeds 100 and 101 of
-    every curve family, linear and circular, 2 to 30 views) of
-    ``benchmarks/multiview_selfcheck.py`` so that every case that missed the
-    issue's target got confidence ``low``.
+    The defaults were calibrated with ``benchmarks/multiview_selfcheck.py`` on
+    the tuning captures (seeds 100 and 101 of every curve family, linear and
+    circular, 2 to 30 views), and ``max_median_chamfer_px`` then lowered from
+    0.24 to 0.22 after seeds 300 / 301 showed 3D loops along the linear baseline
+    missed by 1.2-1.5 mm at 0.24 px; seeds 400 / 401 check the result.
 
     Attributes
     ----------
@@ -58,6 +59,10 @@ class SelfCheckConfig:
         Points whose predicted error across the curve exceeds this are poorly constrained.
     max_predicted_mm : float
         A median predicted error above this (millimetres) makes confidence low.
+    max_median_chamfer_px : float
+        The median chamfer distance over the views above this (pixels) makes
+        confidence low: the curve cannot match every view at once, by more than
+        the 2D centre lines' noise (about 0.15 px with clean masks).
     max_unconstrained_share : float
         Longest poorly constrained stretch (share of the curve) above which
         confidence is low: shorter ones are bridged by the rest of the curve.
@@ -75,6 +80,7 @@ class SelfCheckConfig:
     sigma_px: float = 0.3
     max_sigma_mm: float = 1.0
     max_predicted_mm: float = 1.4
+    max_median_chamfer_px: float = 0.22
     max_unconstrained_share: float = 0.3
     min_bend_radius: float = 0.008
     loop_turn_deg: float = 120.0
@@ -345,6 +351,12 @@ def self_check(
         warnings.append(
             f"{len(bad)} of {len(checks)} views disagree with the 3D curve (worst: view "
             f"{worst.view}, coverage {worst.coverage:.2f}, chamfer {worst.chamfer_px:.2f} px)"
+        )
+    median_chamfer = float(np.median([c.chamfer_px for c in checks])) if checks else 0.0
+    if median_chamfer > cfg.max_median_chamfer_px:
+        warnings.append(
+            f"the 3D curve runs {median_chamfer:.2f} px from the views' 2D curves (median over "
+            f"views; above {cfg.max_median_chamfer_px:g} px the views do not agree on one shape)"
         )
     sigma = predicted_sigma(cameras, pts, curves, cfg.sigma_px)
     loose = longest_run(sigma > 1e-3 * cfg.max_sigma_mm) / len(sigma)
