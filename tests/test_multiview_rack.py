@@ -54,8 +54,11 @@ def test_linear_15_views_meet_the_targets(scene, linear15):
     err = shape_error(result.estimate.spline, truth)
     assert err.mean <= 0.5e-3  # issue 7 target: mean 3D error <= 0.5 mm
     assert result.estimate.summary.mean <= 1.0  # and mean reprojection <= 1 px
-    # the joint refinement follows the cable further towards the clamps than the matched
-    # samples did; the stretch seen by few views there is less precise (was < 1.5 mm)
+    # the joint refinement follows the 2D curves further towards the clamps than the matched
+    # samples did (to x = +-112.5 mm, not +-110.9 mm), and there every view's 2D curve
+    # (detect.model's tip) bends 1.6-3.2 px off the true projection over its last ~6 px;
+    # the refined curve follows them within 0.5 px, so the last 1.5 mm bend up by ~2 mm
+    # (max 2.2 mm at u = 0; 0.5 mm without refinement). A fix belongs in the 2D tip.
     assert err.maximum < 2.5e-3
     assert err.coverage > 0.9  # the cable inside the clamps is hidden
     # the middle of the cable, 16 cm above the table
