@@ -4,9 +4,11 @@ The learned mask is the shipped cable-probability model
 (:func:`cablekit.detect.learned.cable_probability`) thresholded with
 hysteresis: pixels above ``high`` seed the cable and it grows through
 connected pixels above ``low``, so a stretch where the model is unsure (a
-highlight, a thin part) does not cut the cable in two. The thresholds (0.15 /
-0.5) were chosen on the tuning captures (seeds 100, 101, 1234) of
-:mod:`cablekit.multiview.synthetic`.
+highlight, a thin part) does not cut the cable in two. The thresholds (0.4 /
+0.5) were chosen on the rendered rack scene of seed 5 (15 linear views:
+1.0 mm mean against 2.7 mm at 0.5 / 0.5 and 13.8 mm at 0.15 / 0.5; the flat
+synthetic tubes preferred 0.15, but rendered views are what the model is for).
+Re-choose them when the model is retrained.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ class MaskSourceConfig:
     """
 
     source: str = "learned"
-    low: float = 0.15
+    low: float = 0.4
     high: float = 0.5
 
     def __post_init__(self) -> None:
@@ -62,7 +64,7 @@ def hysteresis_mask(probability: np.ndarray, low: float, high: float) -> np.ndar
     return seeded[labels]
 
 
-def learned_mask(rgb: np.ndarray, low: float = 0.15, high: float = 0.5) -> np.ndarray:
+def learned_mask(rgb: np.ndarray, low: float = 0.4, high: float = 0.5) -> np.ndarray:
     """Cable mask of one RGB image from the shipped model, with hysteresis, ``(H, W)`` bool."""
     from cablekit.detect.learned import cable_probability
 
