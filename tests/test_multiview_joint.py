@@ -36,6 +36,20 @@ def test_signed_distance_map_is_exact_between_pixels():
     assert obs.tolist() == [True, True, False]  # 29.7 px away: outside the band
 
 
+def test_distance_map_of_a_curve_thrown_far_off_stays_image_sized():
+    # a 2D spline overshooting by 80 000 px (a bad mask) once asked for an 18 GiB raster
+    line = np.column_stack([np.linspace(100.0, 80000.0, 400), np.linspace(200.0, 30000.0, 400)])
+    dmap = centreline_distance_map(line, (640, 480), margin=12.0)
+    assert dmap.values.shape[0] <= 480 + 25 and dmap.values.shape[1] <= 640 + 25
+    # still exact near the part inside the image: 5 px off the line along its normal
+    on_line = np.array([300.0, 200.0 + 200.0 * 29800 / 79900])
+    normal = np.array([29800.0, -79900.0]) / np.hypot(29800.0, 79900.0)
+    d, _, obs = dmap.sample((on_line + 5 * normal)[None])
+    assert obs[0] and abs(abs(d[0]) - 5.0) < 1e-6
+    far = centreline_distance_map(line + 1e5, (640, 480))
+    assert not far.sample(np.array([[320.0, 240.0]]))[2][0]
+
+
 def test_orientation_flips_reversed_views_and_reports_agreement():
     t = np.linspace(0, 1, 40)
     base = np.column_stack([100 + 300 * t, 200 + 60 * np.sin(2 * np.pi * t)])

@@ -245,12 +245,19 @@ def centreline_distance_map(
     poly = resample_polyline(pts, 1.0)
     if len(poly) < 2:
         poly = np.vstack([pts[0], pts[0] + [1e-3, 0.0]])
-    lo = np.floor(poly.min(axis=0) - margin)
-    hi = np.ceil(poly.max(axis=0) + margin)
+    # the window: the curve's bounding box plus the margin, inside the image plus the margin
+    # (a 2D spline thrown far off by a bad mask must not allocate its whole extent)
+    size = np.asarray(image_size, dtype=np.float64)
+    lo = np.clip(np.floor(poly.min(axis=0) - margin), -margin, size + margin)
+    hi = np.clip(np.ceil(poly.max(axis=0) + margin), -margin, size + margin)
     w, h = int(hi[0] - lo[0]) + 1, int(hi[1] - lo[1]) + 1
     raster = np.full((h, w), -1, dtype=np.int64)
     cells = np.round(poly - lo).astype(int)
-    raster[cells[:, 1], cells[:, 0]] = np.arange(len(poly))
+    inside = (cells[:, 0] >= 0) & (cells[:, 0] < w) & (cells[:, 1] >= 0) & (cells[:, 1] < h)
+    if not inside.any():  # the curve never comes near the image: nothing is observed
+        empty = np.full((max(h, 2), max(w, 2)), np.nan)
+        return DistanceMap(empty, lo, (int(image_size[0]), int(image_size[1])), poly)
+    raster[cells[inside, 1], cells[inside, 0]] = np.flatnonzero(inside)
     approx, (ri, ci) = ndimage.distance_transform_edt(raster < 0, return_indices=True)
     vertex = raster[ri, ci].ravel()
     uu, vv = np.meshgrid(np.arange(w) + lo[0], np.arange(h) + lo[1])
