@@ -39,6 +39,12 @@ from cablekit.multiview.distance import resample_polyline
 class SelfCheckConfig:
     """Thresholds of :func:`self_check`.
 
+    The defaults were calibrated with ``benchmarks/multiview_selfcheck.py`` on
+    the tuning captures (seeds 100 and 101 of every curve family, linear and
+    circular, 2 to 30 views), and ``max_median_chamfer_px`` then lowered from
+    0.24 to 0.22 after seeds 300 / 301 showed 3D loops along the linear baseline
+    missed by 1.2-1.5 mm at 0.24 px; seeds 400 / 401 check the result.
+
     Attributes
     ----------
     coverage_px : float
@@ -51,6 +57,12 @@ class SelfCheckConfig:
         Assumed 2D centre-line noise, pixels.
     max_sigma_mm : float
         Points whose predicted error across the curve exceeds this are poorly constrained.
+    max_predicted_mm : float
+        A median predicted error above this (millimetres) makes confidence low.
+    max_median_chamfer_px : float
+        The median chamfer distance over the views above this (pixels) makes
+        confidence low: the curve cannot match every view at once, by more than
+        the 2D centre lines' noise (about 0.15 px with clean masks).
     max_unconstrained_share : float
         Longest poorly constrained stretch (share of the curve) above which
         confidence is low: shorter ones are bridged by the rest of the curve.
@@ -63,10 +75,12 @@ class SelfCheckConfig:
     """
 
     coverage_px: float = 3.0
-    min_coverage: float = 0.95
-    max_chamfer_px: float = 1.5
+    min_coverage: float = 0.975
+    max_chamfer_px: float = 0.6
     sigma_px: float = 0.3
     max_sigma_mm: float = 1.0
+    max_predicted_mm: float = 1.4
+    max_median_chamfer_px: float = 0.22
     max_unconstrained_share: float = 0.3
     min_bend_radius: float = 0.008
     loop_turn_deg: float = 120.0
@@ -147,25 +161,36 @@ class SelfCheck:
         }
 
 
-def mask_medial_axis(mask: np.ndarray, min_pixels: int = 20) -> np.ndarray:
-    """Pixels ``(u, v)`` of the skeleton of every mask component of ``min_pixels`` or more, (K, 2)."""
+def mask_medial_axis(mask: np.ndarray, min_pixels: int = 20, factor: int = 2) -> np.ndarray:
+    """Pixels ``(u, v)`` of the skeleton of every mask component of ``min_pixels`` or more, (K, 2).
+
+    The skeleton is taken on the mask binned ``factor`` x ``factor`` (a bin is
+    cable when any of its pixels is), which places it within about ``factor / 2``
+    pixels of the full-resolution one at a fraction of the cost.
+    """
     from scipy import ndimage
 
     m = np.asarray(mask, dtype=bool)
-    labels, n = ndimage.label(m, structure=np.ones((3, 3), dtype=bool))
+    rows = np.flatnonzero(m.any(axis=1))
+    if rows.size == 0:
+        return np.zeros((0, 2))
+    cols = np.flatnonzero(m.any(axis=0))
+    r0, c0 = rows[0] - rows[0] % factor, cols[0] - cols[0] % factor
+    window = m[r0 : rows[-1] + 1, c0 : cols[-1] + 1]
+    h, w = -(-window.shape[0] // factor) * factor, -(-window.shape[1] // factor) * factor
+    padded = np.zeros((h + 2 * factor, w + 2 * factor), dtype=bool)
+    padded[factor : factor + window.shape[0], factor : factor + window.shape[1]] = window
+    small = padded.reshape(padded.shape[0] // factor, factor, -1, factor).any(axis=(1, 3))
+    labels, n = ndimage.label(small, structure=np.ones((3, 3), dtype=bool))
     if n == 0:
         return np.zeros((0, 2))
-    sizes = np.bincount(labels.ravel())
+    sizes = np.bincount(labels.ravel()) * factor * factor
     keep = sizes >= min_pixels
     keep[0] = False
-    big = keep[labels]
-    if not big.any():
-        return np.zeros((0, 2))
-    r, c = np.nonzero(big)
-    r0, c0 = max(r.min() - 1, 0), max(c.min() - 1, 0)
-    window = big[r0 : r.max() + 2, c0 : c.max() + 2]
-    rows, cols = np.nonzero(skeletonize(window))
-    return np.column_stack([cols + c0, rows + r0]).astype(np.float64)
+    rr, cc = np.nonzero(skeletonize(keep[labels]))
+    u = (cc - 1) * factor + (factor - 1) / 2 + c0
+    v = (rr - 1) * factor + (factor - 1) / 2 + r0
+    return np.column_stack([u, v]).astype(np.float64)
 
 
 def turning_deg(points: np.ndarray) -> float:
@@ -286,6 +311,7 @@ def self_check(
     curves: list[np.ndarray],
     masks: list[np.ndarray | None] | None = None,
     config: SelfCheckConfig | None = None,
+    axes: list[np.ndarray | None] | None = None,
 ) -> SelfCheck:
     """Check a 3D curve against the views it was built from (module docstring).
 
@@ -302,12 +328,20 @@ def self_check(
     masks : list of (H, W) bool arrays or None, optional
         Each view's cable mask as given (all components).
     config : SelfCheckConfig, optional
+    axes : list of (K, 2) float arrays or None, optional
+        The masks' medial axes (:func:`mask_medial_axis`), when already known;
+        replaces ``masks``.
     """
     cfg = config or SelfCheckConfig()
     pts = spline.sample(cfg.n_points)
     checks, warnings = [], []
     for k, (cam, curve) in enumerate(zip(cameras, curves, strict=True)):
-        axis = mask_medial_axis(masks[k]) if masks is not None and masks[k] is not None else None
+        if axes is not None:
+            axis = axes[k]
+        else:
+            axis = (
+                mask_medial_axis(masks[k]) if masks is not None and masks[k] is not None else None
+            )
         cov, cham = view_agreement(cam, pts, curve, axis, cfg)
         agrees = cov >= cfg.min_coverage and cham <= cfg.max_chamfer_px
         checks.append(ViewCheck(int(views[k]), cov, cham, bool(agrees)))
@@ -318,12 +352,24 @@ def self_check(
             f"{len(bad)} of {len(checks)} views disagree with the 3D curve (worst: view "
             f"{worst.view}, coverage {worst.coverage:.2f}, chamfer {worst.chamfer_px:.2f} px)"
         )
+    median_chamfer = float(np.median([c.chamfer_px for c in checks])) if checks else 0.0
+    if median_chamfer > cfg.max_median_chamfer_px:
+        warnings.append(
+            f"the 3D curve runs {median_chamfer:.2f} px from the views' 2D curves (median over "
+            f"views; above {cfg.max_median_chamfer_px:g} px the views do not agree on one shape)"
+        )
     sigma = predicted_sigma(cameras, pts, curves, cfg.sigma_px)
     loose = longest_run(sigma > 1e-3 * cfg.max_sigma_mm) / len(sigma)
     if loose > cfg.max_unconstrained_share:
         warnings.append(
             f"a stretch of {100 * loose:.0f} % of the curve is poorly constrained across the cable "
             f"(image tangent along the epipolar lines, or views too close together)"
+        )
+    predicted = float(1e3 * np.median(sigma))
+    if predicted > cfg.max_predicted_mm:
+        warnings.append(
+            f"the views fix the curve poorly: predicted error across the cable {predicted:.1f} mm "
+            "(median)"
         )
     kinks = unsupported_kinks(cameras, pts, curves, cfg)
     if kinks:
@@ -342,7 +388,7 @@ def self_check(
     return SelfCheck(
         checks,
         loose,
-        float(1e3 * np.median(sigma)),
+        predicted,
         kinks,
         float(max(excess, 0.0)),
         confidence,
