@@ -75,6 +75,7 @@ def test_loop_writes_grouped_sequences(explored):
         assert len(list((root / EXPLORATION_DIR / rec.name).glob(f"{name}_mcor_action*.png"))) == 2
     assert rec.grasps[0].source == "initial" and rec.grasps[1].source == "proposal"
     assert rec.stop_reason == "grasp limit"
+    assert rec.config["method"] == "mcor"  # the oracle flow keeps the paper's MCor
 
 
 def test_proposals_match_ground_truth(explored):

@@ -1,7 +1,9 @@
 """``cablekit explore --out DIR``: closed-loop multi-grasp exploration in simulation.
 
 Builds one random task-board scene per explored cable, grasps the initial
-segment, runs both actions, segments with MCor, proposes the next grasp with
+segment, runs both actions, segments (``--method``: with ``--flow dis`` the fused
+``mcor_prior`` with the model's cable prior by default, with ``--flow oracle``
+MCor), proposes the next grasp with
 Algorithm 1 over the accumulated votes, checks reachability and repeats
 (:mod:`cablekit.explore`). ``DIR`` becomes a CMCor dataset (one sequence per
 grasp, annotations, ``multigrasp_sequences.json``) with ``exploration/``
@@ -19,7 +21,7 @@ from tqdm import tqdm
 
 from cablekit.commands.common import add_executor_arguments, executor_from_args
 from cablekit.errors import InputError
-from cablekit.explore.config import EXPLORATION_KIND
+from cablekit.explore.config import EXPLORATION_KIND, EXPLORE_METHODS, EXPLORE_PRIORS
 from cablekit.explore.runner import is_exploration_output
 from cablekit.io.outputs import claim_output_folder
 
@@ -62,6 +64,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "(default: oracle)",
     )
     p.add_argument(
+        "--method",
+        choices=EXPLORE_METHODS,
+        help="segmentation of each grasp: mcor (Table III, beta 0.4) or mcor_prior (MCor gated "
+        "by the cable prior of the target image and grown along it, thresholds chosen on "
+        "validation) (default: mcor_prior with --flow dis, mcor with --flow oracle)",
+    )
+    p.add_argument(
+        "--prior",
+        choices=EXPLORE_PRIORS,
+        default="model",
+        help="cable prior of mcor_prior: the shipped learned model or the simulator's cable "
+        "masks (truth) (default: model)",
+    )
+    p.add_argument(
         "--frames-per-period",
         type=int,
         default=20,
@@ -98,6 +114,8 @@ def _config(args: argparse.Namespace):
         width=args.width,
         height=args.height,
         flow=args.flow,
+        method=args.method,
+        prior=args.prior,
         interaction=InteractionConfig(frames_per_period=args.frames_per_period),
         max_proposals=args.max_proposals,
     )
@@ -107,7 +125,7 @@ def _print_summary(summary: dict) -> None:
     rows = {(r["grasps"], r["threshold"]): r for r in summary["table_viii"]}
     print(
         f"explored {summary['cables']} cables ({summary['hoses']} hoses, {summary['ropes']} "
-        f"ropes), {summary['grasps']} grasps"
+        f"ropes), {summary['grasps']} grasps; segmented with {summary['method']}"
     )
     for key, label in ((("first", 1), "1st grasp @ 1"), (("all", 2), "all grasps @ 2")):
         if key in rows:

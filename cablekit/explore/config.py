@@ -31,6 +31,24 @@ EXPLORATION_KIND = "exploration"
 EXPLORE_SPLIT = "test"
 #: Flow estimators the loop can run MCor with.
 EXPLORE_FLOWS = ("dis", "oracle")
+#: Methods the loop segments each grasp with: MCor (Table III, beta 0.4) or the fused method
+#: (``mcor_prior`` with a cable prior and seed growing, :meth:`SegmentationConfig.fused`).
+EXPLORE_METHODS = ("mcor", "mcor_prior")
+#: Cable priors of the fused method in the loop (:mod:`cablekit.detect.prior`).
+EXPLORE_PRIORS = ("model", "truth")
+
+
+def default_method(flow: str) -> str:
+    """The loop's method for a flow: the fused ``mcor_prior`` with DIS, MCor with the oracle."""
+    return "mcor_prior" if flow == "dis" else "mcor"
+
+
+def default_segmentation(method: str) -> SegmentationConfig:
+    """The thresholds of a method: Table III at beta 0.4 (MCor, the paper's formulation) or
+    the validated fused defaults (:meth:`SegmentationConfig.fused`)."""
+    if method == "mcor_prior":
+        return SegmentationConfig.fused()
+    return SegmentationConfig.from_beta(0.4)
 
 
 def scaled_sampler_config(width: int, base: GraspSamplerConfig | None = None) -> GraspSamplerConfig:
@@ -69,13 +87,21 @@ class ExploreConfig:
     flow : str
         ``"oracle"`` (ground-truth flow) or ``"dis"`` (OpenCV DIS on the board
         crop scaled 1.5x, as the paper cropped and scaled its flow input).
+    method : str or None
+        ``"mcor"`` or ``"mcor_prior"`` (:data:`EXPLORE_METHODS`); None: by the flow
+        (:func:`default_method`: the fused method with DIS, MCor with the oracle).
+        Resolved on construction, so records and reports hold the method used.
+    prior : str
+        Cable prior of ``mcor_prior``: ``"model"`` (the shipped learned model, what a
+        user gets; default) or ``"truth"`` (the simulator's cable masks).
     cable_counts : tuple of int
         Cables per scene, drawn uniformly.
     interaction : InteractionConfig
         Shorter than the paper's 60 frames per period by default (20: the
         0.001 m delta_g sub-sampling keeps every frame at this rate).
-    segmentation : SegmentationConfig
-        MCor thresholds (Table III, beta 0.4).
+    segmentation : SegmentationConfig or None
+        Thresholds; None: those of the method (:func:`default_segmentation`: Table III at
+        beta 0.4 for MCor, the validated fused defaults for ``mcor_prior``).
     sampler : GraspSamplerConfig or None
         None: the defaults scaled to the image width (:func:`scaled_sampler_config`).
     reach : ReachabilityConfig
@@ -96,13 +122,13 @@ class ExploreConfig:
     width: int = 640
     height: int = 360
     flow: str = "oracle"
+    method: str | None = None
+    prior: str = "model"
     cable_counts: tuple[int, ...] = (2, 3, 4)
     interaction: InteractionConfig = field(
         default_factory=lambda: InteractionConfig(frames_per_period=20)
     )
-    segmentation: SegmentationConfig = field(
-        default_factory=lambda: SegmentationConfig.from_beta(0.4)
-    )
+    segmentation: SegmentationConfig | None = None
     sampler: GraspSamplerConfig | None = None
     reach: ReachabilityConfig = field(default_factory=ReachabilityConfig)
     ground_truth: GroundTruthConfig | None = None
@@ -117,6 +143,18 @@ class ExploreConfig:
             raise InputError(f"grasps: expected at least 1, got {self.max_grasps}")
         if self.flow not in EXPLORE_FLOWS:
             raise InputError(f"flow: expected one of {', '.join(EXPLORE_FLOWS)}, got {self.flow!r}")
+        if self.method is None:
+            object.__setattr__(self, "method", default_method(self.flow))
+        if self.method not in EXPLORE_METHODS:
+            raise InputError(
+                f"method: expected one of {', '.join(EXPLORE_METHODS)}, got {self.method!r}"
+            )
+        if self.prior not in EXPLORE_PRIORS:
+            raise InputError(
+                f"prior: expected one of {', '.join(EXPLORE_PRIORS)}, got {self.prior!r}"
+            )
+        if self.segmentation is None:
+            object.__setattr__(self, "segmentation", default_segmentation(self.method))
         if not self.cable_counts or min(self.cable_counts) < 1 or max(self.cable_counts) > 6:
             raise InputError(f"cable_counts: expected values in 1..6, got {self.cable_counts}")
         if self.max_proposals < 1:
@@ -134,6 +172,8 @@ class ExploreConfig:
         """What a cable's result depends on (a resumed run reuses a cable only when it matches)."""
         d = asdict(self)
         d.pop("cables")
+        if self.method != "mcor_prior":
+            d.pop("prior")  # only the fused method reads a prior
         return json.loads(json.dumps(d, default=str))
 
 

@@ -6,7 +6,11 @@ The robot explores one cable at a time on a fresh task-board scene:
    stands in for the person who drew it; its 3D pose comes from
    :func:`~cablekit.grasp.segment_pose` on the depth image);
 2. run both actions, write the grasp as its own CMCor sequence (with
-   annotation and ground truth), segment it with MCor (Table III, beta 0.4);
+   annotation and ground truth), segment it with the configured method: MCor
+   (Table III, beta 0.4; the default with the oracle flow) or, the default with
+   DIS, the fused ``mcor_prior`` (the shipped model's cable prior of the target
+   image, seed growing, arm masks and the photometric check, thresholds chosen
+   on validation: :meth:`~cablekit.interactive.SegmentationConfig.fused`);
 3. add each action's mask as a unit vote to the cable's vote image;
 4. ask :class:`~cablekit.grasp.GraspSampler` (Algorithm 1) for proposals over
    the vote image and the previous grasps until one is reachable
@@ -40,6 +44,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from cablekit.detect.prior import cable_prior
 from cablekit.errors import InputError
 from cablekit.explore.config import (
     EXPLORE_SPLIT,
@@ -58,7 +63,7 @@ from cablekit.explore.records import (
 )
 from cablekit.flow import sequence_flow_estimator
 from cablekit.grasp import GraspSampler, SegmentPose, categorize_proposal, segment_pose
-from cablekit.interactive import SessionOptions, segment_sequence
+from cablekit.interactive import PRIOR_METHODS, SessionOptions, segment_sequence
 from cablekit.io import read_sequence, write_mask
 from cablekit.sim.ground_truth import grasped_segment_mask
 from cablekit.sim.interaction import Grasp, grasp_at_point, record_interaction
@@ -135,11 +140,14 @@ def _instance_labels(scene: TaskBoardScene) -> np.ndarray:
 def execute_grasp(
     scene: TaskBoardScene, grasp: Grasp, paths: CablePaths, sequence: str, config: ExploreConfig
 ) -> tuple[list[np.ndarray], np.ndarray]:
-    """Record one grasp, write it as a CMCor sequence, segment it with MCor.
+    """Record one grasp, write it as a CMCor sequence, segment it with ``config.method``.
+
+    MCor (``"mcor"``) or the fused method (``"mcor_prior"``: MCor gated by the target
+    image's cable prior ``config.prior``, computed once, and grown along it).
 
     Returns
     -------
-    masks : list of (H, W) bool arrays, one MCor mask per action (also written
+    masks : list of (H, W) bool arrays, one mask per action (also written
         to the cable's exploration folder).
     depth : (H, W) float32 array, the target image's depth as written (metres).
     """
@@ -155,7 +163,10 @@ def execute_grasp(
     seq = read_sequence(directory)
     flow = sequence_flow_estimator(config.flow, directory, seq.metadata.crop)
     result = segment_sequence(seq, flow, config.segmentation, options=SessionOptions())
-    masks = result.masks("mcor", config.segmentation)
+    if config.method in PRIOR_METHODS:
+        result.prior = cable_prior(config.prior, seq.target_frame().rgb, directory, sequence)
+        result.prior_source = config.prior
+    masks = result.masks(config.method, config.segmentation)
     paths.folder.mkdir(parents=True, exist_ok=True)
     for a, m in enumerate(masks):
         write_mask(paths.folder / action_mask_file(sequence, a), m)

@@ -142,6 +142,18 @@ def unreachable_reasons(records: list[CableExploration]) -> dict[str, int]:
     return reasons
 
 
+def segmentation_method(config: dict) -> str:
+    """How an exploration segmented its grasps, from its recorded configuration, e.g.
+    ``"mcor_prior (prior model, grown)"``; records written before the method was
+    recorded used MCor."""
+    method = config.get("method") or "mcor"
+    if method != "mcor_prior":
+        return method
+    seg = config.get("segmentation") or {}
+    grown = ", grown" if seg.get("grow_c0_min") is not None else ""
+    return f"mcor_prior (prior {config.get('prior', 'model')}{grown})"
+
+
 def exploration_summary(
     records: list[CableExploration], cables: list, tables, registered, checks: dict, extra: dict
 ) -> dict:
@@ -181,6 +193,7 @@ def exploration_summary(
             round(first_all[("all", 2)].f_beta, 4),
         ],
         "pictures": extra["pictures"],
+        "method": segmentation_method(records[0].config),
         "config": records[0].config,
     }
 
@@ -197,8 +210,8 @@ def exploration_markdown(
         "## Closed-loop multi-grasp exploration (simulation)",
         "",
         f"{summary['cables']} cables ({summary['hoses']} hoses, {summary['ropes']} ropes), "
-        f"{summary['grasps']} grasps; MCor with `{config.get('flow')}` flow at "
-        f"{config.get('width')}x{config.get('height')}. "
+        f"{summary['grasps']} grasps; segmented with {summary['method']}, "
+        f"`{config.get('flow')}` flow at {config.get('width')}x{config.get('height')}. "
         "Paper values (MCor paper, Tables VII, VIII) in parentheses.",
         "",
         "### Grasp proposals (Table VII)",

@@ -13,7 +13,12 @@ The MCor paper (Holesovsky et al., RA-L 2025), Sec. III-A/B, Tables II, III, VI:
   :func:`segment_sequence` runs it on a whole :class:`~cablekit.sequence.Sequence`.
 """
 
-from cablekit.interactive.config import PHOTOMETRIC_MAX, TABLE_III, SegmentationConfig
+from cablekit.interactive.config import (
+    FUSED_THRESHOLDS,
+    PHOTOMETRIC_MAX,
+    TABLE_III,
+    SegmentationConfig,
+)
 from cablekit.interactive.moments import (
     ActionAccumulator,
     ActionMoments,
@@ -54,6 +59,7 @@ from cablekit.interactive.result import (
 
 __all__ = [
     "DEPTH_MODES",
+    "FUSED_THRESHOLDS",
     "METHODS",
     "PAPER_METHODS",
     "PHOTOMETRIC_MAX",

@@ -39,6 +39,20 @@ TABLE_III: dict[float, tuple[float, float, float]] = {
 #: simulated validation split, see the README).
 PHOTOMETRIC_MAX: float = 30.0
 
+#: Thresholds of the fused method with a CPU flow (DIS): ``mcor_prior`` gated by the shipped
+#: model's cable prior, grown along it (:mod:`cablekit.interactive.grow`). Chosen by the exact
+#: validation search (union, beta 0.4) on simulated validation sequences only; the evidence is
+#: in the README ("Defaults chosen on validation"). Used by ``cablekit segment --prior model``
+#: and by ``cablekit explore --flow dis`` (:func:`fused_config`).
+FUSED_THRESHOLDS: dict[str, float] = {
+    "c0_min": 0.24,
+    "r2_min": 0.93,
+    "prior_min": 0.0,
+    "grow_c0_min": 0.15,
+    "grow_r2_min": 0.65,
+    "grow_crossing": 1.6,
+}
+
 
 @dataclass(frozen=True)
 class SegmentationConfig:
@@ -185,6 +199,26 @@ class SegmentationConfig:
         raise InputError(
             f"beta: expected one of the Table III rows {sorted(TABLE_III)}, got {beta}"
         )
+
+    @classmethod
+    def fused(cls, **overrides: float | bool | None) -> SegmentationConfig:
+        """The fused method's config for DIS flow: :data:`FUSED_THRESHOLDS`, arm masks
+        "auto", the photometric check at :data:`PHOTOMETRIC_MAX`, Table II otherwise.
+
+        Examples
+        --------
+        >>> cfg = SegmentationConfig.fused()
+        >>> cfg.use_arm_masks is None, cfg.photometric_max, cfg.grow_c0_min is not None
+        (True, 30.0, True)
+        """
+        values: dict = {
+            "tau_s": TABLE_III[0.4][0],
+            "use_arm_masks": None,
+            "photometric_max": PHOTOMETRIC_MAX,
+            **FUSED_THRESHOLDS,
+        }
+        values.update(overrides)
+        return cls(**values)
 
     def with_thresholds(self, **changes: float | None) -> SegmentationConfig:
         """A copy with the given fields replaced; ``None`` values are ignored."""
