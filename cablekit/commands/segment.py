@@ -213,6 +213,19 @@ def _config(args: argparse.Namespace) -> SegmentationConfig:
     )
 
 
+def flow_crop_record(estimator) -> dict | None:
+    """The region the flow ran on, for ``result.json``: the crop and its scale factor
+    (the paper's ROI: the task board scaled 1.5x), or None for the whole image."""
+    crop = getattr(estimator, "crop", None)
+    if crop is None:
+        return None
+    return {
+        "origin": [int(v) for v in crop.origin],
+        "size": [int(v) for v in crop.size],
+        "scale_factor": float(crop.scale_factor),
+    }
+
+
 def run(args: argparse.Namespace) -> int:
     """Segment one sequence and write its result folder; returns the exit status."""
     from cablekit.detect.prior import cable_prior, check_prior_source
@@ -274,6 +287,7 @@ def run(args: argparse.Namespace) -> int:
             "sequence_dir": str(args.sequence),
             "beta": args.beta,
             "arm_masks": args.arm_masks,
+            "flow_crop": flow_crop_record(estimator),
         },
     )
     timings = result.timings
