@@ -15,6 +15,9 @@
 3. The pipeline at the paper's ROI, as ``cablekit segment`` runs it: 1280 x 720
    images, flow on the simulated task board's crop scaled 1.5x, photometric
    check on, against DESIGN.md's target of >= 15 frames/s on two cores.
+4. One table at the ROI with and without the cable prior (and with seed
+   growing): the pipeline plus the model prior once per target image and the
+   masks once per result, end to end (``--roi-only`` runs just this).
 
 The correlation stage is also timed with the photometric consistency check
 (:mod:`cablekit.interactive.photometric`), where the moving samples pass and
@@ -30,6 +33,7 @@ import os
 import sys
 import time
 import tracemalloc
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -280,6 +284,60 @@ def bench_roi_pipeline(quick: bool) -> None:
           f"threads): {rates['DIS default, OpenCV threads 2']:.1f} frames/s")  # fmt: skip
 
 
+def _seconds(fn) -> tuple[float, object]:
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def bench_roi_fused(quick: bool) -> None:
+    """One table at the paper's ROI: MCor without the prior, with the model prior
+    (``mcor_prior``) and with growing (the fused default of ``explore --flow dis`` and
+    ``segment --prior model``), end to end on two cores: the two-thread pipeline, plus the
+    prior once per target image and the masks (growing: once per action)."""
+    from cablekit.detect.prior import model_prior
+
+    roi = board_roi()
+    sw, sh = round(roi.size[0] * roi.scale_factor), round(roi.size[1] * roi.scale_factor)
+    print(f"\n== with and without the cable prior at the paper's ROI (1280x720, board crop "
+          f"scaled {roi.scale_factor:g}x = {sw}x{sh} px of flow), two threads, end to end")  # fmt: skip
+    sys.setswitchinterval(0.0005)
+    sequence, spec = pipeline_sequence((1280, 720))
+    sequence = short_sequence(sequence, quick)
+    metric = MetricDepth(spec.focal, spec.depth)
+    fused = SegmentationConfig.fused()
+    plain = SegmentationConfig.from_beta(0.4, photometric_max=PHOTOMETRIC_MAX)
+    target = sequence.target_frame().rgb
+    model_prior(target)  # load the model once (a robot keeps it loaded)
+    rows = []
+    for label, method, config in (
+        ("MCor, no prior", "mcor", plain),
+        ("MCor + model prior (mcor_prior)", "mcor_prior", replace(fused, grow_c0_min=None)),
+        ("MCor + model prior + growing (fused default)", "mcor_prior", fused),
+    ):
+        flow = CroppedFlow(make_flow_estimator("dis"), roi)
+        result = segment_sequence(
+            sequence, flow, config, metric, options=SessionOptions(threaded=True)
+        )
+        prior_s = 0.0
+        if method == "mcor_prior":
+            prior_s, result.prior = _seconds(lambda: model_prior(target))
+        masks_s, _ = _seconds(lambda r=result, m=method, c=config: r.masks(m, c))
+        n, wall = result.timings.frames, result.timings.wall
+        total = wall + prior_s + masks_s
+        rows.append((label, n, wall, prior_s, masks_s, n / wall, n / total))
+    print("| variant | frames | pipeline s | prior s (once) | masks s | pipeline frames/s | "
+          "end-to-end frames/s |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|")
+    for label, n, wall, prior_s, masks_s, fps, fps_total in rows:
+        print(f"| {label} | {n} | {wall:.2f} | {prior_s:.3f} | {masks_s:.3f} | {fps:.1f} | "
+              f"{fps_total:.1f} |")  # fmt: skip
+    worst = min(r[6] for r in rows)
+    print(f"target >= 15 frames/s end to end at the ROI: {'met' if worst >= 15 else 'NOT met'} "
+          f"(slowest variant {worst:.1f} frames/s; a full sequence of ~400 images amortises the "
+          f"once-per-target prior over ~10x the frames of --quick)")  # fmt: skip
+
+
 class WaitingFlow:
     """A GPU-like flow stage: waits ``seconds`` with the GIL released, returns stored flows."""
 
@@ -320,15 +378,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer frames")
     parser.add_argument("--skip-pipeline", action="store_true")
+    parser.add_argument(
+        "--roi-only", action="store_true", help="only the ROI table with and without the prior"
+    )
     args = parser.parse_args()
     load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     print(f"cores available: {os.cpu_count()} (load average {load}: other processes slow "
           f"every figure alike; compare the ratios), numpy {np.__version__}, OpenCV {cv2.__version__}")  # fmt: skip
+    if args.roi_only:
+        bench_roi_fused(args.quick)
+        return
     bench_correlation(args.quick)
     if not args.skip_pipeline:
         bench_gpu_like_pipeline(args.quick)
         bench_pipeline(args.quick)
         bench_roi_pipeline(args.quick)
+        bench_roi_fused(args.quick)
 
 
 if __name__ == "__main__":
