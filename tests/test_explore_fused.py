@@ -33,6 +33,7 @@ def test_method_follows_the_flow_and_can_be_chosen():
     assert dis.segmentation == SegmentationConfig.fused()
     assert dis.segmentation.c0_min == FUSED_THRESHOLDS["c0_min"]
     assert dis.segmentation.grow_c0_min == FUSED_THRESHOLDS["grow_c0_min"]
+    assert dis.segmentation.prior_min == FUSED_THRESHOLDS["prior_min"]
     assert dis.segmentation.photometric_max == 30.0 and dis.segmentation.use_arm_masks is None
     oracle = ExploreConfig(cables=1, flow="oracle")
     assert oracle.method == "mcor" and oracle.segmentation == SegmentationConfig.from_beta(0.4)
@@ -95,6 +96,9 @@ def test_dis_exploration_records_and_uses_the_fused_method(fused_run, tmp_path):
     assert any(w.any() for w in written)
     assert any((w != m).any() for w, m in zip(written, mcor, strict=True))
     summary = write_exploration_report(root, tmp_path / "report")
-    assert summary["method"] == "mcor_prior (prior model, grown)"
+    method = "mcor_prior (prior model" + (
+        ", grown)" if FUSED_THRESHOLDS["grow_c0_min"] is not None else ")"
+    )
+    assert summary["method"] == method
     text = (tmp_path / "report" / "multigrasp.md").read_text()
-    assert "segmented with mcor_prior (prior model, grown), `dis` flow at 320x180" in text
+    assert f"segmented with {method}, `dis` flow at 320x180" in text

@@ -11,7 +11,14 @@ from synthetic import write_synthetic_sequence
 
 from cablekit.cli import main
 from cablekit.errors import FormatError
-from cablekit.interactive import PHOTOMETRIC_MAX, SegmentationConfig, intersection, union
+from cablekit.interactive import (
+    DIS_MCOR_THRESHOLDS,
+    PHOTOMETRIC_MAX,
+    SEGMENT_DEFAULT,
+    SegmentationConfig,
+    intersection,
+    union,
+)
 from cablekit.interactive.result_folder import (
     RESULT_FILE,
     read_action_masks,
@@ -98,7 +105,14 @@ def test_segment_with_oracle_flow_is_exact(sequence, tmp_path):
 def test_result_folder_contents(sequence, dis_result):
     doc = read_result_json(dis_result)
     assert doc["format"] == "cablekit-segmentation" and doc["method"] == "mcor"
-    assert doc["parameters"] == SegmentationConfig(photometric_max=PHOTOMETRIC_MAX).to_dict()
+    # --flow dis without --beta: the thresholds chosen on validation for DIS (no arm masks here)
+    expected = SegmentationConfig.dis_mcor(use_arm_masks=False)
+    assert doc["parameters"] == expected.to_dict()
+    assert expected.photometric_max == PHOTOMETRIC_MAX
+    assert (expected.c0_min, expected.r2_min) == tuple(DIS_MCOR_THRESHOLDS.values())
+    assert doc["extra"]["combination"] == {
+        "method": SEGMENT_DEFAULT[0], "prior": SEGMENT_DEFAULT[1], "thresholds": "validated-dis"
+    }
     assert doc["image_size"] == [256, 192] and doc["target_index"] == sequence.n_frames - 1
     assert doc["timings"]["frames"] == sum(a["n_samples"] for a in doc["actions"])
     assert doc["timings"]["frames_per_second"] > 0

@@ -17,10 +17,19 @@ excludes moving samples whose flow-matched colour in image k differs by more
 than V from the target's (occlusions: background the moved cable sweeps over;
 see :mod:`cablekit.interactive.photometric`); ``off`` is the paper's formulation.
 
-``--prior model|truth|none|FILE`` (default none) computes the target image's
-cable probability once (:mod:`cablekit.detect.prior`) and stores it in
-the result folder; ``--method`` then defaults to ``mcor_prior`` (MCor where the
-probability exceeds ``--prior-min``). ``result.json`` records the source.
+``--prior model|truth|none|FILE`` computes the target image's cable probability
+once (:mod:`cablekit.detect.prior`) and stores it in the result folder;
+``--method`` then defaults to ``mcor_prior`` (MCor where the probability exceeds
+``--prior-min``). ``result.json`` records the source.
+
+Defaults chosen on validation (issue 12): with ``--flow dis`` (the default) and no
+``--method``, ``--prior`` or ``--beta``, the run uses the combination with the best
+validation F_0.4 on simulated validation sequences,
+:data:`~cablekit.interactive.config.SEGMENT_DEFAULT`, with its validated thresholds
+(:meth:`~cablekit.interactive.SegmentationConfig.dis_mcor` /
+:meth:`~cablekit.interactive.SegmentationConfig.fused`); any other flow, or a
+``--beta``, uses that row of Table III. ``result.json`` records which
+(``extra.combination``: method, prior, ``validated-dis`` or ``table-iii``).
 """
 
 from __future__ import annotations
@@ -43,6 +52,7 @@ from cablekit.interactive import (
     METHODS,
     PHOTOMETRIC_MAX,
     PRIOR_METHODS,
+    SEGMENT_DEFAULT,
     TABLE_III,
     SegmentationConfig,
     SessionOptions,
@@ -85,14 +95,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--method",
         choices=METHODS,
-        help="masks to draw (default: mcor_prior with a --prior, else mcor)",
+        help="masks to draw (default: mcor_prior with a --prior; with --flow dis and no "
+        f"--prior the validated combination, {SEGMENT_DEFAULT[0]} with prior "
+        f"{SEGMENT_DEFAULT[1]}; else mcor)",
     )
     p.add_argument(
         "--prior",
-        default="none",
         metavar="model|truth|none|FILE",
         help="cable prior of the target image: the learned model, the simulator's cable masks "
-        "(truth), a probability .png/.npy, or none (default: none)",
+        "(truth), a probability .png/.npy, or none (default: the validated combination's with "
+        f"--flow dis, {SEGMENT_DEFAULT[1]}; else none)",
     )
     p.add_argument(
         "--prior-min",
@@ -109,8 +121,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--beta",
         type=float,
-        default=0.4,
-        help=f"Table III row for tau_s, c0_min, R2_min: one of {sorted(TABLE_III)} (default: 0.4)",
+        help=f"Table III row for tau_s, c0_min, R2_min: one of {sorted(TABLE_III)} (default: "
+        "with --flow dis the thresholds chosen on validation for DIS, see the README; else 0.4)",
     )
     t = p.add_argument_group("thresholds (override --beta's row / Table II)")
     t.add_argument("--c0-min", type=float, metavar="C", help="MCor |c0| threshold")
@@ -190,15 +202,44 @@ def config_from_args(args: argparse.Namespace) -> SegmentationConfig:
         raise with_option_names(exc, OPTION_NAMES) from None
 
 
+def default_combination(args: argparse.Namespace) -> tuple[str, str, str]:
+    """``(method, prior source, thresholds)`` of a run: what the flags name, else the defaults.
+
+    With ``--flow dis`` and neither ``--method`` nor ``--prior`` the combination chosen on
+    validation (:data:`~cablekit.interactive.config.SEGMENT_DEFAULT`); ``thresholds`` is
+    ``"validated-dis"`` (no ``--beta`` with DIS: :meth:`SegmentationConfig.dis_mcor` or
+    :meth:`SegmentationConfig.fused` for a prior method) or ``"table-iii"`` (the ``--beta``
+    row, 0.4 by default).
+    """
+    flow = getattr(args, "flow", "dis")
+    method, prior = getattr(args, "method", None), getattr(args, "prior", None)
+    if flow == "dis" and method is None and prior is None:
+        method, prior = SEGMENT_DEFAULT
+    prior = prior if prior is not None else "none"
+    method = method or ("mcor" if prior == "none" else "mcor_prior")
+    thresholds = "validated-dis" if flow == "dis" and args.beta is None else "table-iii"
+    return method, prior, thresholds
+
+
+def _base_config(args: argparse.Namespace, **values) -> SegmentationConfig:
+    method, _, thresholds = default_combination(args)
+    if thresholds == "table-iii":
+        return SegmentationConfig.from_beta(0.4 if args.beta is None else args.beta, **values)
+    if method in PRIOR_METHODS:
+        return SegmentationConfig.fused(**values)
+    return SegmentationConfig.dis_mcor(**values)
+
+
 def _config(args: argparse.Namespace) -> SegmentationConfig:
-    base = SegmentationConfig.from_beta(
-        args.beta,
+    grow = getattr(args, "grow", None)
+    grow_values = {} if grow is None else {"grow_c0_min": grow[0], "grow_r2_min": grow[1]}
+    base = _base_config(
+        args,
         use_arm_masks=ARM_MASK_VALUES[getattr(args, "arm_masks", "auto")],
         photometric_max=getattr(args, "photometric_max", PHOTOMETRIC_MAX),
         prior_soft=bool(getattr(args, "prior_soft", False)),
         fb_max=getattr(args, "fb_max", None),
-        grow_c0_min=None if getattr(args, "grow", None) is None else args.grow[0],
-        grow_r2_min=0.4 if getattr(args, "grow", None) is None else args.grow[1],
+        **grow_values,
     )
     return base.with_thresholds(
         arm_margin=getattr(args, "arm_margin", None),
@@ -235,8 +276,8 @@ def run(args: argparse.Namespace) -> int:
 
     check_result_directory(args.out)
     config = config_from_args(args)
-    prior_source = check_prior_source(args.prior)
-    method = args.method or ("mcor" if prior_source == "none" else "mcor_prior")
+    method, prior_source, thresholds = default_combination(args)
+    prior_source = check_prior_source(prior_source)
     if method in PRIOR_METHODS and prior_source == "none":
         raise InputError(f"--method {method}: needs --prior model|truth|FILE")
     sequence = read_sequence(args.sequence)
@@ -288,6 +329,7 @@ def run(args: argparse.Namespace) -> int:
             "beta": args.beta,
             "arm_masks": args.arm_masks,
             "flow_crop": flow_crop_record(estimator),
+            "combination": {"method": method, "prior": prior_source, "thresholds": thresholds},
         },
     )
     timings = result.timings

@@ -14,8 +14,10 @@ The MCor paper (Holesovsky et al., RA-L 2025), Sec. III-A/B, Tables II, III, VI:
 """
 
 from cablekit.interactive.config import (
+    DIS_MCOR_THRESHOLDS,
     FUSED_THRESHOLDS,
     PHOTOMETRIC_MAX,
+    SEGMENT_DEFAULT,
     TABLE_III,
     SegmentationConfig,
 )
@@ -59,11 +61,13 @@ from cablekit.interactive.result import (
 
 __all__ = [
     "DEPTH_MODES",
+    "DIS_MCOR_THRESHOLDS",
     "FUSED_THRESHOLDS",
     "METHODS",
     "PAPER_METHODS",
     "PHOTOMETRIC_MAX",
     "PRIOR_METHODS",
+    "SEGMENT_DEFAULT",
     "TABLE_III",
     "ActionAccumulator",
     "ActionMoments",

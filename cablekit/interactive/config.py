@@ -40,18 +40,27 @@ TABLE_III: dict[float, tuple[float, float, float]] = {
 PHOTOMETRIC_MAX: float = 30.0
 
 #: Thresholds of the fused method with a CPU flow (DIS): ``mcor_prior`` gated by the shipped
-#: model's cable prior, grown along it (:mod:`cablekit.interactive.grow`). Chosen by the exact
-#: validation search (union, beta 0.4) on simulated validation sequences only; the evidence is
-#: in the README ("Defaults chosen on validation"). Used by ``cablekit segment --prior model``
-#: and by ``cablekit explore --flow dis`` (:func:`fused_config`).
-FUSED_THRESHOLDS: dict[str, float] = {
+#: model's cable prior and, where validation chose it, grown along it
+#: (:mod:`cablekit.interactive.grow`; ``grow_c0_min`` None: no growing). Chosen by the exact
+#: validation search (union, beta 0.4; growing on its reported grid) on simulated validation
+#: sequences only (``benchmarks/choose_defaults.py``; evidence in the README, "Defaults
+#: chosen on validation"). Used by ``cablekit explore --flow dis`` and ``cablekit segment
+#: --prior model`` (:meth:`SegmentationConfig.fused`).
+FUSED_THRESHOLDS: dict[str, float | None] = {
     "c0_min": 0.24,
-    "r2_min": 0.93,
+    "r2_min": 0.94,
     "prior_min": 0.0,
-    "grow_c0_min": 0.15,
-    "grow_r2_min": 0.65,
+    "grow_c0_min": None,
+    "grow_r2_min": 0.4,
     "grow_crossing": 1.6,
 }
+
+#: MCor's thresholds with DIS flow (arm masks, photometric check), chosen the same way.
+DIS_MCOR_THRESHOLDS: dict[str, float] = {"c0_min": 0.265, "r2_min": 0.93}
+
+#: ``cablekit segment``'s default with DIS flow: ``(method, prior)``, the combination with
+#: the best validation F_0.4 among MCor, MCor + model prior and MCor + model prior + growing.
+SEGMENT_DEFAULT: tuple[str, str] = ("mcor", "none")
 
 
 @dataclass(frozen=True)
@@ -201,6 +210,19 @@ class SegmentationConfig:
         )
 
     @classmethod
+    def dis_mcor(cls, **overrides: float | bool | None) -> SegmentationConfig:
+        """MCor's validated config for DIS flow: :data:`DIS_MCOR_THRESHOLDS`, arm masks
+        "auto", the photometric check at :data:`PHOTOMETRIC_MAX`, Table II otherwise."""
+        values: dict = {
+            "tau_s": TABLE_III[0.4][0],
+            "use_arm_masks": None,
+            "photometric_max": PHOTOMETRIC_MAX,
+            **DIS_MCOR_THRESHOLDS,
+        }
+        values.update(overrides)
+        return cls(**values)
+
+    @classmethod
     def fused(cls, **overrides: float | bool | None) -> SegmentationConfig:
         """The fused method's config for DIS flow: :data:`FUSED_THRESHOLDS`, arm masks
         "auto", the photometric check at :data:`PHOTOMETRIC_MAX`, Table II otherwise.
@@ -208,7 +230,7 @@ class SegmentationConfig:
         Examples
         --------
         >>> cfg = SegmentationConfig.fused()
-        >>> cfg.use_arm_masks is None, cfg.photometric_max, cfg.grow_c0_min is not None
+        >>> cfg.use_arm_masks is None, cfg.photometric_max, cfg.c0_min == FUSED_THRESHOLDS["c0_min"]
         (True, 30.0, True)
         """
         values: dict = {

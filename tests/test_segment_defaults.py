@@ -1,0 +1,64 @@
+"""``cablekit segment``'s defaults: the combination chosen on validation with DIS flow (issue 12),
+Table III with ``--beta`` or another flow; ``result.json`` records which."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from tiny_sim import tiny_sequence_dir
+
+from cablekit.cli import main
+from cablekit.interactive import SEGMENT_DEFAULT, SegmentationConfig
+from cablekit.interactive.result_folder import RESULT_FILE
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory):
+    return tiny_sequence_dir(tmp_path_factory)
+
+
+def _run(tiny, out, *extra):
+    assert main(["segment", str(tiny), "--out", str(out), *extra]) == 0
+    return json.loads((out / RESULT_FILE).read_text())
+
+
+def test_default_is_the_validated_combination(tiny, tmp_path):
+    doc = _run(tiny, tmp_path / "a")
+    method, prior = SEGMENT_DEFAULT
+    assert doc["extra"]["combination"] == {
+        "method": method, "prior": prior, "thresholds": "validated-dis"
+    }  # fmt: skip
+    assert doc["method"] == method and doc["prior"]["source"] == prior
+    cfg = SegmentationConfig.fused() if method == "mcor_prior" else SegmentationConfig.dis_mcor()
+    assert doc["parameters"]["c0_min"] == cfg.c0_min and doc["parameters"]["r2_min"] == cfg.r2_min
+    assert doc["parameters"]["use_arm_masks"] is True  # "auto" with the simulator's arm masks
+
+
+def test_beta_gives_the_table_iii_row(tiny, tmp_path):
+    doc = _run(tiny, tmp_path / "b", "--beta", "0.3")
+    assert doc["extra"]["combination"]["thresholds"] == "table-iii"
+    assert (doc["parameters"]["c0_min"], doc["parameters"]["r2_min"]) == (0.36, 0.92)
+
+
+def test_a_prior_uses_the_fused_thresholds(tiny, tmp_path):
+    doc = _run(tiny, tmp_path / "c", "--prior", "truth")
+    assert doc["extra"]["combination"] == {
+        "method": "mcor_prior", "prior": "truth", "thresholds": "validated-dis"
+    }  # fmt: skip
+    fused = SegmentationConfig.fused()
+    assert doc["parameters"]["c0_min"] == fused.c0_min
+    assert doc["parameters"]["prior_min"] == fused.prior_min
+    assert doc["parameters"]["grow_c0_min"] == fused.grow_c0_min
+    # explicit thresholds still win over the defaults
+    doc = _run(tiny, tmp_path / "d", "--prior", "truth", "--c0-min", "0.5", "--grow", "0.1", "0.3")
+    assert doc["parameters"]["c0_min"] == 0.5
+    assert (doc["parameters"]["grow_c0_min"], doc["parameters"]["grow_r2_min"]) == (0.1, 0.3)
+
+
+def test_another_flow_keeps_table_iii(tiny, tmp_path):
+    doc = _run(tiny, tmp_path / "e", "--flow", "farneback")
+    assert doc["extra"]["combination"] == {
+        "method": "mcor", "prior": "none", "thresholds": "table-iii"
+    }  # fmt: skip
+    assert (doc["parameters"]["c0_min"], doc["parameters"]["r2_min"]) == (0.18, 0.86)
