@@ -292,50 +292,55 @@ def _seconds(fn) -> tuple[float, object]:
 
 def bench_roi_fused(quick: bool) -> None:
     """One table at the paper's ROI: MCor without the prior, with the model prior
-    (``mcor_prior``) and with growing (the fused default of ``explore --flow dis`` and
-    ``segment --prior model``), end to end on two cores: the two-thread pipeline, plus the
-    prior once per target image and the masks (growing: once per action)."""
+    (``mcor_prior``) and with growing, end to end on two cores: the two-thread pipeline
+    (DIS with its default preset for the input size, photometric check), plus the
+    prior once per target image and the masks (growing: once per action). Rows for
+    1280x720 and 640x360 images, each with the simulated board's crop scaled 1.5x."""
     from cablekit.detect.prior import model_prior
+    from cablekit.flow import dis_preset_for
 
-    roi = board_roi()
-    sw, sh = round(roi.size[0] * roi.scale_factor), round(roi.size[1] * roi.scale_factor)
-    print(f"\n== with and without the cable prior at the paper's ROI (1280x720, board crop "
-          f"scaled {roi.scale_factor:g}x = {sw}x{sh} px of flow), two threads, end to end")  # fmt: skip
+    print("\n== with and without the cable prior at the paper's ROI (board crop scaled 1.5x), "
+          "two threads, end to end")  # fmt: skip
     sys.setswitchinterval(0.0005)
-    sequence, spec = pipeline_sequence((1280, 720))
-    sequence = short_sequence(sequence, quick)
-    metric = MetricDepth(spec.focal, spec.depth)
     fused = SegmentationConfig.fused()
-    plain = SegmentationConfig.from_beta(0.4, photometric_max=PHOTOMETRIC_MAX)
-    target = sequence.target_frame().rgb
-    model_prior(target)  # load the model once (a robot keeps it loaded)
+    grown = replace(fused, grow_c0_min=0.15, grow_r2_min=0.65)
+    plain = SegmentationConfig.dis_mcor()
     rows = []
-    for label, method, config in (
-        ("MCor, no prior", "mcor", plain),
-        ("MCor + model prior (mcor_prior)", "mcor_prior", replace(fused, grow_c0_min=None)),
-        ("MCor + model prior + growing (fused default)", "mcor_prior", fused),
-    ):
-        flow = CroppedFlow(make_flow_estimator("dis"), roi)
-        result = segment_sequence(
-            sequence, flow, config, metric, options=SessionOptions(threaded=True)
-        )
-        prior_s = 0.0
-        if method == "mcor_prior":
-            prior_s, result.prior = _seconds(lambda: model_prior(target))
-        masks_s, _ = _seconds(lambda r=result, m=method, c=config: r.masks(m, c))
-        n, wall = result.timings.frames, result.timings.wall
-        total = wall + prior_s + masks_s
-        rows.append((label, n, wall, prior_s, masks_s, n / wall, n / total))
-    print("| variant | frames | pipeline s | prior s (once) | masks s | pipeline frames/s | "
-          "end-to-end frames/s |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|")
-    for label, n, wall, prior_s, masks_s, fps, fps_total in rows:
-        print(f"| {label} | {n} | {wall:.2f} | {prior_s:.3f} | {masks_s:.3f} | {fps:.1f} | "
-              f"{fps_total:.1f} |")  # fmt: skip
-    worst = min(r[6] for r in rows)
+    for size in ((1280, 720), (640, 360)):
+        roi = board_roi(*size)
+        sw, sh = round(roi.size[0] * roi.scale_factor), round(roi.size[1] * roi.scale_factor)
+        sequence, spec = pipeline_sequence(size)
+        sequence = short_sequence(sequence, quick)
+        metric = MetricDepth(spec.focal, spec.depth)
+        target = sequence.target_frame().rgb
+        model_prior(target)  # load the model once (a robot keeps it loaded)
+        where = f"{size[0]}x{size[1]}, ROI {sw}x{sh} ({dis_preset_for(sw, sh)})"
+        for label, method, config in (
+            ("MCor, no prior", "mcor", plain),
+            ("MCor + model prior", "mcor_prior", replace(fused, grow_c0_min=None)),
+            ("MCor + model prior + growing", "mcor_prior", grown),
+        ):
+            flow = CroppedFlow(make_flow_estimator("dis"), roi)
+            result = segment_sequence(
+                sequence, flow, config, metric, options=SessionOptions(threaded=True)
+            )
+            prior_s = 0.0
+            if method == "mcor_prior":
+                prior_s, result.prior = _seconds(lambda t=target: model_prior(t))
+            masks_s, _ = _seconds(lambda r=result, m=method, c=config: r.masks(m, c))
+            n, wall = result.timings.frames, result.timings.wall
+            total = wall + prior_s + masks_s
+            rows.append((where, label, n, wall, prior_s, masks_s, n / wall, n / total))
+    print("| images, flow input (preset) | variant | frames | pipeline s | prior s (once) | "
+          "masks s (once) | pipeline frames/s | end-to-end frames/s |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
+    for where, label, n, wall, prior_s, masks_s, fps, fps_total in rows:
+        print(f"| {where} | {label} | {n} | {wall:.2f} | {prior_s:.3f} | {masks_s:.3f} | "
+              f"{fps:.1f} | {fps_total:.1f} |")  # fmt: skip
+    worst = min(r[7] for r in rows)
     print(f"target >= 15 frames/s end to end at the ROI: {'met' if worst >= 15 else 'NOT met'} "
-          f"(slowest variant {worst:.1f} frames/s; a full sequence of ~400 images amortises the "
-          f"once-per-target prior over ~10x the frames of --quick)")  # fmt: skip
+          f"(slowest row {worst:.1f} frames/s; the once-per-target prior and masks are amortised "
+          f"over every frame of the sequence: ~400 images, ~10x the frames of --quick)")  # fmt: skip
 
 
 class WaitingFlow:

@@ -61,10 +61,31 @@ def test_finest_scale_zero_beats_the_stock_ultrafast_preset_on_moving_cables():
     config = CableSceneConfig(cables_only=True)
     for seed in (0, 2):
         pair = cable_flow_pair(np.random.default_rng(seed), config)
-        ours = endpoint_error(DISFlow()(pair.target, pair.image), pair.flow, pair.cable_mask)
-        stock = DISFlow(DISConfig(finest_scale=None))(pair.target, pair.image)
+        ultrafast = DISFlow(DISConfig(preset="ultrafast"))
+        ours = endpoint_error(ultrafast(pair.target, pair.image), pair.flow, pair.cable_mask)
+        stock = DISFlow(DISConfig(preset="ultrafast", finest_scale=None))(pair.target, pair.image)
         stock_epe = endpoint_error(stock, pair.flow, pair.cable_mask)
         assert ours.mean() < 0.85 * stock_epe.mean()
+
+
+def test_auto_preset_is_fast_for_small_inputs_and_ultrafast_for_large_ones():
+    from cablekit.flow import AUTO_FAST_MAX_PIXELS, dis_preset_for
+
+    assert DISConfig().preset == "auto"
+    assert dis_preset_for(372, 351) == "fast" and dis_preset_for(754, 692) == "ultrafast"
+    assert dis_preset_for(500, 500) == "fast" and dis_preset_for(501, 500) == "ultrafast"
+    assert AUTO_FAST_MAX_PIXELS == 250_000
+    auto = DISFlow()
+    assert auto.preset_for(160, 120) == "fast" and auto.preset_for(1280, 720) == "ultrafast"
+    # with upscale the preset follows the size DIS actually sees
+    assert DISFlow(DISConfig(upscale=4.0)).preset_for(640, 480) == "ultrafast"
+    target, image = shifted_pair((2, 3))
+    np.testing.assert_array_equal(auto(target, image), DISFlow(DISConfig(preset="fast"))(target, image))
+    assert not np.array_equal(
+        auto(target, image), DISFlow(DISConfig(preset="ultrafast"))(target, image)
+    )
+    with pytest.raises(InputError, match="preset: expected auto or one of"):
+        DISConfig(preset="slow")
 
 
 def test_dis_upscale_returns_flow_at_the_input_size_in_input_pixels():
@@ -79,7 +100,7 @@ def test_dis_upscale_returns_flow_at_the_input_size_in_input_pixels():
 def test_dis_patch_stride_option_still_recovers_a_shift():
     target, image = shifted_pair((2, 3))
     estimator = make_flow_estimator("dis", patch_stride=6)
-    assert estimator._dis.getPatchStride() == 6
+    assert estimator._engine(estimator.preset_for(160, 120)).getPatchStride() == 6
     flow = estimator(target, image)
     np.testing.assert_allclose(
         np.median(flow[15:-15, 15:-15].reshape(-1, 2), axis=0), [2.0, 3.0], atol=0.15

@@ -96,7 +96,12 @@ def add_flow_arguments(p: argparse.ArgumentParser) -> None:
         "--threads", type=int, metavar="N", help="OpenCV threads of the flow (default: OpenCV's)"
     )
     dis = p.add_argument_group("dis options")
-    dis.add_argument("--preset", choices=tuple(DIS_PRESETS), help="DIS preset (default: ultrafast)")
+    dis.add_argument(
+        "--preset",
+        choices=("auto", *DIS_PRESETS),
+        help="DIS preset; auto: fast for flow inputs up to 0.25 MP (the board crop of a 640x360 "
+        "image), ultrafast above, chosen on validation (default: auto)",
+    )
     dis.add_argument(
         "--finest-scale",
         type=_finest_scale,

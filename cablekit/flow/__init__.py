@@ -8,7 +8,7 @@ says which pixels it estimates.
 =============  ===========================================================  =========
 name           method                                                       needs
 =============  ===========================================================  =========
-``dis``        OpenCV DIS, grayscale, ULTRAFAST preset, finest scale 0       (default)
+``dis``        OpenCV DIS, grayscale, preset by size, finest scale 0        (default)
 ``farneback``  OpenCV Farneback
 ``tvl1``       OpenCV-contrib dual TV-L1                                    ``contrib``
 ``deepflow``   OpenCV-contrib DeepFlow                                      ``contrib``
@@ -44,6 +44,7 @@ from cablekit.flow.base import (
 )
 from cablekit.flow.crop import CroppedFlow
 from cablekit.flow.opencv import (
+    AUTO_FAST_MAX_PIXELS,
     CONTRIB_METHODS,
     DIS_PRESETS,
     ContribFlow,
@@ -51,6 +52,7 @@ from cablekit.flow.opencv import (
     DISFlow,
     FarnebackConfig,
     FarnebackFlow,
+    dis_preset_for,
 )
 from cablekit.flow.oracle import OracleFlow, ground_truth_flow_path
 from cablekit.flow.raft import RAFTConfig, RAFTFlow
@@ -152,6 +154,7 @@ def sequence_flow_estimator(
 
 
 __all__ = [
+    "AUTO_FAST_MAX_PIXELS",
     "CONTRIB_METHODS",
     "DIS_PRESETS",
     "FLOW_METHODS",
@@ -165,6 +168,7 @@ __all__ = [
     "OracleFlow",
     "RAFTConfig",
     "RAFTFlow",
+    "dis_preset_for",
     "endpoint_error",
     "flow_to_rgb",
     "ground_truth_flow_path",

@@ -31,6 +31,26 @@ DIS_PRESETS = {
     "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
 }
 
+#: ``preset="auto"`` (the default): FAST up to this many pixels of flow input, ULTRAFAST above.
+#: Chosen on simulated validation sequences (``benchmarks/tune_dis.py``): at the 640x360
+#: board crop scaled 1.5x (~370x350 = 0.13 MP) FAST with finest scale 0 raised the
+#: validation F_0.4 of MCor from 0.577 (ULTRAFAST) to 0.636 at ~2x the flow time; at the
+#: 1280x720 board crop scaled 1.5x (~750x690 = 0.52 MP) that cost would drop the pipeline
+#: below 15 frames/s on two cores, so larger inputs keep ULTRAFAST.
+AUTO_FAST_MAX_PIXELS = 250_000
+
+
+def dis_preset_for(width: int, height: int) -> str:
+    """The preset ``"auto"`` picks for a ``width x height`` flow input (:data:`AUTO_FAST_MAX_PIXELS`).
+
+    Examples
+    --------
+    >>> dis_preset_for(372, 351), dis_preset_for(754, 692)
+    ('fast', 'ultrafast')
+    """
+    return "fast" if int(width) * int(height) <= AUTO_FAST_MAX_PIXELS else "ultrafast"
+
+
 #: OpenCV-contrib dense flow methods (``cv2.optflow``) and whether they take colour input.
 CONTRIB_METHODS = {"tvl1": False, "deepflow": False, "rlof": True}
 
@@ -41,8 +61,10 @@ class DISConfig:
 
     Parameters
     ----------
-    preset : {"ultrafast", "fast", "medium"}
-        DIS preset; ULTRAFAST is the default.
+    preset : {"auto", "ultrafast", "fast", "medium"}
+        DIS preset; ``"auto"`` (the default) picks it by the input size, per image
+        pair (:func:`dis_preset_for`: FAST for small inputs such as the board crop of
+        a 640x360 image, ULTRAFAST for larger ones).
     finest_scale : int or None
         Finest pyramid level DIS refines to; 0 = full resolution (the default:
         on synthetic 14 px cables it cuts the end-point error of the stock
@@ -58,16 +80,16 @@ class DISConfig:
         ``cv2.setNumThreads`` during the call; None leaves OpenCV's default.
     """
 
-    preset: str = "ultrafast"
+    preset: str = "auto"
     finest_scale: int | None = 0
     upscale: float = 1.0
     patch_stride: int | None = None
     threads: int | None = None
 
     def __post_init__(self) -> None:
-        if self.preset not in DIS_PRESETS:
+        if self.preset != "auto" and self.preset not in DIS_PRESETS:
             raise InputError(
-                f"preset: expected one of {', '.join(DIS_PRESETS)}, got {self.preset!r}"
+                f"preset: expected auto or one of {', '.join(DIS_PRESETS)}, got {self.preset!r}"
             )
         if self.finest_scale is not None and not 0 <= int(self.finest_scale) <= 10:
             raise InputError(
@@ -105,11 +127,24 @@ class DISFlow:
 
     def __init__(self, config: DISConfig | None = None) -> None:
         self.config = config if config is not None else DISConfig()
-        self._dis = cv2.DISOpticalFlow.create(DIS_PRESETS[self.config.preset])
-        if self.config.finest_scale is not None:
-            self._dis.setFinestScale(int(self.config.finest_scale))
-        if self.config.patch_stride is not None:
-            self._dis.setPatchStride(int(self.config.patch_stride))
+        self._dis: dict[str, cv2.DISOpticalFlow] = {}
+
+    def preset_for(self, width: int, height: int) -> str:
+        """The preset used for a ``width x height`` input image (DIS sees it after ``upscale``)."""
+        if self.config.preset == "auto":
+            return dis_preset_for(*scaled_size(width, height, self.config.upscale))
+        return self.config.preset
+
+    def _engine(self, preset: str) -> cv2.DISOpticalFlow:
+        """The OpenCV DIS object of a preset with this config's settings (made once)."""
+        if preset not in self._dis:
+            dis = cv2.DISOpticalFlow.create(DIS_PRESETS[preset])
+            if self.config.finest_scale is not None:
+                dis.setFinestScale(int(self.config.finest_scale))
+            if self.config.patch_stride is not None:
+                dis.setPatchStride(int(self.config.patch_stride))
+            self._dis[preset] = dis
+        return self._dis[preset]
 
     def __call__(
         self, target: np.ndarray, image: np.ndarray, *, index: int | None = None
@@ -120,8 +155,9 @@ class DISFlow:
         size = scaled_size(w, h, self.config.upscale)
         t_gray = resize_image(to_gray(target), size)
         i_gray = resize_image(to_gray(image), size)
+        engine = self._engine(self.preset_for(w, h))
         with opencv_threads(self.config.threads):
-            flow = self._dis.calc(t_gray, i_gray, None)
+            flow = engine.calc(t_gray, i_gray, None)
         return flow if size == (w, h) else resize_flow(flow, (w, h))
 
     def valid_mask(self, height: int, width: int) -> np.ndarray:
