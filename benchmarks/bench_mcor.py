@@ -330,14 +330,29 @@ def bench_roi_fused(quick: bool) -> None:
             masks_s, _ = _seconds(lambda r=result, m=method, c=config: r.masks(m, c))
             n, wall = result.timings.frames, result.timings.wall
             total = wall + prior_s + masks_s
-            rows.append((where, label, n, wall, prior_s, masks_s, n / wall, n / total))
+            # CPU seconds of a one-thread sequential run, split by its stage times: what two
+            # free cores would sustain with one stage per core (the load of other processes
+            # inflates wall times, hardly CPU times)
+            one = CroppedFlow(make_flow_estimator("dis", threads=1), roi)
+            cpu0 = time.process_time()
+            seq_run = segment_sequence(
+                sequence, one, config, metric, options=SessionOptions(threaded=False)
+            )
+            cpu = time.process_time() - cpu0
+            t = seq_run.timings
+            slower = max(t.flow, t.correlation) / max(t.flow + t.correlation, 1e-9)
+            free = n / (cpu * slower + prior_s + masks_s)
+            rows.append((where, label, n, wall, prior_s, masks_s, n / wall, n / total, free))
     print("| images, flow input (preset) | variant | frames | pipeline s | prior s (once) | "
-          "masks s (once) | pipeline frames/s | end-to-end frames/s |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|")
-    for where, label, n, wall, prior_s, masks_s, fps, fps_total in rows:
+          "masks s (once) | pipeline frames/s | end-to-end frames/s | two free cores, from "
+          "CPU time |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|")
+    for where, label, n, wall, prior_s, masks_s, fps, fps_total, free in rows:
         print(f"| {where} | {label} | {n} | {wall:.2f} | {prior_s:.3f} | {masks_s:.3f} | "
-              f"{fps:.1f} | {fps_total:.1f} |")  # fmt: skip
+              f"{fps:.1f} | {fps_total:.1f} | {free:.1f} |")  # fmt: skip
     worst = min(r[7] for r in rows)
+    print(f"estimate for two free cores (CPU time of the slower stage per frame): slowest row "
+          f"{min(r[8] for r in rows):.1f} frames/s")  # fmt: skip
     print(f"target >= 15 frames/s end to end at the ROI: {'met' if worst >= 15 else 'NOT met'} "
           f"(slowest row {worst:.1f} frames/s; the once-per-target prior and masks are amortised "
           f"over every frame of the sequence: ~400 images, ~10x the frames of --quick)")  # fmt: skip
