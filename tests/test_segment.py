@@ -65,13 +65,17 @@ def test_segment_mcor_is_precise_mseg_is_not(sequence, dis_result, capsys):
 
 def test_photometric_check_removes_the_swept_background(sequence, dis_result, tmp_path):
     """Without the check (the paper's formulation) DIS copies the cable's motion into the
-    background it sweeps over during the perpendicular action: the union loses precision."""
+    background it sweeps over during the perpendicular action: the union loses precision.
+    (ULTRAFAST DIS and Table III's thresholds, the setting these bounds were set on.)"""
+    fixed = ["--preset", "ultrafast", "--beta", "0.4"]
     out = tmp_path / "paper"
-    assert main(["segment", str(sequence.path), "--out", str(out), "--photometric-max", "off"]) == 0
+    assert main(["segment", str(sequence.path), "--out", str(out), "--photometric-max", "off",
+                 *fixed]) == 0  # fmt: skip
     paper = read_segmentation_result(out)
     assert paper.config.photometric_max is None
     assert json.loads((out / RESULT_FILE).read_text())["parameters"]["photometric_max"] is None
-    checked = read_segmentation_result(dis_result)
+    assert main(["segment", str(sequence.path), "--out", str(tmp_path / "checked"), *fixed]) == 0
+    checked = read_segmentation_result(tmp_path / "checked")
     moved = sequence.moved
     p_paper = precision(union(paper.votes("mcor")), moved)
     p_checked = precision(union(checked.votes("mcor")), moved)
