@@ -11,8 +11,8 @@ none), one sequence per hard case, from the simulator's ground truth
 * **moved neighbour**: another cable was bumped (the largest ``max_displacement``).
 
 Per case one row of panels over the board crop: the target image, MCor, MCor + the
-model prior + growing, MCor + the truth prior + growing (the ceiling of a perfect
-prior), each drawn as true positives (green), false positives (red) and misses (blue)
+model prior (the fused defaults: growing where validation chose it), MCor + the truth
+prior + growing (the ceiling of a perfect prior), each drawn as true positives (green), false positives (red) and misses (blue)
 against the annotation, with R / P / F_0.4 of the whole image. MCor's and the truth
 prior's thresholds (and growing bounds) are searched on the VALIDATION split; the model
 prior's are the fused defaults (``SegmentationConfig.fused``).
@@ -44,7 +44,6 @@ from cablekit.interactive.result_folder import read_segmentation_result
 from cablekit.io import CMCorDataset, write_image_rgb
 
 CASES = ("entangled", "crossing", "dark cable", "moved neighbour")
-COLUMNS = ("target", "MCor", "MCor + model prior + grow", "MCor + truth prior + grow")
 
 
 def cable_facts(ds: CMCorDataset, name: str, truth: np.ndarray) -> dict[str, float]:
@@ -123,7 +122,10 @@ def main() -> int:
     truth_choice = search_growth(
         val_truth, search_thresholds(val_truth, (0.4,), ("mcor_prior",))
     )[("mcor_prior", 0.4)].thresholds
-    variants = (("mcor", "none", mcor_t), ("mcor_prior", "model", dict(FUSED_THRESHOLDS)),
+    fused = dict(FUSED_THRESHOLDS)
+    if fused.get("grow_c0_min") is None:  # growing not chosen for the shipped model
+        fused = {k: v for k, v in fused.items() if not k.startswith("grow")}
+    variants = (("mcor", "none", mcor_t), ("mcor_prior", "model", fused),
                 ("mcor_prior", "truth", truth_choice))  # fmt: skip
 
     pool = test or validation
@@ -154,7 +156,9 @@ def main() -> int:
             (scores,) = load_split(ds, [pick], cache_of, prior_kind)
             mask = union_mask(method_masks(scores, method, thresholds))
             m = metrics_from_confusion(confusion(mask, gt), 0.4)
-            name = {"none": "MCor", "model": "+ model prior, grow", "truth": "+ truth prior, grow"}
+            grown = ", grow" if "grow_c0_min" in thresholds else ""
+            name = {"none": "MCor", "model": f"+ model prior{grown} (defaults)",
+                    "truth": f"+ truth prior{grown}"}  # fmt: skip
             panels.append(label(cut(outcome_picture(rgb, mask, gt)), [
                 name[prior_kind], f"R {m.recall:.2f} P {m.precision:.2f} F {m.f_beta:.2f}"]))  # fmt: skip
             print(f"{case:16s} {pick} {name[prior_kind]:20s} R {m.recall:.3f} P {m.precision:.3f} "

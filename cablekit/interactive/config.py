@@ -47,8 +47,8 @@ PHOTOMETRIC_MAX: float = 30.0
 #: chosen on validation"). Used by ``cablekit explore --flow dis`` and ``cablekit segment
 #: --prior model`` (:meth:`SegmentationConfig.fused`).
 FUSED_THRESHOLDS: dict[str, float | None] = {
-    "c0_min": 0.24,
-    "r2_min": 0.94,
+    "c0_min": 0.13,
+    "r2_min": 0.92,
     "prior_min": 0.0,
     "grow_c0_min": None,
     "grow_r2_min": 0.4,
@@ -56,7 +56,7 @@ FUSED_THRESHOLDS: dict[str, float | None] = {
 }
 
 #: MCor's thresholds with DIS flow (arm masks, photometric check), chosen the same way.
-DIS_MCOR_THRESHOLDS: dict[str, float] = {"c0_min": 0.265, "r2_min": 0.93}
+DIS_MCOR_THRESHOLDS: dict[str, float] = {"c0_min": 0.125, "r2_min": 0.915}
 
 #: ``cablekit segment``'s default with DIS flow: ``(method, prior)``, the combination with
 #: the best validation F_0.4 among MCor, MCor + model prior and MCor + model prior + growing.
