@@ -49,6 +49,7 @@ from cablekit.commands.common import (
 from cablekit.errors import CablekitError, InputError
 from cablekit.interactive import (
     DEPTH_MODES,
+    FUSED_THRESHOLDS,
     METHODS,
     PHOTOMETRIC_MAX,
     PRIOR_METHODS,
@@ -110,7 +111,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--prior-min",
         type=float,
         metavar="P",
-        help="prior gate: segment only where the cable probability exceeds P (default: 0.5)",
+        help="prior gate: segment only where the cable probability exceeds P (default: with "
+        f"--flow dis the validated {FUSED_THRESHOLDS['prior_min']:g}; with --beta 0.5)",
     )
     p.add_argument(
         "--prior-soft",
