@@ -15,6 +15,9 @@
 3. The pipeline at the paper's ROI, as ``cablekit segment`` runs it: 1280 x 720
    images, flow on the simulated task board's crop scaled 1.5x, photometric
    check on, against DESIGN.md's target of >= 15 frames/s on two cores.
+4. One table at the ROI with and without the cable prior (and with seed
+   growing): the pipeline plus the model prior once per target image and the
+   masks once per result, end to end (``--roi-only`` runs just this).
 
 The correlation stage is also timed with the photometric consistency check
 (:mod:`cablekit.interactive.photometric`), where the moving samples pass and
@@ -30,6 +33,7 @@ import os
 import sys
 import time
 import tracemalloc
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -280,6 +284,80 @@ def bench_roi_pipeline(quick: bool) -> None:
           f"threads): {rates['DIS default, OpenCV threads 2']:.1f} frames/s")  # fmt: skip
 
 
+def _seconds(fn) -> tuple[float, object]:
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def bench_roi_fused(quick: bool) -> None:
+    """One table at the paper's ROI: MCor without the prior, with the model prior
+    (``mcor_prior``) and with growing, end to end on two cores: the two-thread pipeline
+    (DIS with its default preset for the input size, photometric check), plus the
+    prior once per target image and the masks (growing: once per action). Rows for
+    1280x720 and 640x360 images, each with the simulated board's crop scaled 1.5x."""
+    from cablekit.detect.prior import model_prior
+    from cablekit.flow import dis_preset_for
+
+    print("\n== with and without the cable prior at the paper's ROI (board crop scaled 1.5x), "
+          "two threads, end to end")  # fmt: skip
+    sys.setswitchinterval(0.0005)
+    fused = SegmentationConfig.fused()
+    grown = replace(fused, grow_c0_min=0.15, grow_r2_min=0.65)
+    plain = SegmentationConfig.dis_mcor()
+    rows = []
+    for size in ((1280, 720), (640, 360)):
+        roi = board_roi(*size)
+        sw, sh = round(roi.size[0] * roi.scale_factor), round(roi.size[1] * roi.scale_factor)
+        sequence, spec = pipeline_sequence(size)
+        sequence = short_sequence(sequence, quick)
+        metric = MetricDepth(spec.focal, spec.depth)
+        target = sequence.target_frame().rgb
+        model_prior(target)  # load the model once (a robot keeps it loaded)
+        where = f"{size[0]}x{size[1]}, ROI {sw}x{sh} ({dis_preset_for(sw, sh)})"
+        for label, method, config in (
+            ("MCor, no prior", "mcor", plain),
+            ("MCor + model prior", "mcor_prior", replace(fused, grow_c0_min=None)),
+            ("MCor + model prior + growing", "mcor_prior", grown),
+        ):
+            flow = CroppedFlow(make_flow_estimator("dis"), roi)
+            result = segment_sequence(
+                sequence, flow, config, metric, options=SessionOptions(threaded=True)
+            )
+            prior_s = 0.0
+            if method == "mcor_prior":
+                prior_s, result.prior = _seconds(lambda t=target: model_prior(t))
+            masks_s, _ = _seconds(lambda r=result, m=method, c=config: r.masks(m, c))
+            n, wall = result.timings.frames, result.timings.wall
+            total = wall + prior_s + masks_s
+            # CPU seconds of a one-thread sequential run, split by its stage times: what two
+            # free cores would sustain with one stage per core (the load of other processes
+            # inflates wall times, hardly CPU times)
+            one = CroppedFlow(make_flow_estimator("dis", threads=1), roi)
+            cpu0 = time.process_time()
+            seq_run = segment_sequence(
+                sequence, one, config, metric, options=SessionOptions(threaded=False)
+            )
+            cpu = time.process_time() - cpu0
+            t = seq_run.timings
+            slower = max(t.flow, t.correlation) / max(t.flow + t.correlation, 1e-9)
+            free = n / (cpu * slower + prior_s + masks_s)
+            rows.append((where, label, n, wall, prior_s, masks_s, n / wall, n / total, free))
+    print("| images, flow input (preset) | variant | frames | pipeline s | prior s (once) | "
+          "masks s (once) | pipeline frames/s | end-to-end frames/s | two free cores, from "
+          "CPU time |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|")
+    for where, label, n, wall, prior_s, masks_s, fps, fps_total, free in rows:
+        print(f"| {where} | {label} | {n} | {wall:.2f} | {prior_s:.3f} | {masks_s:.3f} | "
+              f"{fps:.1f} | {fps_total:.1f} | {free:.1f} |")  # fmt: skip
+    worst = min(r[7] for r in rows)
+    print(f"estimate for two free cores (CPU time of the slower stage per frame): slowest row "
+          f"{min(r[8] for r in rows):.1f} frames/s")  # fmt: skip
+    print(f"target >= 15 frames/s end to end at the ROI: {'met' if worst >= 15 else 'NOT met'} "
+          f"(slowest row {worst:.1f} frames/s; the once-per-target prior and masks are amortised "
+          f"over every frame of the sequence: ~400 images, ~10x the frames of --quick)")  # fmt: skip
+
+
 class WaitingFlow:
     """A GPU-like flow stage: waits ``seconds`` with the GIL released, returns stored flows."""
 
@@ -320,15 +398,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer frames")
     parser.add_argument("--skip-pipeline", action="store_true")
+    parser.add_argument(
+        "--roi-only", action="store_true", help="only the ROI table with and without the prior"
+    )
     args = parser.parse_args()
     load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     print(f"cores available: {os.cpu_count()} (load average {load}: other processes slow "
           f"every figure alike; compare the ratios), numpy {np.__version__}, OpenCV {cv2.__version__}")  # fmt: skip
+    if args.roi_only:
+        bench_roi_fused(args.quick)
+        return
     bench_correlation(args.quick)
     if not args.skip_pipeline:
         bench_gpu_like_pipeline(args.quick)
         bench_pipeline(args.quick)
         bench_roi_pipeline(args.quick)
+        bench_roi_fused(args.quick)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,14 @@ from synthetic import write_synthetic_sequence
 
 from cablekit.cli import main
 from cablekit.errors import FormatError
-from cablekit.interactive import PHOTOMETRIC_MAX, SegmentationConfig, intersection, union
+from cablekit.interactive import (
+    DIS_MCOR_THRESHOLDS,
+    PHOTOMETRIC_MAX,
+    SEGMENT_DEFAULT,
+    SegmentationConfig,
+    intersection,
+    union,
+)
 from cablekit.interactive.result_folder import (
     RESULT_FILE,
     read_action_masks,
@@ -58,13 +65,17 @@ def test_segment_mcor_is_precise_mseg_is_not(sequence, dis_result, capsys):
 
 def test_photometric_check_removes_the_swept_background(sequence, dis_result, tmp_path):
     """Without the check (the paper's formulation) DIS copies the cable's motion into the
-    background it sweeps over during the perpendicular action: the union loses precision."""
+    background it sweeps over during the perpendicular action: the union loses precision.
+    (ULTRAFAST DIS and Table III's thresholds, the setting these bounds were set on.)"""
+    fixed = ["--preset", "ultrafast", "--beta", "0.4"]
     out = tmp_path / "paper"
-    assert main(["segment", str(sequence.path), "--out", str(out), "--photometric-max", "off"]) == 0
+    assert main(["segment", str(sequence.path), "--out", str(out), "--photometric-max", "off",
+                 *fixed]) == 0  # fmt: skip
     paper = read_segmentation_result(out)
     assert paper.config.photometric_max is None
     assert json.loads((out / RESULT_FILE).read_text())["parameters"]["photometric_max"] is None
-    checked = read_segmentation_result(dis_result)
+    assert main(["segment", str(sequence.path), "--out", str(tmp_path / "checked"), *fixed]) == 0
+    checked = read_segmentation_result(tmp_path / "checked")
     moved = sequence.moved
     p_paper = precision(union(paper.votes("mcor")), moved)
     p_checked = precision(union(checked.votes("mcor")), moved)
@@ -98,7 +109,14 @@ def test_segment_with_oracle_flow_is_exact(sequence, tmp_path):
 def test_result_folder_contents(sequence, dis_result):
     doc = read_result_json(dis_result)
     assert doc["format"] == "cablekit-segmentation" and doc["method"] == "mcor"
-    assert doc["parameters"] == SegmentationConfig(photometric_max=PHOTOMETRIC_MAX).to_dict()
+    # --flow dis without --beta: the thresholds chosen on validation for DIS (no arm masks here)
+    expected = SegmentationConfig.dis_mcor(use_arm_masks=False)
+    assert doc["parameters"] == expected.to_dict()
+    assert expected.photometric_max == PHOTOMETRIC_MAX
+    assert (expected.c0_min, expected.r2_min) == tuple(DIS_MCOR_THRESHOLDS.values())
+    assert doc["extra"]["combination"] == {
+        "method": SEGMENT_DEFAULT[0], "prior": SEGMENT_DEFAULT[1], "thresholds": "validated-dis"
+    }
     assert doc["image_size"] == [256, 192] and doc["target_index"] == sequence.n_frames - 1
     assert doc["timings"]["frames"] == sum(a["n_samples"] for a in doc["actions"])
     assert doc["timings"]["frames_per_second"] > 0

@@ -13,7 +13,14 @@ The MCor paper (Holesovsky et al., RA-L 2025), Sec. III-A/B, Tables II, III, VI:
   :func:`segment_sequence` runs it on a whole :class:`~cablekit.sequence.Sequence`.
 """
 
-from cablekit.interactive.config import PHOTOMETRIC_MAX, TABLE_III, SegmentationConfig
+from cablekit.interactive.config import (
+    DIS_MCOR_THRESHOLDS,
+    FUSED_THRESHOLDS,
+    PHOTOMETRIC_MAX,
+    SEGMENT_DEFAULT,
+    TABLE_III,
+    SegmentationConfig,
+)
 from cablekit.interactive.moments import (
     ActionAccumulator,
     ActionMoments,
@@ -54,10 +61,13 @@ from cablekit.interactive.result import (
 
 __all__ = [
     "DEPTH_MODES",
+    "DIS_MCOR_THRESHOLDS",
+    "FUSED_THRESHOLDS",
     "METHODS",
     "PAPER_METHODS",
     "PHOTOMETRIC_MAX",
     "PRIOR_METHODS",
+    "SEGMENT_DEFAULT",
     "TABLE_III",
     "ActionAccumulator",
     "ActionMoments",
