@@ -112,9 +112,9 @@ def test_colour_threshold_replaces_missing_masks():
 
 def test_learned_masks_replace_missing_masks_by_default():
     cap = synthetic_capture(with_masks=False)
-    models = detect_views(cap.images, cap.masks)  # the shipped model, hysteresis 0.4 / 0.5
+    models = detect_views(cap.images, cap.masks)  # the shipped model, hysteresis 0.15 / 0.5
     result = reconstruct(cap.cameras, models, cap.held_out)
-    # 0.67 mm with the shipped model (test IoU 0.39-0.45 on its own simulated photos)
+    # 0.67 mm with the shipped model (test IoU 0.36-0.43 on its own simulated photos)
     assert shape_error(result.estimate.spline, cap.ground_truth).mean < 1.5e-3
     assert result.check.confidence in ("high", "medium", "low")
 

@@ -13,6 +13,7 @@ from cablekit.cli import main
 from cablekit.errors import FormatError
 from cablekit.interactive import (
     DIS_MCOR_THRESHOLDS,
+    FUSED_THRESHOLDS,
     PHOTOMETRIC_MAX,
     SEGMENT_DEFAULT,
     SegmentationConfig,
@@ -108,12 +109,19 @@ def test_segment_with_oracle_flow_is_exact(sequence, tmp_path):
 
 def test_result_folder_contents(sequence, dis_result):
     doc = read_result_json(dis_result)
-    assert doc["format"] == "cablekit-segmentation" and doc["method"] == "mcor"
-    # --flow dis without --beta: the thresholds chosen on validation for DIS (no arm masks here)
-    expected = SegmentationConfig.dis_mcor(use_arm_masks=False)
+    assert doc["format"] == "cablekit-segmentation" and doc["method"] == SEGMENT_DEFAULT[0]
+    # --flow dis without --beta: the combination and thresholds chosen on validation for DIS
+    # (no arm masks here)
+    fused = SEGMENT_DEFAULT[0] == "mcor_prior"
+    make = SegmentationConfig.fused if fused else SegmentationConfig.dis_mcor
+    expected = make(use_arm_masks=False)
     assert doc["parameters"] == expected.to_dict()
     assert expected.photometric_max == PHOTOMETRIC_MAX
-    assert (expected.c0_min, expected.r2_min) == tuple(DIS_MCOR_THRESHOLDS.values())
+    assert (expected.c0_min, expected.r2_min) == (
+        (FUSED_THRESHOLDS["c0_min"], FUSED_THRESHOLDS["r2_min"])
+        if fused
+        else tuple(DIS_MCOR_THRESHOLDS.values())
+    )
     assert doc["extra"]["combination"] == {
         "method": SEGMENT_DEFAULT[0], "prior": SEGMENT_DEFAULT[1], "thresholds": "validated-dis"
     }
@@ -124,11 +132,11 @@ def test_result_folder_contents(sequence, dis_result):
     masks = read_action_masks(dis_result)
     for a, mask, entry in zip(result.actions, masks, doc["actions"], strict=True):
         assert a.c0.dtype == np.float32 and a.c0.shape == (192, 256)
-        np.testing.assert_array_equal(mask, result.masks("mcor")[a.action])
+        np.testing.assert_array_equal(mask, result.masks(doc["method"])[a.action])
         assert entry["mask_pixels"] == int(mask.sum())
         assert len(a.indices) == a.n_samples
     votes = read_votes(dis_result)
-    np.testing.assert_array_equal(votes, result.votes("mcor"))
+    np.testing.assert_array_equal(votes, result.votes(doc["method"]))
     picture = cv2.imread(str(dis_result / "votes.png"), cv2.IMREAD_UNCHANGED)
     np.testing.assert_array_equal(picture, np.round(255 * votes / len(result.actions)))
     assert doc["votes"]["union_pixels"] == int((votes >= 1).sum())

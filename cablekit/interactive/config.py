@@ -48,8 +48,8 @@ PHOTOMETRIC_MAX: float = 30.0
 #: --prior model`` (:meth:`SegmentationConfig.fused`).
 FUSED_THRESHOLDS: dict[str, float | None] = {
     "c0_min": 0.13,
-    "r2_min": 0.92,
-    "prior_min": 0.0,
+    "r2_min": 0.91,
+    "prior_min": 0.05,
     "grow_c0_min": None,
     "grow_r2_min": 0.4,
     "grow_crossing": 1.6,
@@ -60,7 +60,7 @@ DIS_MCOR_THRESHOLDS: dict[str, float] = {"c0_min": 0.125, "r2_min": 0.915}
 
 #: ``cablekit segment``'s default with DIS flow: ``(method, prior)``, the combination with
 #: the best validation F_0.4 among MCor, MCor + model prior and MCor + model prior + growing.
-SEGMENT_DEFAULT: tuple[str, str] = ("mcor", "none")
+SEGMENT_DEFAULT: tuple[str, str] = ("mcor_prior", "model")
 
 
 @dataclass(frozen=True)

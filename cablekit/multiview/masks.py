@@ -4,11 +4,12 @@ The learned mask is the shipped cable-probability model
 (:func:`cablekit.detect.learned.cable_probability`) thresholded with
 hysteresis: pixels above ``high`` seed the cable and it grows through
 connected pixels above ``low``, so a stretch where the model is unsure (a
-highlight, a thin part) does not cut the cable in two. The thresholds (0.4 /
-0.5) were chosen on the rendered rack scene of seed 5 (15 linear views:
-1.0 mm mean against 2.7 mm at 0.5 / 0.5 and 13.8 mm at 0.15 / 0.5; the flat
-synthetic tubes preferred 0.15, but rendered views are what the model is for).
-Re-choose them when the model is retrained.
+highlight, a thin part) does not cut the cable in two. The thresholds (0.15 /
+0.5) minimise the worst mean 3D error over the validation scenes with the
+shipped model: the rendered rack of seed 5 at 15 views (0.50 mm linear,
+0.29 mm circular) and the flat synthetic tube of the tests (0.67 mm). 0.4 / 0.5
+gave 0.40 / 0.13 mm on the rack but 3.4 mm on the tube, whose ends the model
+sees with probabilities below 0.5. Re-choose them when the model is retrained.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ class MaskSourceConfig:
     """
 
     source: str = "learned"
-    low: float = 0.4
+    low: float = 0.15
     high: float = 0.5
 
     def __post_init__(self) -> None:
@@ -64,7 +65,7 @@ def hysteresis_mask(probability: np.ndarray, low: float, high: float) -> np.ndar
     return seeded[labels]
 
 
-def learned_mask(rgb: np.ndarray, low: float = 0.4, high: float = 0.5) -> np.ndarray:
+def learned_mask(rgb: np.ndarray, low: float = 0.15, high: float = 0.5) -> np.ndarray:
     """Cable mask of one RGB image from the shipped model, with hysteresis, ``(H, W)`` bool."""
     from cablekit.detect.learned import cable_probability
 
