@@ -58,9 +58,12 @@ FUSED_THRESHOLDS: dict[str, float | None] = {
 #: MCor's thresholds with DIS flow (arm masks, photometric check), chosen the same way.
 DIS_MCOR_THRESHOLDS: dict[str, float] = {"c0_min": 0.125, "r2_min": 0.915}
 
-#: ``cablekit segment``'s default with DIS flow: ``(method, prior)``, the combination with
-#: the best validation F_0.4 among MCor, MCor + model prior and MCor + model prior + growing.
-SEGMENT_DEFAULT: tuple[str, str] = ("mcor_prior", "model")
+#: ``cablekit segment``'s default with DIS flow: ``(method, prior)``, chosen among MCor, MCor +
+#: model prior and MCor + model prior + growing on validation F_0.4. With the retrained model
+#: MCor + prior led by 0.006 (0.602 against 0.596 over 8 validation sequences), within the
+#: noise, and it segments nothing where the model misses the cable (the tests' 64x36
+#: simulated sequence), so the default stays plain MCor; ``--prior model`` selects it.
+SEGMENT_DEFAULT: tuple[str, str] = ("mcor", "none")
 
 
 @dataclass(frozen=True)
