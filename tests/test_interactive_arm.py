@@ -6,6 +6,7 @@ before Eq. 1-4; cablekit keeps per-pixel correction images instead.
 
 from __future__ import annotations
 
+import json
 import warnings
 
 import numpy as np
@@ -314,6 +315,14 @@ def test_evaluation_cache_key_includes_arm_masks(tmp_path, occluded_scene):
     result.config = SegmentationConfig(use_arm_masks=True, arm_margin=2.0)
     write_cached_result(tmp_path / "margin", result)
     assert not cache_is_current(tmp_path / "margin", EvaluationOptions(arm_masks="on"))
+    # the DIS settings are part of the key: an entry written before they were recorded (the
+    # ULTRAFAST default of earlier versions) is segmented again
+    doc_path = tmp_path / "on" / "result.json"
+    doc = json.loads(doc_path.read_text())
+    assert doc["extra"]["flow_settings"]["preset"] == "auto"
+    doc["extra"] = {}
+    doc_path.write_text(json.dumps(doc))
+    assert not cache_is_current(tmp_path / "on", EvaluationOptions(arm_masks="on"))
 
 
 @pytest.mark.parametrize(("with_masks", "mode", "status", "used"), [

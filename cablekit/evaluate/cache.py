@@ -5,8 +5,8 @@ ablation in one pass: their float images do not depend on the thresholds) and
 stored as a ``cablekit segment`` result folder under
 ``OUT/segmentation/<flow>-<depth>[-arm|-armauto][-pcV][-fbE]/<sequence>/``. A cached
 folder is reused only when it was written with the same flow, depth and
-accumulation parameters (:func:`cache_is_current`), and only when it can be
-read whole: a truncated or otherwise unreadable entry is segmented again.
+accumulation parameters and flow settings (:func:`cache_is_current`), and only
+when it can be read whole: a truncated or otherwise unreadable entry is segmented again.
 """
 
 from __future__ import annotations
@@ -104,7 +104,14 @@ def _same_parameters(doc: dict, options: EvaluationOptions) -> bool:
         )
     except (TypeError, ValueError):
         return False
-    return same and doc.get("flow") == options.flow and doc.get("depth_mode") == options.depth
+    extra = doc.get("extra") if isinstance(doc.get("extra"), dict) else {}
+    settings = extra.get("flow_settings") or {}
+    return (
+        same
+        and doc.get("flow") == options.flow
+        and doc.get("depth_mode") == options.depth
+        and settings == flow_settings(options.flow)
+    )
 
 
 def cache_is_current(path: Path, options: EvaluationOptions) -> bool:
@@ -128,8 +135,23 @@ def cache_is_current(path: Path, options: EvaluationOptions) -> bool:
     return True
 
 
+def flow_settings(flow: str) -> dict:
+    """The settings of the evaluation's ``flow`` estimator that change its output: the
+    :class:`~cablekit.flow.opencv.DISConfig` defaults for ``"dis"`` (the preset default
+    changed once, from ULTRAFAST to ``auto``), empty for the other flows."""
+    if flow != "dis":
+        return {}
+    import dataclasses
+
+    from cablekit.flow.opencv import DISConfig
+
+    return dataclasses.asdict(DISConfig())
+
+
 def write_cached_result(path: Path, result: SegmentationResult) -> None:
-    """Write a segmentation result folder (the ``cablekit segment`` format, MCor masks)."""
+    """Write a segmentation result folder (the ``cablekit segment`` format, MCor masks),
+    with the flow's settings (:func:`flow_settings`) under ``extra``."""
     from cablekit.interactive.result_folder import write_segmentation_result
 
-    write_segmentation_result(path, result, "mcor")
+    extra = {"flow_settings": flow_settings(result.flow)}
+    write_segmentation_result(path, result, "mcor", extra=extra)
