@@ -216,14 +216,7 @@ class SegmentationConfig:
     def dis_mcor(cls, **overrides: float | bool | None) -> SegmentationConfig:
         """MCor's validated config for DIS flow: :data:`DIS_MCOR_THRESHOLDS`, arm masks
         "auto", the photometric check at :data:`PHOTOMETRIC_MAX`, Table II otherwise."""
-        values: dict = {
-            "tau_s": TABLE_III[0.4][0],
-            "use_arm_masks": None,
-            "photometric_max": PHOTOMETRIC_MAX,
-            **DIS_MCOR_THRESHOLDS,
-        }
-        values.update(overrides)
-        return cls(**values)
+        return cls._for_dis(DIS_MCOR_THRESHOLDS, overrides)
 
     @classmethod
     def fused(cls, **overrides: float | bool | None) -> SegmentationConfig:
@@ -236,13 +229,19 @@ class SegmentationConfig:
         >>> cfg.use_arm_masks is None, cfg.photometric_max, cfg.c0_min == FUSED_THRESHOLDS["c0_min"]
         (True, 30.0, True)
         """
+        return cls._for_dis(FUSED_THRESHOLDS, overrides)
+
+    @classmethod
+    def _for_dis(cls, thresholds: dict, overrides: dict) -> SegmentationConfig:
+        """Table II with ``thresholds``, arm masks "auto", the photometric check at
+        :data:`PHOTOMETRIC_MAX` and then ``overrides``."""
         values: dict = {
             "tau_s": TABLE_III[0.4][0],
             "use_arm_masks": None,
             "photometric_max": PHOTOMETRIC_MAX,
-            **FUSED_THRESHOLDS,
+            **thresholds,
+            **overrides,
         }
-        values.update(overrides)
         return cls(**values)
 
     def with_thresholds(self, **changes: float | None) -> SegmentationConfig:
