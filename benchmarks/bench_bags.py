@@ -110,11 +110,8 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     bag = args.out / ("bench.bag" if args.storage == "ros1" else "bench_bag")
     seq_dir = args.out / "bench_sequence"
-    for old in (bag, seq_dir):
-        if old.is_dir():
-            shutil.rmtree(old)
-        elif old.exists():
-            old.unlink()
+    # an earlier run's bag and sequence are replaced by the writers themselves, which refuse
+    # anything cablekit did not write (check_bag_target, the sequence's owner file)
     sequence = synthetic_sequence(args.frames, args.width, args.height)
     t = time.perf_counter()
     write_sequence_bag(sequence, bag, SequenceBagOptions(args.storage))
