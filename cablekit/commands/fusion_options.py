@@ -29,14 +29,7 @@ def add_prior_arguments(p: argparse.ArgumentParser) -> None:
         help="grow mcor_prior's confident pixels along the prior while the flow stays coherent "
         "with the gripper (bounds searched on validation)",
     )
-    p.add_argument(
-        "--fb-max",
-        type=photometric_max_value,
-        default=None,
-        metavar="PX|off",
-        help="forward-backward check: exclude moving samples whose flow back from image k "
-        "misses the start by more than PX pixels; computes the flow twice (default: off)",
-    )
+    add_fb_max_argument(p)
     p.add_argument(
         "--objective",
         default="mean",
@@ -64,3 +57,15 @@ def prior_option_values(args: argparse.Namespace) -> dict:
         "fb_max": args.fb_max,
         "grow": args.grow,
     }
+
+
+def add_fb_max_argument(p: argparse.ArgumentParser) -> None:
+    """``--fb-max PX|off``: the forward-backward flow check (shared by segment and evaluate)."""
+    p.add_argument(
+        "--fb-max",
+        type=photometric_max_value,
+        default=None,
+        metavar="PX|off",
+        help="forward-backward check: exclude moving samples whose flow back from image k "
+        "misses the start by more than PX pixels; computes the flow twice (default: off)",
+    )

@@ -46,6 +46,7 @@ from cablekit.commands.common import (
     photometric_max_value,
     with_option_names,
 )
+from cablekit.commands.fusion_options import add_fb_max_argument
 from cablekit.errors import CablekitError, InputError
 from cablekit.interactive import (
     DEPTH_MODES,
@@ -177,14 +178,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="grow mcor_prior's pixels along the prior where |c0| > C0 and R^2 > R2 "
         "(default: no growing)",
     )
-    p.add_argument(
-        "--fb-max",
-        type=photometric_max_value,
-        default=None,
-        metavar="PX|off",
-        help="forward-backward check: exclude moving samples whose flow back from image k "
-        "misses the start by more than PX pixels; computes the flow twice (default: off)",
-    )
+    add_fb_max_argument(p)
     p.add_argument(
         "--sequential", action="store_true", help="run flow and correlation in one thread"
     )

@@ -134,6 +134,24 @@ def depth_from_buffer(buffer: np.ndarray, near: float, far: float) -> np.ndarray
     return z
 
 
+def render_id_colours(
+    scene: mujoco.MjvScene, rect: mujoco.MjrRect, context: mujoco.MjrContext, width: int, height: int
+) -> np.ndarray:
+    """One segmentation pass of ``scene``: the id colours (``segid + 1`` in 24 bits, RGB low
+    byte first), ``(height, width, 3)`` uint8, top row first. The scene's flags are restored."""
+    flags = scene.flags
+    flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
+    flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+    ids = np.empty((height, width, 3), dtype=np.uint8)
+    try:
+        mujoco.mjr_render(rect, scene, context)
+        mujoco.mjr_readPixels(ids, None, rect, context)
+    finally:
+        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
+        flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
+    return ids[::-1]
+
+
 def set_gl_camera(scene: mujoco.MjvScene, camera: Camera, near: float, far: float) -> None:
     """Point the scene's GL cameras along ``camera`` with its exact pinhole frustum.
 
@@ -305,17 +323,7 @@ class OffscreenRenderer(GLResources):
 
     def _render_segmentation(self) -> tuple[np.ndarray, np.ndarray]:
         """Second pass with id colours; returns ``(cable_ids, geom_ids)`` int32 images."""
-        flags = self._scene.flags
-        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
-        flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
-        ids = np.empty((self.height, self.width, 3), dtype=np.uint8)
-        try:
-            mujoco.mjr_render(self._rect, self._scene, self._context)
-            mujoco.mjr_readPixels(ids, None, self._rect, self._context)
-        finally:
-            flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
-            flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
-        ids = ids[::-1]
+        ids = render_id_colours(self._scene, self._rect, self._context, self.width, self.height)
         cable_lut, geom_lut = self._segid_tables()
         segid = ids[..., 0].astype(np.int32)
         if len(cable_lut) > 255:

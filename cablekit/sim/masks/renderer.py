@@ -24,7 +24,12 @@ from cablekit.errors import InputError
 from cablekit.sim.masks import curves
 from cablekit.sim.masks.layout import Light, MaskLayout, Primitive
 from cablekit.sim.masks.tubes import tube_slot_xml, tube_vertices
-from cablekit.sim.render import GLResources, create_gl_context, set_gl_camera
+from cablekit.sim.render import (
+    GLResources,
+    create_gl_context,
+    render_id_colours,
+    set_gl_camera,
+)
 
 #: The texture repetitions each slot has a material for (``Primitive.texrepeat`` picks one).
 TEXTURE_REPEATS = (1, 3, 8, 20)
@@ -305,18 +310,9 @@ class MaskRenderer(GLResources):
 
     def _draw_segments(self) -> np.ndarray:
         """Segmentation pass: ``segid + 1`` per pixel (0 = background), ``(H, W)`` int32."""
-        flags = self._scene.flags
-        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
-        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
-        flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
-        ids = np.empty((self.height, self.width, 3), dtype=np.uint8)
-        try:
-            mujoco.mjr_render(self._rect, self._scene, self._context)
-            mujoco.mjr_readPixels(ids, None, self._rect, self._context)
-        finally:
-            flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
-            flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
-        ids = ids[::-1].astype(np.int32)
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        ids = render_id_colours(self._scene, self._rect, self._context, self.width, self.height)
+        ids = ids.astype(np.int32)
         return ids[..., 0] | (ids[..., 1] << 8) | (ids[..., 2] << 16)
 
 
