@@ -30,7 +30,8 @@ from cablekit.io import (
     read_sequence,
 )
 from cablekit.sim.interaction import Grasp, InteractionConfig, action_directions, make_grasp
-from cablekit.sim.scene import BOARD_CENTER, SceneConfig, build_scene, gripper_axes
+from cablekit.sim.scene import SceneConfig, build_scene, gripper_axes
+from cablekit.sim.scene_layout import BOARD_CENTER
 
 TINY = InteractionConfig(
     frames_per_period=8,
