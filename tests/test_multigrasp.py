@@ -9,19 +9,16 @@ from cablekit.errors import InputError
 from cablekit.evaluate.multigrasp import (
     PAPER_TABLE_VIII,
     MultiGraspCable,
-    end_error,
     grasp_curve,
     grasp_curve_figure,
-    spline_check,
-    spline_checks,
-    spline_markdown,
     table_vii,
     table_vii_markdown,
     table_viii,
     table_viii_markdown,
     warp_mask,
 )
-from cablekit.grasp import ProposalCategory
+from cablekit.evaluate.multigrasp_spline import spline_check, spline_checks, spline_markdown
+from cablekit.grasp import ProposalCategory, end_error
 
 H, W = 20, 40
 C = ProposalCategory

@@ -10,10 +10,10 @@ the categories of the grasp proposals and the cable's true endpoints):
 * :func:`grasp_curve` - mean metrics against the number of grasps at action
   threshold 2 (Fig. 5);
 * :func:`multigrasp_tables` - the three above at once (the exploration report's);
-* :func:`spline_checks` - the 2D B-spline through the >= 2-vote segments and
-  whether its ends match the cable's true endpoints (the paper: 8 of 9 cables
-  with >= 3 grasps);
 * Markdown / CSV text and matplotlib figures of all of it.
+
+The cable spline through the voted segments (Fig. 6) is in
+:mod:`cablekit.evaluate.multigrasp_spline`.
 
 Which ground truth a vote image is scored against: votes of the first ``g``
 grasps are compared with the annotation of grasp ``g``'s target image (the
@@ -39,13 +39,9 @@ from cablekit.evaluate.metrics import (
 )
 from cablekit.evaluate.report import markdown_table
 from cablekit.grasp import (
-    CableSpline,
-    CableSplineConfig,
     ProposalCategory,
     ProposalCounts,
-    cable_spline,
     count_categories,
-    end_error,
 )
 from cablekit.interactive.result import vote_image
 
@@ -69,8 +65,6 @@ PAPER_TABLE_VIII: dict[tuple[str, int], tuple[float, float, float, float]] = {
 #: Rows of Table VIII, in the paper's order.
 TABLE_VIII_ROWS: tuple[tuple[str, int], ...] = tuple(PAPER_TABLE_VIII)
 
-#: The paper's spline result: 8 of 9 cables with >= 3 grasps had both endpoints matched.
-PAPER_SPLINE_MATCHES = (8, 9)
 
 
 @dataclass
@@ -505,80 +499,3 @@ def grasp_curve_figure(points: Sequence[GraspCurvePoint], threshold: int = 2):
     ax.set_title("Multi-grasp MCor (dotted: paper, all grasps)", fontsize=9)
     fig.tight_layout()
     return fig
-
-
-# --- the cable spline (Fig. 6) -------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class SplineCheck:
-    """The 2D B-spline of one cable's >= 2-vote segments and its endpoint check.
-
-    Attributes
-    ----------
-    name : str
-    n_grasps : int
-    spline : CableSpline or None
-        None when no segment has enough votes.
-    matched : bool
-        Both spline ends lie within the tolerance of the true endpoints.
-    end_error_px : float
-        Larger of the two end distances (best pairing), pixels; inf without a spline.
-    tolerance_px : float
-    """
-
-    name: str
-    n_grasps: int
-    spline: CableSpline | None
-    matched: bool
-    end_error_px: float
-    tolerance_px: float
-
-
-def spline_check(cable: MultiGraspCable, config: CableSplineConfig | None = None) -> SplineCheck:
-    """Fit the cable spline to all votes and compare its ends with the true endpoints."""
-    spline = cable_spline(cable.votes(), config)
-    tol = float(cable.endpoint_tolerance_px)
-    if spline is None or cable.true_endpoints is None:
-        return SplineCheck(cable.name, cable.n_grasps, spline, False, float("inf"), tol)
-    error = end_error(spline.endpoints, cable.true_endpoints)
-    return SplineCheck(cable.name, cable.n_grasps, spline, bool(error <= tol), error, tol)
-
-
-def spline_checks(
-    cables: Sequence[MultiGraspCable],
-    min_grasps: int = 3,
-    config: CableSplineConfig | None = None,
-) -> list[SplineCheck]:
-    """:func:`spline_check` for every cable explored with at least ``min_grasps`` grasps."""
-    return [spline_check(c, config) for c in cables if c.n_grasps >= min_grasps]
-
-
-def spline_markdown(checks: Sequence[SplineCheck]) -> str:
-    """The spline endpoint result: count of matched cables and a per-cable table."""
-    n = len(checks)
-    k = sum(c.matched for c in checks)
-    pm, pn = PAPER_SPLINE_MATCHES
-    k2 = sum(bool(c.end_error_px <= 2.0 * c.tolerance_px) for c in checks)
-    head = (
-        f"Splines through the >= 2-vote segments matched both true endpoints of **{k} of {n}** "
-        f"cables with at least three grasps (paper: {pm} of {pn}); {k2} of {n} within twice "
-        "the tolerance."
-    )
-    rows = [
-        [
-            c.name,
-            str(c.n_grasps),
-            "yes" if c.matched else "no",
-            "–" if not np.isfinite(c.end_error_px) else f"{c.end_error_px:.1f}",
-            f"{c.tolerance_px:.1f}",
-        ]
-        for c in checks
-    ]
-    return (
-        head
-        + "\n\n"
-        + markdown_table(
-            ["Cable", "Grasps", "Ends matched", "End error (px)", "Tolerance (px)"], rows
-        )
-    )

@@ -203,6 +203,7 @@ def exploration_markdown(
 ) -> str:
     """``multigrasp.md``: the report section of an exploration (paper values in parentheses)."""
     from cablekit.evaluate import multigrasp as mg
+    from cablekit.evaluate import multigrasp_spline as mgs
 
     config = summary["config"]
     reasons = summary["unreachable_reasons"]
@@ -258,7 +259,7 @@ def exploration_markdown(
         "",
         "### Cable spline and endpoints (Fig. 6)",
         "",
-        mg.spline_markdown(list(checks.values())),
+        mgs.spline_markdown(list(checks.values())),
         "",
         "Pictures (left: votes after the first grasp; right: after all grasps, proposals in "
         "yellow, grasps as white +, the spline in red, true endpoints as magenta circles):",
@@ -301,6 +302,7 @@ def write_exploration_report(
     dict, the summary also written to ``multigrasp.json``.
     """
     from cablekit.evaluate import multigrasp as mg
+    from cablekit.evaluate import multigrasp_spline as mgs
 
     config = config or ReportConfig()
     root, report_dir = Path(root), Path(report_dir)
@@ -327,7 +329,7 @@ def write_exploration_report(
         write_csv(
             report_dir / "fig5_grasps_registered.csv", mg.grasp_curve_csv_rows(registered.curve)
         )
-    checks = {c.name: c for c in mg.spline_checks(cables, config.min_spline_grasps, config.spline)}
+    checks = {c.name: c for c in mgs.spline_checks(cables, config.min_spline_grasps, config.spline)}
     pictures = []
     for record, cable, images in zip(records, cables, targets, strict=True):
         name = f"fig6_{record.name}.png"
