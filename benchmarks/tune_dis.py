@@ -40,7 +40,7 @@ def _segment(seq_dir: Path, options: dict, cache: Path):
     from cablekit.evaluate.cache import evaluation_config, write_cached_result
     from cablekit.flow import sequence_flow_estimator
     from cablekit.interactive import segment_sequence
-    from cablekit.interactive.pipeline import metric_depth_for
+    from cablekit.interactive.depth import metric_depth_for
     from cablekit.interactive.result_folder import read_segmentation_result
     from cablekit.io import read_sequence
 

@@ -62,7 +62,8 @@ def segment_one(task: SegmentTask) -> str:
     name the sequence.
     """
     from cablekit.flow import sequence_flow_estimator
-    from cablekit.interactive.pipeline import metric_depth_for, segment_sequence
+    from cablekit.interactive.depth import metric_depth_for
+    from cablekit.interactive.pipeline import segment_sequence
     from cablekit.io import read_sequence
 
     options = task.options

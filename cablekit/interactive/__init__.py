@@ -21,6 +21,7 @@ from cablekit.interactive.config import (
     TABLE_III,
     SegmentationConfig,
 )
+from cablekit.interactive.depth import DEPTH_MODES, MetricDepth, metric_depth_for
 from cablekit.interactive.moments import (
     ActionAccumulator,
     ActionMoments,
@@ -32,14 +33,7 @@ from cablekit.interactive.moments import (
     principal_flow_direction,
     project_moments,
 )
-from cablekit.interactive.pipeline import (
-    DEPTH_MODES,
-    MetricDepth,
-    SegmentationSession,
-    SessionOptions,
-    metric_depth_for,
-    segment_sequence,
-)
+from cablekit.interactive.pipeline import SegmentationSession, SessionOptions, segment_sequence
 from cablekit.interactive.result import (
     METHODS,
     PAPER_METHODS,
