@@ -54,7 +54,7 @@ class TrainConfig:
     augment : AugmentConfig
     """
 
-    steps: int = 7000
+    steps: int = 16000
     batch: int = 8
     learning_rate: float = 4e-3
     weight_decay: float = 1e-4
