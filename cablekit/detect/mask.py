@@ -101,8 +101,10 @@ def largest_component(mask: np.ndarray) -> np.ndarray:
     return labels == int(np.argmax(sizes))
 
 
-def clean_mask(mask: np.ndarray, config: MaskCleanup | None = None) -> np.ndarray:
-    """Fill small holes, optionally open, keep the largest component, ``(H, W)`` bool.
+def fill_small_holes(mask: np.ndarray, config: MaskCleanup | None = None) -> np.ndarray:
+    """Optionally open, then fill holes smaller than ``min_hole_area``, ``(H, W)`` bool.
+
+    Every component is kept (:func:`clean_mask` keeps the largest).
 
     Parameters
     ----------
@@ -127,4 +129,16 @@ def clean_mask(mask: np.ndarray, config: MaskCleanup | None = None) -> np.ndarra
         small = sizes < cfg.min_hole_area
         small[0] = False
         m = m | small[labels]
-    return largest_component(m)
+    return m
+
+
+def clean_mask(mask: np.ndarray, config: MaskCleanup | None = None) -> np.ndarray:
+    """Fill small holes, optionally open, keep the largest component, ``(H, W)`` bool.
+
+    Parameters
+    ----------
+    mask : (H, W) bool array
+        Raw cable mask.
+    config : MaskCleanup, optional
+    """
+    return largest_component(fill_small_holes(mask, config))

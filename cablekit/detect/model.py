@@ -16,7 +16,8 @@ import numpy as np
 from scipy import ndimage
 
 from cablekit.camera import principal_axis
-from cablekit.detect.mask import MaskCleanup, clean_mask
+from cablekit.detect.bridge import BridgeConfig, chain_components, curve_ends, paint_bridges
+from cablekit.detect.mask import MaskCleanup, fill_small_holes, largest_component
 from cablekit.detect.spline import (
     BSplineCurve,
     distinct_points,
@@ -57,6 +58,8 @@ class CableModelConfig:
         Cable length (pixels) per control point of the refined spline.
     extend_ends : bool
         Track the centre line from the end centroids to the cable tips.
+    bridge : BridgeConfig
+        Joining mask components split by a crossing cable (:mod:`cablekit.detect.bridge`).
     """
 
     cleanup: MaskCleanup = field(default_factory=MaskCleanup)
@@ -66,6 +69,7 @@ class CableModelConfig:
     sample_spacing_px: float = 2.0
     px_per_control: float = 25.0
     extend_ends: bool = True
+    bridge: BridgeConfig = field(default_factory=BridgeConfig)
 
 
 @dataclass(frozen=True)
@@ -84,7 +88,10 @@ class CableModel2D:
     width : float
         Cable width in pixels.
     mask : (H, W) bool array
-        The cleaned mask the model was built from.
+        The cleaned mask the model was built from (bridged gaps included).
+    gaps : tuple of (K, 2) float arrays
+        Centre lines (pixels) across the gaps bridged between mask components:
+        the curve there is interpolated, not seen.
     """
 
     curve: BSplineCurve
@@ -92,6 +99,7 @@ class CableModel2D:
     walk: np.ndarray
     width: float
     mask: np.ndarray
+    gaps: tuple[np.ndarray, ...] = ()
 
 
 def cross_section_midpoints(
@@ -273,22 +281,76 @@ def cable_model_2d(mask: np.ndarray, config: CableModelConfig | None = None) -> 
     7
     """
     cfg = config or CableModelConfig()
-    m = clean_mask(mask, cfg.cleanup)
+    filled = fill_small_holes(mask, cfg.cleanup)
+    m = largest_component(filled)
     if not m.any():
         raise InputError("mask: no cable pixel in the mask")
-    # work in the mask's bounding box (with a background margin): SLIC and the
-    # distance transform cost grows with the window, not with the cable
+    gaps: tuple[np.ndarray, ...] = ()
+    if cfg.bridge.enabled:
+        m, gaps = bridged_mask(filled, m, cfg)
+    curve, graph, walk, width, offset = _cropped_model(m, cfg)
+    labels = np.zeros(m.shape, dtype=graph.labels.dtype)
+    r0, c0 = int(offset[1]), int(offset[0])
+    labels[r0 : r0 + graph.labels.shape[0], c0 : c0 + graph.labels.shape[1]] = graph.labels
+    graph = RegionAdjacencyGraph(labels, graph.centroids + offset, graph.areas, graph.edges)
+    curve = BSplineCurve(curve.knots, curve.control_points + offset, curve.degree)
+    return CableModel2D(curve, graph, walk, width, m, gaps)
+
+
+def _cropped_model(
+    m: np.ndarray, cfg: CableModelConfig
+) -> tuple[BSplineCurve, RegionAdjacencyGraph, np.ndarray, float, np.ndarray]:
+    """:func:`_model_in_window` on the mask's bounding box (with a background margin).
+
+    SLIC and the distance transform cost grows with the window, not with the
+    cable. Returns the window's curve, graph, walk and width, and the window's
+    ``(u, v)`` offset in the image.
+    """
     rows, cols = np.nonzero(m)
     r0, r1 = max(rows.min() - CROP_MARGIN, 0), min(rows.max() + CROP_MARGIN + 1, m.shape[0])
     c0, c1 = max(cols.min() - CROP_MARGIN, 0), min(cols.max() + CROP_MARGIN + 1, m.shape[1])
-    window = m[r0:r1, c0:c1]
-    curve, graph, walk, width = _model_in_window(window, cfg)
-    offset = np.array([c0, r0], dtype=np.float64)
-    labels = np.zeros(m.shape, dtype=graph.labels.dtype)
-    labels[r0:r1, c0:c1] = graph.labels
-    graph = RegionAdjacencyGraph(labels, graph.centroids + offset, graph.areas, graph.edges)
-    curve = BSplineCurve(curve.knots, curve.control_points + offset, curve.degree)
-    return CableModel2D(curve, graph, walk, width, m)
+    curve, graph, walk, width = _model_in_window(m[r0:r1, c0:c1], cfg)
+    return curve, graph, walk, width, np.array([c0, r0], dtype=np.float64)
+
+
+def bridged_mask(
+    filled: np.ndarray, largest: np.ndarray, cfg: CableModelConfig
+) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """The largest chain of mask components joined across gaps (:mod:`cablekit.detect.bridge`).
+
+    Parameters
+    ----------
+    filled : (H, W) bool array
+        The mask with small holes filled, every component.
+    largest : (H, W) bool array
+        Its largest component (returned when nothing is bridged).
+    cfg : CableModelConfig
+
+    Returns
+    -------
+    mask : (H, W) bool array
+        The chain's components and the painted bridges.
+    gaps : tuple of (K, 2) float arrays
+        The bridges' centre lines, pixels.
+    """
+    labels, n = ndimage.label(filled, structure=np.ones((3, 3), dtype=bool))
+    if n <= 1:
+        return largest, ()
+    width = cable_width(largest)
+    sizes = np.bincount(labels.ravel())
+    big = np.flatnonzero(sizes >= cfg.bridge.min_length_widths * width**2)
+    big = big[big > 0]
+    if len(big) <= 1:
+        return largest, ()
+    ends = []
+    for k in big:
+        curve, _, _, _, offset = _cropped_model(labels == k, cfg)
+        ends.append(curve_ends(BSplineCurve(curve.knots, curve.control_points + offset), width))
+    members, bridges = chain_components(ends, sizes[big], width, cfg.bridge)
+    if not bridges:
+        return largest, ()
+    joined = np.isin(labels, big[members]) | paint_bridges(filled.shape, bridges, width)
+    return fill_small_holes(joined, cfg.cleanup), tuple(b.polyline for b in bridges)
 
 
 def _model_in_window(

@@ -37,10 +37,17 @@ class View:
         Calibrated camera, ``world_T_camera`` set to this view's pose.
     curve : BSplineCurve
         2D spline ``p_i(u)`` of the cable in pixels ``(u, v)`` (Sec. II).
+    unknown : tuple of (K, 2) float arrays
+        Polylines (observed pixels) across stretches where the curve is
+        interpolated, not seen (gaps bridged under a crossing cable); the
+        joint refinement ignores the view within ``unknown_radius_px`` of them.
+    unknown_radius_px : float
     """
 
     camera: Camera
     curve: BSplineCurve
+    unknown: tuple[np.ndarray, ...] = ()
+    unknown_radius_px: float = 0.0
 
 
 def orient_curves(views: list[View], reference: int) -> list[View]:
@@ -56,7 +63,7 @@ def orient_curves(views: list[View], reference: int) -> list[View]:
     for view in views:
         d = view.curve(1.0)[0] - view.curve(0.0)[0]
         curve = view.curve.reversed() if float(d @ d_ref) < 0 else view.curve
-        out.append(View(view.camera, curve))
+        out.append(View(view.camera, curve, view.unknown, view.unknown_radius_px))
     return out
 
 

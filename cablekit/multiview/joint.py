@@ -12,11 +12,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from cablekit.detect.spline import BSplineCurve, fit_bspline
 from cablekit.errors import InputError
 from cablekit.multiview.correspondence import View
-from cablekit.multiview.distance import centreline_distance_map
+from cablekit.multiview.distance import DistanceMap, centreline_distance_map, resample_polyline
 from cablekit.multiview.projection import PinholeViews
 from cablekit.multiview.refine import (
     RefineConfig,
@@ -77,18 +78,56 @@ def undistorted_curves(views: list[View], n: int) -> list[np.ndarray]:
 
 
 def view_data(views: list[View], curves: list[np.ndarray], config: JointConfig) -> list[ViewData]:
-    """Distance map, curve and tips of every view."""
+    """Distance map, curve and tips of every view; its unknown stretches left out of both."""
     out = []
     for v, c in zip(views, curves, strict=True):
         size = (v.camera.width, v.camera.height)
-        out.append(
-            ViewData(
-                centreline_distance_map(c, size),
-                c,
-                curve_tips(c, size, config.refine.border_px),
-            )
-        )
+        dmap, known = centreline_distance_map(c, size), None
+        if v.unknown and v.unknown_radius_px > 0:
+            gaps = [
+                v.camera.undistort_pixels(g) if v.camera.has_distortion else g for g in v.unknown
+            ]
+            dmap, known = hide_unknown(dmap, c, gaps, v.unknown_radius_px)
+        out.append(ViewData(dmap, c, curve_tips(c, size, config.refine.border_px), known=known))
     return out
+
+
+def hide_unknown(
+    dmap: DistanceMap, curve_px: np.ndarray, gaps: list[np.ndarray], radius_px: float
+) -> tuple[DistanceMap, np.ndarray]:
+    """The distance map with pixels near the gaps not observed, and the curve points seen.
+
+    Parameters
+    ----------
+    dmap : DistanceMap
+    curve_px : (M, 2) float array
+        The view's dense 2D curve, undistorted pixels.
+    gaps : list of (K, 2) float arrays
+        Polylines across the unknown stretches, undistorted pixels.
+    radius_px : float
+        Pixels (and curve points) within this distance of a gap are unknown.
+
+    Returns
+    -------
+    dmap : DistanceMap
+        Values NaN (not observed) near the gaps.
+    known : (M,) bool array
+        Curve points farther than ``radius_px`` from every gap.
+    """
+    pts = np.vstack([resample_polyline(g, 1.0) for g in gaps])
+    tree = cKDTree(pts)
+    known = ~np.isfinite(tree.query(curve_px, distance_upper_bound=radius_px)[0])
+    h, w = dmap.values.shape
+    lo = np.clip(np.floor(pts.min(axis=0) - radius_px - dmap.origin).astype(int), 0, [w, h])
+    hi = np.clip(np.ceil(pts.max(axis=0) + radius_px - dmap.origin).astype(int) + 1, 0, [w, h])
+    values = dmap.values.copy()
+    if (hi > lo).all():
+        uu, vv = np.meshgrid(np.arange(lo[0], hi[0]), np.arange(lo[1], hi[1]))
+        grid = np.column_stack([uu.ravel(), vv.ravel()]) + dmap.origin
+        near = np.isfinite(tree.query(grid, distance_upper_bound=radius_px)[0])
+        block = values[lo[1] : hi[1], lo[0] : hi[0]]
+        block[near.reshape(block.shape)] = np.nan
+    return DistanceMap(values, dmap.origin, dmap.image_size, dmap.polyline), known
 
 
 def depth_interval(views: PinholeViews, spline: BSplineCurve | None) -> tuple[float, float]:

@@ -160,7 +160,7 @@ def reconstruct(
         )
     held = np.zeros(len(cameras), dtype=bool) if held_out is None else np.asarray(held_out, bool)
     used = np.flatnonzero(~held)
-    views = [View(cameras[i], models[i].curve) for i in used]
+    views = [View(cameras[i], models[i].curve, models[i].gaps, models[i].width) for i in used]
     estimate = estimate_shape(views, cfg.shape)
     points = estimate.spline.sample(cfg.check_samples)
     checks = [

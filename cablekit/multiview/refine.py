@@ -88,12 +88,16 @@ class ViewData:
         Whether the curve's start / end is a cable tip (not at the image border).
     weight : float
         Weight of the view (0 leaves it out).
+    known : (M,) bool array or None
+        Points of ``curve_px`` that were seen (not interpolated across a gap);
+        None = all. The coverage term skips the others.
     """
 
     dmap: DistanceMap
     curve_px: np.ndarray
     tips: np.ndarray
     weight: float = 1.0
+    known: np.ndarray | None = None
 
 
 def curve_tips(curve_px: np.ndarray, size: tuple[int, int], border_px: float) -> np.ndarray:
@@ -127,10 +131,14 @@ class _Problem:
         self.u_dense = np.linspace(0.0, 1.0, 2 * cfg.n_eval)
         self.B_dense = basis_matrix(self.u_dense, knots)
         self.B_ends = basis_matrix(np.array([0.0, 1.0]), knots)
-        self.cov_pts = np.stack(
+        cov_idx = [
+            np.linspace(0, len(d.curve_px) - 1, cfg.n_coverage).round().astype(int) for d in data
+        ]
+        self.cov_pts = np.stack([d.curve_px[i] for d, i in zip(data, cov_idx, strict=True)])
+        self.cov_known = np.stack(
             [
-                d.curve_px[np.linspace(0, len(d.curve_px) - 1, cfg.n_coverage).round().astype(int)]
-                for d in data
+                np.ones(len(i)) if d.known is None else d.known[i].astype(np.float64)
+                for d, i in zip(data, cov_idx, strict=True)
             ]
         )
         self.tips = np.stack([d.tips for d in data]).astype(np.float64)
@@ -204,6 +212,7 @@ class _Problem:
         at_end = (near == 0) | (near == n_d - 1)
         proj_op[at_end] = np.eye(2)
         wc = cfg.coverage_weight * np.sqrt(cfg.n_eval / cfg.n_coverage) * self.w[:, None, None]
+        wc = wc * self.cov_known[..., None]
         res = (np.einsum("vmab,vmb->vma", proj_op, proj[rows, near] - c) * wc).ravel()
         if not with_jacobian:
             return res, None

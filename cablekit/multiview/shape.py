@@ -365,7 +365,10 @@ def estimate_shape(views: list[View], config: ShapeConfig | None = None) -> Shap
             f"views: only {len(keep)} of {len(views)} views could be oriented along the cable, "
             "need at least 2"
         )
-    oriented = [View(views[i].camera, orientation.curves[i]) for i in keep]
+    oriented = [
+        View(views[i].camera, orientation.curves[i], views[i].unknown, views[i].unknown_radius_px)
+        for i in keep
+    ]
     ref = int(np.flatnonzero(keep == reference)[0])
     n_p = len(views)
     try:
