@@ -64,24 +64,25 @@ class Bridge:
 
 
 def curve_ends(curve: BSplineCurve, width: float) -> tuple[np.ndarray, np.ndarray]:
-    """Both ends of a 2D curve and their outward unit directions, ``(2, 2)`` each.
+    """Both ends of a 2D curve, one cable width in, and their outward unit directions, ``(2, 2)``.
 
-    The direction of an end is the chord from 3 to 1 cable widths before it:
-    the last width, where a slanted cut (a crossing cable) pulls the centre
-    line sideways, is left out.
+    The last width, where a slanted cut (a crossing cable) pulls the centre
+    line sideways and its tracked tip into the cut's acute corner, is left
+    out: the end is the point one width before the curve's end and its
+    direction the chord from three widths to one width before it.
     """
     n = 400
     pts = curve.sample(n)
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
     total = s[-1]
-    near = np.interp([min(width, 0.25 * total), min(3 * width, 0.5 * total)], s, np.arange(n))
-    far = np.interp(
-        [max(total - width, 0.75 * total), max(total - 3 * width, 0.5 * total)], s, np.arange(n)
-    )
-    at = [
-        np.array([np.interp(i, np.arange(n), pts[:, k]) for k in range(2)]) for i in (*near, *far)
+    at_s = [
+        min(width, 0.25 * total),
+        min(3 * width, 0.5 * total),
+        max(total - width, 0.75 * total),
+        max(total - 3 * width, 0.5 * total),
     ]
-    ends = pts[[0, -1]]
+    at = np.column_stack([np.interp(at_s, s, pts[:, k]) for k in range(2)])
+    ends = at[[0, 2]]
     dirs = np.stack([at[0] - at[1], at[2] - at[3]])
     dirs /= np.maximum(np.linalg.norm(dirs, axis=1, keepdims=True), 1e-12)
     return ends, dirs
@@ -93,8 +94,8 @@ def end_pair_cost(
     """Cost of joining end ``a`` (point, outward direction) to end ``b``; inf when they do not face.
 
     The ends face each other when each lies ahead of the other (not more than
-    half a width behind), at most ``max_offset_widths`` to the side of the
-    other's direction line, within ``max_gap_widths``, and the directions turn
+    half a width behind), at most ``max_offset_widths`` (plus what the turn
+    across the gap accounts for) to the side of the other's direction line, within ``max_gap_widths``, and the directions turn
     by at most ``max_turn_deg``. The cost is the gap and the offsets in cable
     widths plus the turn (radians).
     """
@@ -110,7 +111,8 @@ def end_pair_cost(
     side_b = abs(float(db[0] * gap[1] - db[1] * gap[0]))
     if min(ahead_a, ahead_b) < -0.5 * width:
         return np.inf
-    if max(side_a, side_b) > cfg.max_offset_widths * width:
+    # a bend across the gap moves the far end sideways by about dist * sin(turn / 2)
+    if max(side_a, side_b) > cfg.max_offset_widths * width + dist * np.sin(0.5 * turn):
         return np.inf
     return (dist + side_a + side_b) / width + turn
 
