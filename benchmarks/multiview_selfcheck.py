@@ -66,6 +66,7 @@ def run_case(family: str, seed: int, traj: str, n: int) -> dict:
         index=oriented.tolist(),
         curves=[models[i].curve.sample(400) for i in oriented],
         axes=[mask_medial_axis(cap.masks[i]) for i in oriented],
+        gaps=[(models[i].gaps, models[i].width) for i in oriented],
     )
     return case
 
@@ -77,7 +78,14 @@ def score(case: dict) -> dict:
         row.update(error=case["error"], meets_target=False, confidence="low", flagged=True)
         return row
     spline = BSplineCurve.from_dict(case["spline"])
-    check = self_check(case["cameras"], case["index"], spline, case["curves"], axes=case["axes"])
+    check = self_check(
+        case["cameras"],
+        case["index"],
+        spline,
+        case["curves"],
+        axes=case["axes"],
+        gaps=case.get("gaps"),
+    )
     err = shape_error(spline, case["truth"], tolerance=0.002)
     mean_mm = 1e3 * err.mean
     row.update(

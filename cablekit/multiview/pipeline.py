@@ -176,5 +176,6 @@ def reconstruct(
         [models[i].curve.sample(400) for i in oriented],
         [given[i] for i in oriented],
         cfg.check,
+        gaps=[(models[i].gaps, models[i].width) for i in oriented],
     )
     return Reconstruction(estimate, models, used, np.flatnonzero(held), checks, check)

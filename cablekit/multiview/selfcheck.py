@@ -34,6 +34,10 @@ from cablekit.camera import Camera
 from cablekit.detect.spline import BSplineCurve
 from cablekit.multiview.distance import resample_polyline
 
+#: Gaps of one view's 2D curve: polylines (pixels) across them and the radius (pixels)
+#: within which the curve there is interpolated, not seen.
+Gaps = tuple[tuple[np.ndarray, ...], float]
+
 
 @dataclass(frozen=True)
 class SelfCheckConfig:
@@ -214,14 +218,27 @@ def curvature(points: np.ndarray) -> np.ndarray:
     return 2.0 * cross / np.maximum(ab * bc * ac, 1e-300)
 
 
+def outside_gaps(points: np.ndarray, gaps: Gaps | None) -> np.ndarray:
+    """Points (pixels) farther than the radius from every gap polyline, ``(N,)`` bool."""
+    if gaps is None or not gaps[0] or gaps[1] <= 0 or len(points) == 0:
+        return np.ones(len(points), dtype=bool)
+    tree = cKDTree(np.vstack([resample_polyline(g, 1.0) for g in gaps[0]]))
+    return ~np.isfinite(tree.query(points, distance_upper_bound=gaps[1])[0])
+
+
 def view_agreement(
     camera: Camera,
     points: np.ndarray,
     curve_px: np.ndarray,
     axis_px: np.ndarray | None,
     config: SelfCheckConfig,
+    gaps: Gaps | None = None,
 ) -> tuple[float, float]:
-    """Coverage and chamfer distance (pixels) of the projected curve in one view."""
+    """Coverage and chamfer distance (pixels) of the projected curve in one view.
+
+    Where the view's curve was interpolated across a gap (``gaps``: its
+    polylines and radius, pixels), neither the curve nor the projection is compared.
+    """
     uv, _ = camera.project(points)
     ok = np.isfinite(uv).all(axis=1)
     inside = ok & camera.in_image(np.where(ok[:, None], uv, -1e6))
@@ -229,11 +246,16 @@ def view_agreement(
         return 0.0, float("inf")
     proj = resample_polyline(uv[ok], 0.5)
     dense = resample_polyline(curve_px, 0.5)
-    to_curve = cKDTree(dense).query(uv[inside])[0]
+    seen = uv[inside][outside_gaps(uv[inside], gaps)]
+    to_curve = cKDTree(dense).query(seen)[0] if len(seen) else np.zeros(1)
+    dense = dense[outside_gaps(dense, gaps)]
+    if len(dense) == 0:
+        return 0.0, float("inf")
     proj_tree = cKDTree(proj)
     from_curve = proj_tree.query(dense[:: max(1, len(dense) // 400)])[0]
     evidence = from_curve
     if axis_px is not None and len(axis_px):
+        axis_px = axis_px[outside_gaps(axis_px, gaps)]
         evidence = np.concatenate([from_curve, proj_tree.query(axis_px)[0]])
     coverage = float(np.mean(evidence <= config.coverage_px))
     return coverage, float(0.5 * (to_curve.mean() + from_curve.mean()))
@@ -312,6 +334,7 @@ def self_check(
     masks: list[np.ndarray | None] | None = None,
     config: SelfCheckConfig | None = None,
     axes: list[np.ndarray | None] | None = None,
+    gaps: list[Gaps | None] | None = None,
 ) -> SelfCheck:
     """Check a 3D curve against the views it was built from (module docstring).
 
@@ -331,6 +354,9 @@ def self_check(
     axes : list of (K, 2) float arrays or None, optional
         The masks' medial axes (:func:`mask_medial_axis`), when already known;
         replaces ``masks``.
+    gaps : list of Gaps or None, optional
+        Per view, the stretches of its 2D curve bridged across a gap (not seen),
+        left out of its coverage and chamfer distance.
     """
     cfg = config or SelfCheckConfig()
     pts = spline.sample(cfg.n_points)
@@ -342,7 +368,7 @@ def self_check(
             axis = (
                 mask_medial_axis(masks[k]) if masks is not None and masks[k] is not None else None
             )
-        cov, cham = view_agreement(cam, pts, curve, axis, cfg)
+        cov, cham = view_agreement(cam, pts, curve, axis, cfg, gaps[k] if gaps else None)
         agrees = cov >= cfg.min_coverage and cham <= cfg.max_chamfer_px
         checks.append(ViewCheck(int(views[k]), cov, cham, bool(agrees)))
     bad = [c for c in checks if not c.agrees]
