@@ -31,7 +31,8 @@ class BridgeConfig:
     enabled : bool
         Bridge gaps at all (False: the largest component alone, as before).
     max_gap_widths : float
-        Longest gap bridged, in cable widths.
+        Longest gap bridged, in cable widths, between the ends one width in from
+        each cut (:func:`curve_ends`): 6 bridges up to 4 widths of hidden cable.
     max_offset_widths : float
         Largest sideways offset of one end from the other's direction line, in cable widths.
     max_turn_deg : float
@@ -41,7 +42,7 @@ class BridgeConfig:
     """
 
     enabled: bool = True
-    max_gap_widths: float = 4.0
+    max_gap_widths: float = 6.0
     max_offset_widths: float = 1.0
     max_turn_deg: float = 70.0
     min_length_widths: float = 2.0

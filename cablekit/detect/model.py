@@ -20,6 +20,7 @@ from cablekit.detect.bridge import BridgeConfig, chain_components, curve_ends, p
 from cablekit.detect.mask import MaskCleanup, fill_small_holes, largest_component
 from cablekit.detect.spline import (
     BSplineCurve,
+    chord_length_parameters,
     distinct_points,
     fit_bspline,
     smoothing_spline,
@@ -56,6 +57,9 @@ class CableModelConfig:
         Spacing of the refinement samples along the cable.
     px_per_control : float
         Cable length (pixels) per control point of the refined spline.
+    fit_tolerance_px : float
+        A refined sample farther than this from the spline makes it denser
+        (:func:`fit_centre_line`).
     extend_ends : bool
         Track the centre line from the end centroids to the cable tips.
     bridge : BridgeConfig
@@ -68,6 +72,7 @@ class CableModelConfig:
     refine_iterations: int = 2
     sample_spacing_px: float = 2.0
     px_per_control: float = 25.0
+    fit_tolerance_px: float = 1.0
     extend_ends: bool = True
     bridge: BridgeConfig = field(default_factory=BridgeConfig)
 
@@ -381,10 +386,31 @@ def _model_in_window(
                 mf, refined[-1], refined[-1] - refined[max(-4, -len(refined))], width
             )
             refined = np.concatenate([head[::-1], refined, tail])
-        refined = distinct_points(refined, min_step=0.5)
-        length = float(np.linalg.norm(np.diff(refined, axis=0), axis=1).sum())
-        n_control = int(
-            np.clip(round(length / cfg.px_per_control) + 3, 4, max(4, len(refined) // 2))
-        )
-        curve = fit_bspline(refined, n_control=n_control)
+        curve = fit_centre_line(distinct_points(refined, min_step=0.5), cfg)
     return curve, graph, walk, width
+
+
+def fit_centre_line(refined: np.ndarray, cfg: CableModelConfig) -> BSplineCurve:
+    """B-spline through the refined centre-line samples, denser where it would cut a bend.
+
+    Fitted with one control point per ``px_per_control`` pixels of cable, then
+    with 0.6x and 0.4x that spacing while a sample stays farther than
+    ``fit_tolerance_px`` from its fit (a bend tighter than the spacing, where
+    the coarse spline cuts the corner by pixels).
+
+    Parameters
+    ----------
+    refined : (M, 2) float array
+        Ordered centre-line samples, pixels, at least 0.5 px apart.
+    cfg : CableModelConfig
+    """
+    u = chord_length_parameters(refined)
+    length = float(np.linalg.norm(np.diff(refined, axis=0), axis=1).sum())
+    curve = None
+    for factor in (1.0, 0.6, 0.4):
+        spacing = factor * cfg.px_per_control
+        n_control = int(np.clip(round(length / spacing) + 3, 4, max(4, len(refined) // 2)))
+        curve = fit_bspline(refined, u, n_control=n_control)
+        if np.linalg.norm(curve(u) - refined, axis=1).max() <= cfg.fit_tolerance_px:
+            break
+    return curve

@@ -1,0 +1,72 @@
+"""Hard tube scenes of issue 13: a cable crossed by another one, tight bends, the self-check."""
+
+import numpy as np
+from scipy import ndimage
+
+from cablekit.detect.bridge import BridgeConfig, chain_components, curve_ends, end_pair_cost
+from cablekit.detect.model import CableModelConfig, cable_model_2d
+from cablekit.detect.spline import fit_bspline
+from cablekit.multiview.study import tube_scene_row
+
+
+def _band(mask: np.ndarray, points: np.ndarray, half_width: float) -> np.ndarray:
+    """``mask`` with the pixels within ``half_width`` of a dense polyline set."""
+    seed = np.ones(mask.shape, dtype=bool)
+    cells = np.round(points).astype(int)
+    seed[cells[:, 1], cells[:, 0]] = False
+    return mask | (ndimage.distance_transform_edt(seed) <= half_width)
+
+
+def _arc(t: np.ndarray) -> np.ndarray:
+    return np.column_stack([60 + 400 * t, 200 + 60 * np.sin(np.pi * t)])
+
+
+def test_a_cable_split_by_a_crossing_cable_is_bridged():
+    mask = _band(np.zeros((400, 520), dtype=bool), _arc(np.linspace(0, 1, 4000)), 7.5)
+    # a crossing cable (above) hides a slanted 18 px wide stripe of it
+    rows, cols = np.mgrid[0:400, 0:520]
+    mask &= np.abs((cols - 260) + 0.4 * (rows - 260)) > 9
+    assert ndimage.label(mask, structure=np.ones((3, 3)))[1] == 2
+    model = cable_model_2d(mask)
+    assert len(model.gaps) == 1
+    ends = np.sort(model.curve.sample(2)[:, 0])
+    np.testing.assert_allclose(ends, [52.5, 467.5], atol=2.0)  # the tips of both pieces
+    truth = _arc(np.linspace(0, 1, 2000))
+    d = np.linalg.norm(model.curve.sample(3000)[None] - truth[::4, None], axis=2).min(axis=1)
+    assert d.max() < 1.0  # every point of the centre line, across the gap too
+    plain = cable_model_2d(mask, CableModelConfig(bridge=BridgeConfig(enabled=False)))
+    assert plain.gaps == () and np.ptp(plain.curve.sample(50)[:, 0]) < 260
+
+
+def test_pieces_that_do_not_face_each_other_are_not_bridged():
+    t = np.linspace(0, 1, 50)
+    a = fit_bspline(np.column_stack([100 + 150 * t, np.full(50, 200.0)]), n_control=6)
+    parallel = fit_bspline(np.column_stack([100 + 150 * t, np.full(50, 240.0)]), n_control=6)
+    ahead = fit_bspline(np.column_stack([280 + 150 * t, np.full(50, 201.0)]), n_control=6)
+    cfg = BridgeConfig()
+    ea, ep, eh = (curve_ends(c, 15.0) for c in (a, parallel, ahead))
+    # end of a (u = 1, pointing +u) faces the start of the piece ahead, not the parallel one
+    assert np.isfinite(end_pair_cost(ea[0][1], ea[1][1], eh[0][0], eh[1][0], 15.0, cfg))
+    for k in range(2):
+        assert not np.isfinite(end_pair_cost(ea[0][1], ea[1][1], ep[0][k], ep[1][k], 15.0, cfg))
+    members, bridges = chain_components([ea, ep, eh], np.array([3000, 2000, 2500]), 15.0, cfg)
+    assert members == [0, 2] and len(bridges) == 1
+
+
+def test_a_tight_bend_gets_a_denser_2d_spline():
+    # a hairpin-like bend of radius 25 px on a 15 px wide cable
+    t = np.linspace(0.0, np.pi, 400)
+    bend = np.column_stack([300 + 25 * np.sin(t), 200 - 25 * np.cos(t)])
+    legs = [np.column_stack([np.linspace(100, 300, 400), np.full(400, y)]) for y in (175, 225)]
+    line = np.vstack([legs[0], bend, legs[1][::-1]])
+    mask = _band(np.zeros((400, 500), dtype=bool), line, 7.5)
+    model = cable_model_2d(mask)
+    d = np.linalg.norm(model.curve.sample(3000)[:, None] - line[None, ::3], axis=2).min(axis=0)
+    assert d.max() < 1.0
+
+
+def test_crossing_capture_is_reconstructed_on_both_sides_of_the_occluder():
+    for trajectory in ("linear", "circular"):
+        row = tube_scene_row("crossing", trajectory, 3, seed=501)
+        assert row["within_2mm"] >= 0.95 and row["mean_3d_mm"] <= 1.0, row
+        assert row["meets_target"]
