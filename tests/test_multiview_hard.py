@@ -70,3 +70,10 @@ def test_crossing_capture_is_reconstructed_on_both_sides_of_the_occluder():
         row = tube_scene_row("crossing", trajectory, 3, seed=501)
         assert row["within_2mm"] >= 0.95 and row["mean_3d_mm"] <= 1.0, row
         assert row["meets_target"]
+
+
+def test_selfcheck_flags_a_loop3d_miss_and_passes_a_clear_s_bend():
+    miss = tube_scene_row("loop3d", "circular", 3, seed=400)  # 2D curves cut the image loop
+    assert not miss["meets_target"] and miss["flagged"] and miss["warnings"], miss
+    good = tube_scene_row("s_bend", "circular", 5, seed=400)
+    assert good["meets_target"] and not good["flagged"] and good["confidence"] == "high", good

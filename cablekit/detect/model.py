@@ -396,7 +396,9 @@ def fit_centre_line(refined: np.ndarray, cfg: CableModelConfig) -> BSplineCurve:
     Fitted with one control point per ``px_per_control`` pixels of cable, then
     with 0.6x and 0.4x that spacing while a sample stays farther than
     ``fit_tolerance_px`` from its fit (a bend tighter than the spacing, where
-    the coarse spline cuts the corner by pixels).
+    the coarse spline cuts the corner by pixels), as long as the denser fit
+    fits better and is not longer than the samples' polyline (no swings
+    between sparse samples).
 
     Parameters
     ----------
@@ -406,11 +408,16 @@ def fit_centre_line(refined: np.ndarray, cfg: CableModelConfig) -> BSplineCurve:
     """
     u = chord_length_parameters(refined)
     length = float(np.linalg.norm(np.diff(refined, axis=0), axis=1).sum())
-    curve = None
+    best, best_err = None, np.inf
     for factor in (1.0, 0.6, 0.4):
         spacing = factor * cfg.px_per_control
         n_control = int(np.clip(round(length / spacing) + 3, 4, max(4, len(refined) // 2)))
         curve = fit_bspline(refined, u, n_control=n_control)
-        if np.linalg.norm(curve(u) - refined, axis=1).max() <= cfg.fit_tolerance_px:
+        err = float(np.linalg.norm(curve(u) - refined, axis=1).max())
+        # a denser fit must fit better and not swing out between sparse samples
+        if best is not None and (err >= best_err or curve.length() > 1.05 * length + 5.0):
             break
-    return curve
+        best, best_err = curve, err
+        if err <= cfg.fit_tolerance_px:
+            break
+    return best

@@ -8,7 +8,10 @@ the projected 3D curve with every view's evidence directly:
   the medial axis of every mask component, so a part the 2D model missed still
   counts) within ``coverage_px`` of the projected curve;
 * **per-view chamfer distance** (pixels): the mean of the distances from the
-  projected curve (inside the image) to the 2D centre line and back;
+  projected curve (inside the image) to the 2D centre line and back; a point
+  of the projection more than ``coverage_px`` from the 2D curve is measured to
+  the mask's medial axis instead, when nearer (the 2D curve cuts across a loop
+  that crosses itself in the image, the mask does not);
 * **depth constraint**: at each point of the curve, how well the views fix it
   across the curve. View ``i`` constrains the direction ``g = n^T dpi_i/dX``
   (``n`` the 2D curve's normal); the smallest eigenvalue of ``sum g g^T`` in
@@ -257,6 +260,11 @@ def view_agreement(
     if axis_px is not None and len(axis_px):
         axis_px = axis_px[outside_gaps(axis_px, gaps)]
         evidence = np.concatenate([from_curve, proj_tree.query(axis_px)[0]])
+        far = to_curve > config.coverage_px
+        if far.any() and len(axis_px):
+            # where the 2D curve took a shortcut the mask does not (a loop crossing
+            # itself in the image), the projection may still run along the mask's axis
+            to_curve[far] = np.minimum(to_curve[far], cKDTree(axis_px).query(seen[far])[0])
     coverage = float(np.mean(evidence <= config.coverage_px))
     return coverage, float(0.5 * (to_curve.mean() + from_curve.mean()))
 
