@@ -7,11 +7,12 @@ counts, per case, whether the issue's target was met (<= 1 mm mean and >= 95 %
 within 2 mm; <= 3 mm with 2 views) against whether the self-check flagged it
 (confidence ``low``, with a warning). Prints one JSON line per case, then the
 confusion table. With ``--cache DIR`` every case's self-check inputs are kept
-(cameras, 2D curves, mask medial axes, the 3D spline, the truth) so that
+(cameras, 2D curves, mask medial axes, bridged gaps, the 3D spline, the truth) so that
 ``--recheck`` re-scores them with the current self-check without
 reconstructing again (for calibrating its thresholds on tuning seeds).
 
-Run: ``.venv/bin/python benchmarks/multiview_selfcheck.py --seeds 300,301``
+Run: ``.venv/bin/python benchmarks/multiview_selfcheck.py --seeds 400,401 --cache /tmp/sc``
+(tuning seeds; then ``--recheck`` re-scores), fresh seeds (e.g. 700,701) for the verdict.
 """
 
 from __future__ import annotations
