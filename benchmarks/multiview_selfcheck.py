@@ -7,11 +7,12 @@ counts, per case, whether the issue's target was met (<= 1 mm mean and >= 95 %
 within 2 mm; <= 3 mm with 2 views) against whether the self-check flagged it
 (confidence ``low``, with a warning). Prints one JSON line per case, then the
 confusion table. With ``--cache DIR`` every case's self-check inputs are kept
-(cameras, 2D curves, mask medial axes, the 3D spline, the truth) so that
+(cameras, 2D curves, mask medial axes, bridged gaps, the 3D spline, the truth) so that
 ``--recheck`` re-scores them with the current self-check without
 reconstructing again (for calibrating its thresholds on tuning seeds).
 
-Run: ``.venv/bin/python benchmarks/multiview_selfcheck.py --seeds 300,301``
+Run: ``.venv/bin/python benchmarks/multiview_selfcheck.py --seeds 400,401 --cache /tmp/sc``
+(tuning seeds; then ``--recheck`` re-scores), fresh seeds (e.g. 700,701) for the verdict.
 """
 
 from __future__ import annotations
@@ -66,6 +67,7 @@ def run_case(family: str, seed: int, traj: str, n: int) -> dict:
         index=oriented.tolist(),
         curves=[models[i].curve.sample(400) for i in oriented],
         axes=[mask_medial_axis(cap.masks[i]) for i in oriented],
+        gaps=[(models[i].gaps, models[i].width) for i in oriented],
     )
     return case
 
@@ -77,7 +79,14 @@ def score(case: dict) -> dict:
         row.update(error=case["error"], meets_target=False, confidence="low", flagged=True)
         return row
     spline = BSplineCurve.from_dict(case["spline"])
-    check = self_check(case["cameras"], case["index"], spline, case["curves"], axes=case["axes"])
+    check = self_check(
+        case["cameras"],
+        case["index"],
+        spline,
+        case["curves"],
+        axes=case["axes"],
+        gaps=case.get("gaps"),
+    )
     err = shape_error(spline, case["truth"], tolerance=0.002)
     mean_mm = 1e3 * err.mean
     row.update(

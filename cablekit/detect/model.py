@@ -16,9 +16,11 @@ import numpy as np
 from scipy import ndimage
 
 from cablekit.camera import principal_axis
-from cablekit.detect.mask import MaskCleanup, clean_mask
+from cablekit.detect.bridge import BridgeConfig, chain_components, curve_ends, paint_bridges
+from cablekit.detect.mask import MaskCleanup, fill_small_holes, largest_component
 from cablekit.detect.spline import (
     BSplineCurve,
+    chord_length_parameters,
     distinct_points,
     fit_bspline,
     smoothing_spline,
@@ -55,8 +57,13 @@ class CableModelConfig:
         Spacing of the refinement samples along the cable.
     px_per_control : float
         Cable length (pixels) per control point of the refined spline.
+    fit_tolerance_px : float
+        A refined sample farther than this from the spline makes it denser
+        (:func:`fit_centre_line`).
     extend_ends : bool
         Track the centre line from the end centroids to the cable tips.
+    bridge : BridgeConfig
+        Joining mask components split by a crossing cable (:mod:`cablekit.detect.bridge`).
     """
 
     cleanup: MaskCleanup = field(default_factory=MaskCleanup)
@@ -65,7 +72,9 @@ class CableModelConfig:
     refine_iterations: int = 2
     sample_spacing_px: float = 2.0
     px_per_control: float = 25.0
+    fit_tolerance_px: float = 1.0
     extend_ends: bool = True
+    bridge: BridgeConfig = field(default_factory=BridgeConfig)
 
 
 @dataclass(frozen=True)
@@ -84,7 +93,10 @@ class CableModel2D:
     width : float
         Cable width in pixels.
     mask : (H, W) bool array
-        The cleaned mask the model was built from.
+        The cleaned mask the model was built from (bridged gaps included).
+    gaps : tuple of (K, 2) float arrays
+        Centre lines (pixels) across the gaps bridged between mask components:
+        the curve there is interpolated, not seen.
     """
 
     curve: BSplineCurve
@@ -92,6 +104,7 @@ class CableModel2D:
     walk: np.ndarray
     width: float
     mask: np.ndarray
+    gaps: tuple[np.ndarray, ...] = ()
 
 
 def cross_section_midpoints(
@@ -273,22 +286,76 @@ def cable_model_2d(mask: np.ndarray, config: CableModelConfig | None = None) -> 
     7
     """
     cfg = config or CableModelConfig()
-    m = clean_mask(mask, cfg.cleanup)
+    filled = fill_small_holes(mask, cfg.cleanup)
+    m = largest_component(filled)
     if not m.any():
         raise InputError("mask: no cable pixel in the mask")
-    # work in the mask's bounding box (with a background margin): SLIC and the
-    # distance transform cost grows with the window, not with the cable
+    gaps: tuple[np.ndarray, ...] = ()
+    if cfg.bridge.enabled:
+        m, gaps = bridged_mask(filled, m, cfg)
+    curve, graph, walk, width, offset = _cropped_model(m, cfg)
+    labels = np.zeros(m.shape, dtype=graph.labels.dtype)
+    r0, c0 = int(offset[1]), int(offset[0])
+    labels[r0 : r0 + graph.labels.shape[0], c0 : c0 + graph.labels.shape[1]] = graph.labels
+    graph = RegionAdjacencyGraph(labels, graph.centroids + offset, graph.areas, graph.edges)
+    curve = BSplineCurve(curve.knots, curve.control_points + offset, curve.degree)
+    return CableModel2D(curve, graph, walk, width, m, gaps)
+
+
+def _cropped_model(
+    m: np.ndarray, cfg: CableModelConfig
+) -> tuple[BSplineCurve, RegionAdjacencyGraph, np.ndarray, float, np.ndarray]:
+    """:func:`_model_in_window` on the mask's bounding box (with a background margin).
+
+    SLIC and the distance transform cost grows with the window, not with the
+    cable. Returns the window's curve, graph, walk and width, and the window's
+    ``(u, v)`` offset in the image.
+    """
     rows, cols = np.nonzero(m)
     r0, r1 = max(rows.min() - CROP_MARGIN, 0), min(rows.max() + CROP_MARGIN + 1, m.shape[0])
     c0, c1 = max(cols.min() - CROP_MARGIN, 0), min(cols.max() + CROP_MARGIN + 1, m.shape[1])
-    window = m[r0:r1, c0:c1]
-    curve, graph, walk, width = _model_in_window(window, cfg)
-    offset = np.array([c0, r0], dtype=np.float64)
-    labels = np.zeros(m.shape, dtype=graph.labels.dtype)
-    labels[r0:r1, c0:c1] = graph.labels
-    graph = RegionAdjacencyGraph(labels, graph.centroids + offset, graph.areas, graph.edges)
-    curve = BSplineCurve(curve.knots, curve.control_points + offset, curve.degree)
-    return CableModel2D(curve, graph, walk, width, m)
+    curve, graph, walk, width = _model_in_window(m[r0:r1, c0:c1], cfg)
+    return curve, graph, walk, width, np.array([c0, r0], dtype=np.float64)
+
+
+def bridged_mask(
+    filled: np.ndarray, largest: np.ndarray, cfg: CableModelConfig
+) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """The largest chain of mask components joined across gaps (:mod:`cablekit.detect.bridge`).
+
+    Parameters
+    ----------
+    filled : (H, W) bool array
+        The mask with small holes filled, every component.
+    largest : (H, W) bool array
+        Its largest component (returned when nothing is bridged).
+    cfg : CableModelConfig
+
+    Returns
+    -------
+    mask : (H, W) bool array
+        The chain's components and the painted bridges.
+    gaps : tuple of (K, 2) float arrays
+        The bridges' centre lines, pixels.
+    """
+    labels, n = ndimage.label(filled, structure=np.ones((3, 3), dtype=bool))
+    if n <= 1:
+        return largest, ()
+    width = cable_width(largest)
+    sizes = np.bincount(labels.ravel())
+    big = np.flatnonzero(sizes >= cfg.bridge.min_length_widths * width**2)
+    big = big[big > 0]
+    if len(big) <= 1:
+        return largest, ()
+    ends = []
+    for k in big:
+        curve, _, _, _, offset = _cropped_model(labels == k, cfg)
+        ends.append(curve_ends(BSplineCurve(curve.knots, curve.control_points + offset), width))
+    members, bridges = chain_components(ends, sizes[big], width, cfg.bridge)
+    if not bridges:
+        return largest, ()
+    joined = np.isin(labels, big[members]) | paint_bridges(filled.shape, bridges, width)
+    return fill_small_holes(joined, cfg.cleanup), tuple(b.polyline for b in bridges)
 
 
 def _model_in_window(
@@ -319,10 +386,38 @@ def _model_in_window(
                 mf, refined[-1], refined[-1] - refined[max(-4, -len(refined))], width
             )
             refined = np.concatenate([head[::-1], refined, tail])
-        refined = distinct_points(refined, min_step=0.5)
-        length = float(np.linalg.norm(np.diff(refined, axis=0), axis=1).sum())
-        n_control = int(
-            np.clip(round(length / cfg.px_per_control) + 3, 4, max(4, len(refined) // 2))
-        )
-        curve = fit_bspline(refined, n_control=n_control)
+        curve = fit_centre_line(distinct_points(refined, min_step=0.5), cfg)
     return curve, graph, walk, width
+
+
+def fit_centre_line(refined: np.ndarray, cfg: CableModelConfig) -> BSplineCurve:
+    """B-spline through the refined centre-line samples, denser where it would cut a bend.
+
+    Fitted with one control point per ``px_per_control`` pixels of cable, then
+    with 0.6x and 0.4x that spacing while a sample stays farther than
+    ``fit_tolerance_px`` from its fit (a bend tighter than the spacing, where
+    the coarse spline cuts the corner by pixels), as long as the denser fit
+    fits better and is not longer than the samples' polyline (no swings
+    between sparse samples).
+
+    Parameters
+    ----------
+    refined : (M, 2) float array
+        Ordered centre-line samples, pixels, at least 0.5 px apart.
+    cfg : CableModelConfig
+    """
+    u = chord_length_parameters(refined)
+    length = float(np.linalg.norm(np.diff(refined, axis=0), axis=1).sum())
+    best, best_err = None, np.inf
+    for factor in (1.0, 0.6, 0.4):
+        spacing = factor * cfg.px_per_control
+        n_control = int(np.clip(round(length / spacing) + 3, 4, max(4, len(refined) // 2)))
+        curve = fit_bspline(refined, u, n_control=n_control)
+        err = float(np.linalg.norm(curve(u) - refined, axis=1).max())
+        # a denser fit must fit better and not swing out between sparse samples
+        if best is not None and (err >= best_err or curve.length() > 1.05 * length + 5.0):
+            break
+        best, best_err = curve, err
+        if err <= cfg.fit_tolerance_px:
+            break
+    return best

@@ -160,7 +160,7 @@ def reconstruct(
         )
     held = np.zeros(len(cameras), dtype=bool) if held_out is None else np.asarray(held_out, bool)
     used = np.flatnonzero(~held)
-    views = [View(cameras[i], models[i].curve) for i in used]
+    views = [View(cameras[i], models[i].curve, models[i].gaps, models[i].width) for i in used]
     estimate = estimate_shape(views, cfg.shape)
     points = estimate.spline.sample(cfg.check_samples)
     checks = [
@@ -176,5 +176,6 @@ def reconstruct(
         [models[i].curve.sample(400) for i in oriented],
         [given[i] for i in oriented],
         cfg.check,
+        gaps=[(models[i].gaps, models[i].width) for i in oriented],
     )
     return Reconstruction(estimate, models, used, np.flatnonzero(held), checks, check)

@@ -8,7 +8,10 @@ the projected 3D curve with every view's evidence directly:
   the medial axis of every mask component, so a part the 2D model missed still
   counts) within ``coverage_px`` of the projected curve;
 * **per-view chamfer distance** (pixels): the mean of the distances from the
-  projected curve (inside the image) to the 2D centre line and back;
+  projected curve (inside the image) to the 2D centre line and back; a point
+  of the projection more than ``coverage_px`` from the 2D curve is measured to
+  the mask's medial axis instead, when nearer (the 2D curve cuts across a loop
+  that crosses itself in the image, the mask does not);
 * **depth constraint**: at each point of the curve, how well the views fix it
   across the curve. View ``i`` constrains the direction ``g = n^T dpi_i/dX``
   (``n`` the 2D curve's normal); the smallest eigenvalue of ``sum g g^T`` in
@@ -34,6 +37,10 @@ from cablekit.camera import Camera
 from cablekit.detect.spline import BSplineCurve
 from cablekit.multiview.distance import resample_polyline
 
+#: Gaps of one view's 2D curve: polylines (pixels) across them and the radius (pixels)
+#: within which the curve there is interpolated, not seen.
+Gaps = tuple[tuple[np.ndarray, ...], float]
+
 
 @dataclass(frozen=True)
 class SelfCheckConfig:
@@ -43,7 +50,17 @@ class SelfCheckConfig:
     the tuning captures (seeds 100 and 101 of every curve family, linear and
     circular, 2 to 30 views), and ``max_median_chamfer_px`` then lowered from
     0.24 to 0.22 after seeds 300 / 301 showed 3D loops along the linear baseline
-    missed by 1.2-1.5 mm at 0.24 px; seeds 400 / 401 check the result.
+    missed by 1.2-1.5 mm at 0.24 px. Recalibrated (issue 13) on seeds 400 / 401
+    of every family and the crossing, 2 to 50 views, after the 2D curves got
+    bridged across crossings and denser at tight bends: ``max_chamfer_px``
+    0.6 -> 0.31 (3D loops along the linear baseline missed by 0.7 mm with one
+    view at 0.35-0.40 px, clear passes at most 0.28 px), ``min_coverage``
+    0.975 -> 0.96 (clear passes down to 0.973 at 50 views; the misses it would
+    catch are caught by the chamfer too) and ``max_unconstrained_share``
+    0.3 -> 0.25 (a crossing at 3 views missed with a 29 % stretch). On those
+    seeds every miss is flagged (22), with 23 of 138 passes flagged too
+    (cables along the linear baseline, 3D loops seen from the circular
+    trajectory, 2-3 views).
 
     Attributes
     ----------
@@ -75,13 +92,13 @@ class SelfCheckConfig:
     """
 
     coverage_px: float = 3.0
-    min_coverage: float = 0.975
-    max_chamfer_px: float = 0.6
+    min_coverage: float = 0.96
+    max_chamfer_px: float = 0.31
     sigma_px: float = 0.3
     max_sigma_mm: float = 1.0
     max_predicted_mm: float = 1.4
     max_median_chamfer_px: float = 0.22
-    max_unconstrained_share: float = 0.3
+    max_unconstrained_share: float = 0.25
     min_bend_radius: float = 0.008
     loop_turn_deg: float = 120.0
     n_points: int = 300
@@ -214,14 +231,27 @@ def curvature(points: np.ndarray) -> np.ndarray:
     return 2.0 * cross / np.maximum(ab * bc * ac, 1e-300)
 
 
+def outside_gaps(points: np.ndarray, gaps: Gaps | None) -> np.ndarray:
+    """Points (pixels) farther than the radius from every gap polyline, ``(N,)`` bool."""
+    if gaps is None or not gaps[0] or gaps[1] <= 0 or len(points) == 0:
+        return np.ones(len(points), dtype=bool)
+    tree = cKDTree(np.vstack([resample_polyline(g, 1.0) for g in gaps[0]]))
+    return ~np.isfinite(tree.query(points, distance_upper_bound=gaps[1])[0])
+
+
 def view_agreement(
     camera: Camera,
     points: np.ndarray,
     curve_px: np.ndarray,
     axis_px: np.ndarray | None,
     config: SelfCheckConfig,
+    gaps: Gaps | None = None,
 ) -> tuple[float, float]:
-    """Coverage and chamfer distance (pixels) of the projected curve in one view."""
+    """Coverage and chamfer distance (pixels) of the projected curve in one view.
+
+    Where the view's curve was interpolated across a gap (``gaps``: its
+    polylines and radius, pixels), neither the curve nor the projection is compared.
+    """
     uv, _ = camera.project(points)
     ok = np.isfinite(uv).all(axis=1)
     inside = ok & camera.in_image(np.where(ok[:, None], uv, -1e6))
@@ -229,12 +259,22 @@ def view_agreement(
         return 0.0, float("inf")
     proj = resample_polyline(uv[ok], 0.5)
     dense = resample_polyline(curve_px, 0.5)
-    to_curve = cKDTree(dense).query(uv[inside])[0]
+    seen = uv[inside][outside_gaps(uv[inside], gaps)]
+    to_curve = cKDTree(dense).query(seen)[0] if len(seen) else np.zeros(1)
+    dense = dense[outside_gaps(dense, gaps)]
+    if len(dense) == 0:
+        return 0.0, float("inf")
     proj_tree = cKDTree(proj)
     from_curve = proj_tree.query(dense[:: max(1, len(dense) // 400)])[0]
     evidence = from_curve
     if axis_px is not None and len(axis_px):
+        axis_px = axis_px[outside_gaps(axis_px, gaps)]
         evidence = np.concatenate([from_curve, proj_tree.query(axis_px)[0]])
+        far = to_curve > config.coverage_px
+        if far.any() and len(axis_px):
+            # where the 2D curve took a shortcut the mask does not (a loop crossing
+            # itself in the image), the projection may still run along the mask's axis
+            to_curve[far] = np.minimum(to_curve[far], cKDTree(axis_px).query(seen[far])[0])
     coverage = float(np.mean(evidence <= config.coverage_px))
     return coverage, float(0.5 * (to_curve.mean() + from_curve.mean()))
 
@@ -312,6 +352,7 @@ def self_check(
     masks: list[np.ndarray | None] | None = None,
     config: SelfCheckConfig | None = None,
     axes: list[np.ndarray | None] | None = None,
+    gaps: list[Gaps | None] | None = None,
 ) -> SelfCheck:
     """Check a 3D curve against the views it was built from (module docstring).
 
@@ -331,6 +372,9 @@ def self_check(
     axes : list of (K, 2) float arrays or None, optional
         The masks' medial axes (:func:`mask_medial_axis`), when already known;
         replaces ``masks``.
+    gaps : list of Gaps or None, optional
+        Per view, the stretches of its 2D curve bridged across a gap (not seen),
+        left out of its coverage and chamfer distance.
     """
     cfg = config or SelfCheckConfig()
     pts = spline.sample(cfg.n_points)
@@ -342,7 +386,7 @@ def self_check(
             axis = (
                 mask_medial_axis(masks[k]) if masks is not None and masks[k] is not None else None
             )
-        cov, cham = view_agreement(cam, pts, curve, axis, cfg)
+        cov, cham = view_agreement(cam, pts, curve, axis, cfg, gaps[k] if gaps else None)
         agrees = cov >= cfg.min_coverage and cham <= cfg.max_chamfer_px
         checks.append(ViewCheck(int(views[k]), cov, cham, bool(agrees)))
     bad = [c for c in checks if not c.agrees]
