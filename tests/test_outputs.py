@@ -29,7 +29,7 @@ from cablekit.io.outputs import (
 
 
 def _write_result(path, files=("a.txt", "sub/b.txt")):
-    with output_folder(path, "a.txt", "thing") as tmp:
+    with output_folder(path, "thing") as tmp:
         for name in files:
             (tmp / name).parent.mkdir(parents=True, exist_ok=True)
             (tmp / name).write_text(name)

@@ -93,14 +93,14 @@ def run(args: argparse.Namespace) -> int:
     """Compute and write the flow images; returns the exit status."""
     if args.max_magnitude is not None and not args.max_magnitude > 0:
         raise InputError(f"--max-magnitude: expected a positive number, got {args.max_magnitude}")
-    check_output_folder(args.out, "", FLOW_KIND)
+    check_output_folder(args.out, FLOW_KIND)
     sequence = read_sequence(args.sequence)
     indices = chosen_frames(args, len(sequence))
     estimator = flow_estimator_from_args(args, sequence, args.sequence)
     target = sequence.target_frame().rgb
     height, width = target.shape[:2]
     largest = 0.0
-    with output_folder(args.out, "", FLOW_KIND) as tmp:
+    with output_folder(args.out, FLOW_KIND) as tmp:
         for i in tqdm(indices, desc=f"flow {sequence.name}", unit="frame", file=sys.stderr):
             frame = sequence[i].rgb
             flow = estimator(target, frame, index=i)

@@ -34,7 +34,7 @@ import numpy as np
 from cablekit.commands.common import parse_list
 from cablekit.errors import InputError
 from cablekit.evaluate.multiview_study import STUDY_MASKS
-from cablekit.io.multiview import RESULT_FILE, check_output_location, read_multiview
+from cablekit.io.multiview import check_output_location, read_multiview
 from cablekit.multiview.masks import MASK_SOURCES, MaskSourceConfig
 from cablekit.multiview.pipeline import ReconstructionConfig
 from cablekit.multiview.shape import CORRESPONDENCES, ShapeConfig
@@ -175,7 +175,7 @@ def run_reconstruct(input_dir: Path, out: Path, config: ReconstructionConfig, fi
         write_reconstruction,
     )
 
-    check_output_location(out, RESULT_FILE, "reconstruction")
+    check_output_location(out, "reconstruction")
     capture = read_multiview(input_dir)
     config = capture_config(capture, config)
     missing = sum(m is None for m in capture.masks)
@@ -275,7 +275,6 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
     from tqdm import tqdm
 
     from cablekit.evaluate.multiview_study import (
-        STUDY_MARKER,
         StudyOptions,
         study_markdown,
         write_study,
@@ -283,7 +282,7 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
     from cablekit.evaluate.multiview_study import run_study as study
     from cablekit.sim.rack import TRAJECTORIES
 
-    check_output_location(args.out, STUDY_MARKER, "study")
+    check_output_location(args.out, "study")
     if args.pose_noise_mm < 0 or args.pose_noise_deg < 0:
         raise InputError("--pose-noise-mm, --pose-noise-deg: expected values >= 0")
     if args.trials < 1:

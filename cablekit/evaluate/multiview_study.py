@@ -332,7 +332,7 @@ def write_study(out_dir: Path, result: StudyResult, figures: bool) -> None:
     """``study.json``, ``study.csv``, ``study.md``, figures and ``example_input/``."""
     from cablekit.evaluate.multiview_figures import plot_reprojection, plot_shape, plot_study
 
-    with output_folder(out_dir, STUDY_MARKER, "study") as tmp:
+    with output_folder(out_dir, "study") as tmp:
         (tmp / "study.md").write_text(study_markdown(result))
         write_csv(tmp / "study.csv", result.rows)
         if figures:

@@ -105,7 +105,7 @@ def write_reconstruction(
     from cablekit.evaluate.multiview_figures import plot_reprojection, plot_shape
 
     result = found.result
-    with output_folder(out, RESULT_FILE, "reconstruction") as tmp:
+    with output_folder(out, "reconstruction") as tmp:
         write_json(tmp / "spline.json", result.estimate.spline.to_dict())
         write_ply_polyline(tmp / "centerline.ply", result.estimate.spline.sample(200))
         if figures:

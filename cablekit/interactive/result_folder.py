@@ -128,7 +128,7 @@ def check_result_directory(directory: Path) -> None:
     It may be missing, empty, or an older result (it is then replaced); a file
     or a folder holding anything else is refused.
     """
-    check_output_folder(directory, RESULT_FILE, "segmentation")
+    check_output_folder(directory, "segmentation")
 
 
 def write_segmentation_result(
@@ -160,7 +160,7 @@ def write_segmentation_result(
         raise InputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
     directory = Path(directory)
     w, h = result.image_size
-    with output_folder(directory, RESULT_FILE, "segmentation") as tmp:
+    with output_folder(directory, "segmentation") as tmp:
         masks = result.masks(method)
         votes = vote_image(masks, (h, w))
         actions = []

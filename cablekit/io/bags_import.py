@@ -256,7 +256,7 @@ def import_bag(
         For a corrupt bag, missing topics, wrong types or encodings (naming the topic).
     """
     bag, out = Path(bag), Path(out)
-    check_output_folder(out, ACTIONS_FILE, "sequence")
+    check_output_folder(out, "sequence")
     with open_bag(bag, config.typestore) as reader:
         conns = bag_connections(reader, config)
         total = sum(c.msgcount for cs in conns.values() for c in cs)
@@ -279,7 +279,7 @@ def import_bag(
                 else f"{model} D={np.round(D, 6).tolist()}",
                 stamps_ns=[int(t) for t in plan.colour_ns],
             )
-            with output_folder(out, ACTIONS_FILE, "sequence") as tmp:
+            with output_folder(out, "sequence") as tmp:
                 writer = ParallelFrameWriter(tmp, metadata, config.threads)
                 try:
                     stage = _stage(progress, "write", len(plan.colour_ns))

@@ -197,7 +197,7 @@ def atomic_directory(path: Path) -> Iterator[Path]:
         yield tmp
 
 
-def check_output_folder(directory: Path, marker: str, what: str, option: str = "--out") -> None:
+def check_output_folder(directory: Path, what: str, option: str = "--out") -> None:
     """Raise unless ``directory`` may receive a result folder of kind ``what``.
 
     It may be missing, empty, or an earlier cablekit result of the same kind
@@ -207,9 +207,6 @@ def check_output_folder(directory: Path, marker: str, what: str, option: str = "
     Parameters
     ----------
     directory : Path
-    marker : str
-        A file name every result of this kind holds, e.g. ``result.json``
-        (kept for the callers; ownership is decided by the ownership file).
     what : str
         The kind of result (``segmentation``, ``reconstruction``).
     option : str
@@ -219,12 +216,11 @@ def check_output_folder(directory: Path, marker: str, what: str, option: str = "
     ------
     InputError
     """
-    del marker
     check_output_path(Path(directory), what, option, folder=True)
 
 
 @contextlib.contextmanager
-def output_folder(directory: Path, marker: str, what: str) -> Iterator[Path]:
+def output_folder(directory: Path, what: str) -> Iterator[Path]:
     """:func:`atomic_directory` onto ``directory`` after :func:`check_output_folder`.
 
     Yields a new empty temporary folder. When the block succeeds the ownership
@@ -232,8 +228,8 @@ def output_folder(directory: Path, marker: str, what: str) -> Iterator[Path]:
     file there meanwhile) and the folder renamed onto ``directory``; on an
     exception it is removed.
     """
-    check_output_folder(directory, marker, what)
+    check_output_folder(directory, what)
     with atomic_directory(directory) as tmp:
         yield tmp
         write_owner(tmp, what)
-        check_output_folder(directory, marker, what)
+        check_output_folder(directory, what)

@@ -241,7 +241,7 @@ def write_multiview(directory: Path, capture: MultiviewCapture) -> None:
     n = len(capture.cameras)
     if len(capture.images) != n or len(capture.masks) != n or len(capture.held_out) != n:
         raise FormatError(f"{directory}: cameras, images, masks and held_out must have {n} entries")
-    with output_folder(Path(directory), CAMERAS_FILE, "multi-view input") as tmp:
+    with output_folder(Path(directory), "multi-view input") as tmp:
         (tmp / "images").mkdir()
         views = []
         for i, (cam, image, mask) in enumerate(
@@ -316,7 +316,7 @@ def read_ply_polyline(path: Path) -> np.ndarray:
         raise FormatError(f"{path}: not a cablekit PLY polyline") from None
 
 
-def check_output_location(directory: Path, marker: str, what: str) -> None:
+def check_output_location(directory: Path, what: str) -> None:
     """Refuse an output folder that cannot be written, before any work is done.
 
     On top of :func:`cablekit.io.check_output_folder` (an existing file, or a
@@ -333,7 +333,7 @@ def check_output_location(directory: Path, marker: str, what: str) -> None:
     from cablekit.io.images import check_output_folder
 
     directory = Path(directory)
-    check_output_folder(directory, marker, what)
+    check_output_folder(directory, what)
     parent = directory.absolute().parent
     while not parent.exists() and parent != parent.parent:
         parent = parent.parent

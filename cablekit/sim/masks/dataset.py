@@ -231,7 +231,7 @@ def write_mask_dataset(
     executor = ExecutorConfig(jobs=jobs, ray=ray)
     chunks = range((config.count + config.chunk - 1) // config.chunk)
     worker = jobs > 1 or ray is not None
-    with output_folder(Path(out), INDEX_FILE, "mask dataset") as tmp:
+    with output_folder(Path(out), "mask dataset") as tmp:
         for sub in ("images", "masks", "instances"):
             (tmp / sub).mkdir()
         done = 0
