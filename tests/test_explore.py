@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+from tiny_sim import TINY
 
 from cablekit.explore import (
     EXPLORATION_DIR,
@@ -32,16 +33,6 @@ from cablekit.io import (
 from cablekit.sim.interaction import Grasp, InteractionConfig, action_directions, make_grasp
 from cablekit.sim.scene import SceneConfig, build_scene, gripper_axes
 from cablekit.sim.scene_layout import BOARD_CENTER
-
-TINY = InteractionConfig(
-    frames_per_period=8,
-    periods=1,
-    approach_frames=3,
-    grasp_frames=2,
-    release_frames=2,
-    retract_frames=4,
-    target_settle=0.5,
-)
 
 
 def _config(**kw) -> ExploreConfig:

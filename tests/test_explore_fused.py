@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from tiny_sim import TINY
 
 from cablekit.detect.prior import cable_prior
 from cablekit.errors import InputError
@@ -14,17 +15,6 @@ from cablekit.flow import CroppedFlow, sequence_flow_estimator
 from cablekit.interactive import FUSED_THRESHOLDS, SegmentationConfig, segment_sequence
 from cablekit.interactive.result import prior_gate
 from cablekit.io import BUFFERS_DIR, read_mask, read_sequence
-from cablekit.sim.interaction import InteractionConfig
-
-TINY = InteractionConfig(
-    frames_per_period=8,
-    periods=1,
-    approach_frames=3,
-    grasp_frames=2,
-    release_frames=2,
-    retract_frames=4,
-    target_settle=0.5,
-)
 
 
 def test_method_follows_the_flow_and_can_be_chosen():

@@ -11,6 +11,18 @@ from pathlib import Path
 
 from cablekit.cli import main
 from cablekit.io import is_complete_sequence
+from cablekit.sim.interaction import InteractionConfig
+
+#: A short interaction (one period of 8 frames) for tests that drive the simulator directly.
+TINY = InteractionConfig(
+    frames_per_period=8,
+    periods=1,
+    approach_frames=3,
+    grasp_frames=2,
+    release_frames=2,
+    retract_frames=4,
+    target_settle=0.5,
+)
 
 
 def tiny_sequence_dir(tmp_path_factory, seed: int = 0) -> Path:

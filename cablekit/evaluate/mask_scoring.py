@@ -30,6 +30,7 @@ import numpy as np
 
 from cablekit.detect.learned.scores import MaskScores, mask_scores, pooled_iou
 from cablekit.errors import FormatError, InputError
+from cablekit.evaluate.jobs import Executor, serial_map
 
 #: Mask methods scored, in table order, and their labels.
 MASK_METHODS = ("learned", "sato", "frangi")
@@ -199,24 +200,11 @@ class MaskScoreReport:
         return [r for r in self.results if r.split == split and not r.skipped]
 
 
-Runner = Callable[[Callable, list, Callable[[int], None] | None], list]
-
-
-def serial_runner(fn: Callable, tasks: list, progress: Callable[[int], None] | None) -> list:
-    """Run the tasks in this process, one after the other."""
-    out = []
-    for task in tasks:
-        out.append(fn(task))
-        if progress is not None:
-            progress(1)
-    return out
-
-
 def run_mask_scoring(
     dataset,
     validation: list[str],
     test: list[str],
-    run: Runner = serial_runner,
+    run: Executor = serial_map,
     progress: Callable[[int], None] | None = None,
     methods: tuple[str, ...] = MASK_METHODS,
 ) -> MaskScoreReport:

@@ -265,12 +265,7 @@ class MaskRenderer(GLResources):
             np.asarray(prim.rgba, dtype=np.float32),
         )
         geom.dataid = 2 * slot  # the mesh itself (2 * slot + 1 is its convex hull)
-        geom.specular = prim.specular
-        geom.shininess = prim.shininess
-        geom.reflectance = 0.0
-        geom.emission = prim.emission
-        geom.castshadow = 1
-        geom.matid = -1
+        _set_material(geom, prim)
 
     def _set_lights(self, lights: list[Light]) -> None:
         scene = self._scene
@@ -352,6 +347,16 @@ def _capsules(prim: Primitive) -> list[Primitive]:
     ]
 
 
+def _set_material(geom: mujoco.MjvGeom, prim: Primitive) -> None:
+    """A scene geom's surface from a primitive: specular, shininess, emission, shadow, no texture."""
+    geom.specular = prim.specular
+    geom.shininess = prim.shininess
+    geom.reflectance = 0.0
+    geom.emission = prim.emission
+    geom.castshadow = 1
+    geom.matid = -1
+
+
 def _init_geom(geom: mujoco.MjvGeom, prim: Primitive) -> None:
     """Fill one scene geom from a primitive (pose, size, colour, material, texture)."""
     gtype = int(_GEOM_TYPES[prim.kind])
@@ -364,11 +369,6 @@ def _init_geom(geom: mujoco.MjvGeom, prim: Primitive) -> None:
         np.asarray(prim.rgba, dtype=np.float32),
     )
     geom.size[:] = prim.size  # scene-geom sizes: capsule (r, r, half length)
-    geom.specular = prim.specular
-    geom.shininess = prim.shininess
-    geom.reflectance = 0.0
-    geom.emission = prim.emission
-    geom.castshadow = 1
-    geom.matid = -1
+    _set_material(geom, prim)
     if prim.texture >= 0:
         geom.matid = prim.texture * len(TEXTURE_REPEATS) + prim.texrepeat
