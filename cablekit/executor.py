@@ -234,9 +234,16 @@ def _cancel_ray_tasks(ray, refs: list, timeout: float = 10.0) -> None:
     """Cancel queued and kill running tasks, and wait (bounded) until they have stopped.
 
     Waiting matters for resuming: a rerun must not find a cancelled task still
-    writing its result.
+    writing its result. Only unfinished tasks are cancelled: cancelling a task
+    whose result is arriving races with Ray's completion callback, which can
+    abort the driver (a RAY_CHECK in ``TaskManager::CompletePendingTask``, seen
+    with Ray 2.61 under load).
     """
-    for ref in refs:
+    try:
+        _, unfinished = ray.wait(refs, num_returns=len(refs), timeout=0)
+    except Exception:  # the cluster is gone: nothing runs any more
+        return
+    for ref in unfinished:
         try:
             ray.cancel(ref, force=True)
         except Exception:  # already finished, or the cluster is gone
