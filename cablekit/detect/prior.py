@@ -117,8 +117,16 @@ def truth_prior(sequence_dir: Path, shape: tuple[int, int]) -> np.ndarray:
     return prior
 
 
+#: The learned model's working width for the prior (``InferenceConfig.working_width``). The
+#: prior's boundary decides MCor's precision (DIS bleeds beside the cable), so it runs wider
+#: than ``cablekit mask``'s fast 448: a 640x360 target is run at its own size, a 1280x720 one
+#: at half size. Chosen on validation F_0.4 of MCor + prior (seeds 6161, 8282; 448, 560, 640).
+PRIOR_WORKING_WIDTH = 640
+
+
 def model_prior(rgb: np.ndarray) -> np.ndarray:
-    """The shipped learned model's cable probability of an RGB image, (H, W) float32.
+    """The shipped learned model's cable probability of an RGB image, (H, W) float32,
+    at :data:`PRIOR_WORKING_WIDTH`.
 
     Raises
     ------
@@ -126,14 +134,15 @@ def model_prior(rgb: np.ndarray) -> np.ndarray:
         The learned model is not installed in this version of cablekit.
     """
     try:
-        from cablekit.detect.learned import cable_probability
+        from cablekit.detect.learned import cable_probability, shipped_model
     except ImportError:
         raise InputError(
             "--prior model: this cablekit has no learned cable model (cablekit.detect.learned); "
             "use --prior truth, a probability file, or none"
         ) from None
     image = np.asarray(rgb)
-    return check_prior(cable_probability(image), image.shape[:2], "--prior model")
+    model = shipped_model(working_width=PRIOR_WORKING_WIDTH)
+    return check_prior(cable_probability(image, model), image.shape[:2], "--prior model")
 
 
 def prior_file_in(folder: Path, sequence: str) -> Path:

@@ -47,8 +47,8 @@ PHOTOMETRIC_MAX: float = 30.0
 #: chosen on validation"). Used by ``cablekit explore --flow dis`` and ``cablekit segment
 #: --prior model`` (:meth:`SegmentationConfig.fused`).
 FUSED_THRESHOLDS: dict[str, float | None] = {
-    "c0_min": 0.13,
-    "r2_min": 0.91,
+    "c0_min": 0.15,
+    "r2_min": 0.86,
     "prior_min": 0.05,
     "grow_c0_min": None,
     "grow_r2_min": 0.4,
@@ -56,14 +56,14 @@ FUSED_THRESHOLDS: dict[str, float | None] = {
 }
 
 #: MCor's thresholds with DIS flow (arm masks, photometric check), chosen the same way.
-DIS_MCOR_THRESHOLDS: dict[str, float] = {"c0_min": 0.125, "r2_min": 0.915}
+DIS_MCOR_THRESHOLDS: dict[str, float] = {"c0_min": 0.155, "r2_min": 0.89}
 
 #: ``cablekit segment``'s default with DIS flow: ``(method, prior)``, chosen among MCor, MCor +
-#: model prior and MCor + model prior + growing on validation F_0.4. With the retrained model
-#: MCor + prior led by 0.006 (0.602 against 0.596 over 8 validation sequences), within the
-#: noise, and it segments nothing where the model misses the cable (the tests' 64x36
-#: simulated sequence), so the default stays plain MCor; ``--prior model`` selects it.
-SEGMENT_DEFAULT: tuple[str, str] = ("mcor", "none")
+#: model prior and MCor + model prior + growing on validation F_0.4: with the prior at its
+#: working width (:data:`cablekit.detect.prior.PRIOR_WORKING_WIDTH`) MCor + prior led by 0.05
+#: (0.592 against 0.541 over the 16 validation sequences of seeds 6161 and 8282); growing was
+#: not chosen. ``--prior none`` gives plain MCor (:data:`DIS_MCOR_THRESHOLDS`).
+SEGMENT_DEFAULT: tuple[str, str] = ("mcor_prior", "model")
 
 
 @dataclass(frozen=True)

@@ -176,9 +176,10 @@ def as_rgb_float(rgb: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=4)
-def shipped_model(threads: int = 1) -> CableMaskModel:
-    """The shipped model with ``threads`` intra-op threads (loaded once per thread count)."""
-    return CableMaskModel(config=InferenceConfig(threads=threads))
+def shipped_model(threads: int = 1, working_width: int | None = 448) -> CableMaskModel:
+    """The shipped model with ``threads`` intra-op threads and a working width
+    (:class:`InferenceConfig`), loaded once per pair."""
+    return CableMaskModel(config=InferenceConfig(threads=threads, working_width=working_width))
 
 
 def cable_probability(rgb: np.ndarray, model: CableMaskModel | None = None) -> np.ndarray:
