@@ -120,3 +120,19 @@ def test_onnx_weights_load_back_into_cablenet(tmp_path):
     bad.write_bytes(b"not onnx")
     with pytest.raises(FormatError, match=r"bad\.onnx"):
         load_onnx_weights(torch, net, bad)
+
+
+def test_boundary_weight_counts_the_band_around_the_mask_edges():
+    """--boundary-weight: BCE pixels within 1 px of a boundary weigh 1 + w, the rest 1."""
+    torch = pytest.importorskip("torch", reason="training needs PyTorch")
+    from cablekit.train.mask import bce_dice_loss, boundary_band
+
+    target = torch.zeros(1, 1, 5, 8)
+    target[0, 0, :, 3:5] = 1.0  # a 2 px wide vertical band
+    band = boundary_band(torch, target)[0, 0]
+    assert band[0].tolist() == [0, 0, 1, 1, 1, 1, 0, 0]
+    logits = torch.zeros(1, 1, 5, 8)  # BCE of every pixel is log 2
+    plain = float(bce_dice_loss(torch, logits, target, 0.0))
+    weighted = float(bce_dice_loss(torch, logits, target, 0.0, 2.0))
+    assert plain == pytest.approx(np.log(2))
+    assert weighted == pytest.approx(np.log(2) * (1 + 2 * 4 / 8))

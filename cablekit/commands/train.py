@@ -48,6 +48,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="CableNet channel widths at 1/2 ... 1/32, five integers "
         f"({','.join(map(str, defaults.widths))})",
     )
+    m.add_argument(
+        "--boundary-weight",
+        type=float,
+        default=defaults.boundary_weight,
+        help="extra loss weight of pixels within 1 px of a mask boundary "
+        f"({defaults.boundary_weight})",
+    )
     m.add_argument("--lr", type=float, default=defaults.learning_rate, help="peak learning rate")
     m.add_argument(
         "--holdout",
@@ -114,6 +121,7 @@ def run_mask(args: argparse.Namespace) -> int:
         threads=args.threads,
         eval_every=args.eval_every,
         widths=args.widths,
+        boundary_weight=args.boundary_weight,
         augment=dataclasses.replace(base.augment, crop=args.crop),
     )
     if config.augment.crop < 32 or config.augment.crop % 32:

@@ -42,6 +42,9 @@ class TrainConfig:
     weight_decay : float
     dice_weight : float
         Loss = BCE + ``dice_weight`` * soft Dice loss.
+    boundary_weight : float
+        Extra BCE weight of the pixels within 1 px of a mask boundary (0: plain BCE); the
+        prior's boundary decides MCor's precision (issue 12).
     holdout : float
         Fraction of each dataset held out for evaluation (its last images).
     seed : int
@@ -59,6 +62,7 @@ class TrainConfig:
     learning_rate: float = 4e-3
     weight_decay: float = 1e-4
     dice_weight: float = 1.0
+    boundary_weight: float = 0.0
     holdout: float = 0.05
     seed: int = 0
     threads: int = 1
@@ -72,6 +76,8 @@ class TrainConfig:
                 raise InputError(
                     f"--{name.replace('_', '-')}: expected >= 1, got {getattr(self, name)}"
                 )
+        if not self.boundary_weight >= 0:
+            raise InputError(f"--boundary-weight: expected >= 0, got {self.boundary_weight}")
 
 
 @dataclass
@@ -86,9 +92,18 @@ class Progress:
     holdout_iou: float | None = None
 
 
-def bce_dice_loss(torch, logits, target, dice_weight: float):
-    """Binary cross-entropy on logits plus ``dice_weight`` x (1 - soft Dice) over the batch."""
-    bce = torch.nn.functional.binary_cross_entropy_with_logits(logits, target)
+def boundary_band(torch, target):
+    """``(B, 1, H, W)`` 0/1 float: pixels within 1 px of a mask boundary (3x3 morphological
+    gradient of ``target``)."""
+    pool = torch.nn.functional.max_pool2d
+    return pool(target, 3, 1, 1) + pool(-target, 3, 1, 1)
+
+
+def bce_dice_loss(torch, logits, target, dice_weight: float, boundary_weight: float = 0.0):
+    """Binary cross-entropy on logits, each pixel within 1 px of a boundary weighted
+    ``1 + boundary_weight``, plus ``dice_weight`` x (1 - soft Dice) over the batch."""
+    weight = 1.0 + boundary_weight * boundary_band(torch, target) if boundary_weight else None
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(logits, target, weight=weight)
     p = torch.sigmoid(logits)
     inter = (p * target).sum()
     dice = 1.0 - (2.0 * inter + 1.0) / (p.sum() + target.sum() + 1.0)
@@ -197,7 +212,9 @@ def train_mask_model(
             group["lr"] = _learning_rate(config, step)
         images, masks = sample_batch(train_sets, config.batch, rng, config.augment)
         logits = model.logits(torch.from_numpy(images))
-        loss = bce_dice_loss(torch, logits, torch.from_numpy(masks), config.dice_weight)
+        loss = bce_dice_loss(
+            torch, logits, torch.from_numpy(masks), config.dice_weight, config.boundary_weight
+        )
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
