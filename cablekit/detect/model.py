@@ -18,6 +18,7 @@ from scipy import ndimage
 from cablekit.camera import principal_axis
 from cablekit.detect.bridge import BridgeConfig, chain_components, curve_ends, paint_bridges
 from cablekit.detect.mask import MaskCleanup, fill_small_holes, largest_component
+from cablekit.detect.skeleton import skeleton_walk, uncovered_area
 from cablekit.detect.spline import (
     BSplineCurve,
     chord_length_parameters,
@@ -64,6 +65,11 @@ class CableModelConfig:
         Track the centre line from the end centroids to the cable tips.
     bridge : BridgeConfig
         Joining mask components split by a crossing cable (:mod:`cablekit.detect.bridge`).
+    lobe_area_widths2 : float
+        Mask left farther than the cable's half width from the superpixel walk
+        (a loop or fold the walk cut across), in squared cable widths, above
+        which the walk follows the mask's skeleton (:mod:`cablekit.detect.skeleton`);
+        ``inf`` = never.
     """
 
     cleanup: MaskCleanup = field(default_factory=MaskCleanup)
@@ -75,6 +81,7 @@ class CableModelConfig:
     fit_tolerance_px: float = 1.0
     extend_ends: bool = True
     bridge: BridgeConfig = field(default_factory=BridgeConfig)
+    lobe_area_widths2: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -179,14 +186,19 @@ def _normals(tangents: np.ndarray) -> np.ndarray:
 
 
 def refine_centre_line(
-    curve: BSplineCurve, mask_float: np.ndarray, width: float, config: CableModelConfig
+    curve: BSplineCurve,
+    mask_float: np.ndarray,
+    width: float,
+    config: CableModelConfig,
+    keep_wide: bool = False,
 ) -> np.ndarray:
     """Samples of the curve moved to the mask's cross-section midpoints, ``(M, 2)``.
 
     Samples whose cross-section is not closed (at the image border) keep their
     position on the curve; samples whose cross-section is much narrower or
     wider than the cable (cut by an occluder or the cable's end, or merged with
-    another blob) are dropped.
+    another blob) are dropped, or with ``keep_wide`` the wide ones keep their
+    position on the curve (where the cable crosses itself or folds back).
 
     Parameters
     ----------
@@ -197,6 +209,8 @@ def refine_centre_line(
     width : float
         Cable width, pixels.
     config : CableModelConfig
+    keep_wide : bool
+        Keep the samples whose cross-section is too wide on the curve.
     """
     n = max(8, int(curve.length() / config.sample_spacing_px))
     u = np.linspace(0.0, 1.0, n)
@@ -206,9 +220,10 @@ def refine_centre_line(
     )
     closed = np.isfinite(widths)
     typical = float(np.median(widths[closed])) if closed.any() else width
-    good = closed & (widths >= 0.75 * typical) & (widths <= 1.5 * typical)
-    out = np.where(closed[:, None], mid, pts)
-    return out[good | ~closed]
+    wide = closed & (widths > 1.5 * typical)
+    good = closed & (widths >= 0.75 * typical) & ~wide
+    out = np.where((closed & ~wide)[:, None], mid, pts)
+    return out[good | ~closed | (wide & keep_wide)]
 
 
 def track_to_tip(
@@ -365,7 +380,9 @@ def _model_in_window(
     width = cable_width(m)
     graph = region_adjacency_graph(mask_superpixels(m, cfg.superpixels, width))
     walk = ordered_walk(graph)
-    pts = graph.centroids[walk]
+    centroids = graph.centroids[walk]
+    pts = walk_points(m, centroids, width, cfg)
+    folded = pts is not centroids
     if len(pts) < 2:
         # one superpixel: its principal axis
         rows, cols = np.nonzero(m)
@@ -377,7 +394,7 @@ def _model_in_window(
     curve = smoothing_spline(pts, cfg.smoothing_px, 3)
     mf = m.astype(np.float64)
     for _ in range(cfg.refine_iterations):
-        refined = refine_centre_line(curve, mf, width, cfg)
+        refined = refine_centre_line(curve, mf, width, cfg, keep_wide=folded)
         if cfg.extend_ends:
             head = track_to_tip(
                 mf, refined[0], refined[0] - refined[min(3, len(refined) - 1)], width
@@ -388,6 +405,38 @@ def _model_in_window(
             refined = np.concatenate([head[::-1], refined, tail])
         curve = fit_centre_line(distinct_points(refined, min_step=0.5), cfg)
     return curve, graph, walk, width
+
+
+def walk_points(
+    m: np.ndarray, centroids: np.ndarray, width: float, cfg: CableModelConfig
+) -> np.ndarray:
+    """The walk's centroids, or the skeleton walk where they cut across a loop or fold.
+
+    Parameters
+    ----------
+    m : (H, W) bool array
+        Cleaned mask window.
+    centroids : (L, 2) float array
+        The superpixel walk's centroids ``(u, v)``.
+    width : float
+        Cable width, pixels.
+    cfg : CableModelConfig
+
+    Returns
+    -------
+    (K, 2) float array of ordered centre-line points: the skeleton walk when the
+    centroids leave more than ``lobe_area_widths2`` squared widths of mask
+    uncovered and the skeleton walk leaves less than half as much, else ``centroids``.
+    """
+    if len(centroids) < 2 or not np.isfinite(cfg.lobe_area_widths2):
+        return centroids
+    left = uncovered_area(m, centroids, width)
+    if left <= cfg.lobe_area_widths2 * width**2:
+        return centroids
+    path = skeleton_walk(m, width, centroids[[0, -1]])
+    if path is None or uncovered_area(m, path, width) >= 0.5 * left:
+        return centroids
+    return path
 
 
 def fit_centre_line(refined: np.ndarray, cfg: CableModelConfig) -> BSplineCurve:
