@@ -306,8 +306,28 @@ def extend_to_cap(branch: Branch, free: int, mask: np.ndarray, width: float) -> 
     return Branch(branch.ends, px if branch.ends[1] == free else px[::-1])
 
 
+def mask_core(mask: np.ndarray, width: float, margin: float) -> np.ndarray:
+    """The mask shrunk by ``(0.5 - margin) width``: a band around the centre line, ``(H, W)``.
+
+    The tube's silhouette is its centre line widened by half a width, so the
+    shrunk mask keeps the centre line where the strands of a fold merge: its
+    skeleton runs on to the fold's apex instead of stopping in the middle of
+    the merged blob. The mask itself is returned when the shrinking splits it
+    (a mask narrower than its typical width somewhere).
+    """
+    core = ndimage.distance_transform_edt(mask) > (0.5 - margin) * width
+    _, n = ndimage.label(core, structure=_EIGHT)
+    if n != 1:
+        return mask
+    return core
+
+
 def skeleton_walk(
-    mask: np.ndarray, width: float, ends: np.ndarray, spur_widths: float = 0.5
+    mask: np.ndarray,
+    width: float,
+    ends: np.ndarray,
+    spur_widths: float = 0.5,
+    core_margin: float = 0.25,
 ) -> np.ndarray | None:
     """Ordered centre-line points over the mask's skeleton, terminal to terminal.
 
@@ -324,13 +344,15 @@ def skeleton_walk(
         Dead ends are continued to the fold's apex (:func:`extend_to_cap`);
         those whose apex lies less than this many widths from their junction
         are pruned (skeleton noise at the mask's edge).
+    core_margin : float
+        The skeleton is that of :func:`mask_core` with this margin, in widths.
 
     Returns
     -------
     (K, 2) float array, or None when the skeleton has no two distinct
     terminals or the walk misses a branch.
     """
-    nodes, branches, is_free = skeleton_branches(mask)
+    nodes, branches, is_free = skeleton_branches(mask_core(mask, width, core_margin))
     if len(branches) == 0 or is_free.sum() < 2:
         return None
     free = np.flatnonzero(is_free)
