@@ -70,6 +70,9 @@ class CableModelConfig:
         (a loop or fold the walk cut across), in squared cable widths, above
         which the walk follows the mask's skeleton (:mod:`cablekit.detect.skeleton`);
         ``inf`` = never.
+    fold_smoothing_px : float
+        ``smoothing_px`` of the first spline through the skeleton walk (its
+        pixels lie on the centre line; a fold's apex is a sharp turn).
     """
 
     cleanup: MaskCleanup = field(default_factory=MaskCleanup)
@@ -82,6 +85,7 @@ class CableModelConfig:
     extend_ends: bool = True
     bridge: BridgeConfig = field(default_factory=BridgeConfig)
     lobe_area_widths2: float = 1.0
+    fold_smoothing_px: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -391,7 +395,7 @@ def _model_in_window(
         axis = principal_axis(xy)
         extent = np.abs((xy - c) @ axis).max() * 0.5
         pts = np.stack([c - extent * axis, c + extent * axis])
-    curve = smoothing_spline(pts, cfg.smoothing_px, 3)
+    curve = smoothing_spline(pts, cfg.fold_smoothing_px if folded else cfg.smoothing_px, 3)
     mf = m.astype(np.float64)
     for _ in range(cfg.refine_iterations):
         refined = refine_centre_line(curve, mf, width, cfg, keep_wide=folded)
@@ -403,7 +407,7 @@ def _model_in_window(
                 mf, refined[-1], refined[-1] - refined[max(-4, -len(refined))], width
             )
             refined = np.concatenate([head[::-1], refined, tail])
-        curve = fit_centre_line(distinct_points(refined, min_step=0.5), cfg)
+        curve = fit_centre_line(distinct_points(refined, min_step=0.5), cfg, dense=folded)
     return curve, graph, walk, width
 
 
@@ -439,7 +443,9 @@ def walk_points(
     return path
 
 
-def fit_centre_line(refined: np.ndarray, cfg: CableModelConfig) -> BSplineCurve:
+def fit_centre_line(
+    refined: np.ndarray, cfg: CableModelConfig, dense: bool = False
+) -> BSplineCurve:
     """B-spline through the refined centre-line samples, denser where it would cut a bend.
 
     Fitted with one control point per ``px_per_control`` pixels of cable, then
@@ -447,18 +453,20 @@ def fit_centre_line(refined: np.ndarray, cfg: CableModelConfig) -> BSplineCurve:
     ``fit_tolerance_px`` from its fit (a bend tighter than the spacing, where
     the coarse spline cuts the corner by pixels), as long as the denser fit
     fits better and is not longer than the samples' polyline (no swings
-    between sparse samples).
+    between sparse samples); with ``dense`` (a fold's apex) down to 0.25x.
 
     Parameters
     ----------
     refined : (M, 2) float array
         Ordered centre-line samples, pixels, at least 0.5 px apart.
     cfg : CableModelConfig
+    dense : bool
+        Also try 0.25x the spacing.
     """
     u = chord_length_parameters(refined)
     length = float(np.linalg.norm(np.diff(refined, axis=0), axis=1).sum())
     best, best_err = None, np.inf
-    for factor in (1.0, 0.6, 0.4):
+    for factor in (1.0, 0.6, 0.4, 0.25) if dense else (1.0, 0.6, 0.4):
         spacing = factor * cfg.px_per_control
         n_control = int(np.clip(round(length / spacing) + 3, 4, max(4, len(refined) // 2)))
         curve = fit_bspline(refined, u, n_control=n_control)
