@@ -349,7 +349,8 @@ def skeleton_walk(
 
     Returns
     -------
-    (K, 2) float array, or None when the skeleton has no two distinct
+    (K, 2) float array (the last half width at either terminal left out:
+    the tips are tracked afterwards), or None when the skeleton has no two distinct
     terminals or the walk misses a branch.
     """
     nodes, branches, is_free = skeleton_branches(mask_core(mask, width, core_margin))
@@ -377,4 +378,5 @@ def skeleton_walk(
     path, left = traverse(nodes, kept, is_free, a, b, width)
     if left:
         return None
-    return path
+    # the skeleton's last pixels can hook aside; the tips are tracked afterwards
+    return _trimmed(path, path[0], path[-1], 0.5 * width)
