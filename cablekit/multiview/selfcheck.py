@@ -74,6 +74,9 @@ class SelfCheckConfig:
         Assumed 2D centre-line noise, pixels.
     max_sigma_mm : float
         Points whose predicted error across the curve exceeds this are poorly constrained.
+    independent_views : float
+        Views beyond this many add no constraint to the predicted error
+        (:func:`predicted_sigma`; ``inf``: every view counts).
     max_predicted_mm : float
         A median predicted error above this (millimetres) makes confidence low.
     max_median_chamfer_px : float
@@ -96,6 +99,7 @@ class SelfCheckConfig:
     max_chamfer_px: float = 0.31
     sigma_px: float = 0.3
     max_sigma_mm: float = 1.0
+    independent_views: float = np.inf
     max_predicted_mm: float = 1.4
     max_median_chamfer_px: float = 0.22
     max_unconstrained_share: float = 0.25
@@ -280,9 +284,19 @@ def view_agreement(
 
 
 def predicted_sigma(
-    cameras: list[Camera], points: np.ndarray, curves: list[np.ndarray], sigma_px: float
+    cameras: list[Camera],
+    points: np.ndarray,
+    curves: list[np.ndarray],
+    sigma_px: float,
+    independent_views: float = np.inf,
 ) -> np.ndarray:
-    """Predicted error across the curve at each point (metres) from the views' constraints, ``(N,)``."""
+    """Predicted error across the curve at each point (metres) from the views' constraints, ``(N,)``.
+
+    With ``n`` views the constraints are summed, then scaled by
+    ``min(n, independent_views) / n``: the 2D curves' errors are not
+    independent from view to view (a bend rasterised alike in neighbouring
+    views), so views beyond that many do not shrink the error further.
+    """
     tang = np.gradient(points, axis=0)
     tang /= np.maximum(np.linalg.norm(tang, axis=1, keepdims=True), 1e-300)
     H = np.zeros((len(points), 3, 3))
@@ -311,7 +325,8 @@ def predicted_sigma(
     e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
     E = np.stack([e1, np.cross(tang, e1)], axis=2)  # (N, 3, 2): the plane normal to the tangent
     H2 = np.einsum("nai,nab,nbj->nij", E, H, E)
-    lam = np.linalg.eigvalsh(H2)[:, 0]
+    n = max(len(cameras), 1)
+    lam = np.linalg.eigvalsh(H2)[:, 0] * min(n, independent_views) / n
     return sigma_px / np.sqrt(np.maximum(lam, 1e-30))
 
 
@@ -402,7 +417,7 @@ def self_check(
             f"the 3D curve runs {median_chamfer:.2f} px from the views' 2D curves (median over "
             f"views; above {cfg.max_median_chamfer_px:g} px the views do not agree on one shape)"
         )
-    sigma = predicted_sigma(cameras, pts, curves, cfg.sigma_px)
+    sigma = predicted_sigma(cameras, pts, curves, cfg.sigma_px, cfg.independent_views)
     loose = longest_run(sigma > 1e-3 * cfg.max_sigma_mm) / len(sigma)
     if loose > cfg.max_unconstrained_share:
         warnings.append(
