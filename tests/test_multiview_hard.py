@@ -73,7 +73,14 @@ def test_crossing_capture_is_reconstructed_on_both_sides_of_the_occluder():
 
 
 def test_selfcheck_flags_a_loop3d_miss_and_passes_a_clear_s_bend():
-    miss = tube_scene_row("loop3d", "circular", 3, seed=400)  # 2D curves cut the image loop
+    miss = tube_scene_row("loop3d", "circular", 2, seed=400)  # two views, one folded
     assert not miss["meets_target"] and miss["flagged"] and miss["warnings"], miss
     good = tube_scene_row("s_bend", "circular", 5, seed=400)
     assert good["meets_target"] and not good["flagged"] and good["confidence"] == "high", good
+
+
+def test_loop3d_whose_image_loops_cut_the_2d_walk_now_meets_the_target():
+    # seed 400, circular, 3 views: the loop crosses itself (or folds tighter than
+    # the cable) in two views; the superpixel walk cut it off (9.8 mm mean before)
+    row = tube_scene_row("loop3d", "circular", 3, seed=400)
+    assert row["meets_target"] and row["mean_3d_mm"] <= 1.0 and row["within_2mm"] >= 0.95, row

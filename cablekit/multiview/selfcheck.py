@@ -61,6 +61,15 @@ class SelfCheckConfig:
     seeds every miss is flagged (22), with 23 of 138 passes flagged too
     (cables along the linear baseline, 3D loops seen from the circular
     trajectory, 2-3 views).
+    ``independent_views`` 7 (was unlimited) after the skeleton walk at image
+    loops, on seeds 400-403 of ``loop3d`` and 400 / 401 of the rest: 3D loops
+    along the linear baseline missed at 10-50 views (85-92 % within 2 mm)
+    were flagged by the chamfer alone, 0.30-0.40 px against 0.31, their
+    poorly constrained share shrinking with the view count (0.00-0.28) though
+    the error does not; capped at 7 views it is 0.23-0.38 (0.28-0.38 at 15-50
+    views) while s_bend, wave and crossing passes at 10-50 views stay at
+    0.09-0.23. Every miss there stays flagged (33), 45 of 159 passes flagged
+    (44 without the cap).
 
     Attributes
     ----------
@@ -99,7 +108,7 @@ class SelfCheckConfig:
     max_chamfer_px: float = 0.31
     sigma_px: float = 0.3
     max_sigma_mm: float = 1.0
-    independent_views: float = np.inf
+    independent_views: float = 7.0
     max_predicted_mm: float = 1.4
     max_median_chamfer_px: float = 0.22
     max_unconstrained_share: float = 0.25
