@@ -189,10 +189,15 @@ def test_cli_list_and_import(sim_sequence, tmp_path, capsys):
     assert err[-1] == "cablekit import-bag: error: topic /missing (colour): not in the bag (see --list)"
 
 
+#: MCor without the model prior: the tiny sequence's 1 px cable is below what the model sees
+#: (segment's default would segment nothing, tests/test_segment_defaults.py).
+PLAIN = ("--prior", "none")
+
+
 @pytest.fixture(scope="module")
 def original_segmentation(sim_sequence, tmp_path_factory):
     out = tmp_path_factory.mktemp("seg") / "orig"
-    assert main(["segment", str(sim_sequence.load_frame.directory), "--out", str(out)]) == 0
+    assert main(["segment", str(sim_sequence.load_frame.directory), "--out", str(out), *PLAIN]) == 0
     return out
 
 
@@ -201,7 +206,7 @@ def test_segment_imported_copy_same_result(sim_sequence, original_segmentation, 
     """The imported copy segments exactly like the original (same masks, votes, float images)."""
     bag = write_sequence_bag(sim_sequence, tmp_path / _bag_name(storage), SequenceBagOptions(storage))
     import_bag(bag, tmp_path / "seq", ImportConfig(ALL_TOPICS, crop=sim_sequence.metadata.crop))
-    assert main(["segment", str(tmp_path / "seq"), "--out", str(tmp_path / "res")]) == 0
+    assert main(["segment", str(tmp_path / "seq"), "--out", str(tmp_path / "res"), *PLAIN]) == 0
     a, b = original_segmentation, tmp_path / "res"
     for f in ("votes.png", "mask_action_00.png", "mask_action_01.png"):
         assert (a / f).read_bytes() == (b / f).read_bytes()

@@ -62,3 +62,15 @@ def test_another_flow_keeps_table_iii(tiny, tmp_path):
         "method": "mcor", "prior": "none", "thresholds": "table-iii"
     }  # fmt: skip
     assert (doc["parameters"]["c0_min"], doc["parameters"]["r2_min"]) == (0.18, 0.86)
+
+
+def test_a_prior_that_sees_no_cable_warns_and_none_segments(tiny, tmp_path, capsys):
+    """The tiny sequence's cable is 1 px wide and broken: the model prior sees none of it, so the
+    default segments nothing and says so; --prior none segments with MCor alone."""
+    doc = _run(tiny, tmp_path / "g")
+    assert doc["votes"]["union_pixels"] == 0
+    err = capsys.readouterr().err
+    assert "warning: the cable prior removed all" in err and "--prior none" in err
+    plain = _run(tiny, tmp_path / "h", "--prior", "none")
+    assert plain["method"] == "mcor" and plain["votes"]["union_pixels"] > 0
+    assert "warning" not in capsys.readouterr().err

@@ -340,4 +340,20 @@ def run(args: argparse.Namespace) -> int:
         f"{timings.frames_per_second():.1f} frames/s): {counts or 'no actions'}; "
         f"union {int(union(votes).sum())} px -> {args.out}"
     )
+    warn_prior_removed_everything(result, method, masks)
     return 0
+
+
+def warn_prior_removed_everything(result, method: str, masks: list) -> None:
+    """Warn on stderr when a prior method segments nothing where its method without the
+    prior segments something: the prior did not see this cable (a tiny or odd image)."""
+    if not method.endswith("_prior") or any(m.any() for m in masks):
+        return
+    plain = sum(int(m.sum()) for m in result.masks(method.removesuffix("_prior")))
+    if plain:
+        print(
+            f"warning: the cable prior removed all {plain} px that "
+            f"{method.removesuffix('_prior')} segmented (the model may not see this cable); "
+            "--prior none segments without it",
+            file=sys.stderr,
+        )
