@@ -84,3 +84,26 @@ def test_loop3d_whose_image_loops_cut_the_2d_walk_now_meets_the_target():
     # the cable) in two views; the superpixel walk cut it off (9.8 mm mean before)
     row = tube_scene_row("loop3d", "circular", 3, seed=400)
     assert row["meets_target"] and row["mean_3d_mm"] <= 1.0 and row["within_2mm"] >= 0.95, row
+
+
+def test_a_view_does_not_constrain_what_it_sees_only_through_a_bridged_gap():
+    """predicted_sigma: points whose projection lies in a view's bridged gap get no constraint
+    from that view; hidden in every view they are unconstrained (huge predicted error)."""
+    from cablekit.camera import Camera
+    from cablekit.multiview.selfcheck import predicted_sigma
+    from cablekit.multiview.synthetic import trajectory_poses
+
+    cam = Camera.from_intrinsics(600.0, 600.0, 319.5, 239.5, 640, 480)
+    cams = [cam.with_pose(T) for T in trajectory_poses("circular", 3)]
+    t = np.linspace(-0.1, 0.1, 41)
+    points = np.column_stack([t, 0.03 * np.sin(20 * t), np.zeros_like(t)])
+    curves = [c.project(points)[0] for c in cams]
+    free = predicted_sigma(cams, points, curves, 0.3)
+    assert free.max() < 1e-3  # three views fix every point to well under 1 mm
+    mid = slice(18, 23)
+    gaps = [((curve[mid].copy(),), 3.0) for curve in curves]  # the middle hidden in every view
+    hidden = predicted_sigma(cams, points, curves, 0.3, gaps=gaps)
+    assert hidden[20] > 1.0 and np.all(hidden[mid] > 1.0)
+    np.testing.assert_allclose(hidden[:12], free[:12])  # the ends are seen as before
+    one = predicted_sigma(cams, points, curves, 0.3, gaps=[gaps[0], None, None])
+    assert free[20] < one[20] < 1e-3  # hidden in one view only: two views still fix it

@@ -70,6 +70,12 @@ class SelfCheckConfig:
     views) while s_bend, wave and crossing passes at 10-50 views stay at
     0.09-0.23. Every miss there stays flagged (33), 45 of 159 passes flagged
     (44 without the cap).
+    Session 6: a view no longer constrains the points it sees only through a
+    bridged gap (:func:`predicted_sigma`). On the fresh seed 900 six crossings
+    seen from the linear trajectory missed (90-95 % within 2 mm, the hidden
+    stretch interpolated) with confidence medium; four are flagged by it.
+    Without a threshold change, on seeds 400 / 401 it flags 3 more passes
+    (25 -> 28 of 138) and no miss more.
 
     Attributes
     ----------
@@ -298,20 +304,26 @@ def predicted_sigma(
     curves: list[np.ndarray],
     sigma_px: float,
     independent_views: float = np.inf,
+    gaps: list[Gaps | None] | None = None,
 ) -> np.ndarray:
     """Predicted error across the curve at each point (metres) from the views' constraints, ``(N,)``.
 
     With ``n`` views the constraints are summed, then scaled by
     ``min(n, independent_views) / n``: the 2D curves' errors are not
     independent from view to view (a bend rasterised alike in neighbouring
-    views), so views beyond that many do not shrink the error further.
+    views), so views beyond that many do not shrink the error further. A view
+    does not constrain the points it sees only through a bridged gap of its 2D
+    curve (``gaps``, per view: hidden by a crossing cable); a stretch hidden in
+    every view is constrained by none.
     """
     tang = np.gradient(points, axis=0)
     tang /= np.maximum(np.linalg.norm(tang, axis=1, keepdims=True), 1e-300)
     H = np.zeros((len(points), 3, 3))
-    for cam, curve in zip(cameras, curves, strict=True):
+    for k, (cam, curve) in enumerate(zip(cameras, curves, strict=True)):
         uv, _ = cam.project(points)
         ok = np.isfinite(uv).all(axis=1) & cam.in_image(np.nan_to_num(uv, nan=-1e6))
+        if gaps is not None and gaps[k] is not None:
+            ok &= outside_gaps(np.nan_to_num(uv, nan=-1e6), gaps[k])
         if not ok.any():
             continue
         k = np.clip(cKDTree(curve).query(uv[ok])[1], 1, len(curve) - 2)
@@ -426,7 +438,7 @@ def self_check(
             f"the 3D curve runs {median_chamfer:.2f} px from the views' 2D curves (median over "
             f"views; above {cfg.max_median_chamfer_px:g} px the views do not agree on one shape)"
         )
-    sigma = predicted_sigma(cameras, pts, curves, cfg.sigma_px, cfg.independent_views)
+    sigma = predicted_sigma(cameras, pts, curves, cfg.sigma_px, cfg.independent_views, gaps)
     loose = longest_run(sigma > 1e-3 * cfg.max_sigma_mm) / len(sigma)
     if loose > cfg.max_unconstrained_share:
         warnings.append(
