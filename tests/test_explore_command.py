@@ -78,6 +78,8 @@ def test_cable_outputs_are_deleted_only_inside_an_exploration(tmp_path):
     assert user.is_dir()
     mine = tmp_path / "mine"
     (mine / "motion_correlation_buffers" / "cable000_g0").mkdir(parents=True)
+    (mine / "motion_correlation_buffers" / "cable000_good").mkdir()  # not a grasp's name
     claim_output_folder(mine, "exploration", recognised=lambda p: True)
     remove_cable_outputs(CablePaths(mine, "cable000"))
     assert not (mine / "motion_correlation_buffers" / "cable000_g0").exists()
+    assert (mine / "motion_correlation_buffers" / "cable000_good").is_dir()

@@ -199,3 +199,24 @@ def test_help_writes_defaults_one_way_and_names_outputs_dir():
     parsers = {p.prog: p for p in _all_parsers(build_parser())}
     info = {a.dest: a for a in parsers["cablekit info"]._actions}
     assert "delta_g" in info and info["sequence"].metavar == "SEQUENCE"
+
+
+def test_atomic_directory_replaces_only_an_empty_or_cablekit_folder(tmp_path):
+    from cablekit.io import atomic_directory
+    from cablekit.io.outputs import write_owner
+
+    user = tmp_path / "user"
+    user.mkdir()
+    (user / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match="cablekit did not write; refusing"):
+        with atomic_directory(user) as tmp:
+            (tmp / "a.txt").write_text("new")
+    assert (user / "notes.txt").read_text() == "mine" and not (user / "a.txt").exists()
+    empty, ours = tmp_path / "empty", tmp_path / "ours"
+    empty.mkdir()
+    ours.mkdir()
+    write_owner(ours, "segmentation")
+    for folder in (empty, ours):
+        with atomic_directory(folder) as tmp:
+            (tmp / "a.txt").write_text("new")
+        assert [p.name for p in folder.iterdir()] == ["a.txt"]

@@ -178,7 +178,7 @@ def remove_cable_outputs(paths: CablePaths) -> None:
     shutil.rmtree(paths.folder, ignore_errors=True)
     for folder in (paths.buffers, paths.root / ANNOTATIONS_DIR / EXPLORE_SPLIT):
         if folder.is_dir():
-            for d in folder.glob(f"{paths.name}_g*"):
+            for d in folder.glob(f"{paths.name}_g[0-9]*"):  # its grasps' sequences, _gN
                 shutil.rmtree(d, ignore_errors=True)
 
 

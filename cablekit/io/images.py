@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from cablekit.errors import FormatError, InputError
-from cablekit.io.outputs import check_output_path, mark_png, write_owner
+from cablekit.io.outputs import check_output_path, mark_png, read_owner, write_owner
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -191,7 +191,20 @@ def atomic_path(path: Path) -> Iterator[Path]:
 
 @contextlib.contextmanager
 def atomic_directory(path: Path) -> Iterator[Path]:
-    """Like :func:`atomic_path`, for a folder: yields a new empty temporary folder."""
+    """Like :func:`atomic_path`, for a folder: yields a new empty temporary folder.
+
+    An existing folder at ``path`` is replaced only when it is empty or carries
+    cablekit's ownership file (:mod:`cablekit.io.outputs`); anything else is refused
+    before any work.
+
+    Raises
+    ------
+    InputError
+        ``path`` is a folder that cablekit did not write.
+    """
+    path = Path(path)
+    if path.is_dir() and any(path.iterdir()) and read_owner(path) is None:
+        raise InputError(f"{path}: a folder cablekit did not write; refusing to replace it")
     with atomic_path(path) as tmp:
         tmp.mkdir()
         yield tmp
