@@ -107,3 +107,40 @@ def test_a_view_does_not_constrain_what_it_sees_only_through_a_bridged_gap():
     np.testing.assert_allclose(hidden[:12], free[:12])  # the ends are seen as before
     one = predicted_sigma(cams, points, curves, 0.3, gaps=[gaps[0], None, None])
     assert free[20] < one[20] < 1e-3  # hidden in one view only: two views still fix it
+
+
+def test_a_stretch_hidden_in_every_view_is_flagged_only_where_its_ends_are_loose():
+    """self_check: a hidden stretch over 5 % of the curve gives a warning when the views fix
+    its ends poorly (linear baseline along the cable), not when they fix them well."""
+    from cablekit.camera import Camera
+    from cablekit.multiview.selfcheck import (
+        SelfCheckConfig,
+        anchor_sigma,
+        hidden_stretch,
+        predicted_sigma,
+        self_check,
+    )
+    from cablekit.multiview.synthetic import trajectory_poses
+
+    cam = Camera.from_intrinsics(600.0, 600.0, 319.5, 239.5, 640, 480)
+    t = np.linspace(-0.1, 0.1, 300)
+    points = np.column_stack([t, 0.03 * np.sin(20 * t), 0.01 * np.cos(15 * t)])
+    spline = fit_bspline(points, n_control=24)
+    pts = spline.sample(SelfCheckConfig().n_points)
+    mid = slice(135, 165)  # 10 % of the curve
+    verdicts = {}
+    for trajectory in ("circular", "linear"):
+        cams = [cam.with_pose(T) for T in trajectory_poses(trajectory, 5)]
+        curves = [c.project(pts)[0] for c in cams]
+        gaps = [((curve[mid].copy(),), 3.0) for curve in curves]
+        stretch = hidden_stretch(cams, pts, gaps)
+        assert 0.08 < (stretch.stop - stretch.start) / len(pts) < 0.12
+        assert hidden_stretch(cams, pts, None) == slice(0, 0)
+        sigma = predicted_sigma(cams, pts, curves, 0.3, 7.0, gaps)
+        check = self_check(cams, list(range(5)), spline, curves, gaps=gaps)
+        assert abs(check.hidden_share - 0.1) < 0.02
+        verdicts[trajectory] = (anchor_sigma(sigma, stretch), check.warnings)
+    anchor, warnings = verdicts["circular"]
+    assert anchor < 1e-3 and not any("hidden in every view" in w for w in warnings)
+    anchor, warnings = verdicts["linear"]
+    assert anchor > 1e-3 and any("hidden in every view" in w for w in warnings)

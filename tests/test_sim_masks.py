@@ -257,3 +257,30 @@ def test_tube_mask_matches_rendered_cable_and_capsule_fallback(renderer):
     assert len(cable_capsules) == 39
     _, reference = renderer.render(layout_capsules)
     assert ((reference > 0) & chain).sum() / ((reference > 0) | chain).sum() > 0.99
+
+
+def test_board_scenes_are_seeded_and_drawn_from_the_datasets_scene_kinds():
+    """--scenes board: task-board scenes of the interaction simulator, settled, with every
+    background, mount and cable count of the simulated datasets."""
+    from cablekit.sim.masks.board import BoardSceneConfig, random_scene_config
+
+    config = MaskDatasetConfig(
+        count=2, width=W, height=H, seed=5, scenes="board", board=BoardSceneConfig(settle_time=0.2)
+    )
+    a = generate_chunk(config, 0)
+    b = generate_chunk(config, 0)
+    for (_, sa), (_, sb) in zip(a, b, strict=True):
+        np.testing.assert_array_equal(sa.rgb, sb.rgb)
+        np.testing.assert_array_equal(sa.instances, sb.instances)
+        assert sa.rgb.shape == (H, W, 3) and sa.instances.shape == (H, W)
+        n = int(sa.instances.max())
+        assert 1 <= n <= 6 and 0.001 < sa.mask.mean() < 0.5
+        assert set(np.unique(sa.instances)) <= set(range(n + 1))
+    rng = np.random.default_rng(0)
+    drawn = [random_scene_config(rng, BoardSceneConfig(), W, H) for _ in range(200)]
+    assert {d.background for d in drawn} == {"wood", "bushes", "cables", "hoses"}
+    assert {d.mount for d in drawn} == {"board", "frame"}
+    assert all(d.cable_count >= 4 for d in drawn if d.entangled)
+    assert min(d.cable_count for d in drawn) == 1 and max(d.cable_count for d in drawn) == 6
+    with pytest.raises(InputError, match="--scenes"):
+        MaskDatasetConfig(scenes="photos")

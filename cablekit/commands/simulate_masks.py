@@ -34,6 +34,13 @@ def add_masks_parser(sub: argparse._SubParsersAction) -> None:
     m.add_argument("--count", type=int, default=1000, help="number of images (default 1000)")
     m.add_argument("--size", default="512x512", help="image size WxH (default 512x512)")
     m.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
+    m.add_argument(
+        "--scenes",
+        choices=("random", "board"),
+        default="random",
+        help="random: domain-randomised scenes (default); board: the interaction simulator's "
+        "task-board scenes, cables settled, photo effects on half of them",
+    )
     m.add_argument("--jobs", type=int, default=1, help="parallel processes (default 1)")
     m.add_argument("--sheet", type=Path, default=None, help="also write a contact sheet PNG")
     m.set_defaults(func=run_masks)
@@ -49,7 +56,9 @@ def run_masks(args: argparse.Namespace) -> int:
     )
 
     width, height = parse_size(args.size)
-    config = MaskDatasetConfig(count=args.count, width=width, height=height, seed=args.seed)
+    config = MaskDatasetConfig(
+        count=args.count, width=width, height=height, seed=args.seed, scenes=args.scenes
+    )
     with tqdm(total=config.count, unit="img", desc="simulate masks") as bar:
         write_mask_dataset(args.out, config, args.jobs, progress=lambda n: bar.update(n - bar.n))
     if args.sheet is not None:

@@ -76,6 +76,14 @@ class SelfCheckConfig:
     stretch interpolated) with confidence medium; four are flagged by it.
     Without a threshold change, on seeds 400 / 401 it flags 3 more passes
     (25 -> 28 of 138) and no miss more.
+    Session 7: ``max_hidden_share`` 0.05. The two crossings left silent on seed
+    900 (linear, 30 and 50 views) hide 12 % of the curve in every view, at the top
+    of the cable's lift, and the views fix the stretch's ends to 1.5-3 mm across
+    the cable; the fill is 2.7 mm off there. The circular crossings hide as much
+    but their ends are fixed to 0.1-0.3 mm, and they pass. The 5 % is the share
+    of the cable the target allows beyond 2 mm. Re-scored on the cached seeds
+    (400-403, 700, 701, 800-802, 900-903) it flags every miss, and 12 more of
+    the 801 passes.
 
     Attributes
     ----------
@@ -101,6 +109,12 @@ class SelfCheckConfig:
     max_unconstrained_share : float
         Longest poorly constrained stretch (share of the curve) above which
         confidence is low: shorter ones are bridged by the rest of the curve.
+    max_hidden_share : float
+        A stretch seen by no view (hidden by a crossing cable in every view) longer
+        than this share of the curve makes confidence low when the points on either
+        side are poorly constrained (predicted error above ``max_sigma_mm``): the
+        shape across it is then an interpolation the views cannot confirm, and the
+        target allows only 5 % of the cable beyond 2 mm.
     min_bend_radius : float
         3D bends tighter than this (metres) are kinks unless a view shows them.
     loop_turn_deg : float
@@ -118,6 +132,7 @@ class SelfCheckConfig:
     max_predicted_mm: float = 1.4
     max_median_chamfer_px: float = 0.22
     max_unconstrained_share: float = 0.25
+    max_hidden_share: float = 0.05
     min_bend_radius: float = 0.008
     loop_turn_deg: float = 120.0
     n_points: int = 300
@@ -173,6 +188,8 @@ class SelfCheck:
         ``"high"``, ``"medium"`` or ``"low"``.
     warnings : list of str
         One line per problem found.
+    hidden_share : float
+        Longest stretch of the curve that no view sees, as a share of the curve.
     """
 
     views: list[ViewCheck]
@@ -182,6 +199,7 @@ class SelfCheck:
     unsupported_turn_deg: float
     confidence: str
     warnings: list[str] = field(default_factory=list)
+    hidden_share: float = 0.0
 
     def to_dict(self) -> dict:
         return {
@@ -191,6 +209,7 @@ class SelfCheck:
             "unconstrained_share": self.unconstrained_share,
             "unsupported_kinks": self.kinks,
             "unsupported_turn_deg": self.unsupported_turn_deg,
+            "hidden_share": self.hidden_share,
             "min_view_coverage": min((v.coverage for v in self.views), default=None),
             "max_view_chamfer_px": max((v.chamfer_px for v in self.views), default=None),
             "views": [v.to_dict() for v in self.views],
@@ -298,6 +317,52 @@ def view_agreement(
     return coverage, float(0.5 * (to_curve.mean() + from_curve.mean()))
 
 
+def seen_in_view(
+    camera: Camera, points: np.ndarray, gaps: Gaps | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Projections ``(N, 2)`` of 3D points and whether the view sees each, ``(N,)`` bool.
+
+    A point is seen when it projects inside the image and not into a bridged gap
+    of the view's 2D curve (``gaps``).
+    """
+    uv, _ = camera.project(points)
+    ok = np.isfinite(uv).all(axis=1) & camera.in_image(np.nan_to_num(uv, nan=-1e6))
+    if gaps is not None:
+        ok &= outside_gaps(np.nan_to_num(uv, nan=-1e6), gaps)
+    return uv, ok
+
+
+def hidden_stretch(
+    cameras: list[Camera], points: np.ndarray, gaps: list[Gaps | None] | None
+) -> slice:
+    """The longest run of curve points that no view sees (:func:`seen_in_view`), as a slice."""
+    seen = np.zeros(len(points), dtype=bool)
+    for k, cam in enumerate(cameras):
+        seen |= seen_in_view(cam, points, gaps[k] if gaps is not None else None)[1]
+    edges = np.diff(np.concatenate([[0], (~seen).astype(int), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    if not starts.size:
+        return slice(0, 0)
+    i = int(np.argmax(ends - starts))
+    return slice(int(starts[i]), int(ends[i]))
+
+
+def anchor_sigma(sigma: np.ndarray, stretch: slice) -> float:
+    """Predicted error (metres) of the worse-fixed end of a hidden stretch.
+
+    On each side of ``stretch``, the median predicted error of as many points as
+    the stretch is long; the larger of the two (an end of the curve counts as
+    unconstrained). The interpolation across the stretch is no better fixed
+    than its worse end.
+    """
+    n = stretch.stop - stretch.start
+    sides = (
+        sigma[max(0, stretch.start - n) : stretch.start],
+        sigma[stretch.stop : stretch.stop + n],
+    )
+    return max(float(np.median(side)) if side.size else float("inf") for side in sides)
+
+
 def predicted_sigma(
     cameras: list[Camera],
     points: np.ndarray,
@@ -320,10 +385,7 @@ def predicted_sigma(
     tang /= np.maximum(np.linalg.norm(tang, axis=1, keepdims=True), 1e-300)
     H = np.zeros((len(points), 3, 3))
     for k, (cam, curve) in enumerate(zip(cameras, curves, strict=True)):
-        uv, _ = cam.project(points)
-        ok = np.isfinite(uv).all(axis=1) & cam.in_image(np.nan_to_num(uv, nan=-1e6))
-        if gaps is not None and gaps[k] is not None:
-            ok &= outside_gaps(np.nan_to_num(uv, nan=-1e6), gaps[k])
+        uv, ok = seen_in_view(cam, points, gaps[k] if gaps is not None else None)
         if not ok.any():
             continue
         k = np.clip(cKDTree(curve).query(uv[ok])[1], 1, len(curve) - 2)
@@ -445,6 +507,15 @@ def self_check(
             f"a stretch of {100 * loose:.0f} % of the curve is poorly constrained across the cable "
             f"(image tangent along the epipolar lines, or views too close together)"
         )
+    hidden = hidden_stretch(cameras, pts, gaps)
+    hidden_share = (hidden.stop - hidden.start) / len(pts)
+    anchor = anchor_sigma(sigma, hidden)
+    if hidden_share > cfg.max_hidden_share and anchor > 1e-3 * cfg.max_sigma_mm:
+        warnings.append(
+            f"a stretch of {100 * hidden_share:.0f} % of the curve is hidden in every view and "
+            f"the views fix its ends poorly (predicted error {1e3 * anchor:.1f} mm across the "
+            "cable): its shape there is interpolated, not seen"
+        )
     predicted = float(1e3 * np.median(sigma))
     if predicted > cfg.max_predicted_mm:
         warnings.append(
@@ -473,4 +544,5 @@ def self_check(
         float(max(excess, 0.0)),
         confidence,
         warnings,
+        hidden_share,
     )

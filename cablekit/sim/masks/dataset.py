@@ -31,6 +31,7 @@ import numpy as np
 from cablekit.errors import FormatError, InputError
 from cablekit.io.images import output_folder, read_image_rgb, read_mask
 from cablekit.io.jsonio import read_json, write_json
+from cablekit.sim.masks.board import BoardSceneConfig, render_board_sample
 from cablekit.sim.masks.layout import LayoutConfig, TextureBank, random_layout
 from cablekit.sim.masks.photo import PhotoConfig, photo_effects
 from cablekit.sim.masks.renderer import MaskRenderer, MaskRenderSettings
@@ -53,6 +54,9 @@ if hasattr(cv2, "IMWRITE_PNG_FILTER"):
 
 #: ``kind`` written into the index file.
 DATASET_KIND = "cablekit-mask-dataset"
+#: What a mask dataset's images show: random cable scenes (:mod:`.layout`), or the
+#: interaction simulator's task-board scenes (:mod:`.board`).
+SCENE_KINDS = ("random", "board")
 
 
 @dataclass(frozen=True)
@@ -69,6 +73,8 @@ class MaskDatasetConfig:
         Dataset seed.
     chunk : int
         Images sharing one texture bank (the unit of work of a process).
+    scenes : str
+        One of :data:`SCENE_KINDS`: ``"random"`` (``layout``) or ``"board"`` (``board``).
     """
 
     count: int = 1000
@@ -76,11 +82,17 @@ class MaskDatasetConfig:
     height: int = 512
     seed: int = 0
     chunk: int = 16
+    scenes: str = "random"
     layout: LayoutConfig = field(default_factory=LayoutConfig)
     photo: PhotoConfig = field(default_factory=PhotoConfig)
     render: MaskRenderSettings = field(default_factory=MaskRenderSettings)
+    board: BoardSceneConfig = field(default_factory=BoardSceneConfig)
 
     def __post_init__(self) -> None:
+        if self.scenes not in SCENE_KINDS:
+            raise InputError(
+                f"--scenes: expected one of {', '.join(SCENE_KINDS)}, got {self.scenes!r}"
+            )
         if self.count < 1:
             raise InputError(f"--count: expected >= 1, got {self.count}")
         if self.width < 16 or self.height < 16:
@@ -124,6 +136,14 @@ def render_sample(
     return MaskSample(photo_effects(rgb, rng, config.photo), instances)
 
 
+def board_sample(config: MaskDatasetConfig, index: int) -> MaskSample:
+    """Task-board image ``index`` (its generator: ``(seed, 1, index)``)."""
+    rng = np.random.default_rng([config.seed, 1, index])
+    return MaskSample(
+        *render_board_sample(rng, config.board, config.photo, config.width, config.height)
+    )
+
+
 #: The renderer this process reuses from chunk to chunk, by (width, height, settings).
 _SHARED_RENDERER: dict[tuple, MaskRenderer] = {}
 
@@ -153,6 +173,8 @@ def generate_chunk(config: MaskDatasetConfig, chunk: int) -> list[tuple[int, Mas
     """Render every image of chunk ``chunk``; returns ``(index, sample)`` pairs."""
     first = chunk * config.chunk
     indices = range(first, min(first + config.chunk, config.count))
+    if config.scenes == "board":
+        return [(i, board_sample(config, i)) for i in indices]
     bank = texture_bank(config, chunk)
     renderer = shared_renderer(config.width, config.height, config.render)
     return [(i, render_sample(renderer, config, bank, i)) for i in indices]
