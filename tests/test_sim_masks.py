@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -259,7 +260,7 @@ def test_tube_mask_matches_rendered_cable_and_capsule_fallback(renderer):
     assert ((reference > 0) & chain).sum() / ((reference > 0) | chain).sum() > 0.99
 
 
-def test_board_scenes_are_seeded_and_drawn_from_the_datasets_scene_kinds():
+def test_board_scenes_are_seeded_and_drawn_from_the_datasets_scene_kinds(tmp_path):
     """--scenes board: task-board scenes of the interaction simulator, settled, with every
     background, mount and cable count of the simulated datasets."""
     from cablekit.sim.masks.board import BoardSceneConfig, random_scene_config
@@ -284,3 +285,6 @@ def test_board_scenes_are_seeded_and_drawn_from_the_datasets_scene_kinds():
     assert min(d.cable_count for d in drawn) == 1 and max(d.cable_count for d in drawn) == 6
     with pytest.raises(InputError, match="--scenes"):
         MaskDatasetConfig(scenes="photos")
+    write_mask_dataset(tmp_path / "board", replace(config, count=1))
+    assert read_mask_dataset(tmp_path / "board").scenes == "board"
+    assert read_mask_dataset(tmp_path / "board").load(0)[1].any()

@@ -194,7 +194,13 @@ def train_mask_model(
         "kind": "cablekit-cable-mask-model",
         "config": dataclasses.asdict(config),
         "data": [
-            {"path": str(d.root), "seed": d.seed, "count": d.count, "size": [d.width, d.height]}
+            {
+                "path": str(d.root),
+                "seed": d.seed,
+                "count": d.count,
+                "size": [d.width, d.height],
+                "scenes": d.scenes,
+            }
             for d in datasets
         ],
         "train_images": sum(len(s) for s in train_sets),

@@ -283,13 +283,14 @@ def write_mask_dataset(
 
 @dataclass(frozen=True)
 class MaskDataset:
-    """A mask dataset on disk: its folder, seed, size and image count."""
+    """A mask dataset on disk: its folder, seed, size, image count and scene kind."""
 
     root: Path
     seed: int
     count: int
     width: int
     height: int
+    scenes: str = "random"
 
     def image_path(self, index: int) -> Path:
         return self.root / "images" / _file_name(index)
@@ -325,9 +326,11 @@ def read_mask_dataset(root: Path) -> MaskDataset:
             raise FormatError(f"{index_path}: kind is {index['kind']!r}, expected {DATASET_KIND!r}")
         count, seed = int(index["count"]), int(index["seed"])
         width, height = (int(v) for v in index["size"])
+        config = index.get("config")
+        scenes = str(config.get("scenes", "random")) if isinstance(config, dict) else "random"
     except (KeyError, TypeError, ValueError):
         raise FormatError(f"{index_path}: expected kind, count, seed and size [w, h]") from None
     missing = [p for p in (root / "images", root / "masks") if not p.is_dir()]
     if missing:
         raise FormatError(f"{root}: {missing[0].name}/ is missing")
-    return MaskDataset(root, seed, count, width, height)
+    return MaskDataset(root, seed, count, width, height, scenes)
