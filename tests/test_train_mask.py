@@ -136,3 +136,32 @@ def test_boundary_weight_counts_the_band_around_the_mask_edges():
     weighted = float(bce_dice_loss(torch, logits, target, 0.0, 2.0))
     assert plain == pytest.approx(np.log(2))
     assert weighted == pytest.approx(np.log(2) * (1 + 2 * 4 / 8))
+
+
+def test_evaluations_do_not_change_the_weights(tmp_path):
+    """How often the held-out set is evaluated (and the model exported) leaves the trained
+    weights as they are: the same seed gives the same model with --eval-every 1 or 4."""
+    pytest.importorskip("torch", reason="training needs PyTorch (pip install 'cablekit[train]')")
+    from cablekit.detect.learned import CableMaskModel
+    from cablekit.sim.masks import MaskDatasetConfig, read_mask_dataset, write_mask_dataset
+    from cablekit.train.data import AugmentConfig
+    from cablekit.train.mask import TrainConfig, train_mask_model
+
+    data = tmp_path / "data"
+    write_mask_dataset(data, MaskDatasetConfig(count=4, width=64, height=64, seed=12))
+    rgb = (np.random.default_rng(0).random((48, 64, 3)) * 255).astype(np.uint8)
+    probs = []
+    for every in (1, 4):
+        config = TrainConfig(
+            steps=4,
+            batch=2,
+            eval_every=every,
+            holdout=0.25,
+            widths=(4, 4, 8, 8, 8),
+            augment=AugmentConfig(crop=32),
+        )
+        out = tmp_path / f"every{every}" / "m.onnx"
+        record = train_mask_model([read_mask_dataset(data)], out, config)
+        assert len(record["history"]) == 4 // every
+        probs.append(CableMaskModel(out).probability(rgb))
+    np.testing.assert_array_equal(probs[0], probs[1])

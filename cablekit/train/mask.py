@@ -51,7 +51,8 @@ class TrainConfig:
     threads : int
         PyTorch CPU threads (1 is fastest on a shared machine: 4x faster than 2 here).
     eval_every : int
-        Steps between evaluations (and exports).
+        Steps between evaluations (and exports). They do not change the weights, only
+        the time: 1000 (was 250) saves about 12 of the shipped recipe's 60 minutes.
     widths : tuple
         CableNet channel widths.
     augment : AugmentConfig
@@ -66,7 +67,7 @@ class TrainConfig:
     holdout: float = 0.05
     seed: int = 0
     threads: int = 1
-    eval_every: int = 250
+    eval_every: int = 1000
     widths: tuple[int, int, int, int, int] = (16, 24, 40, 64, 96)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
 
