@@ -79,7 +79,9 @@ def test_cable_outputs_are_deleted_only_inside_an_exploration(tmp_path):
     mine = tmp_path / "mine"
     (mine / "motion_correlation_buffers" / "cable000_g0").mkdir(parents=True)
     (mine / "motion_correlation_buffers" / "cable000_good").mkdir()  # not a grasp's name
+    (mine / "motion_correlation_buffers" / "cable000_g1_notes").mkdir()  # nor is this
     claim_output_folder(mine, "exploration", recognised=lambda p: True)
     remove_cable_outputs(CablePaths(mine, "cable000"))
     assert not (mine / "motion_correlation_buffers" / "cable000_g0").exists()
     assert (mine / "motion_correlation_buffers" / "cable000_good").is_dir()
+    assert (mine / "motion_correlation_buffers" / "cable000_g1_notes").is_dir()

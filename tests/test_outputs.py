@@ -220,3 +220,23 @@ def test_atomic_directory_replaces_only_an_empty_or_cablekit_folder(tmp_path):
         with atomic_directory(folder) as tmp:
             (tmp / "a.txt").write_text("new")
         assert [p.name for p in folder.iterdir()] == ["a.txt"]
+
+
+def test_swapping_a_folder_out_removes_only_the_old_folder(tmp_path):
+    """move_into_place swaps the old folder onto a fresh name of its own, so a folder of the
+    user's that happens to look like a swap name is left alone."""
+    import os
+
+    from cablekit.io.images import move_into_place
+
+    dest, new = tmp_path / "out", tmp_path / "new"
+    dest.mkdir()
+    (dest / "old.txt").write_text("old")
+    new.mkdir()
+    (new / "new.txt").write_text("new")
+    lookalike = tmp_path / f".out.old-{os.getpid()}"
+    lookalike.mkdir()
+    move_into_place(new, dest)
+    assert (dest / "new.txt").read_text() == "new" and not (dest / "old.txt").exists()
+    assert lookalike.is_dir()
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["out", lookalike.name])

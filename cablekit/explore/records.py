@@ -12,6 +12,7 @@ for it.
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -173,13 +174,16 @@ def remove_cable_outputs(paths: CablePaths) -> None:
 
     owner = read_owner(paths.root)
     if owner is None or owner["kind"] != EXPLORATION_KIND:
-        raise InputError(f"{paths.root}: not a cablekit exploration output; refusing to delete in it")
+        raise InputError(
+            f"{paths.root}: not a cablekit exploration output; refusing to delete in it"
+        )
     paths.record.unlink(missing_ok=True)
     shutil.rmtree(paths.folder, ignore_errors=True)
     for folder in (paths.buffers, paths.root / ANNOTATIONS_DIR / EXPLORE_SPLIT):
         if folder.is_dir():
-            for d in folder.glob(f"{paths.name}_g[0-9]*"):  # its grasps' sequences, _gN
-                shutil.rmtree(d, ignore_errors=True)
+            for d in folder.glob(f"{paths.name}_g[0-9]*"):
+                if re.fullmatch(rf"{re.escape(paths.name)}_g\d+", d.name):  # its grasps, _gN
+                    shutil.rmtree(d, ignore_errors=True)
 
 
 def load_cable_record(path: Path) -> CableExploration:

@@ -145,7 +145,8 @@ def move_into_place(tmp: Path, path: Path) -> None:
     if path.is_dir() and not Path(tmp).is_dir():
         raise InputError(f"{path}: is a folder, refusing to replace it with a file")
     if path.is_dir():
-        old = path.with_name(f".{path.name}.old-{os.getpid()}")
+        # a fresh empty folder of our own to swap the old one onto: nothing else is removed
+        old = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.parent))
         os.replace(path, old)
         os.replace(tmp, path)
         shutil.rmtree(old, ignore_errors=True)

@@ -31,6 +31,10 @@ from cablekit.sim.textures import BACKGROUNDS, HOSE_COLORS, MOUNTS, ROPE_COLORS
 STATIC_GROUP = 2
 
 
+class PlacementError(InputError):
+    """The cables of a scene could not be placed without overlap (another seed may work)."""
+
+
 @dataclass(frozen=True)
 class SceneConfig:
     """What a task-board scene contains.
@@ -260,7 +264,7 @@ def random_cables(config: SceneConfig, rng: np.random.Generator) -> list[CableSp
         clearance = _min_clearance([s.rest_vertices() for s in specs], [s.radius for s in specs])
         if clearance > -0.0045:
             return specs
-    raise InputError("scene: could not place the cables without overlap; try another seed")
+    raise PlacementError("scene: could not place the cables without overlap; try another seed")
 
 
 # --- MJCF -------------------------------------------------------------------------------

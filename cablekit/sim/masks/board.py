@@ -17,11 +17,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from cablekit.errors import InputError
 from cablekit.sim.masks.photo import PhotoConfig, photo_effects
 from cablekit.sim.render import RenderSettings
 from cablekit.sim.scene import TaskBoardScene, build_scene
-from cablekit.sim.scene_layout import SceneConfig
+from cablekit.sim.scene_layout import PlacementError, SceneConfig
 from cablekit.sim.textures import BACKGROUNDS, MOUNTS
 
 
@@ -93,9 +92,8 @@ def build_random_scene(
     for _ in range(attempts - 1):
         try:
             return build_scene(random_scene_config(rng, config, width, height), rng, settings)
-        except InputError as exc:
-            if "could not place" not in str(exc):
-                raise
+        except PlacementError:
+            continue
     return build_scene(random_scene_config(rng, config, width, height), rng, settings)
 
 
