@@ -339,12 +339,7 @@ def hidden_stretch(
     seen = np.zeros(len(points), dtype=bool)
     for k, cam in enumerate(cameras):
         seen |= seen_in_view(cam, points, gaps[k] if gaps is not None else None)[1]
-    edges = np.diff(np.concatenate([[0], (~seen).astype(int), [0]]))
-    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    if not starts.size:
-        return slice(0, 0)
-    i = int(np.argmax(ends - starts))
-    return slice(int(starts[i]), int(ends[i]))
+    return longest_run_slice(~seen)
 
 
 def anchor_sigma(sigma: np.ndarray, stretch: slice) -> float:
@@ -413,11 +408,20 @@ def predicted_sigma(
     return sigma_px / np.sqrt(np.maximum(lam, 1e-30))
 
 
-def longest_run(flags: np.ndarray) -> int:
-    """Length of the longest run of True values."""
+def longest_run_slice(flags: np.ndarray) -> slice:
+    """The longest run of True values, as a slice (empty when there is none)."""
     edges = np.diff(np.concatenate([[0], flags.astype(int), [0]]))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    return int((ends - starts).max()) if starts.size else 0
+    if not starts.size:
+        return slice(0, 0)
+    i = int(np.argmax(ends - starts))
+    return slice(int(starts[i]), int(ends[i]))
+
+
+def longest_run(flags: np.ndarray) -> int:
+    """Length of the longest run of True values."""
+    run = longest_run_slice(flags)
+    return run.stop - run.start
 
 
 def unsupported_kinks(
