@@ -240,3 +240,50 @@ def test_swapping_a_folder_out_removes_only_the_old_folder(tmp_path):
     assert (dest / "new.txt").read_text() == "new" and not (dest / "old.txt").exists()
     assert lookalike.is_dir()
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["out", lookalike.name])
+
+
+def test_a_ctrl_c_during_a_swap_or_a_temporary_folder_is_delivered_after_it(tmp_path, monkeypatch):
+    """SIGINT raised inside the guarded steps arrives once they are done: the swap is whole,
+    and a temporary folder whose creation was interrupted is removed again."""
+    import signal
+    import tempfile
+
+    from cablekit.io.images import move_into_place, stale_temporaries, temporary_folder
+    from cablekit.io.interrupts import interrupts_deferred
+
+    steps = []
+    with pytest.raises(KeyboardInterrupt):
+        with interrupts_deferred():
+            signal.raise_signal(signal.SIGINT)
+            steps.append("after the signal")
+    assert steps == ["after the signal"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+    dest, new = tmp_path / "out", tmp_path / "new"
+    for folder, name in ((dest, "old.txt"), (new, "new.txt")):
+        folder.mkdir()
+        (folder / name).write_text(name)
+    real_replace = os.replace
+
+    def replace_then_interrupt(src, dst):  # Ctrl-C right after the old folder is moved aside
+        real_replace(src, dst)
+        signal.raise_signal(signal.SIGINT)
+
+    monkeypatch.setattr(os, "replace", replace_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        move_into_place(new, dest)
+    monkeypatch.setattr(os, "replace", real_replace)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+    assert [p.name for p in dest.iterdir()] == ["new.txt"]
+
+    real_mkdtemp = tempfile.mkdtemp
+
+    def mkdtemp_then_interrupt(*args, **kwargs):
+        made = real_mkdtemp(*args, **kwargs)
+        signal.raise_signal(signal.SIGINT)
+        return made
+
+    monkeypatch.setattr(tempfile, "mkdtemp", mkdtemp_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        temporary_folder(dest)
+    assert stale_temporaries(dest) == [] and sorted(p.name for p in tmp_path.iterdir()) == ["out"]

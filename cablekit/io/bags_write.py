@@ -37,7 +37,7 @@ from cablekit.io.bags import (
     get_typestore,
     open_bag,
 )
-from cablekit.io.images import _temporary_name, depth_to_millimetres, move_into_place
+from cablekit.io.images import depth_to_millimetres, move_into_place, temporary_folder
 from cablekit.io.outputs import check_output_location
 from cablekit.sequence import Sequence
 
@@ -171,8 +171,7 @@ def open_bag_writer(path: Path, storage: str) -> Iterator[BagWriter]:
     path = Path(path)
     check_bag_target(path)
     single_mcap = storage == "mcap" and path.suffix == ".mcap"
-    stage = _temporary_name(path)
-    stage.mkdir()
+    stage = temporary_folder(path)
     try:
         target = stage / (path.stem if single_mcap else path.name)
         if ros1:

@@ -32,12 +32,12 @@ import numpy as np
 from cablekit.errors import FormatError, InputError
 from cablekit.io.actions_file import actions_file_dict, parse_actions_file
 from cablekit.io.images import (
-    _temporary_name,
     move_into_place,
     read_depth,
     read_image_rgb,
     read_mask,
     read_png_header,
+    temporary_folder,
     write_depth,
     write_image_rgb,
     write_mask,
@@ -221,12 +221,12 @@ class SequenceWriter:
         self.metadata = metadata
         self.option = option
         check_output_path(self.path, SEQUENCE_KIND, option)
-        self.directory = _temporary_name(self.path)
-        self.directory.mkdir()
         self._actions: list[int] = []
         self._positions: list[np.ndarray] = []
 
     def __enter__(self) -> SequenceWriter:
+        # created here, not in __init__, so that no Ctrl-C falls between it and __exit__
+        self.directory = temporary_folder(self.path)
         return self
 
     def __exit__(

@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 
 from cablekit.errors import FormatError, InputError
+from cablekit.io.interrupts import interrupts_deferred
 from cablekit.io.outputs import check_output_path, mark_png, read_owner, write_owner
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -144,23 +145,44 @@ def move_into_place(tmp: Path, path: Path) -> None:
     path = Path(path)
     if path.is_dir() and not Path(tmp).is_dir():
         raise InputError(f"{path}: is a folder, refusing to replace it with a file")
-    if path.is_dir():
-        # a fresh empty folder of our own to swap the old one onto: nothing else is removed
-        old = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.parent))
-        os.replace(path, old)
-        os.replace(tmp, path)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(tmp, path)
+    with interrupts_deferred():  # a Ctrl-C mid-swap would leave no result at all
+        if path.is_dir():
+            # a fresh empty folder of our own to swap the old one onto: nothing else is removed
+            old = Path(tempfile.mkdtemp(prefix=f".{path.name}.old-", dir=path.parent))
+            os.replace(path, old)
+            os.replace(tmp, path)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, path)
 
 
 def _temporary_name(path: Path) -> Path:
     """A free hidden name ``.<name>.XXXX.tmp`` beside ``path`` (its folder is created)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    os.unlink(tmp_name)
+    with interrupts_deferred():  # the placeholder file must not outlive this call
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        os.close(fd)
+        os.unlink(tmp_name)
     return Path(tmp_name)
+
+
+def temporary_folder(path: Path) -> Path:
+    """Create an empty hidden folder ``.<name>.XXXX.tmp`` beside ``path``; return it.
+
+    A Ctrl-C during the call leaves no folder: it is held back until the folder
+    exists, and then the folder is removed before ``KeyboardInterrupt`` goes on.
+    The caller removes the folder (or renames it into place) when done.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    folder = None
+    try:
+        with interrupts_deferred():
+            folder = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+    except KeyboardInterrupt:
+        if folder is not None:
+            shutil.rmtree(folder, ignore_errors=True)
+        raise
+    return folder
 
 
 def stale_temporaries(path: Path) -> list[Path]:
