@@ -18,6 +18,7 @@ from scipy import ndimage
 from cablekit.camera import principal_axis
 from cablekit.detect.bridge import BridgeConfig, chain_components, curve_ends, paint_bridges
 from cablekit.detect.mask import MaskCleanup, fill_small_holes, largest_component
+from cablekit.detect.silhouette import OutlineFitConfig, fit_to_outline
 from cablekit.detect.skeleton import skeleton_walk, uncovered_area
 from cablekit.detect.spline import (
     BSplineCurve,
@@ -73,6 +74,10 @@ class CableModelConfig:
     fold_smoothing_px : float
         ``smoothing_px`` of the first spline through the skeleton walk (its
         pixels lie on the centre line; a fold's apex is a sharp turn).
+    outline : OutlineFitConfig
+        The last step: the centre line fitted to the mask's outline where the
+        midpoint spline leaves it unexplained (bends tighter than the half width,
+        :mod:`cablekit.detect.silhouette`).
     """
 
     cleanup: MaskCleanup = field(default_factory=MaskCleanup)
@@ -86,6 +91,7 @@ class CableModelConfig:
     bridge: BridgeConfig = field(default_factory=BridgeConfig)
     lobe_area_widths2: float = 1.0
     fold_smoothing_px: float = 0.3
+    outline: OutlineFitConfig = field(default_factory=OutlineFitConfig)
 
 
 @dataclass(frozen=True)
@@ -318,6 +324,7 @@ def cable_model_2d(mask: np.ndarray, config: CableModelConfig | None = None) -> 
     labels[r0 : r0 + graph.labels.shape[0], c0 : c0 + graph.labels.shape[1]] = graph.labels
     graph = RegionAdjacencyGraph(labels, graph.centroids + offset, graph.areas, graph.edges)
     curve = BSplineCurve(curve.knots, curve.control_points + offset, curve.degree)
+    curve = fit_to_outline(curve, m, width, gaps, cfg.outline)
     return CableModel2D(curve, graph, walk, width, m, gaps)
 
 
