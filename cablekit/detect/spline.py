@@ -8,6 +8,7 @@ cable to the other, spaced by chord length of the points the curve was fitted to
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -236,6 +237,10 @@ def smoothing_spline(points: np.ndarray, smoothing_px: float, degree: int = 3) -
         u = chord_length_parameters(pts)
         pts = np.column_stack([np.interp(t, u, pts[:, d]) for d in range(pts.shape[1])])
     u = chord_length_parameters(pts)
-    spl, _ = make_splprep(list(pts.T), u=u, k=degree, s=len(pts) * smoothing_px**2)
+    with warnings.catch_warnings():
+        # FITPACK may not meet the residual exactly ("s too small"); its approximation is
+        # the smoothest spline it found, which is what is wanted here
+        warnings.simplefilter("ignore", RuntimeWarning)
+        spl, _ = make_splprep(list(pts.T), u=u, k=degree, s=len(pts) * smoothing_px**2)
     control = np.asarray(spl.c).reshape(len(spl.t) - degree - 1, pts.shape[1])
     return BSplineCurve(spl.t, control, degree)
