@@ -8,6 +8,7 @@ unweighted edge between touching superpixels.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -109,14 +110,18 @@ def mask_superpixels(
     width = max(cable_width(m) if width is None else width, 1.0)
     n_segments = area / (cfg.length_per_width * width * width)
     n_segments = int(np.clip(round(n_segments), cfg.min_segments, cfg.max_segments))
-    return slic(
-        m.astype(np.float64),
-        n_segments=n_segments,
-        compactness=cfg.compactness * 0.01,
-        mask=m,
-        channel_axis=None,
-        start_label=1,
-    )
+    with warnings.catch_warnings():
+        # SLIC seeds a mask by k-means from mask pixels; on a thin mask a cluster may stay
+        # empty and keeps its initial seed (still a mask pixel), so the warning is dropped
+        warnings.filterwarnings("ignore", "One of the clusters is empty", UserWarning)
+        return slic(
+            m.astype(np.float64),
+            n_segments=n_segments,
+            compactness=cfg.compactness * 0.01,
+            mask=m,
+            channel_axis=None,
+            start_label=1,
+        )
 
 
 def region_adjacency_graph(labels: np.ndarray) -> RegionAdjacencyGraph:
