@@ -13,6 +13,8 @@ reconstructing again (for calibrating its thresholds on tuning seeds).
 
 Run: ``.venv/bin/python benchmarks/multiview_selfcheck.py --seeds 400,401 --cache /tmp/sc``
 (tuning seeds; then ``--recheck`` re-scores), fresh seeds (e.g. 700,701) for the verdict.
+``--radius-mm`` and ``--supersample`` vary the capture (a thinner or thicker tube, aliased
+masks); ``--no-outline-fit`` detects the 2D curves without :mod:`cablekit.detect.silhouette`.
 """
 
 from __future__ import annotations
@@ -21,14 +23,17 @@ import argparse
 import json
 import pickle
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from cablekit.detect.model import CableModelConfig
+from cablekit.detect.silhouette import OutlineFitConfig
 from cablekit.detect.spline import BSplineCurve
 from cablekit.errors import CablekitError
 from cablekit.multiview.metrics import shape_error
-from cablekit.multiview.pipeline import detect_views, reconstruct
+from cablekit.multiview.pipeline import ReconstructionConfig, detect_views, reconstruct
 from cablekit.multiview.selfcheck import mask_medial_axis, self_check
 from cablekit.multiview.study import meets_target
 from cablekit.multiview.synthetic import (
@@ -42,19 +47,26 @@ from cablekit.multiview.synthetic import (
 FAMILIES = ("s_bend", "baseline", "loop3d", "wave", "crossing")
 
 
-def run_case(family: str, seed: int, traj: str, n: int) -> dict:
+def run_case(
+    family: str,
+    seed: int,
+    traj: str,
+    n: int,
+    cfg: TubeCaptureConfig | None = None,
+    method: ReconstructionConfig | None = None,
+) -> dict:
     """Reconstruct one capture; the row and the self-check's inputs."""
     kind = "s_bend" if family == "crossing" else family
     rng = np.random.default_rng(seed)
     curve = tube_curve(kind, rng)
     occ = occluder_curve(curve, rng) if family == "crossing" else None
-    cfg = TubeCaptureConfig()
+    cfg = cfg or TubeCaptureConfig()
     cap = tube_capture(curve, trajectory_poses(traj, n, cfg), cfg, occ)
     case = {"family": family, "seed": seed, "trajectory": traj, "views": n, "truth": curve}
     t0 = time.perf_counter()
     try:
-        models = detect_views([None] * n, cap.masks)
-        res = reconstruct(cap.cameras, models, masks=cap.masks)
+        models = detect_views([None] * n, cap.masks, method)
+        res = reconstruct(cap.cameras, models, config=method, masks=cap.masks)
     except CablekitError as exc:
         case["error"] = str(exc)
         return case
@@ -127,7 +139,18 @@ def main() -> None:
     p.add_argument("--views", default="2,3,5,10,15,20,30,50")
     p.add_argument("--cache", type=Path, default=None, help="keep / reuse the cases here")
     p.add_argument("--recheck", action="store_true", help="only re-score the cached cases")
+    p.add_argument("--radius-mm", type=float, default=4.0, help="tube radius (default: 4)")
+    p.add_argument("--supersample", type=int, default=4, help="mask supersampling (1 = aliased)")
+    p.add_argument(
+        "--no-outline-fit", action="store_true", help="2D centre lines without the outline fit"
+    )
     args = p.parse_args()
+    capture = replace(
+        TubeCaptureConfig(), radius=1e-3 * args.radius_mm, supersample=args.supersample
+    )
+    method = ReconstructionConfig(
+        model=CableModelConfig(outline=OutlineFitConfig(enabled=not args.no_outline_fit))
+    )
     rows = []
     for family in args.families.split(","):
         for seed in (int(s) for s in args.seeds.split(",")):
@@ -141,7 +164,7 @@ def main() -> None:
                     elif args.recheck:
                         continue
                     else:
-                        case = run_case(family, seed, traj, n)
+                        case = run_case(family, seed, traj, n, capture, method)
                         if path is not None:
                             path.parent.mkdir(parents=True, exist_ok=True)
                             path.write_bytes(pickle.dumps(case))
