@@ -107,3 +107,14 @@ def test_sequence_and_preview_commands(tmp_path):
     image = read_image_rgb(png)
     assert image.shape == (120, 320, 3)
     assert main(["simulate", "sequence", "--out", str(seq_dir), "--cables", "7"]) == 2
+
+
+def test_a_hidden_tmp_folder_is_left_alone_where_cablekit_started_no_dataset(tmp_path):
+    """Without cablekit's settings file the folder is not a dataset cablekit began, so a
+    ``.<sequence>.*.tmp`` there is not one of its left-overs: it is kept, contents and all."""
+    jobs = dataset_jobs(DatasetConfig(validation=1, test=1, seed=2))
+    theirs = tmp_path / "motion_correlation_buffers" / f".{jobs[0].name}.mine.tmp"
+    theirs.mkdir(parents=True)
+    (theirs / "notes.txt").write_text("keep")
+    assert len(pending_jobs(tmp_path, jobs)) == 2
+    assert (theirs / "notes.txt").read_text() == "keep"

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cablekit.errors import FormatError, InputError
+from cablekit.errors import CablekitError, FormatError, InputError
 from cablekit.executor import ExecutorConfig, run_tasks
 from cablekit.io import (
     BUFFERS_DIR,
@@ -221,13 +221,28 @@ def is_job_done(root: Path, job: SequenceJob) -> bool:
 def pending_jobs(root: Path, jobs: list[SequenceJob]) -> list[SequenceJob]:
     """Jobs still to run; removes left-overs of interrupted runs (hidden temporary folders).
 
+    Left-overs are removed only in a dataset cablekit started (its :data:`SETTINGS_FILE`
+    is there): in any other folder a ``.<sequence>.*.tmp`` is not cablekit's.
     Do not run two dataset commands on the same folder at once.
     """
     pending = [j for j in jobs if not is_job_done(root, j)]
-    for job in jobs:
-        for tmp in stale_temporaries(sequence_path(root, job)):
-            shutil.rmtree(tmp, ignore_errors=True)
+    if _started_by_cablekit(root):
+        for job in jobs:
+            for tmp in stale_temporaries(sequence_path(root, job)):
+                shutil.rmtree(tmp, ignore_errors=True)
     return pending
+
+
+def _started_by_cablekit(root: Path) -> bool:
+    """Whether ``root`` holds the dataset settings file cablekit writes."""
+    path = Path(root) / SETTINGS_FILE
+    if not path.is_file():
+        return False
+    try:
+        data = read_json(path)
+    except CablekitError:
+        return False
+    return isinstance(data, dict) and data.get("kind") == SETTINGS_KIND
 
 
 def run_job(root: Path, job: SequenceJob) -> str:
