@@ -32,7 +32,12 @@ from scipy.interpolate import BSpline
 from scipy.optimize import least_squares
 from scipy.spatial import cKDTree
 
-from cablekit.detect.spline import BSplineCurve, clamped_uniform_knots, fit_bspline
+from cablekit.detect.spline import (
+    BSplineCurve,
+    clamped_uniform_knots,
+    fit_bspline,
+    resample_polyline,
+)
 
 
 @dataclass(frozen=True)
@@ -295,16 +300,8 @@ def _seen_outline(outline: np.ndarray, gaps: tuple[np.ndarray, ...], width: floa
     """Outline points farther than ``width`` from every bridged gap's centre line."""
     if not gaps or len(outline) == 0:
         return outline
-    tree = cKDTree(np.vstack([_densified(g) for g in gaps]))
+    tree = cKDTree(np.vstack([resample_polyline(g, 1.0) for g in gaps]))
     return outline[~np.isfinite(tree.query(outline, distance_upper_bound=width)[0])]
-
-
-def _densified(polyline: np.ndarray, spacing_px: float = 1.0) -> np.ndarray:
-    """The polyline's points with points added every ``spacing_px`` between them."""
-    pts = np.asarray(polyline, dtype=np.float64).reshape(-1, 2)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
-    at = np.linspace(0.0, s[-1], max(2, int(s[-1] / spacing_px) + 2))
-    return np.column_stack([np.interp(at, s, pts[:, 0]), np.interp(at, s, pts[:, 1])])
 
 
 def _away_from_ends(s: np.ndarray, length: float, width: float) -> np.ndarray:

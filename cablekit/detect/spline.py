@@ -200,6 +200,16 @@ def distinct_points(points: np.ndarray, min_step: float = 1e-9) -> np.ndarray:
     return pts[keep]
 
 
+def resample_polyline(points: np.ndarray, spacing: float) -> np.ndarray:
+    """Points ``spacing`` apart (same unit) along an ordered polyline, ``(M, D)``."""
+    p = np.asarray(points, dtype=np.float64)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    if s[-1] <= 0:
+        return p[:1]
+    t = np.linspace(0.0, s[-1], max(2, int(np.ceil(s[-1] / spacing)) + 1))
+    return np.column_stack([np.interp(t, s, p[:, k]) for k in range(p.shape[1])])
+
+
 def smoothing_spline(points: np.ndarray, smoothing_px: float, degree: int = 3) -> BSplineCurve:
     """Smoothing B-spline through ordered points, chord-length parametrised (FITPACK).
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from cablekit.detect.spline import resample_polyline
 from cablekit.errors import InputError
 
 
@@ -178,16 +179,6 @@ class DistanceStack:
         d = np.where(observed, d, 0.0)
         grad = np.stack([np.where(observed, gx, 0.0), np.where(observed, gy, 0.0)], axis=-1)
         return d, grad, observed
-
-
-def resample_polyline(points: np.ndarray, spacing: float) -> np.ndarray:
-    """Points ``spacing`` apart (same unit) along an ordered polyline, ``(M, D)``."""
-    p = np.asarray(points, dtype=np.float64)
-    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
-    if s[-1] <= 0:
-        return p[:1]
-    t = np.linspace(0.0, s[-1], max(2, int(np.ceil(s[-1] / spacing)) + 1))
-    return np.column_stack([np.interp(t, s, p[:, k]) for k in range(p.shape[1])])
 
 
 def signed_segment_distance(

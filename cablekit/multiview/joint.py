@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from cablekit.detect.spline import BSplineCurve, fit_bspline
+from cablekit.detect.spline import BSplineCurve, fit_bspline, resample_polyline
 from cablekit.errors import InputError
 from cablekit.multiview.correspondence import View
-from cablekit.multiview.distance import DistanceMap, centreline_distance_map, resample_polyline
+from cablekit.multiview.distance import DistanceMap, centreline_distance_map
 from cablekit.multiview.projection import PinholeViews
 from cablekit.multiview.refine import (
     RefineConfig,

@@ -34,8 +34,7 @@ from scipy.spatial import cKDTree
 from skimage.morphology import skeletonize
 
 from cablekit.camera import Camera
-from cablekit.detect.spline import BSplineCurve
-from cablekit.multiview.distance import resample_polyline
+from cablekit.detect.spline import BSplineCurve, resample_polyline
 
 #: Gaps of one view's 2D curve: polylines (pixels) across them and the radius (pixels)
 #: within which the curve there is interpolated, not seen.

@@ -288,7 +288,8 @@ def polyline_distance(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
     """Distance (pixels) of points to a 2D polyline: nearest vertex (k-d tree), then its segments."""
     from scipy.spatial import cKDTree
 
-    from cablekit.multiview.distance import resample_polyline, signed_segment_distance
+    from cablekit.detect.spline import resample_polyline
+    from cablekit.multiview.distance import signed_segment_distance
 
     poly = resample_polyline(polyline, 1.0)
     if len(poly) < 2:
