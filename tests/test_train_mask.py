@@ -102,10 +102,12 @@ def test_onnx_weights_load_back_into_cablenet(tmp_path):
 
     from cablekit.detect.learned.model import MODEL_FILE
     from cablekit.errors import FormatError
+    from cablekit.io.jsonio import read_json
     from cablekit.train.network import CableNet, NetConfig
     from cablekit.train.resume import load_onnx_weights, set_train_mode
 
-    net = CableNet()
+    shipped = read_json(MODEL_FILE.with_suffix(".json"))["config"]
+    net = CableNet(NetConfig(tuple(shipped["widths"]), tuple(shipped.get("extra_blocks", [0] * 4))))
     load_onnx_weights(torch, net, MODEL_FILE)
     set_train_mode(torch, net, freeze_batchnorm=True)  # frozen norms: train mode = eval function
     x = np.random.default_rng(5).random((1, 3, 64, 96)).astype(np.float32)
@@ -165,3 +167,30 @@ def test_evaluations_do_not_change_the_weights(tmp_path):
         assert len(record["history"]) == 4 // every
         probs.append(CableMaskModel(out).probability(rgb))
     np.testing.assert_array_equal(probs[0], probs[1])
+
+
+def test_extra_blocks_deepen_the_encoder_stages():
+    """--extra-blocks adds 3x3 blocks at 1/4 ... 1/32 only; the output keeps the input's size."""
+    torch = pytest.importorskip("torch", reason="training needs PyTorch")
+    from cablekit.train.network import CableNet, NetConfig
+    from cablekit.train.resume import convolutions_in_call_order
+
+    widths = (4, 4, 8, 8, 8)
+    plain = CableNet(NetConfig(widths))
+    deep = CableNet(NetConfig(widths, extra_blocks=(1, 0, 2, 3)))
+    # stem, 4 x 2 encoder convs, context, 4 laterals, 4 fuses, head
+    assert len(convolutions_in_call_order(torch, plain)) == 19
+    assert len(convolutions_in_call_order(torch, deep)) == 19 + 6
+    assert [len(stage) for stage in deep.down] == [3, 2, 4, 5]
+    with torch.no_grad():
+        out = deep.eval()(torch.zeros(1, 3, 64, 96))
+    assert tuple(out.shape) == (1, 1, 64, 96)
+
+
+def test_train_mask_rejects_bad_block_counts(capsys):
+    from cablekit.cli import main
+
+    with pytest.raises(SystemExit) as stop:
+        main(["train", "mask", "--data", "x", "--out", "m.onnx", "--extra-blocks", "1,2"])
+    assert stop.value.code == 2
+    assert "--extra-blocks: expected 4 non-negative integers, got '1,2'" in capsys.readouterr().err

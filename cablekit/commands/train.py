@@ -49,6 +49,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         f"({','.join(map(str, defaults.widths))})",
     )
     m.add_argument(
+        "--extra-blocks",
+        type=_extra_blocks,
+        default=defaults.extra_blocks,
+        help="extra CableNet encoder blocks at 1/4 ... 1/32, four integers "
+        f"({','.join(map(str, defaults.extra_blocks))})",
+    )
+    m.add_argument(
         "--boundary-weight",
         type=float,
         default=defaults.boundary_weight,
@@ -79,15 +86,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
+def _integers(text: str, count: int, least: int) -> tuple[int, ...]:
+    """``"16,24,40"`` -> ``count`` integers, each at least ``least``."""
+    try:
+        values = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != count or min(values) < least:
+        kind = "positive" if least > 0 else "non-negative"
+        raise argparse.ArgumentTypeError(f"expected {count} {kind} integers, got {text!r}")
+    return values
+
+
 def _widths(text: str) -> tuple[int, ...]:
     """``--widths 16,24,40,64,96`` -> five positive channel counts."""
-    try:
-        widths = tuple(int(v) for v in text.split(","))
-    except ValueError:
-        widths = ()
-    if len(widths) != 5 or min(widths) < 1:
-        raise argparse.ArgumentTypeError(f"expected five positive integers, got {text!r}")
-    return widths
+    return _integers(text, 5, 1)
+
+
+def _extra_blocks(text: str) -> tuple[int, ...]:
+    """``--extra-blocks 0,1,2,2`` -> four non-negative block counts."""
+    return _integers(text, 4, 0)
 
 
 def _train_defaults():
@@ -121,6 +139,7 @@ def run_mask(args: argparse.Namespace) -> int:
         threads=args.threads,
         eval_every=args.eval_every,
         widths=args.widths,
+        extra_blocks=args.extra_blocks,
         boundary_weight=args.boundary_weight,
         augment=dataclasses.replace(base.augment, crop=args.crop),
     )

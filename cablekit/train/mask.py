@@ -55,6 +55,8 @@ class TrainConfig:
         the time: 1000 (was 250) saves about 12 of the shipped recipe's 60 minutes.
     widths : tuple
         CableNet channel widths.
+    extra_blocks : tuple
+        CableNet's extra encoder blocks at 1/4 ... 1/32 (:class:`NetConfig`).
     augment : AugmentConfig
     """
 
@@ -69,6 +71,7 @@ class TrainConfig:
     threads: int = 1
     eval_every: int = 1000
     widths: tuple[int, int, int, int, int] = (16, 24, 40, 64, 96)
+    extra_blocks: tuple[int, int, int, int] = (0, 0, 0, 0)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
 
     def __post_init__(self) -> None:
@@ -184,7 +187,7 @@ def train_mask_model(
     torch.set_num_threads(config.threads)
     rng = np.random.default_rng(config.seed)
     train_sets, held_sets = load_split(datasets, config.holdout, load_progress)
-    model = CableNet(NetConfig(tuple(config.widths)))
+    model = CableNet(NetConfig(tuple(config.widths), tuple(config.extra_blocks)))
     frozen = init is not None
     if frozen:
         load_onnx_weights(torch, model, Path(init))

@@ -22,9 +22,19 @@ STRIDE = 32
 
 @dataclass(frozen=True)
 class NetConfig:
-    """Channel widths at 1/2, 1/4, 1/8, 1/16 and 1/32 of the input size."""
+    """The network's size.
+
+    Parameters
+    ----------
+    widths : tuple of 5 int
+        Channel widths at 1/2, 1/4, 1/8, 1/16 and 1/32 of the input size.
+    extra_blocks : tuple of 4 int
+        3x3 convolution blocks added to the encoder stages at 1/4 ... 1/32, beyond
+        each stage's two (depth where pixels are few, so it costs little time).
+    """
 
     widths: tuple[int, int, int, int, int] = (16, 24, 40, 64, 96)
+    extra_blocks: tuple[int, int, int, int] = (0, 0, 0, 0)
 
 
 def conv_bn(cin: int, cout: int, stride: int = 1, dilation: int = 1) -> nn.Sequential:
@@ -42,10 +52,13 @@ class CableNet(nn.Module):
     def __init__(self, config: NetConfig | None = None) -> None:
         super().__init__()
         self.config = config or NetConfig()
-        w = self.config.widths
+        w, extra = self.config.widths, self.config.extra_blocks
         self.stem = conv_bn(3, w[0], stride=2)
         self.down = nn.ModuleList(
-            nn.Sequential(conv_bn(w[i], w[i + 1], stride=2), conv_bn(w[i + 1], w[i + 1]))
+            nn.Sequential(
+                conv_bn(w[i], w[i + 1], stride=2),
+                *(conv_bn(w[i + 1], w[i + 1]) for _ in range(1 + extra[i])),
+            )
             for i in range(4)
         )
         self.context = conv_bn(w[4], w[4], dilation=2)
