@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import shutil
 
+import cv2
 import numpy as np
 import pytest
 
 from cablekit.detect.learned import (
     MODEL_FILE,
     CableMaskModel,
+    InferenceConfig,
     boundary_distance,
     cable_mask,
     cable_probability,
@@ -55,7 +57,6 @@ def test_float_input_matches_uint8_and_mask_thresholds():
 
 
 def test_large_images_are_shrunk_and_mapped_back():
-    from cablekit.detect.learned import InferenceConfig
 
     model = CableMaskModel(config=InferenceConfig(max_side=64))
     prob = model.probability(np.zeros((100, 150, 3), np.uint8))
@@ -112,7 +113,7 @@ def test_boundary_distance_of_a_shifted_line():
 
 
 def test_working_width_sets_the_network_scale():
-    from cablekit.detect.learned import InferenceConfig
+
     from cablekit.detect.learned.model import working_scale
 
     default = InferenceConfig()
@@ -126,3 +127,24 @@ def test_working_width_sets_the_network_scale():
     # a wide image runs at 448 px and comes back at its own size
     prob = CableMaskModel().probability(np.zeros((90, 1000, 3), np.uint8))
     assert prob.shape == (90, 1000)
+
+
+def test_mirrors_average_the_mirrored_passes():
+    """mirrors: the mean of the passes on the image and its mirror images, mirrored back;
+    an unknown mirror is refused."""
+    rng = np.random.default_rng(8)
+    rgb = rng.integers(0, 255, (96, 160, 3), dtype=np.uint8)
+    cv2.line(rgb, (10, 20), (150, 70), (30, 200, 30), 4)
+    plain = CableMaskModel(config=InferenceConfig(working_width=None))
+    flipped = plain.probability(rgb[:, ::-1].copy())[:, ::-1]
+    both = CableMaskModel(config=InferenceConfig(working_width=None, mirrors=("horizontal",)))
+    np.testing.assert_allclose(
+        both.probability(rgb), (plain.probability(rgb) + flipped) / 2, atol=1e-6
+    )
+    hv = InferenceConfig(working_width=None, mirrors=("horizontal", "vertical"))
+    p = CableMaskModel(config=hv).probability(rgb)
+    assert p.shape == (96, 160) and p.dtype == np.float32
+    upright = plain.probability(rgb[::-1].copy())[::-1]
+    np.testing.assert_allclose(p, (plain.probability(rgb) + flipped + upright) / 3, atol=1e-6)
+    with pytest.raises(InputError, match="mirrors"):
+        CableMaskModel(config=InferenceConfig(mirrors=("diagonal",)))

@@ -203,21 +203,26 @@ def test_segment_with_truth_prior_records_it(tmp_path):
                  "--method", "mcor_prior"]) == 2  # fmt: skip
 
 
-def test_model_prior_runs_at_the_prior_working_width():
+def test_model_prior_runs_at_the_prior_working_width_with_mirrors():
     """A 640x360 target is run at its own size (not cablekit mask's 448), a 1280x720 one at
-    half size; the prior is returned at the target's size."""
+    half size, each averaged over its mirror images; the prior has the target's size."""
     from cablekit.detect.learned import CableMaskModel, InferenceConfig
-    from cablekit.detect.prior import PRIOR_WORKING_WIDTH, model_prior
+    from cablekit.detect.prior import PRIOR_MIRRORS, PRIOR_WORKING_WIDTH, model_prior
 
     assert PRIOR_WORKING_WIDTH == 640
+    assert PRIOR_MIRRORS == ("horizontal", "vertical")
     rng = np.random.default_rng(3)
     rgb = rng.integers(0, 255, (360, 640, 3), dtype=np.uint8)
     cv2.line(rgb, (20, 40), (600, 300), (200, 30, 30), 5)
-    full = CableMaskModel(config=InferenceConfig(working_width=None)).probability(rgb)
+    one = CableMaskModel(config=InferenceConfig(working_width=None)).probability(rgb)
+    full = CableMaskModel(
+        config=InferenceConfig(working_width=None, mirrors=PRIOR_MIRRORS)
+    ).probability(rgb)
     fast = CableMaskModel(config=InferenceConfig(working_width=448)).probability(rgb)
     prior = model_prior(rgb)
     assert prior.shape == (360, 640)
     np.testing.assert_array_equal(prior, full)
+    assert np.abs(prior - one).max() > 0.01
     assert np.abs(prior - fast).max() > 0.05
     big = cv2.resize(rgb, (1280, 720), interpolation=cv2.INTER_NEAREST)
     assert model_prior(big).shape == (720, 1280)

@@ -122,11 +122,16 @@ def truth_prior(sequence_dir: Path, shape: tuple[int, int]) -> np.ndarray:
 #: than ``cablekit mask``'s fast 448: a 640x360 target is run at its own size, a 1280x720 one
 #: at half size. Chosen on validation F_0.4 of MCor + prior (seeds 6161, 8282; 448, 560, 640).
 PRIOR_WORKING_WIDTH = 640
+#: Test-time mirrors of the prior (``InferenceConfig.mirrors``): the mean over the image and
+#: its two mirror images, three passes once per target image. On the validation split of
+#: seed 6606 (8 sequences) MCor + prior's F_0.4 went from 0.657 (one pass) to 0.680
+#: (horizontal) and 0.687 (both).
+PRIOR_MIRRORS = ("horizontal", "vertical")
 
 
 def model_prior(rgb: np.ndarray) -> np.ndarray:
     """The shipped learned model's cable probability of an RGB image, (H, W) float32,
-    at :data:`PRIOR_WORKING_WIDTH`.
+    at :data:`PRIOR_WORKING_WIDTH`, averaged over :data:`PRIOR_MIRRORS`.
 
     Raises
     ------
@@ -141,7 +146,7 @@ def model_prior(rgb: np.ndarray) -> np.ndarray:
             "use --prior truth, a probability file, or none"
         ) from None
     image = np.asarray(rgb)
-    model = shipped_model(working_width=PRIOR_WORKING_WIDTH)
+    model = shipped_model(working_width=PRIOR_WORKING_WIDTH, mirrors=PRIOR_MIRRORS)
     return check_prior(cable_probability(image, model), image.shape[:2], "--prior model")
 
 

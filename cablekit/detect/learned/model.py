@@ -30,6 +30,8 @@ MODEL_DIR = Path(__file__).parent / "models"
 MODEL_FILE = MODEL_DIR / "cable_mask.onnx"
 #: Input sizes are padded to multiples of this (the network's total stride).
 STRIDE = 32
+#: ``InferenceConfig.mirrors`` names and the image axis each one flips.
+MIRROR_AXES = {"horizontal": 1, "vertical": 0}
 
 
 @dataclass(frozen=True)
@@ -51,11 +53,17 @@ class InferenceConfig:
         runs every image at its own size (up to ``max_side``). The default,
         448 px (the shipped model's training width), was chosen on the
         validation seeds 999 (640x360) and 998 (1280x720).
+    mirrors : tuple of str
+        Test-time mirrors: the probability is the mean of the network's output
+        on the image and on each of these mirror images (``"horizontal"``,
+        ``"vertical"``), mirrored back. Each costs one more pass; the empty
+        default runs one.
     """
 
     threads: int = 1
     max_side: int = 2048
     working_width: int | None = 448
+    mirrors: tuple[str, ...] = ()
 
 
 def expected_sha256(model_path: Path) -> str:
@@ -100,6 +108,11 @@ class CableMaskModel:
             raise InputError(
                 f"inference config: threads >= 1 and max_side >= {STRIDE} expected, got {self.config}"
             )
+        unknown = [m for m in self.config.mirrors if m not in MIRROR_AXES]
+        if unknown:
+            raise InputError(
+                f"inference config: mirrors must be among {sorted(MIRROR_AXES)}, got {unknown}"
+            )
         try:
             blob = self.path.read_bytes()
         except OSError as exc:
@@ -127,10 +140,18 @@ class CableMaskModel:
         if scale < 1.0:
             size = (max(round(w * scale), 1), max(round(h * scale), 1))
             image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
-        prob = self._run(image)
+        prob = self._mirror_mean(image)
         if scale < 1.0:
             prob = cv2.resize(prob, (w, h), interpolation=cv2.INTER_LINEAR)
         return np.clip(prob, 0.0, 1.0).astype(np.float32)
+
+    def _mirror_mean(self, image: np.ndarray) -> np.ndarray:
+        """The network's ``(h, w)`` output on ``image``, averaged over ``config.mirrors``."""
+        prob = self._run(image)
+        for name in self.config.mirrors:
+            axis = MIRROR_AXES[name]
+            prob += np.flip(self._run(np.ascontiguousarray(np.flip(image, axis))), axis)
+        return prob / (1 + len(self.config.mirrors))
 
     def _run(self, image: np.ndarray) -> np.ndarray:
         """Pad ``(h, w, 3)`` float32 to the stride, run the network, crop back: ``(h, w)``."""
@@ -176,10 +197,14 @@ def as_rgb_float(rgb: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=4)
-def shipped_model(threads: int = 1, working_width: int | None = 448) -> CableMaskModel:
-    """The shipped model with ``threads`` intra-op threads and a working width
-    (:class:`InferenceConfig`), loaded once per pair."""
-    return CableMaskModel(config=InferenceConfig(threads=threads, working_width=working_width))
+def shipped_model(
+    threads: int = 1, working_width: int | None = 448, mirrors: tuple[str, ...] = ()
+) -> CableMaskModel:
+    """The shipped model with ``threads`` intra-op threads, a working width and test-time
+    mirrors (:class:`InferenceConfig`), loaded once per combination."""
+    return CableMaskModel(
+        config=InferenceConfig(threads=threads, working_width=working_width, mirrors=mirrors)
+    )
 
 
 def cable_probability(rgb: np.ndarray, model: CableMaskModel | None = None) -> np.ndarray:
