@@ -57,7 +57,6 @@ def test_float_input_matches_uint8_and_mask_thresholds():
 
 
 def test_large_images_are_shrunk_and_mapped_back():
-
     model = CableMaskModel(config=InferenceConfig(max_side=64))
     prob = model.probability(np.zeros((100, 150, 3), np.uint8))
     assert prob.shape == (100, 150)
