@@ -204,25 +204,23 @@ def test_segment_with_truth_prior_records_it(tmp_path):
 
 
 def test_model_prior_runs_at_the_prior_working_width_with_mirrors():
-    """A 640x360 target is run at its own size (not cablekit mask's 448), a 1280x720 one at
-    half size, each averaged over its mirror images; the prior has the target's size."""
+    """A 640x360 target is enlarged to the prior's 960 px (not cablekit mask's 448), a
+    1280x720 one shrunk to it, each averaged over its mirror images; the prior has the
+    target's size."""
     from cablekit.detect.learned import CableMaskModel, InferenceConfig
     from cablekit.detect.prior import PRIOR_MIRRORS, PRIOR_WORKING_WIDTH, model_prior
 
-    assert PRIOR_WORKING_WIDTH == 640
+    assert PRIOR_WORKING_WIDTH == 960
     assert PRIOR_MIRRORS == ("horizontal", "vertical")
     rng = np.random.default_rng(3)
     rgb = rng.integers(0, 255, (360, 640, 3), dtype=np.uint8)
     cv2.line(rgb, (20, 40), (600, 300), (200, 30, 30), 5)
-    one = CableMaskModel(config=InferenceConfig(working_width=None)).probability(rgb)
-    full = CableMaskModel(
-        config=InferenceConfig(working_width=None, mirrors=PRIOR_MIRRORS)
-    ).probability(rgb)
-    fast = CableMaskModel(config=InferenceConfig(working_width=448)).probability(rgb)
+    config = InferenceConfig(working_width=960, enlarge=True, mirrors=PRIOR_MIRRORS)
+    expected = CableMaskModel(config=config).probability(rgb)
+    native = CableMaskModel(config=InferenceConfig(working_width=None)).probability(rgb)
     prior = model_prior(rgb)
     assert prior.shape == (360, 640)
-    np.testing.assert_array_equal(prior, full)
-    assert np.abs(prior - one).max() > 0.01
-    assert np.abs(prior - fast).max() > 0.05
+    np.testing.assert_array_equal(prior, expected)
+    assert np.abs(prior - native).max() > 0.05
     big = cv2.resize(rgb, (1280, 720), interpolation=cv2.INTER_NEAREST)
     assert model_prior(big).shape == (720, 1280)

@@ -117,21 +117,22 @@ def truth_prior(sequence_dir: Path, shape: tuple[int, int]) -> np.ndarray:
     return prior
 
 
-#: The learned model's working width for the prior (``InferenceConfig.working_width``). The
-#: prior's boundary decides MCor's precision (DIS bleeds beside the cable), so it runs wider
-#: than ``cablekit mask``'s fast 448: a 640x360 target is run at its own size, a 1280x720 one
-#: at half size. Chosen on validation F_0.4 of MCor + prior (seeds 6161, 8282; 448, 560, 640).
-PRIOR_WORKING_WIDTH = 640
-#: Test-time mirrors of the prior (``InferenceConfig.mirrors``): the mean over the image and
-#: its two mirror images, three passes once per target image. On the validation split of
-#: seed 6606 (8 sequences) MCor + prior's F_0.4 went from 0.657 (one pass) to 0.680
-#: (horizontal) and 0.687 (both).
+#: The learned model's working width for the prior (``InferenceConfig``). The prior's boundary
+#: decides MCor's precision (DIS bleeds beside the cable), so it runs at a working width of
+#: 960 px, enlarging a 640x360 target 1.5x (thin cables get more pixels) and shrinking a
+#: 1280x720 one to 0.75x, and it averages the image and its two mirror images (three
+#: passes, once per target image). Chosen on validation F_0.4 of MCor + prior over the
+#: validation splits of seeds 6161, 8282 and 6606 (8 sequences each): one pass at 640
+#: gave 0.666 / 0.614 / 0.657, three at 640 0.678 / 0.619 / 0.687, three at 960
+#: 0.706 / 0.634 / 0.707, three at 1120 0.718 / 0.635 / 0.698 (the cheaper 960 is kept).
+PRIOR_WORKING_WIDTH = 960
+#: The prior's test-time mirrors (``InferenceConfig.mirrors``).
 PRIOR_MIRRORS = ("horizontal", "vertical")
 
 
 def model_prior(rgb: np.ndarray) -> np.ndarray:
     """The shipped learned model's cable probability of an RGB image, (H, W) float32,
-    at :data:`PRIOR_WORKING_WIDTH`, averaged over :data:`PRIOR_MIRRORS`.
+    at :data:`PRIOR_WORKING_WIDTH` (enlarged or shrunk), averaged over :data:`PRIOR_MIRRORS`.
 
     Raises
     ------
@@ -139,14 +140,15 @@ def model_prior(rgb: np.ndarray) -> np.ndarray:
         The learned model is not installed in this version of cablekit.
     """
     try:
-        from cablekit.detect.learned import cable_probability, shipped_model
+        from cablekit.detect.learned import InferenceConfig, cable_probability, shipped_model
     except ImportError:
         raise InputError(
             "--prior model: this cablekit has no learned cable model (cablekit.detect.learned); "
             "use --prior truth, a probability file, or none"
         ) from None
     image = np.asarray(rgb)
-    model = shipped_model(working_width=PRIOR_WORKING_WIDTH, mirrors=PRIOR_MIRRORS)
+    config = InferenceConfig(working_width=PRIOR_WORKING_WIDTH, enlarge=True, mirrors=PRIOR_MIRRORS)
+    model = shipped_model(config)
     return check_prior(cable_probability(image, model), image.shape[:2], "--prior model")
 
 

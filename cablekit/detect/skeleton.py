@@ -219,7 +219,12 @@ def walk_counts(branches: list[Branch], n_nodes: int, start: int, end: int) -> l
 
 
 def traverse(
-    nodes: np.ndarray, branches: list[Branch], is_free: np.ndarray, start: int, end: int, width: float
+    nodes: np.ndarray,
+    branches: list[Branch],
+    is_free: np.ndarray,
+    start: int,
+    end: int,
+    width: float,
 ) -> tuple[np.ndarray, int]:
     """Walk from node ``start`` to ``end`` over every branch, straight on at junctions.
 

@@ -59,9 +59,9 @@ FUSED_THRESHOLDS: dict[str, float | None] = {
 DIS_MCOR_THRESHOLDS: dict[str, float] = {"c0_min": 0.155, "r2_min": 0.89}
 
 #: ``cablekit segment``'s default with DIS flow: ``(method, prior)``, chosen among MCor, MCor +
-#: model prior and MCor + model prior + growing on validation F_0.4: with the prior at its
-#: working width (:data:`cablekit.detect.prior.PRIOR_WORKING_WIDTH`) MCor + prior led by 0.05
-#: (0.592 against 0.541 over the 16 validation sequences of seeds 6161 and 8282); growing was
+#: model prior and MCor + model prior + growing on validation F_0.4: with the prior of the
+#: time (one pass at 640 px; today's is :func:`cablekit.detect.prior.model_prior`), MCor + prior
+#: led by 0.05 (0.592 against 0.541 over the 16 validation sequences of seeds 6161 and 8282); growing was
 #: not chosen. ``--prior none`` gives plain MCor (:data:`DIS_MCOR_THRESHOLDS`).
 SEGMENT_DEFAULT: tuple[str, str] = ("mcor_prior", "model")
 

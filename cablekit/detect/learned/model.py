@@ -53,6 +53,9 @@ class InferenceConfig:
         runs every image at its own size (up to ``max_side``). The default,
         448 px (the shipped model's training width), was chosen on the
         validation seeds 999 (640x360) and 998 (1280x720).
+    enlarge : bool
+        Also enlarge images narrower than ``working_width`` to it (bicubic), so
+        thin cables get more pixels; the probability is shrunk back (area).
     mirrors : tuple of str
         Test-time mirrors: the probability is the mean of the network's output
         on the image and on each of these mirror images (``"horizontal"``,
@@ -63,6 +66,7 @@ class InferenceConfig:
     threads: int = 1
     max_side: int = 2048
     working_width: int | None = 448
+    enlarge: bool = False
     mirrors: tuple[str, ...] = ()
 
 
@@ -137,12 +141,18 @@ class CableMaskModel:
         image = as_rgb_float(rgb)
         h, w = image.shape[:2]
         scale = working_scale(w, h, self.config)
-        if scale < 1.0:
+        shrink = scale < 1.0
+        if scale != 1.0:
             size = (max(round(w * scale), 1), max(round(h * scale), 1))
-            image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+            image = cv2.resize(
+                image, size, interpolation=cv2.INTER_AREA if shrink else cv2.INTER_CUBIC
+            )
+            image = np.clip(image, 0.0, 1.0)
         prob = self._mirror_mean(image)
-        if scale < 1.0:
-            prob = cv2.resize(prob, (w, h), interpolation=cv2.INTER_LINEAR)
+        if scale != 1.0:
+            prob = cv2.resize(
+                prob, (w, h), interpolation=cv2.INTER_LINEAR if shrink else cv2.INTER_AREA
+            )
         return np.clip(prob, 0.0, 1.0).astype(np.float32)
 
     def _mirror_mean(self, image: np.ndarray) -> np.ndarray:
@@ -165,11 +175,13 @@ class CableMaskModel:
 
 
 def working_scale(width: int, height: int, config: InferenceConfig) -> float:
-    """The factor (<= 1) an image of ``width x height`` px is resized by before the network."""
-    scale = min(1.0, config.max_side / max(width, height))
-    if config.working_width is not None:
-        scale = min(scale, config.working_width / width)
-    return scale
+    """The factor an image of ``width x height`` px is resized by before the network (at most
+    1 unless ``config.enlarge``; never past ``config.max_side``)."""
+    limit = config.max_side / max(width, height)
+    if config.working_width is None:
+        return min(1.0, limit)
+    scale = config.working_width / width
+    return min(scale if config.enlarge else min(scale, 1.0), limit)
 
 
 def as_rgb_float(rgb: np.ndarray) -> np.ndarray:
@@ -197,14 +209,10 @@ def as_rgb_float(rgb: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=4)
-def shipped_model(
-    threads: int = 1, working_width: int | None = 448, mirrors: tuple[str, ...] = ()
-) -> CableMaskModel:
-    """The shipped model with ``threads`` intra-op threads, a working width and test-time
-    mirrors (:class:`InferenceConfig`), loaded once per combination."""
-    return CableMaskModel(
-        config=InferenceConfig(threads=threads, working_width=working_width, mirrors=mirrors)
-    )
+def shipped_model(config: InferenceConfig | None = None) -> CableMaskModel:
+    """The shipped model with an :class:`InferenceConfig` (default: one thread, working
+    width 448), loaded once per config."""
+    return CableMaskModel(config=config or InferenceConfig())
 
 
 def cable_probability(rgb: np.ndarray, model: CableMaskModel | None = None) -> np.ndarray:
