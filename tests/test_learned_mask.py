@@ -119,12 +119,14 @@ def test_working_width_sets_the_network_scale():
     assert default.working_width == 448
     assert working_scale(1280, 720, default) == pytest.approx(0.35)
     assert working_scale(320, 240, default) == 1.0  # never enlarged
-    enlarge = InferenceConfig(working_width=960, enlarge=True, max_side=1200)
+    enlarge = InferenceConfig(working_width=960, max_enlarge=1.5, max_side=1200)
     assert working_scale(640, 360, enlarge) == pytest.approx(1.5)
     assert working_scale(1280, 720, enlarge) == pytest.approx(0.75)
-    assert working_scale(400, 300, enlarge) == pytest.approx(2.4)
-    capped = InferenceConfig(working_width=960, enlarge=True, max_side=900)
+    assert working_scale(400, 300, enlarge) == pytest.approx(1.5)  # at most max_enlarge
+    capped = InferenceConfig(working_width=960, max_enlarge=3.0, max_side=900)
     assert working_scale(400, 300, capped) == pytest.approx(2.25)  # max_side 900 / 400
+    with pytest.raises(InputError, match="max_enlarge"):
+        CableMaskModel(config=InferenceConfig(max_enlarge=0.5))
     assert working_scale(1280, 720, InferenceConfig(working_width=None)) == 1.0
     assert working_scale(4000, 100, InferenceConfig(working_width=None, max_side=2000)) == 0.5
     with pytest.raises(InputError, match="inference config"):

@@ -204,18 +204,23 @@ def test_segment_with_truth_prior_records_it(tmp_path):
 
 
 def test_model_prior_runs_at_the_prior_working_width_with_mirrors():
-    """A 640x360 target is enlarged to the prior's 960 px (not cablekit mask's 448), a
+    """A 640x360 target is enlarged 1.5x to the prior's 960 px (not cablekit mask's 448), a
     1280x720 one shrunk to it, each averaged over its mirror images; the prior has the
     target's size."""
     from cablekit.detect.learned import CableMaskModel, InferenceConfig
-    from cablekit.detect.prior import PRIOR_MIRRORS, PRIOR_WORKING_WIDTH, model_prior
+    from cablekit.detect.prior import (
+        PRIOR_MAX_ENLARGE,
+        PRIOR_MIRRORS,
+        PRIOR_WORKING_WIDTH,
+        model_prior,
+    )
 
-    assert PRIOR_WORKING_WIDTH == 960
+    assert (PRIOR_WORKING_WIDTH, PRIOR_MAX_ENLARGE) == (960, 1.5)
     assert PRIOR_MIRRORS == ("horizontal", "vertical")
     rng = np.random.default_rng(3)
     rgb = rng.integers(0, 255, (360, 640, 3), dtype=np.uint8)
     cv2.line(rgb, (20, 40), (600, 300), (200, 30, 30), 5)
-    config = InferenceConfig(working_width=960, enlarge=True, mirrors=PRIOR_MIRRORS)
+    config = InferenceConfig(working_width=960, max_enlarge=1.5, mirrors=PRIOR_MIRRORS)
     expected = CableMaskModel(config=config).probability(rgb)
     native = CableMaskModel(config=InferenceConfig(working_width=None)).probability(rgb)
     prior = model_prior(rgb)

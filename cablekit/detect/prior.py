@@ -126,13 +126,17 @@ def truth_prior(sequence_dir: Path, shape: tuple[int, int]) -> np.ndarray:
 #: gave 0.666 / 0.614 / 0.657, three at 640 0.678 / 0.619 / 0.687, three at 960
 #: 0.706 / 0.634 / 0.707, three at 1120 0.718 / 0.635 / 0.698 (the cheaper 960 is kept).
 PRIOR_WORKING_WIDTH = 960
+#: The prior's largest enlargement (``InferenceConfig.max_enlarge``): 1.5x, as validated on
+#: 640x360 targets; smaller images are not enlarged further.
+PRIOR_MAX_ENLARGE = 1.5
 #: The prior's test-time mirrors (``InferenceConfig.mirrors``).
 PRIOR_MIRRORS = ("horizontal", "vertical")
 
 
 def model_prior(rgb: np.ndarray) -> np.ndarray:
     """The shipped learned model's cable probability of an RGB image, (H, W) float32,
-    at :data:`PRIOR_WORKING_WIDTH` (enlarged or shrunk), averaged over :data:`PRIOR_MIRRORS`.
+    at :data:`PRIOR_WORKING_WIDTH` (enlarged at most :data:`PRIOR_MAX_ENLARGE`, or shrunk),
+    averaged over :data:`PRIOR_MIRRORS`.
 
     Raises
     ------
@@ -147,7 +151,9 @@ def model_prior(rgb: np.ndarray) -> np.ndarray:
             "use --prior truth, a probability file, or none"
         ) from None
     image = np.asarray(rgb)
-    config = InferenceConfig(working_width=PRIOR_WORKING_WIDTH, enlarge=True, mirrors=PRIOR_MIRRORS)
+    config = InferenceConfig(
+        working_width=PRIOR_WORKING_WIDTH, max_enlarge=PRIOR_MAX_ENLARGE, mirrors=PRIOR_MIRRORS
+    )
     model = shipped_model(config)
     return check_prior(cable_probability(image, model), image.shape[:2], "--prior model")
 

@@ -45,11 +45,14 @@ PHOTOMETRIC_MAX: float = 30.0
 #: validation search (union, beta 0.4; growing on its reported grid) on simulated validation
 #: sequences only (``benchmarks/choose_defaults.py``; evidence in the README, "Defaults
 #: chosen on validation"). Used by ``cablekit explore --flow dis`` and ``cablekit segment
-#: --prior model`` (:meth:`SegmentationConfig.fused`).
+#: --prior model`` (:meth:`SegmentationConfig.fused`). Last chosen (session 9) for the prior
+#: of :func:`cablekit.detect.prior.model_prior` at 960 px with mirrors, over the 24
+#: validation sequences of seeds 6161, 8282 and 6606: validation F_0.4 0.662 (0.642 with
+#: the thresholds before, c0 0.15, R2 0.86, prior 0.05).
 FUSED_THRESHOLDS: dict[str, float | None] = {
     "c0_min": 0.15,
-    "r2_min": 0.86,
-    "prior_min": 0.05,
+    "r2_min": 0.82,
+    "prior_min": 0.35,
     "grow_c0_min": None,
     "grow_r2_min": 0.4,
     "grow_crossing": 1.6,

@@ -53,9 +53,10 @@ class InferenceConfig:
         runs every image at its own size (up to ``max_side``). The default,
         448 px (the shipped model's training width), was chosen on the
         validation seeds 999 (640x360) and 998 (1280x720).
-    enlarge : bool
-        Also enlarge images narrower than ``working_width`` to it (bicubic), so
-        thin cables get more pixels; the probability is shrunk back (area).
+    max_enlarge : float
+        Images narrower than ``working_width`` are enlarged towards it by at most
+        this factor (bicubic), so thin cables get more pixels; the probability
+        is shrunk back (area). 1 (the default) never enlarges.
     mirrors : tuple of str
         Test-time mirrors: the probability is the mean of the network's output
         on the image and on each of these mirror images (``"horizontal"``,
@@ -66,7 +67,7 @@ class InferenceConfig:
     threads: int = 1
     max_side: int = 2048
     working_width: int | None = 448
-    enlarge: bool = False
+    max_enlarge: float = 1.0
     mirrors: tuple[str, ...] = ()
 
 
@@ -108,9 +109,11 @@ class CableMaskModel:
             self.config.threads < 1
             or self.config.max_side < STRIDE
             or (working is not None and working < STRIDE)
+            or not self.config.max_enlarge >= 1.0
         ):
             raise InputError(
-                f"inference config: threads >= 1 and max_side >= {STRIDE} expected, got {self.config}"
+                f"inference config: threads >= 1, max_side >= {STRIDE} and max_enlarge >= 1 "
+                f"expected, got {self.config}"
             )
         unknown = [m for m in self.config.mirrors if m not in MIRROR_AXES]
         if unknown:
@@ -176,12 +179,11 @@ class CableMaskModel:
 
 def working_scale(width: int, height: int, config: InferenceConfig) -> float:
     """The factor an image of ``width x height`` px is resized by before the network (at most
-    1 unless ``config.enlarge``; never past ``config.max_side``)."""
+    ``config.max_enlarge``; never past ``config.max_side``)."""
     limit = config.max_side / max(width, height)
     if config.working_width is None:
         return min(1.0, limit)
-    scale = config.working_width / width
-    return min(scale if config.enlarge else min(scale, 1.0), limit)
+    return min(config.working_width / width, config.max_enlarge, limit)
 
 
 def as_rgb_float(rgb: np.ndarray) -> np.ndarray:
