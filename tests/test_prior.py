@@ -229,3 +229,30 @@ def test_model_prior_runs_at_the_prior_working_width_with_mirrors():
     assert np.abs(prior - native).max() > 0.05
     big = cv2.resize(rgb, (1280, 720), interpolation=cv2.INTER_NEAREST)
     assert model_prior(big).shape == (720, 1280)
+
+
+def test_drawn_cables_pass_the_fused_gate():
+    """Hand-drawn cables (not rendered by the simulator) keep most of their pixels above the
+    fused method's prior gate, and the background stays below it."""
+    from cablekit.detect.prior import model_prior
+    from cablekit.interactive.config import FUSED_THRESHOLDS
+
+    gate = FUSED_THRESHOLDS["prior_min"]
+    grey = np.full((360, 640, 3), 128, np.uint8)
+    noise = cv2.GaussianBlur(
+        np.random.default_rng(1).integers(0, 255, (360, 640, 3), dtype=np.uint8), (0, 0), 2
+    )
+    green = np.zeros((360, 640, 3), np.uint8)
+    green[:] = (40, 120, 50)
+    points = np.array([[32, 108], [192, 288], [384, 72], [608, 252]], np.int32)
+    for background, colour, thickness in (
+        (grey, (25, 25, 25), 6),
+        (noise, (210, 30, 30), 8),
+        (green, (245, 245, 245), 3),
+    ):
+        image, drawn = background.copy(), np.zeros((360, 640), np.uint8)
+        cv2.polylines(image, [points], False, colour, thickness, cv2.LINE_AA)
+        cv2.polylines(drawn, [points], False, 1, thickness)
+        passed = model_prior(image) > gate
+        assert passed[drawn > 0].mean() > 0.9
+        assert passed[drawn == 0].mean() < 0.01
