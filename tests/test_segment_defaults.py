@@ -9,6 +9,7 @@ import pytest
 from tiny_sim import tiny_sequence_dir
 
 from cablekit.cli import main
+from cablekit.detect.learned.model import MODEL_FILE, expected_sha256
 from cablekit.interactive import SEGMENT_DEFAULT, SegmentationConfig
 from cablekit.interactive.result_folder import RESULT_FILE
 
@@ -30,6 +31,11 @@ def test_default_is_the_validated_combination(tiny, tmp_path):
         "method": method, "prior": prior, "thresholds": "validated-dis"
     }  # fmt: skip
     assert doc["method"] == method and doc["prior"]["source"] == prior
+    if prior == "model":  # how the learned prior ran, beside the model's checksum
+        settings = doc["extra"]["prior_model"]
+        assert (settings["working_width"], settings["max_enlarge"]) == (960, 1.5)
+        assert settings["mirrors"] == ["horizontal", "vertical"]
+        assert settings["model_sha256"] == expected_sha256(MODEL_FILE)
     cfg = SegmentationConfig.fused() if method == "mcor_prior" else SegmentationConfig.dis_mcor()
     assert doc["parameters"]["c0_min"] == cfg.c0_min and doc["parameters"]["r2_min"] == cfg.r2_min
     assert doc["parameters"]["use_arm_masks"] is True  # "auto" with the simulator's arm masks

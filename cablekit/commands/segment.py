@@ -265,7 +265,7 @@ def flow_crop_record(estimator) -> dict | None:
 
 def run(args: argparse.Namespace) -> int:
     """Segment one sequence and write its result folder; returns the exit status."""
-    from cablekit.detect.prior import cable_prior, check_prior_source
+    from cablekit.detect.prior import cable_prior, check_prior_source, model_prior_settings
     from cablekit.interactive.result_folder import check_result_directory, write_segmentation_result
     from cablekit.io import read_sequence
     from cablekit.sequence import split_actions, unusable_actions
@@ -326,6 +326,7 @@ def run(args: argparse.Namespace) -> int:
             "arm_masks": args.arm_masks,
             "flow_crop": flow_crop_record(estimator),
             "combination": {"method": method, "prior": prior_source, "thresholds": thresholds},
+            "prior_model": model_prior_settings() if prior_source == "model" else None,
         },
     )
     timings = result.timings

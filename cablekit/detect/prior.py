@@ -158,6 +158,19 @@ def model_prior(rgb: np.ndarray) -> np.ndarray:
     return check_prior(cable_probability(image, model), image.shape[:2], "--prior model")
 
 
+def model_prior_settings() -> dict:
+    """How :func:`model_prior` runs, for a result's record: the shipped model's sha256, the
+    working width, the largest enlargement and the mirrors."""
+    from cablekit.detect.learned.model import MODEL_FILE, expected_sha256
+
+    return {
+        "model_sha256": expected_sha256(MODEL_FILE),
+        "working_width": PRIOR_WORKING_WIDTH,
+        "max_enlarge": PRIOR_MAX_ENLARGE,
+        "mirrors": list(PRIOR_MIRRORS),
+    }
+
+
 def prior_file_in(folder: Path, sequence: str) -> Path:
     """``<folder>/<sequence>.png`` or ``.npy`` (the first that exists)."""
     for suffix in PRIOR_SUFFIXES:
