@@ -125,6 +125,8 @@ def truth_prior(sequence_dir: Path, shape: tuple[int, int]) -> np.ndarray:
 #: validation splits of seeds 6161, 8282 and 6606 (8 sequences each): one pass at 640
 #: gave 0.666 / 0.614 / 0.657, three at 640 0.678 / 0.619 / 0.687, three at 960
 #: 0.706 / 0.634 / 0.707, three at 1120 0.718 / 0.635 / 0.698 (the cheaper 960 is kept).
+#: At 1280x720 (seed 8888) shrinking to 960 and running at the image's own size are level
+#: at the fixed defaults (validation F_0.4 0.696 / 0.694).
 PRIOR_WORKING_WIDTH = 960
 #: The prior's largest enlargement (``InferenceConfig.max_enlarge``): 1.5x, as validated on
 #: 640x360 targets; smaller images are not enlarged further.
