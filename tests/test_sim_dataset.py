@@ -6,6 +6,7 @@ import json
 import shutil
 
 import numpy as np
+import pytest
 
 from cablekit.cli import main
 from cablekit.io import CMCorDataset, read_sequence
@@ -118,3 +119,19 @@ def test_a_hidden_tmp_folder_is_left_alone_where_cablekit_started_no_dataset(tmp
     (theirs / "notes.txt").write_text("keep")
     assert len(pending_jobs(tmp_path, jobs)) == 2
     assert (theirs / "notes.txt").read_text() == "keep"
+
+
+def test_an_unplaceable_scene_seed_is_redrawn(monkeypatch):
+    """Dataset seed 9191 first draws a scene seed whose six entangled cables cannot be placed without
+    overlap; the configuration gets the next draw instead, and the other datasets' seeds stay."""
+    from cablekit.sim import dataset as ds
+    from cablekit.sim.scene_layout import PlacementError, cables_placeable
+
+    config = ds.DatasetConfig(validation=8, test=20, seed=9191)
+    scenes = ds.configuration_scenes(config)
+    assert scenes[1][0].cable_count == 6 and not cables_placeable(scenes[1][0], 1456219154)
+    assert [seed for _, seed in scenes[:2]] == [219741819, 1121373261]
+    assert all(cables_placeable(scene, seed) for scene, seed in scenes)
+    monkeypatch.setattr(ds, "cables_placeable", lambda scene, seed: False)
+    with pytest.raises(PlacementError, match="20 scene draws"):
+        ds.configuration_scenes(config)

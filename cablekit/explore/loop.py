@@ -68,6 +68,7 @@ from cablekit.io import read_sequence, write_mask
 from cablekit.sim.ground_truth import grasped_segment_mask
 from cablekit.sim.interaction import Grasp, grasp_at_point, record_interaction
 from cablekit.sim.scene import GripperPose, SceneConfig, TaskBoardScene, build_scene
+from cablekit.sim.scene_layout import PlacementError
 from cablekit.sim.writer import write_recording
 
 
@@ -200,7 +201,10 @@ def _scene_with_initial_grasp(
     """
     for _ in range(attempts):
         scene_cfg = cable_scene_config(config, index, rng)
-        scene = build_scene(scene_cfg, rng)
+        try:
+            scene = build_scene(scene_cfg, rng)
+        except PlacementError:  # a crowded draw: the next one (same rng, reproducible)
+            continue
         scene.settle()
         for target in rng.permutation(len(scene.cables)).tolist():
             first = initial_grasp(scene, int(target), config, rng)
@@ -208,7 +212,7 @@ def _scene_with_initial_grasp(
                 return scene_cfg, scene, int(target), first
         scene.close()
     raise InputError(
-        f"cable {index}: no reachable initial grasp in {attempts} scenes "
+        f"cable {index}: no placeable scene with a reachable initial grasp in {attempts} draws "
         f"(image {config.width}x{config.height} may be too small for segment poses)"
     )
 

@@ -40,6 +40,7 @@ from cablekit.io import (
 from cablekit.sim.camera_effects import CameraEffects, render_settings
 from cablekit.sim.interaction import InteractionConfig, make_grasp, record_interaction
 from cablekit.sim.scene import SceneConfig, build_scene
+from cablekit.sim.scene_layout import PlacementError, cables_placeable
 from cablekit.sim.textures import BACKGROUNDS
 from cablekit.sim.writer import GroundTruthConfig, write_recording
 
@@ -153,8 +154,32 @@ def configuration_scenes(config: DatasetConfig) -> list[tuple[SceneConfig, int]]
             cable_count=count,
             entangled=k in entangled,
         )
-        out.append((scene, int(rng.integers(2**31))))
+        out.append((scene, placeable_seed(scene, rng)))
     return out
+
+
+#: Scene seeds drawn for one configuration before a dataset gives up.
+MAX_SCENE_DRAWS = 20
+
+
+def placeable_seed(scene: SceneConfig, rng: np.random.Generator) -> int:
+    """A scene seed from ``rng`` whose cables can be placed without overlap; where the first
+    draw cannot (a crowded, entangled configuration), the next ones are tried, so a dataset
+    seed never fails for one unlucky scene.
+
+    Raises
+    ------
+    PlacementError
+        No placeable seed in :data:`MAX_SCENE_DRAWS` draws.
+    """
+    for _ in range(MAX_SCENE_DRAWS):
+        seed = int(rng.integers(2**31))
+        if cables_placeable(scene, seed):
+            return seed
+    raise PlacementError(
+        f"scene: could not place {scene.cable_count} cables without overlap in "
+        f"{MAX_SCENE_DRAWS} scene draws; try another seed"
+    )
 
 
 def dataset_jobs(config: DatasetConfig) -> list[SequenceJob]:

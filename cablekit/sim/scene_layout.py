@@ -267,6 +267,18 @@ def random_cables(config: SceneConfig, rng: np.random.Generator) -> list[CableSp
     raise PlacementError("scene: could not place the cables without overlap; try another seed")
 
 
+def cables_placeable(config: SceneConfig, seed: int) -> bool:
+    """Whether ``build_scene(config, default_rng(seed))`` finds its cables a layout without
+    overlap: the same draws (camera jitter, then :func:`random_cables`), no MuJoCo model."""
+    rng = np.random.default_rng(seed)
+    scene_camera(config, rng)
+    try:
+        random_cables(config, rng)
+    except PlacementError:
+        return False
+    return True
+
+
 # --- MJCF -------------------------------------------------------------------------------
 
 
