@@ -264,10 +264,24 @@ def _started_by_cablekit(root: Path) -> bool:
     if not path.is_file():
         return False
     try:
-        data = read_json(path)
+        read_settings_record(path)
     except CablekitError:
         return False
-    return isinstance(data, dict) and data.get("kind") == SETTINGS_KIND
+    return True
+
+
+def read_settings_record(path: Path) -> dict:
+    """The contents of a :data:`SETTINGS_FILE`.
+
+    Raises
+    ------
+    FormatError
+        The file is unreadable or not one cablekit wrote.
+    """
+    data = read_json(path)
+    if not isinstance(data, dict) or data.get("kind") != SETTINGS_KIND:
+        raise FormatError(f"{path}: not a cablekit dataset settings file")
+    return data
 
 
 def run_job(root: Path, job: SequenceJob) -> str:
@@ -341,9 +355,7 @@ def check_dataset_settings(root: Path, config: DatasetConfig) -> None:
                 "unknown; simulate into a new folder"
             )
         return
-    data = read_json(path)
-    if not isinstance(data, dict) or data.get("kind") != SETTINGS_KIND:
-        raise FormatError(f"{path}: not a cablekit dataset settings file")
+    data = read_settings_record(path)
     diff = _differences(data.get("settings"), dataset_settings(config))
     if diff:
         shown = "; ".join(diff[:3]) + ("; ..." if len(diff) > 3 else "")
