@@ -153,11 +153,17 @@ def model_prior(rgb: np.ndarray) -> np.ndarray:
             "use --prior truth, a probability file, or none"
         ) from None
     image = np.asarray(rgb)
-    config = InferenceConfig(
-        working_width=PRIOR_WORKING_WIDTH, max_enlarge=PRIOR_MAX_ENLARGE, mirrors=PRIOR_MIRRORS
-    )
-    model = shipped_model(config)
+    model = shipped_model(InferenceConfig(**_prior_inference()))
     return check_prior(cable_probability(image, model), image.shape[:2], "--prior model")
+
+
+def _prior_inference() -> dict:
+    """The ``InferenceConfig`` fields :func:`model_prior` sets."""
+    return {
+        "working_width": PRIOR_WORKING_WIDTH,
+        "max_enlarge": PRIOR_MAX_ENLARGE,
+        "mirrors": PRIOR_MIRRORS,
+    }
 
 
 def model_prior_settings() -> dict:
@@ -165,12 +171,7 @@ def model_prior_settings() -> dict:
     working width, the largest enlargement and the mirrors."""
     from cablekit.detect.learned.model import MODEL_FILE, expected_sha256
 
-    return {
-        "model_sha256": expected_sha256(MODEL_FILE),
-        "working_width": PRIOR_WORKING_WIDTH,
-        "max_enlarge": PRIOR_MAX_ENLARGE,
-        "mirrors": list(PRIOR_MIRRORS),
-    }
+    return {"model_sha256": expected_sha256(MODEL_FILE), **_prior_inference()}
 
 
 def prior_file_in(folder: Path, sequence: str) -> Path:
