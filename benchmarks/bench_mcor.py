@@ -52,7 +52,7 @@ from cablekit.interactive import (
     SessionOptions,
     segment_sequence,
 )
-from cablekit.interactive.moments import arm_invalid_mask
+from cablekit.interactive.accumulator import arm_invalid_mask
 from cablekit.sequence import ImageCrop, in_memory_sequence
 
 F, Z = 644.86, 1.0  # CMCor focal length (px) and gripper depth (m)

@@ -25,7 +25,7 @@ from cablekit.interactive import (
     mseg_mask,
     segment_sequence,
 )
-from cablekit.interactive.moments import arm_invalid_mask
+from cablekit.interactive.accumulator import arm_invalid_mask
 from cablekit.sequence import Frame, SequenceMetadata, in_memory_sequence
 
 ARM = SegmentationConfig(use_arm_masks=True)

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from cablekit.errors import InputError
+from cablekit.interactive.accumulator import ActionAccumulator
 from cablekit.interactive.config import SegmentationConfig
 from cablekit.interactive.consistency import forward_backward_error, forward_backward_mismatch
-from cablekit.interactive.moments import ActionAccumulator
 from cablekit.interactive.pipeline import MetricDepth, SegmentationSession
 
 

@@ -13,6 +13,7 @@ The MCor paper (Holesovsky et al., RA-L 2025), Sec. III-A/B, Tables II, III, VI:
   :func:`segment_sequence` runs it on a whole :class:`~cablekit.sequence.Sequence`.
 """
 
+from cablekit.interactive.accumulator import ActionAccumulator, arm_invalid_mask, moving_pixels
 from cablekit.interactive.config import (
     DIS_MCOR_THRESHOLDS,
     FUSED_THRESHOLDS,
@@ -23,13 +24,10 @@ from cablekit.interactive.config import (
 )
 from cablekit.interactive.depth import DEPTH_MODES, MetricDepth, metric_depth_for
 from cablekit.interactive.moments import (
-    ActionAccumulator,
     ActionMoments,
     SampleSums,
-    arm_invalid_mask,
     finalize_moments,
     linear_fit,
-    moving_pixels,
     principal_flow_direction,
     project_moments,
 )

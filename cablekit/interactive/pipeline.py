@@ -1,7 +1,7 @@
 """The two-stage streaming pipeline of MSeg / MCor (MCor paper, Sec. IV and Table VI).
 
 Stage 1 computes the optical flow from the target image to a frame; stage 2
-adds it to the action's moments (:class:`~cablekit.interactive.moments.ActionAccumulator`).
+adds it to the action's moments (:class:`~cablekit.interactive.accumulator.ActionAccumulator`).
 The stages run in two worker threads joined by bounded queues, so the flow of
 frame k+1 is computed while frame k is correlated (OpenCV and numpy release
 the GIL); the caller's thread only reads frames and calls :meth:`add_frame`.
@@ -28,7 +28,7 @@ Two ways to feed a :class:`SegmentationSession`:
 
 Arm masks: with ``config.use_arm_masks`` True (or None, "auto", in a session:
 whenever a frame carries ``arm_mask``), stage 1 also dilates the frame's arm
-mask (:func:`~cablekit.interactive.moments.arm_invalid_mask`) and stage 2
+mask (:func:`~cablekit.interactive.accumulator.arm_invalid_mask`) and stage 2
 excludes the sample at the covered pixels. :func:`segment_sequence` resolves
 "auto" from the sequence (its first kept frame has an arm mask and the
 metadata does not flag ``poor_arm_masks``).
@@ -54,9 +54,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from cablekit.errors import CablekitError, InputError
+from cablekit.interactive.accumulator import ActionAccumulator, arm_invalid_mask
 from cablekit.interactive.config import SegmentationConfig
 from cablekit.interactive.depth import MetricDepth, metric_depth_for
-from cablekit.interactive.moments import ActionAccumulator, arm_invalid_mask
 from cablekit.interactive.result import ActionResult, SegmentationResult, StageTimings
 from cablekit.sequence import (
     ActionSamples,
