@@ -109,22 +109,22 @@ def test_segment_with_oracle_flow_is_exact(sequence, tmp_path):
 
 def test_result_folder_contents(sequence, dis_result):
     doc = read_result_json(dis_result)
-    assert doc["format"] == "cablekit-segmentation" and doc["method"] == SEGMENT_DEFAULT[0]
-    # --flow dis without --beta: the combination and thresholds chosen on validation for DIS
-    # (no arm masks here)
-    fused = SEGMENT_DEFAULT[0] == "mcor_prior"
-    make = SegmentationConfig.fused if fused else SegmentationConfig.dis_mcor
-    expected = make(use_arm_masks=False)
+    assert doc["format"] == "cablekit-segmentation" and doc["method"] == "mcor"
+    # --flow dis without --beta: the combination chosen on validation for DIS (no arm masks
+    # here); the shipped model does not see these drawn cables, so it falls back to MCor
+    # with MCor's validated thresholds (tests/test_segment_defaults.py)
+    assert SEGMENT_DEFAULT == ("mcor_prior", "model")
+    expected = SegmentationConfig.dis_mcor(
+        use_arm_masks=False, prior_min=FUSED_THRESHOLDS["prior_min"]  # the gate that was tried
+    )
     assert doc["parameters"] == expected.to_dict()
     assert expected.photometric_max == PHOTOMETRIC_MAX
-    assert (expected.c0_min, expected.r2_min) == (
-        (FUSED_THRESHOLDS["c0_min"], FUSED_THRESHOLDS["r2_min"])
-        if fused
-        else tuple(DIS_MCOR_THRESHOLDS.values())
-    )
-    assert doc["extra"]["combination"] == {
-        "method": SEGMENT_DEFAULT[0], "prior": SEGMENT_DEFAULT[1], "thresholds": "validated-dis"
-    }
+    assert (expected.c0_min, expected.r2_min) == tuple(DIS_MCOR_THRESHOLDS.values())
+    combination = doc["extra"]["combination"]
+    assert {k: combination[k] for k in ("method", "prior", "thresholds")} == {
+        "method": "mcor", "prior": "model", "thresholds": "validated-dis"
+    }  # fmt: skip
+    assert combination["fallback"]["method"] == "mcor"
     assert doc["image_size"] == [256, 192] and doc["target_index"] == sequence.n_frames - 1
     assert doc["timings"]["frames"] == sum(a["n_samples"] for a in doc["actions"])
     assert doc["timings"]["frames_per_second"] > 0

@@ -5,11 +5,14 @@ from __future__ import annotations
 
 import json
 
+import cv2
 import pytest
+from synthetic import write_synthetic_sequence
 from tiny_sim import tiny_sequence_dir
 
 from cablekit.cli import main
 from cablekit.detect.learned.model import MODEL_FILE, expected_sha256
+from cablekit.detect.prior import PRIOR_KEPT_MIN
 from cablekit.interactive import SEGMENT_DEFAULT, SegmentationConfig
 from cablekit.interactive.result_folder import RESULT_FILE
 
@@ -28,7 +31,7 @@ def test_default_is_the_validated_combination(tiny, tmp_path):
     doc = _run(tiny, tmp_path / "a")
     method, prior = SEGMENT_DEFAULT
     assert doc["extra"]["combination"] == {
-        "method": method, "prior": prior, "thresholds": "validated-dis"
+        "method": method, "prior": prior, "thresholds": "validated-dis", "fallback": None
     }  # fmt: skip
     assert doc["method"] == method and doc["prior"]["source"] == prior
     if prior == "model":  # how the learned prior ran, beside the model's checksum
@@ -50,7 +53,7 @@ def test_beta_gives_the_table_iii_row(tiny, tmp_path):
 def test_a_prior_uses_the_fused_thresholds(tiny, tmp_path):
     doc = _run(tiny, tmp_path / "c", "--prior", "truth")
     assert doc["extra"]["combination"] == {
-        "method": "mcor_prior", "prior": "truth", "thresholds": "validated-dis"
+        "method": "mcor_prior", "prior": "truth", "thresholds": "validated-dis", "fallback": None
     }  # fmt: skip
     fused = SegmentationConfig.fused()
     assert doc["parameters"]["c0_min"] == fused.c0_min
@@ -65,7 +68,7 @@ def test_a_prior_uses_the_fused_thresholds(tiny, tmp_path):
 def test_another_flow_keeps_table_iii(tiny, tmp_path):
     doc = _run(tiny, tmp_path / "e", "--flow", "farneback")
     assert doc["extra"]["combination"] == {
-        "method": "mcor", "prior": "none", "thresholds": "table-iii"
+        "method": "mcor", "prior": "none", "thresholds": "table-iii", "fallback": None
     }  # fmt: skip
     assert (doc["parameters"]["c0_min"], doc["parameters"]["r2_min"]) == (0.18, 0.86)
 
@@ -80,3 +83,24 @@ def test_a_prior_that_sees_no_cable_warns_and_none_segments(tiny, tmp_path, caps
     plain = _run(tiny, tmp_path / "h", "--prior", "none")
     assert plain["method"] == "mcor" and plain["votes"]["union_pixels"] > 0
     assert "warning" not in capsys.readouterr().err
+
+
+def test_the_default_falls_back_to_mcor_where_the_model_does_not_see_the_cable(tmp_path, capsys):
+    """Hand-made drawn cables (dashed stripes on a saturated noise board): the shipped model
+    sees none of them, so the default gives MCor's result, says so and records it; an explicit
+    --prior model keeps the prior."""
+    seq = write_synthetic_sequence(tmp_path / "seq")
+    moved = seq.moved
+    doc = _run(seq.path, tmp_path / "a")
+    fallback = doc["extra"]["combination"]["fallback"]
+    assert doc["method"] == "mcor" and fallback["method"] == "mcor"
+    assert fallback["prior_kept_share"] < PRIOR_KEPT_MIN and fallback["mcor_pixels"] > 1000
+    dis = SegmentationConfig.dis_mcor()
+    assert (doc["parameters"]["c0_min"], doc["parameters"]["r2_min"]) == (dis.c0_min, dis.r2_min)
+    assert "the model does not see this cable" in capsys.readouterr().err
+    votes = cv2.imread(str(tmp_path / "a" / "votes.png"), cv2.IMREAD_UNCHANGED) > 0
+    assert (votes & moved).sum() / moved.sum() > 0.9  # measured 0.985
+    assert (votes & moved).sum() / votes.sum() > 0.85  # measured 0.948
+    kept = _run(seq.path, tmp_path / "b", "--prior", "model")
+    assert kept["method"] == "mcor_prior" and kept["extra"]["combination"]["fallback"] is None
+    assert kept["votes"]["union_pixels"] < 0.05 * votes.sum()

@@ -50,6 +50,7 @@ from cablekit.commands.fusion_options import add_fb_max_argument
 from cablekit.errors import CablekitError, InputError
 from cablekit.interactive import (
     DEPTH_MODES,
+    DIS_MCOR_THRESHOLDS,
     FUSED_THRESHOLDS,
     METHODS,
     PHOTOMETRIC_MAX,
@@ -309,6 +310,9 @@ def run(args: argparse.Namespace) -> int:
     target = sequence.target_frame()
     result.prior = cable_prior(prior_source, target.rgb, args.sequence, sequence.name)
     result.prior_source = prior_source
+    fallback = fall_back_to_mcor(args, result)
+    if fallback is not None:
+        method = "mcor"
     masks = result.masks(method)
     width, height = result.image_size
     votes = vote_image(masks, (height, width))
@@ -325,7 +329,12 @@ def run(args: argparse.Namespace) -> int:
             "beta": args.beta,
             "arm_masks": args.arm_masks,
             "flow_crop": flow_crop_record(estimator),
-            "combination": {"method": method, "prior": prior_source, "thresholds": thresholds},
+            "combination": {
+                "method": method,
+                "prior": prior_source,
+                "thresholds": thresholds,
+                "fallback": fallback,
+            },
             "prior_model": model_prior_settings() if prior_source == "model" else None,
         },
     )
@@ -341,8 +350,41 @@ def run(args: argparse.Namespace) -> int:
         f"{timings.frames_per_second():.1f} frames/s): {counts or 'no actions'}; "
         f"union {int(union(votes).sum())} px -> {args.out}"
     )
+    if fallback is not None:
+        print(
+            f"warning: the cable prior kept {fallback['prior_kept_share']:.0%} of the "
+            f"{fallback['mcor_pixels']} px that mcor segmented (the model does not see this "
+            "cable), so the result is mcor's; --prior model keeps the prior",
+            file=sys.stderr,
+        )
     warn_prior_removed_everything(result, method, masks)
     return 0
+
+
+def fall_back_to_mcor(args: argparse.Namespace, result) -> dict | None:
+    """The validated default's fallback: with no ``--method``, ``--prior`` or ``--beta`` and
+    DIS flow, a model prior that keeps too little of MCor's union
+    (:func:`~cablekit.detect.prior.prior_keeps_mcor`) gives way to MCor with its validated
+    thresholds (``--c0-min`` / ``--r2-min`` still apply): ``result.config`` is switched and the
+    record for ``result.json`` returned; else None."""
+    from cablekit.detect.prior import PRIOR_KEPT_MIN, prior_keeps_mcor
+
+    chosen = (getattr(args, "method", None), getattr(args, "prior", None), args.beta)
+    if chosen != (None, None, None) or getattr(args, "flow", "dis") != "dis":
+        return None
+    mcor = result.config.with_thresholds(
+        **{k: v for k, v in DIS_MCOR_THRESHOLDS.items() if getattr(args, k, None) is None}
+    )
+    keeps, pixels, share = prior_keeps_mcor(result, mcor)
+    if keeps:
+        return None
+    result.config = mcor
+    return {
+        "method": "mcor",
+        "mcor_pixels": pixels,
+        "prior_kept_share": round(share, 4),
+        "below": PRIOR_KEPT_MIN,
+    }
 
 
 def warn_prior_removed_everything(result, method: str, masks: list) -> None:

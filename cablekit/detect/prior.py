@@ -17,6 +17,10 @@ Prior sources (:func:`cable_prior`), computed once per target image:
   ``.npy`` float array), of the target image's size;
 * a folder (evaluation): ``<folder>/<sequence>.png`` or ``.npy`` per sequence;
 * ``"none"``: no prior.
+
+A prior that does not see the moved cable (an image unlike any the model was
+trained on) removes what MCor found; :func:`prior_keeps_mcor` tells, so that
+``cablekit segment``'s default can fall back to MCor alone.
 """
 
 from __future__ import annotations
@@ -229,3 +233,40 @@ def cable_prior(
     if path.is_dir():
         return read_prior_file(prior_file_in(path, sequence), shape)
     return read_prior_file(path, shape)
+
+
+#: ``cablekit segment``'s fused default falls back to MCor alone when the prior keeps less
+#: than this share of MCor's union (:func:`prior_keeps_mcor`). On 162 simulated sequences
+#: (validation and test of seeds 6161, 8282, 9393, 7171, 6606 and 4545) the share was at
+#: least 0.19 wherever MCor's union had 50 px or more (median 0.62), so the fallback never
+#: changes a simulated result.
+PRIOR_KEPT_MIN = 0.1
+#: ... and MCor's union has at least this many pixels (fewer say too little either way).
+PRIOR_KEPT_MIN_PIXELS = 50
+
+
+def prior_keeps_mcor(result, mcor_config) -> tuple[bool, int, float]:
+    """Whether a result's prior keeps enough of MCor's union to be trusted.
+
+    Parameters
+    ----------
+    result : SegmentationResult
+        With its ``prior`` set; its ``config.prior_min`` is the gate.
+    mcor_config : SegmentationConfig
+        MCor's thresholds (``c0_min``, ``r2_min``).
+
+    Returns
+    -------
+    (keeps, pixels, share): False when MCor's union has at least
+    :data:`PRIOR_KEPT_MIN_PIXELS` px and the prior keeps less than
+    :data:`PRIOR_KEPT_MIN` of them; the union's size; the share kept (1.0 for an
+    empty union).
+    """
+    masks = result.masks("mcor", mcor_config)
+    union = np.any(masks, axis=0) if masks else np.zeros((0, 0), bool)
+    pixels = int(union.sum())
+    if pixels == 0:
+        return True, 0, 1.0
+    gate = np.asarray(result.prior) > np.float32(result.config.prior_min)
+    share = float((union & gate).sum() / pixels)
+    return not (pixels >= PRIOR_KEPT_MIN_PIXELS and share < PRIOR_KEPT_MIN), pixels, share
