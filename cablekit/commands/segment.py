@@ -58,6 +58,7 @@ from cablekit.interactive import (
     SEGMENT_DEFAULT,
     TABLE_III,
     SegmentationConfig,
+    SegmentationResult,
     SessionOptions,
     metric_depth_for,
     segment_sequence,
@@ -361,7 +362,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def fall_back_to_mcor(args: argparse.Namespace, result) -> dict | None:
+def fall_back_to_mcor(args: argparse.Namespace, result: SegmentationResult) -> dict | None:
     """The validated default's fallback: with no ``--method``, ``--prior`` or ``--beta`` and
     DIS flow, a model prior that keeps too little of MCor's union
     (:func:`~cablekit.detect.prior.prior_keeps_mcor`) gives way to MCor with its validated

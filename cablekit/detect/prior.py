@@ -26,11 +26,15 @@ trained on) removes what MCor found; :func:`prior_keeps_mcor` tells, so that
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from cablekit.errors import FormatError, InputError
+
+if TYPE_CHECKING:
+    from cablekit.interactive import SegmentationConfig, SegmentationResult
 
 #: Named prior sources (anything else is a file or folder path).
 PRIOR_NAMES = ("none", "model", "truth")
@@ -238,14 +242,16 @@ def cable_prior(
 #: ``cablekit segment``'s fused default falls back to MCor alone when the prior keeps less
 #: than this share of MCor's union (:func:`prior_keeps_mcor`). On 162 simulated sequences
 #: (validation and test of seeds 6161, 8282, 9393, 7171, 6606 and 4545) the share was at
-#: least 0.19 wherever MCor's union had 50 px or more (median 0.62), so the fallback never
+#: least 0.19 wherever MCor's union had 50 px or more (median 0.62-0.67), so the fallback never
 #: changes a simulated result.
 PRIOR_KEPT_MIN = 0.1
 #: ... and MCor's union has at least this many pixels (fewer say too little either way).
 PRIOR_KEPT_MIN_PIXELS = 50
 
 
-def prior_keeps_mcor(result, mcor_config) -> tuple[bool, int, float]:
+def prior_keeps_mcor(
+    result: SegmentationResult, mcor_config: SegmentationConfig
+) -> tuple[bool, int, float]:
     """Whether a result's prior keeps enough of MCor's union to be trusted.
 
     Parameters
