@@ -49,10 +49,12 @@ class TrainConfig:
         Fraction of each dataset held out for evaluation (its last images).
     seed : int
     threads : int
-        PyTorch CPU threads (1 is fastest on a shared machine: 4x faster than 2 here).
+        PyTorch CPU threads (1: the shipped recipe). On an idle two-core machine 2 threads
+        ran 8-9.4 steps/s against 6 for 1 thread (session 10); with the other core busy, 1
+        thread was faster (session 5). The same seed and thread count give the same model.
     eval_every : int
         Steps between evaluations (and exports). They do not change the weights, only
-        the time: 1000 (was 250) saves about 12 of the shipped recipe's 60 minutes.
+        the time (about 15 s each for 292 held-out images).
     widths : tuple
         CableNet channel widths.
     extra_blocks : tuple
