@@ -65,5 +65,5 @@ def test_evaluate_prior_errors(dataset, tmp_path, capsys):
     base = ["evaluate", str(dataset), "--out", str(out), "--quiet", "--flow", "oracle"]
     assert main([*base, "--prior", str(tmp_path / "missing")]) == 2
     assert "--prior" in capsys.readouterr().err
-    assert main([*base, "--grow"]) == 2
+    assert main([*base, "--grow", "--prior", "none"]) == 2
     assert "needs a cable prior" in capsys.readouterr().err

@@ -12,11 +12,12 @@ def add_prior_arguments(p: argparse.ArgumentParser) -> None:
     """``--prior``, ``--prior-soft``, ``--objective`` and ``--fb-max`` of the evaluation."""
     p.add_argument(
         "--prior",
-        default="none",
+        default="model",
         metavar="model|truth|none|DIR",
         help="cable prior of each target image: the learned model, the simulator's cable masks "
-        "(truth), a folder of <sequence>.png|.npy, or none; adds mcor_prior and mseg_prior "
-        "(default: none)",
+        "(truth), a folder of <sequence>.png|.npy, or none; adds the rows mcor_prior and "
+        "mseg_prior beside the paper's methods, which it does not change (default: model; "
+        "none: the paper's methods only)",
     )
     p.add_argument(
         "--prior-soft",
