@@ -142,6 +142,19 @@ def test_evaluate_writes_report_and_separates_the_grasped_cable(dataset, tmp_pat
     assert _table_iv(out) == rows
 
 
+def test_the_default_prior_adds_rows_and_leaves_the_paper_methods_alone(dataset, tmp_path):
+    """``--prior`` defaults to the learned model: the report gains mcor_prior / mseg_prior rows,
+    and every row of the paper's methods is the same as with ``--prior none``."""
+    base = ["evaluate", str(dataset), "--flow", "oracle", "--quiet", "--panels", "0", "--betas", "0.4"]
+    assert main([*base, "--out", str(tmp_path / "default")]) == 0
+    assert main([*base, "--out", str(tmp_path / "none"), "--prior", "none"]) == 0
+    default, plain = _table_iv(tmp_path / "default"), _table_iv(tmp_path / "none")
+    assert {m for m, _, _ in default} - {m for m, _, _ in plain} == {"mcor_prior", "mseg_prior"}
+    assert {k: v for k, v in default.items() if not k[0].endswith("_prior")} == plain
+    results = json.loads((tmp_path / "default" / "results.json").read_text())
+    assert results["prior"] == "model"
+
+
 def test_evaluate_bad_dataset_is_one_line_error(tmp_path, capsys):
     assert main(["evaluate", str(tmp_path), "--out", str(tmp_path / "o"), "--quiet"]) == 2
     err = capsys.readouterr().err
