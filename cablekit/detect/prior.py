@@ -266,8 +266,10 @@ def prior_keeps_mcor(
     (keeps, pixels, share): False when MCor's union has at least
     :data:`PRIOR_KEPT_MIN_PIXELS` px and the prior keeps less than
     :data:`PRIOR_KEPT_MIN` of them; the union's size; the share kept (1.0 for an
-    empty union).
+    empty union or no prior).
     """
+    if result.prior is None:
+        return True, 0, 1.0
     masks = result.masks("mcor", mcor_config)
     union = np.any(masks, axis=0) if masks else np.zeros((0, 0), bool)
     pixels = int(union.sum())
