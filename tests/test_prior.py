@@ -12,7 +12,7 @@ from cablekit.evaluate.metrics import confusion, intersection_mask, union_mask
 from cablekit.evaluate.scores import SequenceScores, method_masks
 from cablekit.evaluate.search import SearchGrids, grid_counts, search_thresholds
 from cablekit.interactive.config import SegmentationConfig
-from cablekit.interactive.result import ActionResult, action_mask
+from cablekit.interactive.result import ActionResult, SegmentationResult, action_mask
 
 
 def _random_scores(rng, name, n_actions=2, shape=(10, 12), soft=False):
@@ -256,3 +256,32 @@ def test_drawn_cables_pass_the_fused_gate():
         passed = model_prior(image) > gate
         assert passed[drawn > 0].mean() > 0.9
         assert passed[drawn == 0].mean() < 0.01
+
+
+def test_prior_keeps_mcor_judges_the_share_of_mcor_it_keeps():
+    """MCor's union is a 10 x 10 block (100 px >= the 50 px bound): a prior on 60 of its pixels
+    keeps it, one on 5 does not (0.05 < 0.1); a union of 40 px or no prior always keeps."""
+    from cablekit.detect.prior import PRIOR_KEPT_MIN, PRIOR_KEPT_MIN_PIXELS, prior_keeps_mcor
+
+    assert (PRIOR_KEPT_MIN, PRIOR_KEPT_MIN_PIXELS) == (0.1, 50)
+    shape = (20, 30)
+    c0 = np.zeros(shape, np.float32)
+    c0[5:15, 5:15] = 0.8
+    r2 = np.full(shape, 0.95, np.float32)
+    zeros = np.zeros(shape, np.float32)
+    action = ActionResult(0, 40, c0, c0, r2, zeros, zeros)
+    config = SegmentationConfig.fused()
+    result = SegmentationResult("s", (30, 20), [action], config)
+    mcor = SegmentationConfig.dis_mcor()
+    prior = np.zeros(shape, np.float32)
+    prior[5:11, 5:15] = 0.9  # 60 of the 100 px
+    result.prior = prior
+    assert prior_keeps_mcor(result, mcor) == (True, 100, 0.6)
+    prior[:] = 0.0
+    prior[5, 5:10] = 0.9  # 5 px
+    assert prior_keeps_mcor(result, mcor) == (False, 100, 0.05)
+    c0[:] = 0.0
+    c0[5:9, 5:15] = 0.8  # 40 px: too few to judge
+    assert prior_keeps_mcor(result, mcor)[0] is True
+    result.prior = None
+    assert prior_keeps_mcor(result, mcor) == (True, 0, 1.0)
