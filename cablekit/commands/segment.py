@@ -29,7 +29,10 @@ validation F_0.4 on simulated validation sequences,
 (:meth:`~cablekit.interactive.SegmentationConfig.dis_mcor` /
 :meth:`~cablekit.interactive.SegmentationConfig.fused`); any other flow, or a
 ``--beta``, uses that row of Table III. ``result.json`` records which
-(``extra.combination``: method, prior, ``validated-dis`` or ``table-iii``).
+(``extra.combination``: method, prior, ``validated-dis`` or ``table-iii``). Where the
+model's prior keeps almost nothing of what MCor segments (the model does not see this
+cable), the default gives MCor's result and records ``extra.combination.fallback``
+(:func:`fall_back_to_mcor`).
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ from cablekit.commands.common import (
     with_option_names,
 )
 from cablekit.commands.fusion_options import add_fb_max_argument
+from cablekit.detect.prior import PRIOR_KEPT_MIN
 from cablekit.errors import CablekitError, InputError
 from cablekit.interactive import (
     DEPTH_MODES,
@@ -101,7 +105,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         choices=METHODS,
         help="masks to draw (default: mcor_prior with a --prior; with --flow dis and no "
         f"--prior the validated combination, {SEGMENT_DEFAULT[0]} with prior "
-        f"{SEGMENT_DEFAULT[1]}; else mcor)",
+        f"{SEGMENT_DEFAULT[1]}, or mcor where that prior keeps under "
+        f"{round(100 * PRIOR_KEPT_MIN)}%% of mcor's pixels; else mcor)",
     )
     p.add_argument(
         "--prior",
@@ -368,7 +373,7 @@ def fall_back_to_mcor(args: argparse.Namespace, result: SegmentationResult) -> d
     (:func:`~cablekit.detect.prior.prior_keeps_mcor`) gives way to MCor with its validated
     thresholds (``--c0-min`` / ``--r2-min`` still apply): ``result.config`` is switched and the
     record for ``result.json`` returned; else None."""
-    from cablekit.detect.prior import PRIOR_KEPT_MIN, prior_keeps_mcor
+    from cablekit.detect.prior import prior_keeps_mcor
 
     chosen = (getattr(args, "method", None), getattr(args, "prior", None), args.beta)
     if chosen != (None, None, None) or getattr(args, "flow", "dis") != "dis":
