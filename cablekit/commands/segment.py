@@ -216,12 +216,18 @@ def default_combination(args: argparse.Namespace) -> tuple[str, str, str]:
     """
     flow = getattr(args, "flow", "dis")
     method, prior = getattr(args, "method", None), getattr(args, "prior", None)
-    if flow == "dis" and method is None and prior is None:
+    if _takes_segment_default(args):
         method, prior = SEGMENT_DEFAULT
     prior = prior if prior is not None else "none"
     method = method or ("mcor" if prior == "none" else "mcor_prior")
     thresholds = "validated-dis" if flow == "dis" and args.beta is None else "table-iii"
     return method, prior, thresholds
+
+
+def _takes_segment_default(args: argparse.Namespace) -> bool:
+    """DIS flow and neither ``--method`` nor ``--prior``: the run takes ``SEGMENT_DEFAULT``."""
+    chosen = (getattr(args, "method", None), getattr(args, "prior", None))
+    return getattr(args, "flow", "dis") == "dis" and chosen == (None, None)
 
 
 def _base_config(args: argparse.Namespace, **values) -> SegmentationConfig:
@@ -375,8 +381,7 @@ def fall_back_to_mcor(args: argparse.Namespace, result: SegmentationResult) -> d
     record for ``result.json`` returned; else None."""
     from cablekit.detect.prior import prior_keeps_mcor
 
-    chosen = (getattr(args, "method", None), getattr(args, "prior", None), args.beta)
-    if chosen != (None, None, None) or getattr(args, "flow", "dis") != "dis":
+    if not _takes_segment_default(args) or args.beta is not None:
         return None
     mcor = result.config.with_thresholds(
         **{k: v for k, v in DIS_MCOR_THRESHOLDS.items() if getattr(args, k, None) is None}

@@ -26,15 +26,13 @@ trained on) removes what MCor found; :func:`prior_keeps_mcor` tells, so that
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
 from cablekit.errors import FormatError, InputError
-
-if TYPE_CHECKING:
-    from cablekit.interactive import SegmentationConfig, SegmentationResult
+from cablekit.interactive.config import SegmentationConfig
+from cablekit.interactive.result import SegmentationResult, union
 
 #: Named prior sources (anything else is a file or folder path).
 PRIOR_NAMES = ("none", "model", "truth")
@@ -270,11 +268,10 @@ def prior_keeps_mcor(
     """
     if result.prior is None:
         return True, 0, 1.0
-    masks = result.masks("mcor", mcor_config)
-    union = np.any(masks, axis=0) if masks else np.zeros((0, 0), bool)
-    pixels = int(union.sum())
+    covered = union(result.votes("mcor", mcor_config))
+    pixels = int(covered.sum())
     if pixels == 0:
         return True, 0, 1.0
     gate = np.asarray(result.prior) > np.float32(result.config.prior_min)
-    share = float((union & gate).sum() / pixels)
+    share = float((covered & gate).sum() / pixels)
     return not (pixels >= PRIOR_KEPT_MIN_PIXELS and share < PRIOR_KEPT_MIN), pixels, share

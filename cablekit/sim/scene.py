@@ -54,8 +54,7 @@ from cablekit.sim.scene_layout import (
     UPPER_ARM,
     SceneConfig,
     board_crop,
-    random_cables,
-    scene_camera,
+    camera_and_cables,
     scene_mjcf,
 )
 from cablekit.sim.textures import background_texture
@@ -420,8 +419,7 @@ def build_scene(
     The cables start in their rest shapes; call :meth:`TaskBoardScene.settle`
     before recording.
     """
-    camera = scene_camera(config, rng)
-    cables = random_cables(config, rng)
+    camera, cables = camera_and_cables(config, rng)
     model = mujoco.MjModel.from_xml_string(scene_mjcf(config, cables))
     tw, th = config.texture_size
     _set_texture(model, "background", background_texture(config.background, rng, tw, th))

@@ -267,13 +267,19 @@ def random_cables(config: SceneConfig, rng: np.random.Generator) -> list[CableSp
     raise PlacementError("scene: could not place the cables without overlap; try another seed")
 
 
+def camera_and_cables(
+    config: SceneConfig, rng: np.random.Generator
+) -> tuple[Camera, list[CableSpec]]:
+    """A scene's first random draws, in their order: the camera jitter
+    (:func:`scene_camera`), then the cable layout (:func:`random_cables`)."""
+    return scene_camera(config, rng), random_cables(config, rng)
+
+
 def cables_placeable(config: SceneConfig, seed: int) -> bool:
     """Whether ``build_scene(config, default_rng(seed))`` finds its cables a layout without
-    overlap: the same draws (camera jitter, then :func:`random_cables`), no MuJoCo model."""
-    rng = np.random.default_rng(seed)
-    scene_camera(config, rng)
+    overlap: the same draws (:func:`camera_and_cables`), no MuJoCo model."""
     try:
-        random_cables(config, rng)
+        camera_and_cables(config, np.random.default_rng(seed))
     except PlacementError:
         return False
     return True
