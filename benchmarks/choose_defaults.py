@@ -49,7 +49,7 @@ def validation_scores(pairs: list[tuple[Path, Path]]):
             truth = ds.annotation(name).mask
             rgb = ds.read(name).target_frame().rgb
             plain.append(scores_from_result(result, truth))
-            prior.append(scores_from_result(result, truth, model_prior(rgb)))
+            prior.append(scores_from_result(result, truth, model_prior(rgb), target_image=rgb))
     return plain, prior
 
 
@@ -67,9 +67,10 @@ def main() -> int:
     b_all = search_thresholds(prior, (0.4,), ("mcor_prior",))
     c = search_growth(prior, b_all)[key]
     b = b_all[key]
-    grows = "grow_c0_min" in c.thresholds and c.validation.f_beta > b.validation.f_beta + 1e-9
+    grows = c.thresholds != b.thresholds and c.validation.f_beta > b.validation.f_beta + 1e-9
     fused = dict(c.thresholds if grows else b.thresholds)
-    fused.setdefault("grow_c0_min", None)
+    for name in ("grow_c0_min", "grow_occluded", "grow_colour"):
+        fused.setdefault(name, None)
     candidates = [
         ("A", ("mcor", "none"), a.validation.f_beta),
         ("B", ("mcor_prior", "model"), b.validation.f_beta),
@@ -84,7 +85,7 @@ def main() -> int:
     print("|---|---|---|---|---|")
     for label, choice in (("A: MCor", a), ("B: MCor + model prior", b), ("C: B + growing", c)):
         v = choice.validation
-        t = ", ".join(f"{k} {val:g}" for k, val in choice.thresholds.items())
+        t = ", ".join(f"{k} {val}" for k, val in choice.thresholds.items())
         print(f"| {label} | {v.recall:.3f} | {v.precision:.3f} | {v.f_beta:.3f} | {t} |")
     print(f"\nDIS_MCOR_THRESHOLDS = {a.thresholds}")
     print(f"FUSED_THRESHOLDS = {fused}  # growing {'chosen' if grows else 'not chosen'}")

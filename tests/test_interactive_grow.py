@@ -126,3 +126,94 @@ def test_guard_is_off_for_a_prior_without_background():
     grown = grow_seeds(seeds, c0, r2, flat, GrowBounds(0.1, 0.4, 0.1, crossing=1.6))
     # A, and the bleeding row above it (now inside the gate: c0 0.5, R^2 0.9)
     assert grown[a].all() and not grown[b].any() and int(grown[9].sum()) == 95
+
+
+def _arm_scene():
+    """Grasped cable A (orange, rows 10-14) whose left half the arm hid in every image of
+    the action (c0, R^2 NaN on columns 0-49); a blue neighbour N touching A under the arm
+    (rows 15-19, columns 0-39); the seeds (A, columns 50-99) hold 5 px of the grey
+    background above A (row 9) where the prior's boundary is loose."""
+    h, w = 30, 100
+    image = np.full((h, w, 3), 128, np.uint8)
+    a = np.zeros((h, w), bool)
+    a[10:15, :] = True
+    n = np.zeros((h, w), bool)
+    n[15:20, :40] = True
+    image[a], image[n] = (230, 120, 30), (30, 60, 200)
+    prior = np.zeros((h, w), np.float32)
+    prior[a | n] = 0.9
+    prior[9, 50:55] = 0.9
+    c0 = np.zeros((h, w), np.float32)
+    r2 = np.zeros((h, w), np.float32)
+    c0[10:15, 50:], r2[10:15, 50:] = 0.8, 0.95
+    c0[9, 50:55], r2[9, 50:55] = 0.8, 0.95  # DIS bleeding into the band
+    c0[:, :50], r2[:, :50] = np.nan, np.nan  # under the arm: no valid sample
+    return a, n, image, c0, r2, prior
+
+
+def test_growing_follows_the_cable_under_the_arm_by_its_colour():
+    from cablekit.interactive.grow import seed_palette, target_lab
+
+    a, n, image, c0, r2, prior = _arm_scene()
+    seeds = mcor_prior_masks(c0, r2, prior, (0.5, 0.86, 0.5))
+    assert int(seeds.sum()) == 255
+    lab = target_lab(image)
+    # the palette is the cable's orange: the 5 grey seeds are 2 % of them, under a 10 % share
+    palette = seed_palette(lab, seeds, 12.0, 0.1)
+    orange, grey = lab[12, 70], lab[2, 70]
+    d_orange, d_grey = (np.linalg.norm(palette - c, axis=1) for c in (orange, grey))
+    assert len(palette) == 250 and (d_orange < d_grey).all()
+    assert len(seed_palette(lab, seeds, 12.0, 0.0)) == 255
+    occluded = GrowBounds(None, prior_min=0.5, crossing=np.inf, occluded_min=0.5)
+    # without a colour check growth enters everything on the prior that the arm hid,
+    # the blue neighbour included
+    np.testing.assert_array_equal(grow_seeds(seeds, c0, r2, prior, occluded), a | n | seeds)
+    # with it: A and nothing else, the grey band seeds dropped; A's row that touches N
+    # (row 14 under the arm) is blurred half blue and stays out
+    coloured = GrowBounds(None, 0.4, 0.5, np.inf, occluded_min=0.5, colour_max=12.0,
+                          colour_share=0.1)  # fmt: skip
+    expected = a.copy()
+    expected[14, :40] = False
+    np.testing.assert_array_equal(grow_seeds(seeds, c0, r2, prior, coloured, lab), expected)
+    # pixels the arm hid are entered only where the prior clears their own gate
+    strict = GrowBounds(None, 0.4, 0.5, np.inf, occluded_min=0.95, colour_max=12.0)
+    assert not grow_seeds(seeds, c0, r2, prior, strict, lab)[:, :50].any()
+    # no occluded growth (c0_min None as well): only the seeds of A's colour
+    plain = GrowBounds(None, 0.4, 0.5, np.inf, colour_max=12.0, colour_share=0.1)
+    np.testing.assert_array_equal(grow_seeds(seeds, c0, r2, prior, plain, lab), a & (c0 > 0.5))
+    with pytest.raises(InputError, match="needs the target image"):
+        grow_seeds(seeds, c0, r2, prior, coloured)
+    with pytest.raises(InputError, match="colour_share"):
+        GrowBounds(colour_share=1.5)
+
+
+def test_occluded_growth_through_config_scores_and_search_agree():
+    from cablekit.evaluate.grow_search import GrowGrid, search_growth
+    from cablekit.evaluate.search import ThresholdChoice
+
+    a, n, image, c0, r2, prior = _arm_scene()
+    seeds_t = {"c0_min": 0.5, "r2_min": 0.86, "prior_min": 0.5}
+    grow_t = {"grow_occluded": 0.5, "grow_colour": 12.0, "grow_colour_share": 0.1,
+              "grow_crossing": np.inf}  # fmt: skip
+    cfg = SegmentationConfig(**seeds_t, **grow_t)
+    one = ActionResult(0, 20, c0, c0, r2, r2, r2)
+    expected = a.copy()
+    expected[14, :40] = False  # the row touching N (previous test)
+    np.testing.assert_array_equal(action_mask(one, "mcor_prior", cfg, prior, image), expected)
+    scores = SequenceScores("s", a, c0[None], r2[None], r2[None], np.array([20]), r2[None],
+                            prior, target_image=image)  # fmt: skip
+    grown = method_masks(scores, "mcor_prior", {**seeds_t, **grow_t})[0]
+    np.testing.assert_array_equal(grown, expected)
+    # the search finds growth into the hidden half with a colour check (P 1, R 460 / 500)
+    seeds_only = ThresholdChoice("mcor_prior", 0.4, seeds_t, None)
+    grid = GrowGrid((0.1,), (0.4,), (np.inf,), (0.5,), (12.0, None), (0.1,))
+    chosen = search_growth([scores], {("mcor_prior", 0.4): seeds_only}, grid=grid)
+    t = chosen[("mcor_prior", 0.4)].thresholds
+    assert (t["grow_occluded"], t["grow_colour"], t["grow_colour_share"]) == (0.5, 12.0, 0.1)
+    assert chosen[("mcor_prior", 0.4)].validation.recall == pytest.approx(0.92)
+    assert chosen[("mcor_prior", 0.4)].validation.precision == pytest.approx(1.0)
+    # without the target image the colour check is not tried: growing then enters N
+    # (F_0.4 0.74), which loses to the seeds alone (0.87): no growing
+    blind = SequenceScores("s", a, c0[None], r2[None], r2[None], np.array([20]), r2[None], prior)
+    t = search_growth([blind], {("mcor_prior", 0.4): seeds_only}, grid=grid)
+    assert t[("mcor_prior", 0.4)].thresholds == seeds_t

@@ -114,9 +114,9 @@ def test_result_folder_contents(sequence, dis_result):
     # here); the shipped model does not see these drawn cables, so it falls back to MCor
     # with MCor's validated thresholds (tests/test_segment_defaults.py)
     assert SEGMENT_DEFAULT == ("mcor_prior", "model")
-    expected = SegmentationConfig.dis_mcor(
-        use_arm_masks=False, prior_min=FUSED_THRESHOLDS["prior_min"]  # the gate that was tried
-    )
+    # the fused config that was tried (its gate and growing), with MCor's thresholds
+    expected = SegmentationConfig.fused(use_arm_masks=False, **DIS_MCOR_THRESHOLDS)
+    assert expected.prior_min == FUSED_THRESHOLDS["prior_min"]
     assert doc["parameters"] == expected.to_dict()
     assert expected.photometric_max == PHOTOMETRIC_MAX
     assert (expected.c0_min, expected.r2_min) == tuple(DIS_MCOR_THRESHOLDS.values())

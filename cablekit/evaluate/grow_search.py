@@ -2,10 +2,18 @@
 
 Growing (:mod:`cablekit.interactive.grow`) is not a per-pixel threshold, so
 the exact histogram search does not apply. Given the seeds' thresholds chosen
-by the exact search of ``mcor_prior``, every point of a small reported grid of
-``(grow_c0_min, grow_r2_min)`` is evaluated with real masks on every
-validation sequence; the point with the best objective wins, and "no growing"
-is kept when nothing beats it.
+by the exact search of ``mcor_prior``, the points of a small reported grid are
+evaluated with real masks on every validation sequence, in two stages:
+
+1. growing into the pixels an action cannot see: ``grow_occluded`` x
+   (``grow_colour`` x ``grow_colour_share``, or no colour check) x
+   ``grow_crossing``;
+2. growing along coherent motion, ``(grow_c0_min, grow_r2_min)`` x
+   ``grow_crossing``, on top of the best of stage 1 (its occluded gate and colour
+   check kept).
+
+The point with the best objective wins, and "no growing" is kept when nothing
+beats it.
 """
 
 from __future__ import annotations
@@ -16,6 +24,7 @@ from dataclasses import dataclass, field
 from cablekit.evaluate.metrics import Confusion, SegmentationMetrics, confusion, union_mask
 from cablekit.evaluate.scores import SequenceScores, method_masks
 from cablekit.evaluate.search import ThresholdChoice
+from cablekit.interactive.grow import GrowBounds
 
 
 def _default_c0() -> tuple[float, ...]:
@@ -30,13 +39,29 @@ def _default_crossing() -> tuple[float, ...]:
     return (1.6, float("inf"))
 
 
+def _default_occluded() -> tuple[float, ...]:
+    return (0.5, 0.7)
+
+
+def _default_colour() -> tuple[float | None, ...]:
+    return (8.0, 12.0, 16.0, None)
+
+
+def _default_share() -> tuple[float, ...]:
+    return (0.0, 0.05, 0.1)
+
+
 @dataclass(frozen=True)
 class GrowGrid:
-    """The reported grid of growing bounds and crossing guards (``inf``: no guard)."""
+    """The reported grid of growing bounds and guards (crossing ``inf``: no guard;
+    colour None: no colour check)."""
 
     c0_min: tuple[float, ...] = field(default_factory=_default_c0)
     r2_min: tuple[float, ...] = field(default_factory=_default_r2)
     crossing: tuple[float, ...] = field(default_factory=_default_crossing)
+    occluded: tuple[float, ...] = field(default_factory=_default_occluded)
+    colour: tuple[float | None, ...] = field(default_factory=_default_colour)
+    colour_share: tuple[float, ...] = field(default_factory=_default_share)
 
 
 def _objective(
@@ -68,18 +93,45 @@ def search_growth(
     Returns a new dict; the other methods' choices are unchanged.
     """
     grid = grid or GrowGrid()
+    # the colour check needs every target image; without them only "no check" is tried
+    with_images = all(s.target_image is not None for s in sequences)
+    colours = grid.colour if with_images else (None,)
     out = dict(choices)
     for (method, beta), choice in choices.items():
         if method != "mcor_prior":
             continue
-        best_value, best = _objective(sequences, choice.thresholds, beta, objective)
-        best_thresholds = dict(choice.thresholds)
-        for c0, r2, x in itertools.product(grid.c0_min, grid.r2_min, grid.crossing):
-            t = {**choice.thresholds, "grow_c0_min": c0, "grow_r2_min": r2, "grow_crossing": x}
+        best = [*_objective(sequences, choice.thresholds, beta, objective), choice.thresholds]
+
+        def consider(t: dict, beta: float = beta, best: list = best) -> None:
             value, metrics = _objective(sequences, t, beta, objective)
-            if value > best_value + 1e-12:
-                best_value, best, best_thresholds = value, metrics, t
-        out[(method, beta)] = ThresholdChoice(method, beta, best_thresholds, best)
+            if value > best[0] + 1e-12:
+                best[:] = [value, metrics, t]
+
+        checks = [(c, s) for c in colours if c is not None for s in grid.colour_share]
+        checks += [(None, GrowBounds.colour_share)] if None in colours else []
+        for occluded, (colour, share), x in itertools.product(grid.occluded, checks, grid.crossing):
+            consider(
+                {
+                    **choice.thresholds,
+                    "grow_occluded": occluded,
+                    "grow_colour": colour,
+                    "grow_colour_share": share,
+                    "grow_crossing": x,
+                }
+            )
+        kept = ("grow_occluded", "grow_colour", "grow_colour_share")
+        stage1 = {k: v for k, v in best[2].items() if k in kept}
+        for c0, r2, x in itertools.product(grid.c0_min, grid.r2_min, grid.crossing):
+            consider(
+                {
+                    **choice.thresholds,
+                    **stage1,
+                    "grow_c0_min": c0,
+                    "grow_r2_min": r2,
+                    "grow_crossing": x,
+                }
+            )
+        out[(method, beta)] = ThresholdChoice(method, beta, dict(best[2]), best[1])
     return out
 
 
@@ -90,4 +142,7 @@ def growth_grid_report(grid: GrowGrid | None = None) -> dict[str, list[float] | 
         "grow_c0_min": list(grid.c0_min),
         "grow_r2_min": list(grid.r2_min),
         "grow_crossing": list(grid.crossing),
+        "grow_occluded": list(grid.occluded),
+        "grow_colour": list(grid.colour),
+        "grow_colour_share": list(grid.colour_share),
     }

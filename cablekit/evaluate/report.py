@@ -61,6 +61,9 @@ def prior_table_iii_markdown(rows: list[dict]) -> str:
         ("mcor_prior_grow_c0_min", "grow c0 (MCor + prior)"),
         ("mcor_prior_grow_r2_min", "grow R² (MCor + prior)"),
         ("mcor_prior_grow_crossing", "grow crossing (MCor + prior)"),
+        ("mcor_prior_grow_occluded", "grow occluded P_min (MCor + prior)"),
+        ("mcor_prior_grow_colour", "grow colour ΔE (MCor + prior)"),
+        ("mcor_prior_grow_colour_share", "grow colour share (MCor + prior)"),
     ]
     if not any(k in r for r in rows for k, _ in keys):
         return ""

@@ -33,6 +33,7 @@ import numpy as np
 from cablekit.errors import FormatError
 from cablekit.evaluate.cache import options_cache_dir
 from cablekit.evaluate.dataset import evaluation_splits
+from cablekit.evaluate.grow_search import growth_grid_report, search_growth
 from cablekit.evaluate.jobs import Executor, segment_missing
 from cablekit.evaluate.mask_scoring import (
     MASK_SCORES_FILE,
@@ -102,13 +103,16 @@ def load_scores(dataset, name: str, out_dir: Path, options: EvaluationOptions):
     if annotation is None:
         raise FormatError(f"{dataset.root}: sequence {name} has no annotation")
     result.sequence = name
-    prior = sequence_prior(dataset, name, options)
-    scores = scores_from_result(result, annotation.mask, prior, options.prior_soft)
+    prior, image = sequence_prior(dataset, name, options)
+    scores = scores_from_result(result, annotation.mask, prior, options.prior_soft, image)
     return scores, result, annotation.index
 
 
-def sequence_prior(dataset, name: str, options: EvaluationOptions) -> np.ndarray | None:
-    """The cable prior of a sequence's target image under ``options.prior`` (None: none).
+def sequence_prior(
+    dataset, name: str, options: EvaluationOptions
+) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """The cable prior of a sequence's target image under ``options.prior`` and that
+    RGB image (growing's colour check needs it); (None, None) without a prior.
 
     The learned model runs once per target image; "truth" reads the simulator's
     cable masks; a folder holds ``<sequence>.png|.npy``.
@@ -117,11 +121,11 @@ def sequence_prior(dataset, name: str, options: EvaluationOptions) -> np.ndarray
     from cablekit.errors import InputError
 
     if options.prior == "none":
-        return None
+        return None, None
     sequence_dir = dataset.sequence_dir(name)
-    sequence = dataset.read(name)
+    rgb = dataset.read(name).target_frame().rgb
     try:
-        return cable_prior(options.prior, sequence.target_frame().rgb, sequence_dir, name)
+        return cable_prior(options.prior, rgb, sequence_dir, name), rgb
     except InputError as exc:
         if name in str(exc):
             raise
@@ -201,8 +205,6 @@ def run_evaluation(
         val_scores, options.betas, methods, objective=options.objective
     )
     if options.grow:
-        from cablekit.evaluate.grow_search import search_growth
-
         choices = search_growth(val_scores, choices, options.objective)
     seconds["threshold search"] = time.perf_counter() - t0
 
@@ -272,6 +274,7 @@ def run_evaluation(
         "prior": options.prior,
         "prior_soft": options.prior_soft,
         "grow": options.grow,
+        "grow_grid": growth_grid_report() if options.grow else None,
         "objective": options.objective,
         "validation": validation,
         "test": test,

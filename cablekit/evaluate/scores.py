@@ -86,6 +86,8 @@ class SequenceScores:
         Cable probability of the target image in [0, 1] (the prior methods need it).
     prior_soft : bool
         Soft gating of the prior methods (the score multiplied by the probability).
+    target_image : (H, W, 3) uint8 or None
+        The RGB target image (growing's colour check needs it).
     """
 
     name: str
@@ -97,6 +99,7 @@ class SequenceScores:
     flow_std: np.ndarray
     prior: np.ndarray | None = None
     prior_soft: bool = False
+    target_image: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         gt = np.asarray(self.ground_truth)
@@ -144,23 +147,18 @@ def flowstd_action_masks(scores: SequenceScores, std_min: float) -> np.ndarray:
 def method_masks(scores: SequenceScores, method: str, thresholds: dict[str, float]) -> np.ndarray:
     """Per-action masks (A, H, W) bool of ``method`` at the named ``thresholds``.
 
-    ``mcor_prior`` is grown along the prior when ``thresholds`` has
-    ``grow_c0_min`` and ``grow_r2_min`` (and optionally ``grow_crossing``).
+    ``mcor_prior`` is grown along the prior when ``thresholds`` names growing
+    (:func:`threshold_growth`).
     """
     if method in PRIOR_METHODS:
         if scores.prior is None:
             raise InputError(f"{scores.name}: method {method} needs a cable prior")
         if method == "mcor_prior":
             t3 = (thresholds["c0_min"], thresholds["r2_min"], thresholds["prior_min"])
-            grow = None
-            if "grow_c0_min" in thresholds:
-                grow = GrowBounds(
-                    thresholds["grow_c0_min"],
-                    thresholds["grow_r2_min"],
-                    thresholds["prior_min"],
-                    thresholds.get("grow_crossing", GrowBounds.crossing),
-                )
-            return mcor_prior_masks(scores.c0, scores.r2, scores.prior, t3, scores.prior_soft, grow)
+            grow = threshold_growth(thresholds)
+            return mcor_prior_masks(
+                scores.c0, scores.r2, scores.prior, t3, scores.prior_soft, grow, scores.target_image
+            )
         t2 = (thresholds["tau_s"], thresholds["prior_min"])
         return mseg_prior_masks(
             scores.mseg_count, scores.n_samples, scores.prior, t2, scores.prior_soft
@@ -174,11 +172,34 @@ def method_masks(scores: SequenceScores, method: str, thresholds: dict[str, floa
     raise InputError(f"method: expected one of {ALL_METHODS}, got {method!r}")
 
 
+def threshold_growth(thresholds: dict[str, float]) -> GrowBounds | None:
+    """The growing bounds named in a threshold dict (None: no ``grow_*`` key, no growing).
+
+    ``grow_c0_min`` (with ``grow_r2_min``) grows along coherent motion, ``grow_occluded``
+    into unseen pixels; ``grow_crossing`` and ``grow_colour`` (with
+    ``grow_colour_share``) are their guards.
+    """
+    c0 = thresholds.get("grow_c0_min")
+    occluded = thresholds.get("grow_occluded")
+    if c0 is None and occluded is None:
+        return None
+    return GrowBounds(
+        c0,
+        thresholds.get("grow_r2_min", GrowBounds.r2_min),
+        thresholds["prior_min"],
+        thresholds.get("grow_crossing", GrowBounds.crossing),
+        occluded,
+        thresholds.get("grow_colour"),
+        thresholds.get("grow_colour_share", GrowBounds.colour_share),
+    )
+
+
 def scores_from_result(
     result: object,
     ground_truth: np.ndarray,
     prior: np.ndarray | None = None,
     prior_soft: bool = False,
+    target_image: np.ndarray | None = None,
 ) -> SequenceScores:
     """:class:`SequenceScores` of a :class:`cablekit.interactive.SegmentationResult`.
 
@@ -193,6 +214,8 @@ def scores_from_result(
         Cable prior of the target image (default: the result's own, if any).
     prior_soft : bool
         Soft gating of the prior methods.
+    target_image : (H, W, 3) uint8, optional
+        The RGB target image (default: the result's own, if any).
 
     Raises
     ------
@@ -219,4 +242,7 @@ def scores_from_result(
         flow_std=np.stack([a.flow_std for a in actions]),
         prior=prior if prior is not None else getattr(result, "prior", None),
         prior_soft=bool(prior_soft),
+        target_image=(
+            target_image if target_image is not None else getattr(result, "target_image", None)
+        ),
     )

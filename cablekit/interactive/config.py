@@ -40,22 +40,25 @@ TABLE_III: dict[float, tuple[float, float, float]] = {
 PHOTOMETRIC_MAX: float = 30.0
 
 #: Thresholds of the fused method with a CPU flow (DIS): ``mcor_prior`` gated by the shipped
-#: model's cable prior and, where validation chose it, grown along it
-#: (:mod:`cablekit.interactive.grow`; ``grow_c0_min`` None: no growing). Chosen by the exact
-#: validation search (union, beta 0.4; growing on its reported grid) on simulated validation
-#: sequences only (``benchmarks/choose_defaults.py``; evidence in the README, "Defaults
-#: chosen on validation"). Used by ``cablekit explore --flow dis`` and ``cablekit segment
-#: --prior model`` (:meth:`SegmentationConfig.fused`). Last chosen (session 9) for the prior
-#: of :func:`cablekit.detect.prior.model_prior` at 960 px with mirrors, over the 24
-#: validation sequences of seeds 6161, 8282 and 6606: validation F_0.4 0.662 (0.642 with
-#: the thresholds before, c0 0.15, R2 0.86, prior 0.05).
+#: model's cable prior and grown along it (:mod:`cablekit.interactive.grow`: along coherent
+#: motion and into the pixels the arm hid, both under the seeds' colour check). Chosen by the
+#: exact validation search of the seeds (union, beta 0.4) and growing's reported grid on
+#: simulated validation sequences only (``benchmarks/choose_defaults.py``; evidence in the
+#: README, "Defaults chosen on validation"). Used by ``cablekit explore --flow dis`` and
+#: ``cablekit segment --prior model`` (:meth:`SegmentationConfig.fused`). Last chosen (session
+#: 11) over the 24 validation sequences of seeds 6161, 8282 and 6606, with the prior of
+#: :func:`cablekit.detect.prior.model_prior`: validation F_0.4 0.755 (0.662 with the same
+#: seeds and no growing, the defaults before).
 FUSED_THRESHOLDS: dict[str, float | None] = {
     "c0_min": 0.15,
     "r2_min": 0.82,
     "prior_min": 0.35,
-    "grow_c0_min": None,
-    "grow_r2_min": 0.4,
+    "grow_c0_min": 0.02,
+    "grow_r2_min": 0.2,
     "grow_crossing": 1.6,
+    "grow_occluded": 0.5,
+    "grow_colour": 12.0,
+    "grow_colour_share": 0.1,
 }
 
 #: MCor's thresholds with DIS flow (arm masks, photometric check), chosen the same way.
@@ -138,6 +141,17 @@ class SegmentationConfig:
     grow_crossing : float
         Crossing guard: pixels where the prior is wider than this many times
         the seeds' typical half-width are not entered (default 1.6; ``inf``: no guard).
+    grow_occluded : float or None
+        Growing also enters the pixels an action cannot see (no valid sample:
+        the arm covered them) where the prior exceeds this; None (default): not
+        entered.
+    grow_colour : float or None
+        Colour check of growing (:mod:`cablekit.interactive.grow`): the seeds
+        and every grown pixel must lie within this CIELAB Delta E of the seeds'
+        shared colours in the target image; None (default): no check.
+    grow_colour_share : float
+        Share of the seeds a shared colour needs within ``grow_colour`` (in
+        [0, 1]; default 0.05).
     """
 
     delta_g: float = 0.001
@@ -159,6 +173,9 @@ class SegmentationConfig:
     grow_c0_min: float | None = None
     grow_r2_min: float = 0.4
     grow_crossing: float = 1.6
+    grow_occluded: float | None = None
+    grow_colour: float | None = None
+    grow_colour_share: float = 0.05
 
     def __post_init__(self) -> None:
         for name in _FLAGS:
@@ -183,8 +200,10 @@ class SegmentationConfig:
             raise InputError(f"delta_g: expected a positive number of metres, got {self.delta_g}")
         if self.tau_s > 1:
             raise InputError(f"tau_s: expected a value in [0, 1], got {self.tau_s}")
-        if self.prior_min > 1:
-            raise InputError(f"prior_min: expected a value in [0, 1], got {self.prior_min}")
+        for name in ("prior_min", "grow_occluded", "grow_colour_share"):
+            value = getattr(self, name)
+            if value is not None and value > 1:
+                raise InputError(f"{name}: expected a value in [0, 1], got {value}")
         if self.min_valid_fraction > 1:
             raise InputError(
                 f"min_valid_fraction: expected a value in [0, 1], got {self.min_valid_fraction}"
@@ -297,7 +316,7 @@ class SegmentationConfig:
 #: Fields of :class:`SegmentationConfig` that are flags, not numbers.
 _FLAGS = ("use_arm_masks", "arm_follow_flow", "prior_soft")
 #: Number fields that may be None (off).
-_OPTIONAL = ("photometric_max", "fb_max", "grow_c0_min")
+_OPTIONAL = ("photometric_max", "fb_max", "grow_c0_min", "grow_occluded", "grow_colour")
 
 
 def _field_value(name: str, value: object) -> float | bool | None:

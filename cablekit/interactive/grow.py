@@ -17,6 +17,18 @@ grasped cable. Growing extends them, once per action, through the pixels that
    (A perpendicular crossing is ~1.4 t wide and is not blocked: the crossed
    cable's arms stay out when they do not move with the gripper.)
 
+Pixels an action cannot see (no valid sample, so ``c0`` is NaN: the robot
+arm covered them in its images) carry no motion evidence either way. With
+``occluded_min`` they are allowed where the prior exceeds it, so growing
+follows the grasped cable through the stretch the arm hid while it moved.
+Another cable under the arm is allowed too, so ``colour_max`` adds a colour
+check. The seeds' palette (:func:`seed_palette`) is the seed colours that at
+least ``colour_share`` of the seeds lie within ``colour_max`` (CIE76 Delta E)
+of, in the target image: the grasped cable's colour or colours (a striped cable
+has two), not the few seeds on the background band beside it or on a dragged
+neighbour. Seeds off the palette are dropped, and a grown pixel must match it
+(:func:`colour_matches`).
+
 The grown mask is the union of the 8-connected components of allowed pixels
 that hold a seed, plus the seeds. One distance transform and one labelling per
 action.
@@ -28,8 +40,12 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
 from cablekit.errors import InputError
+
+#: Seed colours sampled by :func:`seed_palette` (every k-th seed pixel beyond this many).
+SEED_COLOURS_MAX = 512
 
 
 @dataclass(frozen=True)
@@ -38,8 +54,9 @@ class GrowBounds:
 
     Parameters
     ----------
-    c0_min : float
-        Lower bound on ``|c0|`` of a grown pixel (dimensionless).
+    c0_min : float or None
+        Lower bound on ``|c0|`` of a grown pixel (dimensionless); None: pixels
+        with motion evidence are not entered (only ``occluded_min`` grows).
     r2_min : float
         Lower bound on ``R^2`` of a grown pixel.
     prior_min : float
@@ -47,18 +64,37 @@ class GrowBounds:
     crossing : float
         A pixel whose prior half-width exceeds ``crossing`` times the seeds'
         typical half-width is not entered (``inf``: no crossing guard).
+    occluded_min : float or None
+        Prior gate of the pixels the action cannot see (``c0`` NaN); None
+        (default): they are not entered.
+    colour_max : float or None
+        CIE76 Delta E bound of the colour check (module docstring); None
+        (default): no colour check.
+    colour_share : float
+        Share of the seeds a palette colour must have within ``colour_max``
+        (in [0, 1]; default 0.05; 0 keeps every seed colour).
     """
 
-    c0_min: float = 0.1
+    c0_min: float | None = 0.1
     r2_min: float = 0.4
     prior_min: float = 0.5
     crossing: float = 1.6
+    occluded_min: float | None = None
+    colour_max: float | None = None
+    colour_share: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("c0_min", "r2_min", "prior_min", "crossing"):
+        names = ("c0_min", "r2_min", "prior_min", "crossing", "occluded_min", "colour_max")
+        for name in (*names, "colour_share"):
             value = getattr(self, name)
+            if value is None and name in ("c0_min", "occluded_min", "colour_max"):
+                continue
             if not isinstance(value, int | float) or np.isnan(value) or value < 0:
                 raise InputError(f"grow {name}: expected a non-negative number, got {value!r}")
+        if self.colour_share > 1:
+            raise InputError(
+                f"grow colour_share: expected a value in [0, 1], got {self.colour_share}"
+            )
 
 
 def prior_half_width(gate: np.ndarray) -> np.ndarray:
@@ -91,12 +127,76 @@ def crossing_mask(gate: np.ndarray, seeds: np.ndarray, ratio: float) -> np.ndarr
     return cv2.dilate(core, kernel).astype(bool)
 
 
+def target_lab(image: np.ndarray) -> np.ndarray:
+    """CIELAB of an RGB image after a 3x3 Gaussian blur (sensor noise), (H, W, 3) float32.
+
+    ``L`` in [0, 100], ``a`` and ``b`` about [-127, 127], so Euclidean distances are
+    CIE76 Delta E.
+    """
+    rgb = np.asarray(image)
+    if rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise InputError(f"target image: expected an (H, W, 3) RGB image, got shape {rgb.shape}")
+    scale = 255.0 if rgb.dtype == np.uint8 else 1.0
+    smooth = cv2.GaussianBlur(rgb.astype(np.float32) / np.float32(scale), (3, 3), 0)
+    return cv2.cvtColor(smooth, cv2.COLOR_RGB2Lab)
+
+
+def seed_palette(lab: np.ndarray, seeds: np.ndarray, colour_max: float, share: float) -> np.ndarray:
+    """The seeds' shared colours (module docstring), (n, 3) float64 CIELAB.
+
+    Parameters
+    ----------
+    lab : (H, W, 3) float32
+        The target image in CIELAB (:func:`target_lab`).
+    seeds : (H, W) bool
+    colour_max : float
+        Delta E (CIE76) radius.
+    share : float
+        A sampled seed colour is kept when at least this share of the samples lie
+        within ``colour_max`` of it (itself included).
+
+    The samples are every k-th seed pixel in row-major order, at most
+    :data:`SEED_COLOURS_MAX`.
+    """
+    colours = lab[np.asarray(seeds, bool)].astype(np.float64)
+    colours = colours[:: max(1, int(np.ceil(len(colours) / SEED_COLOURS_MAX)))]
+    if not len(colours):
+        return colours
+    neighbours = cKDTree(colours).query_ball_point(colours, colour_max, return_length=True)
+    return colours[np.asarray(neighbours) >= share * len(colours)]
+
+
+def colour_matches(
+    lab: np.ndarray, palette: np.ndarray, pixels: np.ndarray, colour_max: float
+) -> np.ndarray:
+    """The ``pixels`` whose colour lies within ``colour_max`` Delta E of a palette colour.
+
+    Parameters
+    ----------
+    lab : (H, W, 3) float32, the target image in CIELAB
+    palette : (n, 3) float CIELAB colours (:func:`seed_palette`)
+    pixels : (H, W) bool
+    colour_max : float
+
+    Returns
+    -------
+    (H, W) bool, a subset of ``pixels`` (empty for an empty palette).
+    """
+    out = np.zeros(pixels.shape, bool)
+    if not len(palette) or not pixels.any():
+        return out
+    distance, _ = cKDTree(palette).query(lab[pixels].astype(np.float64), k=1)
+    out[pixels] = distance <= colour_max
+    return out
+
+
 def grow_seeds(
     seeds: np.ndarray,
     c0: np.ndarray,
     r2: np.ndarray,
     prior: np.ndarray,
     bounds: GrowBounds,
+    lab: np.ndarray | None = None,
 ) -> np.ndarray:
     """Grow one action's seed mask along the prior (module docstring).
 
@@ -109,22 +209,46 @@ def grow_seeds(
     prior : (H, W) float32
         Cable probability of the target image.
     bounds : GrowBounds
+    lab : (H, W, 3) float32, optional
+        The target image in CIELAB (:func:`target_lab`); needed when
+        ``bounds.colour_max`` is set.
 
     Returns
     -------
-    (H, W) bool, a superset of ``seeds``.
+    (H, W) bool: a superset of ``seeds``, less the seeds off their palette when
+    ``bounds.colour_max`` is set.
     """
     seeds = np.asarray(seeds, bool)
     if not seeds.any():
         return seeds.copy()
-    gate = np.asarray(prior) > np.float32(bounds.prior_min)
-    with np.errstate(invalid="ignore"):
-        coherent = (
-            gate
-            & (np.abs(np.asarray(c0)) > np.float32(bounds.c0_min))
-            & (np.asarray(r2) > np.float32(bounds.r2_min))
-        )
-    allowed = (coherent & ~crossing_mask(gate, seeds, bounds.crossing)) | seeds
+    palette = None
+    if bounds.colour_max is not None:
+        if lab is None:
+            raise InputError(
+                "grow colour_max: the colour check needs the target image "
+                "(SegmentationResult.target_image)"
+            )
+        palette = seed_palette(lab, seeds, bounds.colour_max, bounds.colour_share)
+        seeds = colour_matches(lab, palette, seeds, bounds.colour_max)
+        if not seeds.any():
+            return seeds
+    prior = np.asarray(prior)
+    gate = prior > np.float32(bounds.prior_min)
+    c0 = np.asarray(c0)
+    candidates = np.zeros(seeds.shape, bool)
+    if bounds.c0_min is not None:
+        with np.errstate(invalid="ignore"):
+            candidates |= (
+                gate
+                & (np.abs(c0) > np.float32(bounds.c0_min))
+                & (np.asarray(r2) > np.float32(bounds.r2_min))
+            )
+    if bounds.occluded_min is not None:
+        candidates |= np.isnan(c0) & (prior > np.float32(bounds.occluded_min))
+    candidates &= ~crossing_mask(gate, seeds, bounds.crossing)
+    if palette is not None:
+        candidates = colour_matches(lab, palette, candidates, bounds.colour_max)
+    allowed = candidates | seeds
     n, labels = cv2.connectedComponents(allowed.astype(np.uint8), connectivity=8)
     keep = np.zeros(n, bool)
     keep[labels[seeds]] = True
@@ -133,9 +257,19 @@ def grow_seeds(
 
 
 def grow_masks(
-    seeds: np.ndarray, c0: np.ndarray, r2: np.ndarray, prior: np.ndarray, bounds: GrowBounds
+    seeds: np.ndarray,
+    c0: np.ndarray,
+    r2: np.ndarray,
+    prior: np.ndarray,
+    bounds: GrowBounds,
+    image: np.ndarray | None = None,
 ) -> np.ndarray:
-    """:func:`grow_seeds` of every action of (A, H, W) stacks; returns (A, H, W) bool."""
+    """:func:`grow_seeds` of every action of (A, H, W) stacks; returns (A, H, W) bool.
+
+    ``image`` is the (H, W, 3) RGB target image (converted once by :func:`target_lab`);
+    needed when ``bounds.colour_max`` is set.
+    """
+    lab = target_lab(image) if image is not None and bounds.colour_max is not None else None
     return np.stack(
-        [grow_seeds(s, c, r, prior, bounds) for s, c, r in zip(seeds, c0, r2, strict=True)]
+        [grow_seeds(s, c, r, prior, bounds, lab) for s, c, r in zip(seeds, c0, r2, strict=True)]
     )

@@ -31,7 +31,7 @@ import numpy as np
 
 from cablekit.errors import InputError
 from cablekit.interactive.config import SegmentationConfig
-from cablekit.interactive.grow import GrowBounds, grow_masks, grow_seeds
+from cablekit.interactive.grow import GrowBounds, grow_masks
 
 #: The paper's three interactive segmentation methods.
 PAPER_METHODS = ("mcor", "mseg", "flowstd")
@@ -148,6 +148,9 @@ class SegmentationResult:
         Cable probability of the target image in [0, 1] (the prior methods need it).
     prior_source : str
         Where the prior came from (``"model"``, ``"truth"``, a file path; ``"none"``).
+    target_image : (H, W, 3) uint8 or None
+        The target image (RGB), for the colour check of seed growing
+        (``grow_colour``); None: not kept.
     """
 
     sequence: str
@@ -160,11 +163,12 @@ class SegmentationResult:
     timings: StageTimings = field(default_factory=StageTimings)
     prior: np.ndarray | None = None
     prior_source: str = "none"
+    target_image: np.ndarray | None = None
 
     def masks(self, method: str, config: SegmentationConfig | None = None) -> list[np.ndarray]:
         """Per-action masks ``M_a`` of one method (thresholds from ``config`` or the stored one)."""
         cfg = config if config is not None else self.config
-        return [action_mask(a, method, cfg, self.prior) for a in self.actions]
+        return [action_mask(a, method, cfg, self.prior, self.target_image) for a in self.actions]
 
     def votes(self, method: str, config: SegmentationConfig | None = None) -> np.ndarray:
         """Vote image ``V`` of one method (``(H, W)`` uint16)."""
@@ -233,6 +237,7 @@ def mcor_prior_masks(
     thresholds: tuple[float, float, float],
     soft: bool = False,
     grow: GrowBounds | None = None,
+    image: np.ndarray | None = None,
 ) -> np.ndarray:
     """MCor gated by a cable prior: :func:`mcor_masks` and ``P > prior_min``.
 
@@ -245,6 +250,8 @@ def mcor_prior_masks(
         Threshold ``|c0| P`` instead of ``|c0|`` (:func:`soft_scores`).
     grow : GrowBounds, optional
         Grow each action's mask along the prior (:func:`~cablekit.interactive.grow.grow_seeds`).
+    image : (H, W, 3) uint8, optional
+        The RGB target image, for growing's colour check (``grow.colour_max``).
     """
     c0_min, r2_min, prior_min = thresholds
     score = soft_scores(c0, prior) if soft else c0
@@ -252,16 +259,23 @@ def mcor_prior_masks(
     if grow is None:
         return masks
     if masks.ndim == 2:
-        return grow_seeds(masks, c0, r2, prior, grow)
-    return grow_masks(masks, c0, r2, prior, grow)
+        return grow_masks(masks[None], c0[None], r2[None], prior, grow, image)[0]
+    return grow_masks(masks, c0, r2, prior, grow, image)
 
 
 def grow_bounds(config: SegmentationConfig) -> GrowBounds | None:
-    """The growing bounds of a config (None when ``grow_c0_min`` is None: no growing)."""
-    if config.grow_c0_min is None:
+    """The growing bounds of a config (None when ``grow_c0_min`` and ``grow_occluded``
+    are both None: no growing)."""
+    if config.grow_c0_min is None and config.grow_occluded is None:
         return None
     return GrowBounds(
-        config.grow_c0_min, config.grow_r2_min, config.prior_min, config.grow_crossing
+        config.grow_c0_min,
+        config.grow_r2_min,
+        config.prior_min,
+        config.grow_crossing,
+        config.grow_occluded,
+        config.grow_colour,
+        config.grow_colour_share,
     )
 
 
@@ -299,10 +313,12 @@ def action_mask(
     method: str,
     config: SegmentationConfig,
     prior: np.ndarray | None = None,
+    image: np.ndarray | None = None,
 ) -> np.ndarray:
     """The mask of ``method`` (one of :data:`METHODS`) with the thresholds of ``config``.
 
-    The prior methods need ``prior``, the target image's (H, W) cable probability.
+    The prior methods need ``prior``, the target image's (H, W) cable probability;
+    growing's colour check (``config.grow_colour``) needs ``image``, the RGB target image.
     """
     if method in PRIOR_METHODS:
         if prior is None:
@@ -312,7 +328,8 @@ def action_mask(
         soft = bool(config.prior_soft)
         if method == "mcor_prior":
             t3 = (config.c0_min, config.r2_min, config.prior_min)
-            return mcor_prior_masks(result.c0, result.r2, prior, t3, soft, grow_bounds(config))
+            grow = grow_bounds(config)
+            return mcor_prior_masks(result.c0, result.r2, prior, t3, soft, grow, image)
         t2 = (config.tau_s, config.prior_min)
         return mseg_prior_masks(result.mseg_count, result.n_samples, prior, t2, soft)
     if method == "mcor":

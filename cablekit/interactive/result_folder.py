@@ -180,7 +180,10 @@ def write_segmentation_result(
         write_votes(tmp, votes, len(masks))
         if result.prior is not None:
             with open(tmp / PRIOR_FILE, "wb") as fh:
-                np.savez_compressed(fh, prior=np.asarray(result.prior, np.float32))
+                arrays = {"prior": np.asarray(result.prior, np.float32)}
+                if result.target_image is not None:
+                    arrays["target_image"] = np.asarray(result.target_image, np.uint8)
+                np.savez_compressed(fh, **arrays)
         if overlay is not None:
             write_image_rgb(tmp / OVERLAY_FILE, overlay)
         cfg = result.config
@@ -294,7 +297,7 @@ def read_segmentation_result(directory: Path) -> SegmentationResult:
                 f"{directory}: action {a.action} images are {a.shape}, expected {(h, w)}"
             )
     timings = doc.get("timings") or {}
-    prior, prior_source = _read_prior(directory, doc, (h, w))
+    prior, prior_source, target_image = _read_prior(directory, doc, (h, w))
     return SegmentationResult(
         sequence=str(doc.get("sequence", "")),
         image_size=(w, h),
@@ -312,25 +315,32 @@ def read_segmentation_result(directory: Path) -> SegmentationResult:
         ),
         prior=prior,
         prior_source=prior_source,
+        target_image=target_image,
     )
 
 
 def _read_prior(
     directory: Path, doc: dict, shape: tuple[int, int]
-) -> tuple[np.ndarray | None, str]:
-    """The stored cable prior and its source (None, "none" when the folder has none)."""
+) -> tuple[np.ndarray | None, str, np.ndarray | None]:
+    """The stored cable prior, its source and the target image kept beside it
+    (None, "none", None when the folder has none; the image is optional)."""
     info = doc.get("prior")
     if not isinstance(info, dict) or not info.get("file"):
-        return None, "none"
+        return None, "none", None
     path = Path(directory) / str(info["file"])
     try:
         with np.load(path, allow_pickle=False) as data:
             prior = data["prior"].astype(np.float32)
+            image = data["target_image"] if "target_image" in data.files else None
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
         raise FormatError(f"{path}: not a cablekit prior file ({exc})") from None
     if prior.shape != shape:
         raise FormatError(f"{path}: prior is {prior.shape}, expected {shape}")
-    return prior, str(info.get("source", ""))
+    if image is not None and (image.shape != (*shape, 3) or image.dtype != np.uint8):
+        raise FormatError(
+            f"{path}: target_image is {image.dtype} {image.shape}, expected uint8 {(*shape, 3)}"
+        )
+    return prior, str(info.get("source", "")), image
 
 
 def read_action_masks(directory: Path) -> list[np.ndarray]:
