@@ -191,7 +191,7 @@ def test_occluded_growth_through_config_scores_and_search_agree():
     from cablekit.evaluate.grow_search import GrowGrid, search_growth
     from cablekit.evaluate.search import ThresholdChoice
 
-    a, n, image, c0, r2, prior = _arm_scene()
+    a, _, image, c0, r2, prior = _arm_scene()
     seeds_t = {"c0_min": 0.5, "r2_min": 0.86, "prior_min": 0.5}
     grow_t = {"grow_occluded": 0.5, "grow_colour": 12.0, "grow_colour_share": 0.1,
               "grow_crossing": np.inf}  # fmt: skip

@@ -26,9 +26,11 @@ def add_prior_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--grow",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="grow mcor_prior's confident pixels along the prior while the flow stays coherent "
-        "with the gripper (bounds searched on validation)",
+        "with the gripper and into the pixels the arm hid, under a colour check (bounds "
+        "searched on validation; default: on with a prior)",
     )
     add_fb_max_argument(p)
     p.add_argument(
@@ -45,7 +47,7 @@ def prior_command_parts(args: argparse.Namespace) -> list[str]:
     parts = ["--prior", args.prior, "--objective", args.objective]
     if args.fb_max is not None:
         parts += ["--fb-max", f"{args.fb_max:g}"]
-    parts += ["--grow"] if args.grow else []
+    parts += ["--grow"] if grows(args) else []
     return parts + (["--prior-soft"] if args.prior_soft else [])
 
 
@@ -56,8 +58,13 @@ def prior_option_values(args: argparse.Namespace) -> dict:
         "prior_soft": args.prior_soft,
         "objective": args.objective,
         "fb_max": args.fb_max,
-        "grow": args.grow,
+        "grow": grows(args),
     }
+
+
+def grows(args: argparse.Namespace) -> bool:
+    """``--grow`` as given, else on wherever there is a prior (``--prior`` not none)."""
+    return args.grow if args.grow is not None else args.prior != "none"
 
 
 def add_fb_max_argument(p: argparse.ArgumentParser) -> None:
