@@ -58,11 +58,33 @@ def test_a_prior_uses_the_fused_thresholds(tiny, tmp_path):
     fused = SegmentationConfig.fused()
     assert doc["parameters"]["c0_min"] == fused.c0_min
     assert doc["parameters"]["prior_min"] == fused.prior_min
-    assert doc["parameters"]["grow_c0_min"] == fused.grow_c0_min
+    names = ("grow_c0_min", "grow_r2_min", "grow_occluded", "grow_colour", "grow_colour_share")
+    assert [doc["parameters"][k] for k in names] == [getattr(fused, k) for k in names]
+    assert fused.grow_occluded is not None and fused.grow_colour is not None
     # explicit thresholds still win over the defaults
     doc = _run(tiny, tmp_path / "d", "--prior", "truth", "--c0-min", "0.5", "--grow", "0.1", "0.3")
     assert doc["parameters"]["c0_min"] == 0.5
     assert (doc["parameters"]["grow_c0_min"], doc["parameters"]["grow_r2_min"]) == (0.1, 0.3)
+    doc = _run(tiny, tmp_path / "h", "--prior", "truth", "--grow-occluded", "off",
+               "--grow-colour", "20")  # fmt: skip
+    assert (doc["parameters"]["grow_occluded"], doc["parameters"]["grow_colour"]) == (None, 20.0)
+    assert doc["parameters"]["grow_c0_min"] == fused.grow_c0_min
+    doc = _run(tiny, tmp_path / "i", "--prior", "truth", "--no-grow")
+    assert (doc["parameters"]["grow_c0_min"], doc["parameters"]["grow_occluded"]) == (None, None)
+
+
+def test_bad_growing_options_are_one_line_errors(tiny, tmp_path, capsys):
+    base = ["segment", str(tiny), "--out", str(tmp_path / "x"), "--prior", "truth"]
+    assert main([*base, "--grow-occluded", "2"]) == 2
+    assert "--grow-occluded: expected a value in [0, 1], got 2.0" in capsys.readouterr().err
+    for bad, message in (
+        (["--grow-colour", "-1"], "expected a non-negative number or 'off', got '-1'"),
+        (["--grow", "0.1", "0.2", "--no-grow"], "not allowed with argument --grow"),
+    ):
+        with pytest.raises(SystemExit) as exc:
+            main([*base, *bad])
+        assert exc.value.code == 2 and message in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
 
 
 def test_another_flow_keeps_table_iii(tiny, tmp_path):

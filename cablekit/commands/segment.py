@@ -85,6 +85,10 @@ OPTION_NAMES = {
     "photometric_max": "--photometric-max",
     "use_arm_masks": "--arm-masks on",
     "gripper depth": "--gripper-depth",
+    "grow_occluded": "--grow-occluded",
+    "grow_colour": "--grow-colour",
+    "grow_c0_min": "--grow",
+    "grow_r2_min": "--grow",
 }
 
 
@@ -177,13 +181,33 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         f"0-255) from the target's: occlusions (default {PHOTOMETRIC_MAX:g}; off: the paper's "
         "formulation)",
     )
-    p.add_argument(
+    grow = p.add_mutually_exclusive_group()
+    grow.add_argument(
         "--grow",
         type=float,
         nargs=2,
         metavar=("C0", "R2"),
         help="grow mcor_prior's pixels along the prior where |c0| > C0 and R^2 > R2 "
-        "(default: no growing)",
+        "(default: the validated bounds, with a prior and DIS flow)",
+    )
+    grow.add_argument(
+        "--no-grow", action="store_true", help="no seed growing of mcor_prior at all"
+    )
+    p.add_argument(
+        "--grow-occluded",
+        type=photometric_max_value,
+        default=argparse.SUPPRESS,
+        metavar="P|off",
+        help="also grow into the pixels the arm hid where the prior exceeds P (default: the "
+        "validated gate, with a prior and DIS flow)",
+    )
+    p.add_argument(
+        "--grow-colour",
+        type=photometric_max_value,
+        default=argparse.SUPPRESS,
+        metavar="DE|off",
+        help="colour check of growing: seeds and grown pixels within DE (CIELAB) of the seeds' "
+        "shared colours (default: the validated bound, with a prior and DIS flow)",
     )
     add_fb_max_argument(p)
     p.add_argument(
@@ -239,9 +263,23 @@ def _base_config(args: argparse.Namespace, **values) -> SegmentationConfig:
     return SegmentationConfig.dis_mcor(**values)
 
 
-def _config(args: argparse.Namespace) -> SegmentationConfig:
+def _grow_values(args: argparse.Namespace) -> dict:
+    """The growing fields that ``--grow``, ``--no-grow``, ``--grow-occluded`` and
+    ``--grow-colour`` set (the others keep the defaults)."""
+    values: dict = {}
     grow = getattr(args, "grow", None)
-    grow_values = {} if grow is None else {"grow_c0_min": grow[0], "grow_r2_min": grow[1]}
+    if grow is not None:
+        values.update(grow_c0_min=grow[0], grow_r2_min=grow[1])
+    for name in ("grow_occluded", "grow_colour"):  # absent unless given; None: off
+        if hasattr(args, name):
+            values[name] = getattr(args, name)
+    if getattr(args, "no_grow", False):
+        values.update(grow_c0_min=None, grow_occluded=None)
+    return values
+
+
+def _config(args: argparse.Namespace) -> SegmentationConfig:
+    grow_values = _grow_values(args)
     base = _base_config(
         args,
         use_arm_masks=ARM_MASK_VALUES[getattr(args, "arm_masks", "auto")],

@@ -150,7 +150,8 @@ def segmentation_method(config: dict) -> str:
     if method != "mcor_prior":
         return method
     seg = config.get("segmentation") or {}
-    grown = ", grown" if seg.get("grow_c0_min") is not None else ""
+    growing = seg.get("grow_c0_min") is not None or seg.get("grow_occluded") is not None
+    grown = ", grown" if growing else ""
     return f"mcor_prior (prior {config.get('prior', 'model')}{grown})"
 
 
