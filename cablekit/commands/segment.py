@@ -190,9 +190,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="grow mcor_prior's pixels along the prior where |c0| > C0 and R^2 > R2 "
         "(default: the validated bounds, with a prior and DIS flow)",
     )
-    grow.add_argument(
-        "--no-grow", action="store_true", help="no seed growing of mcor_prior at all"
-    )
+    grow.add_argument("--no-grow", action="store_true", help="no seed growing of mcor_prior at all")
     p.add_argument(
         "--grow-occluded",
         type=photometric_max_value,
