@@ -37,7 +37,7 @@ from cablekit.evaluate import EvaluationOptions
 from cablekit.evaluate.cache import options_cache_dir
 from cablekit.evaluate.grow_search import search_growth
 from cablekit.evaluate.metrics import confusion, metrics_from_confusion, union_mask
-from cablekit.evaluate.scores import method_masks, scores_from_result
+from cablekit.evaluate.scores import method_masks, scores_from_result, threshold_growth
 from cablekit.evaluate.search import search_thresholds
 from cablekit.interactive import FUSED_THRESHOLDS
 from cablekit.interactive.result_folder import read_segmentation_result
@@ -81,7 +81,7 @@ def load_split(ds, names, cache_of, prior_kind):
             prior = truth_prior(ds.sequence_dir(name), gt.shape)
         else:
             prior = None
-        out.append(scores_from_result(result, gt, prior))
+        out.append(scores_from_result(result, gt, prior, target_image=seq.target_frame().rgb))
     return out
 
 
@@ -123,8 +123,6 @@ def main() -> int:
         val_truth, search_thresholds(val_truth, (0.4,), ("mcor_prior",))
     )[("mcor_prior", 0.4)].thresholds
     fused = dict(FUSED_THRESHOLDS)
-    if fused.get("grow_c0_min") is None:  # growing not chosen for the shipped model
-        fused = {k: v for k, v in fused.items() if not k.startswith("grow")}
     variants = (("mcor", "none", mcor_t), ("mcor_prior", "model", fused),
                 ("mcor_prior", "truth", truth_choice))  # fmt: skip
 
@@ -156,7 +154,7 @@ def main() -> int:
             (scores,) = load_split(ds, [pick], cache_of, prior_kind)
             mask = union_mask(method_masks(scores, method, thresholds))
             m = metrics_from_confusion(confusion(mask, gt), 0.4)
-            grown = ", grow" if "grow_c0_min" in thresholds else ""
+            grown = ", grow" if threshold_growth(thresholds) is not None else ""
             name = {"none": "MCor", "model": f"+ model prior{grown} (defaults)",
                     "truth": f"+ truth prior{grown}"}  # fmt: skip
             panels.append(label(cut(outcome_picture(rgb, mask, gt)), [
