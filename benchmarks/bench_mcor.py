@@ -302,8 +302,7 @@ def bench_roi_fused(quick: bool) -> None:
     print("\n== with and without the cable prior at the paper's ROI (board crop scaled 1.5x), "
           "two threads, end to end")  # fmt: skip
     sys.setswitchinterval(0.0005)
-    fused = SegmentationConfig.fused()
-    grown = replace(fused, grow_c0_min=0.15, grow_r2_min=0.65)
+    fused = SegmentationConfig.fused()  # the fused defaults: growing with the colour check
     plain = SegmentationConfig.dis_mcor()
     rows = []
     for size in ((1280, 720), (640, 360)):
@@ -317,8 +316,12 @@ def bench_roi_fused(quick: bool) -> None:
         where = f"{size[0]}x{size[1]}, ROI {sw}x{sh} ({dis_preset_for(sw, sh)})"
         for label, method, config in (
             ("MCor, no prior", "mcor", plain),
-            ("MCor + model prior", "mcor_prior", replace(fused, grow_c0_min=None)),
-            ("MCor + model prior + growing", "mcor_prior", grown),
+            (
+                "MCor + model prior",
+                "mcor_prior",
+                replace(fused, grow_c0_min=None, grow_occluded=None),
+            ),
+            ("MCor + model prior + growing (defaults)", "mcor_prior", fused),
         ):
             flow = CroppedFlow(make_flow_estimator("dis"), roi)
             result = segment_sequence(
@@ -327,6 +330,7 @@ def bench_roi_fused(quick: bool) -> None:
             prior_s = 0.0
             if method == "mcor_prior":
                 prior_s, result.prior = _seconds(lambda t=target: model_prior(t))
+                result.target_image = target
             masks_s, _ = _seconds(lambda r=result, m=method, c=config: r.masks(m, c))
             n, wall = result.timings.frames, result.timings.wall
             total = wall + prior_s + masks_s
