@@ -152,7 +152,9 @@ def test_the_default_prior_adds_rows_and_leaves_the_paper_methods_alone(dataset,
     assert {m for m, _, _ in default} - {m for m, _, _ in plain} == {"mcor_prior", "mseg_prior"}
     assert {k: v for k, v in default.items() if not k[0].endswith("_prior")} == plain
     results = json.loads((tmp_path / "default" / "results.json").read_text())
-    assert results["prior"] == "model"
+    assert results["prior"] == "model" and results["grow"] is True  # growing searched too
+    plain_results = json.loads((tmp_path / "none" / "results.json").read_text())
+    assert plain_results["grow"] is False and plain_results["grow_grid"] is None
 
 
 def test_evaluate_bad_dataset_is_one_line_error(tmp_path, capsys):
