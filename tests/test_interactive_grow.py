@@ -6,7 +6,7 @@ import pytest
 from cablekit.errors import InputError
 from cablekit.evaluate.scores import SequenceScores, method_masks
 from cablekit.interactive.config import SegmentationConfig
-from cablekit.interactive.grow import GrowBounds, crossing_mask, grow_seeds
+from cablekit.interactive.grow import GrowBounds, crossing_mask, grow_masks, grow_seeds
 from cablekit.interactive.result import ActionResult, action_mask, mcor_prior_masks
 
 
@@ -183,6 +183,8 @@ def test_growing_follows_the_cable_under_the_arm_by_its_colour():
     np.testing.assert_array_equal(grow_seeds(seeds, c0, r2, prior, plain, lab), a & (c0 > 0.5))
     with pytest.raises(InputError, match="needs the target image"):
         grow_seeds(seeds, c0, r2, prior, coloured)
+    with pytest.raises(InputError, match=r"target image: expected size \(30, 100\)"):
+        grow_masks(seeds[None], c0[None], r2[None], prior, coloured, image[:20])
     with pytest.raises(InputError, match="colour_share"):
         GrowBounds(colour_share=1.5)
 

@@ -269,7 +269,13 @@ def grow_masks(
     ``image`` is the (H, W, 3) RGB target image (converted once by :func:`target_lab`);
     needed when ``bounds.colour_max`` is set.
     """
-    lab = target_lab(image) if image is not None and bounds.colour_max is not None else None
+    lab = None
+    if image is not None and bounds.colour_max is not None:
+        if np.shape(image)[:2] != np.shape(prior):
+            raise InputError(
+                f"target image: expected size {np.shape(prior)}, got {np.shape(image)[:2]}"
+            )
+        lab = target_lab(image)
     return np.stack(
         [grow_seeds(s, c, r, prior, bounds, lab) for s, c, r in zip(seeds, c0, r2, strict=True)]
     )
