@@ -219,3 +219,18 @@ def test_occluded_growth_through_config_scores_and_search_agree():
     blind = SequenceScores("s", a, c0[None], r2[None], r2[None], np.array([20]), r2[None], prior)
     t = search_growth([blind], {("mcor_prior", 0.4): seeds_only}, grid=grid)
     assert t[("mcor_prior", 0.4)].thresholds == seeds_t
+
+
+def test_the_fused_defaults_keep_a_bumped_neighbour_of_the_same_colour_out():
+    """The scene above with every cable the same grey-blue: the colour check cannot tell
+    them apart, so the defaults' motion bounds must (the bumped neighbour's R^2 0.15, the
+    static cable's |c0| 0.01)."""
+    a, b, c, c0, r2, prior = _scene()
+    image = np.full((*a.shape, 3), 200, np.uint8)
+    image[a | b | c] = (60, 70, 110)
+    fused = SegmentationConfig.fused()
+    one = ActionResult(0, 20, c0, c0, r2, r2, r2)
+    grown = action_mask(one, "mcor_prior", fused, prior, image)
+    assert fused.grow_c0_min is not None and fused.grow_colour is not None
+    assert grown[10:15, 55:85].all() and not grown[b].any() and not grown[c & ~a].any()
+    assert not grown[~(a | b | c)].any()
