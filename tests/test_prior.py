@@ -197,6 +197,11 @@ def test_segment_with_truth_prior_records_it(tmp_path):
     assert doc["prior"] == {"source": "truth", "file": "prior.npz"}
     result = read_segmentation_result(out)
     np.testing.assert_array_equal(result.prior > 0, seq.moved | seq.perturbed)
+    # the target image is kept beside the prior (growing's colour check recomputes from it)
+    from cablekit.io import read_sequence
+
+    target = read_sequence(seq.path).target_frame().rgb
+    np.testing.assert_array_equal(result.target_image, target)
     union = np.any(result.masks("mcor_prior"), axis=0)
     assert union.any() and not union[~(seq.moved | seq.perturbed)].any()
     assert main(["segment", str(seq.path), "--out", str(tmp_path / "o2"),
