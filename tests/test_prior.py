@@ -202,6 +202,11 @@ def test_segment_with_truth_prior_records_it(tmp_path):
 
     target = read_sequence(seq.path).target_frame().rgb
     np.testing.assert_array_equal(result.target_image, target)
+    from cablekit.errors import FormatError
+
+    np.savez_compressed(out / "prior.npz", prior=result.prior, target_image=target[:10])
+    with pytest.raises(FormatError, match=r"prior.npz: target_image is uint8 \(10, 128, 3\)"):
+        read_segmentation_result(out)
     union = np.any(result.masks("mcor_prior"), axis=0)
     assert union.any() and not union[~(seq.moved | seq.perturbed)].any()
     assert main(["segment", str(seq.path), "--out", str(tmp_path / "o2"),
