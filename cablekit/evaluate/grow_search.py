@@ -82,6 +82,44 @@ def _objective(
     return pooled.f_beta, mean
 
 
+#: The growing fields of stage 1 that stage 2 keeps.
+_OCCLUDED_KEYS = ("grow_occluded", "grow_colour", "grow_colour_share")
+
+
+def _occluded_points(seeds: dict, grid: GrowGrid, colours: tuple) -> list[dict]:
+    """Stage 1: growing into unseen pixels, with each colour check (or none) and guard."""
+    checks = [(c, s) for c in colours if c is not None for s in grid.colour_share]
+    checks += [(None, GrowBounds.colour_share)] if None in colours else []
+    return [
+        {**seeds, "grow_occluded": o, "grow_colour": c, "grow_colour_share": s, "grow_crossing": x}
+        for o, (c, s), x in itertools.product(grid.occluded, checks, grid.crossing)
+    ]
+
+
+def _motion_points(base: dict, grid: GrowGrid) -> list[dict]:
+    """Stage 2: growing along coherent motion on top of ``base``, with each guard."""
+    return [
+        {**base, "grow_c0_min": c0, "grow_r2_min": r2, "grow_crossing": x}
+        for c0, r2, x in itertools.product(grid.c0_min, grid.r2_min, grid.crossing)
+    ]
+
+
+def _best(
+    sequences: list[SequenceScores],
+    points: list[dict],
+    beta: float,
+    objective: str,
+    best: tuple[float, SegmentationMetrics, dict],
+) -> tuple[float, SegmentationMetrics, dict]:
+    """``(objective, metrics, thresholds)`` of the best of ``best`` and every point
+    (a tie keeps the earlier)."""
+    for t in points:
+        value, metrics = _objective(sequences, t, beta, objective)
+        if value > best[0] + 1e-12:
+            best = (value, metrics, t)
+    return best
+
+
 def search_growth(
     sequences: list[SequenceScores],
     choices: dict[tuple[str, float], ThresholdChoice],
@@ -100,37 +138,11 @@ def search_growth(
     for (method, beta), choice in choices.items():
         if method != "mcor_prior":
             continue
-        best = [*_objective(sequences, choice.thresholds, beta, objective), choice.thresholds]
-
-        def consider(t: dict, beta: float = beta, best: list = best) -> None:
-            value, metrics = _objective(sequences, t, beta, objective)
-            if value > best[0] + 1e-12:
-                best[:] = [value, metrics, t]
-
-        checks = [(c, s) for c in colours if c is not None for s in grid.colour_share]
-        checks += [(None, GrowBounds.colour_share)] if None in colours else []
-        for occluded, (colour, share), x in itertools.product(grid.occluded, checks, grid.crossing):
-            consider(
-                {
-                    **choice.thresholds,
-                    "grow_occluded": occluded,
-                    "grow_colour": colour,
-                    "grow_colour_share": share,
-                    "grow_crossing": x,
-                }
-            )
-        kept = ("grow_occluded", "grow_colour", "grow_colour_share")
-        stage1 = {k: v for k, v in best[2].items() if k in kept}
-        for c0, r2, x in itertools.product(grid.c0_min, grid.r2_min, grid.crossing):
-            consider(
-                {
-                    **choice.thresholds,
-                    **stage1,
-                    "grow_c0_min": c0,
-                    "grow_r2_min": r2,
-                    "grow_crossing": x,
-                }
-            )
+        seeds = choice.thresholds
+        best = (*_objective(sequences, seeds, beta, objective), seeds)
+        best = _best(sequences, _occluded_points(seeds, grid, colours), beta, objective, best)
+        stage1 = {k: v for k, v in best[2].items() if k in _OCCLUDED_KEYS}
+        best = _best(sequences, _motion_points({**seeds, **stage1}, grid), beta, objective, best)
         out[(method, beta)] = ThresholdChoice(method, beta, dict(best[2]), best[1])
     return out
 
