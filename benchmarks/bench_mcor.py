@@ -330,7 +330,6 @@ def bench_roi_fused(quick: bool) -> None:
             prior_s = 0.0
             if method == "mcor_prior":
                 prior_s, result.prior = _seconds(lambda t=target: model_prior(t))
-                result.target_image = target
             masks_s, _ = _seconds(lambda r=result, m=method, c=config: r.masks(m, c))
             n, wall = result.timings.frames, result.timings.wall
             total = wall + prior_s + masks_s

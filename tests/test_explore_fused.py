@@ -76,7 +76,6 @@ def test_dis_exploration_records_and_uses_the_fused_method(fused_run, tmp_path):
     assert isinstance(flow, CroppedFlow) and flow.crop.scale_factor == 1.5
     result = segment_sequence(seq, flow, config.segmentation)
     result.prior = cable_prior("model", seq.target_frame().rgb, folder, name)
-    result.target_image = seq.target_frame().rgb  # growing's colour check
     fused = result.masks("mcor_prior", config.segmentation)
     mcor = result.masks("mcor", SegmentationConfig.from_beta(0.4))
     assert result.config.use_arm_masks is True  # "auto" with the simulator's arm masks

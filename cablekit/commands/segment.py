@@ -358,7 +358,6 @@ def run(args: argparse.Namespace) -> int:
     target = sequence.target_frame()
     result.prior = cable_prior(prior_source, target.rgb, args.sequence, sequence.name)
     result.prior_source = prior_source
-    result.target_image = target.rgb
     fallback = fall_back_to_mcor(args, result)
     if fallback is not None:
         method = "mcor"

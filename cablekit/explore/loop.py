@@ -165,10 +165,8 @@ def execute_grasp(
     flow = sequence_flow_estimator(config.flow, directory, seq.metadata.crop)
     result = segment_sequence(seq, flow, config.segmentation, options=SessionOptions())
     if config.method in PRIOR_METHODS:
-        target = seq.target_frame().rgb
-        result.prior = cable_prior(config.prior, target, directory, sequence)
+        result.prior = cable_prior(config.prior, seq.target_frame().rgb, directory, sequence)
         result.prior_source = config.prior
-        result.target_image = target
     masks = result.masks(config.method, config.segmentation)
     paths.folder.mkdir(parents=True, exist_ok=True)
     for a, m in enumerate(masks):

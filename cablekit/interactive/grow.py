@@ -226,7 +226,7 @@ def grow_seeds(
         if lab is None:
             raise InputError(
                 "grow colour_max: the colour check needs the target image "
-                "(SegmentationResult.target_image)"
+                "(SegmentationResult.target_image, kept by the pipeline)"
             )
         palette = seed_palette(lab, seeds, bounds.colour_max, bounds.colour_share)
         seeds = colour_matches(lab, palette, seeds, bounds.colour_max)

@@ -292,6 +292,7 @@ class SegmentationSession:
             depth_mode=self.metric.mode,
             flow=str(getattr(self.flow, "name", type(self.flow).__name__)),
             timings=self.timings,
+            target_image=np.asarray(self._target.rgb, np.uint8),
         )
 
     def close(self) -> None:

@@ -150,7 +150,7 @@ class SegmentationResult:
         Where the prior came from (``"model"``, ``"truth"``, a file path; ``"none"``).
     target_image : (H, W, 3) uint8 or None
         The target image (RGB), for the colour check of seed growing
-        (``grow_colour``); None: not kept.
+        (``grow_colour``); the pipeline keeps it, None: not kept.
     """
 
     sequence: str
