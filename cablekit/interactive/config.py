@@ -142,9 +142,9 @@ class SegmentationConfig:
         Crossing guard: pixels where the prior is wider than this many times
         the seeds' typical half-width are not entered (default 1.6; ``inf``: no guard).
     grow_occluded : float or None
-        Growing also enters the pixels an action cannot see (no valid sample:
-        the arm covered them) where the prior exceeds this; None (default): not
-        entered.
+        Growing also enters the pixels an action cannot see (too few valid
+        samples, mostly under the arm) where the prior exceeds this; None
+        (default): not entered.
     grow_colour : float or None
         Colour check of growing (:mod:`cablekit.interactive.grow`): the seeds
         and every grown pixel must lie within this CIELAB Delta E of the seeds'

@@ -17,8 +17,8 @@ grasped cable. Growing extends them, once per action, through the pixels that
    (A perpendicular crossing is ~1.4 t wide and is not blocked: the crossed
    cable's arms stay out when they do not move with the gripper.)
 
-Pixels an action cannot see (no valid sample, so ``c0`` is NaN: the robot
-arm covered them in its images) carry no motion evidence either way. With
+Pixels an action cannot see (too few valid samples, so ``c0`` is NaN: mostly
+the robot arm covered them in its images) carry no motion evidence either way. With
 ``occluded_min`` they are allowed where the prior exceeds it, so growing
 follows the grasped cable through the stretch the arm hid while it moved.
 Another cable under the arm is allowed too, so ``colour_max`` adds a colour
