@@ -37,9 +37,10 @@ from cablekit.evaluate import EvaluationOptions
 from cablekit.evaluate.cache import options_cache_dir
 from cablekit.evaluate.grow_search import search_growth
 from cablekit.evaluate.metrics import confusion, metrics_from_confusion, union_mask
-from cablekit.evaluate.scores import method_masks, scores_from_result, threshold_growth
+from cablekit.evaluate.scores import method_masks, scores_from_result
 from cablekit.evaluate.search import search_thresholds
 from cablekit.interactive import FUSED_THRESHOLDS
+from cablekit.interactive.grow import growth_from
 from cablekit.interactive.result_folder import read_segmentation_result
 from cablekit.io import CMCorDataset, write_image_rgb
 
@@ -154,7 +155,7 @@ def main() -> int:
             (scores,) = load_split(ds, [pick], cache_of, prior_kind)
             mask = union_mask(method_masks(scores, method, thresholds))
             m = metrics_from_confusion(confusion(mask, gt), 0.4)
-            grown = ", grow" if threshold_growth(thresholds) is not None else ""
+            grown = ", grow" if growth_from(thresholds) is not None else ""
             name = {"none": "MCor", "model": f"+ model prior{grown} (defaults)",
                     "truth": f"+ truth prior{grown}"}  # fmt: skip
             panels.append(label(cut(outcome_picture(rgb, mask, gt)), [

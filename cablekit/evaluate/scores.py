@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cablekit.errors import InputError
-from cablekit.interactive.grow import GrowBounds
+from cablekit.interactive.grow import growth_from
 from cablekit.interactive.result import (
     PRIOR_METHODS,
     flowstd_masks,
@@ -148,14 +148,14 @@ def method_masks(scores: SequenceScores, method: str, thresholds: dict[str, floa
     """Per-action masks (A, H, W) bool of ``method`` at the named ``thresholds``.
 
     ``mcor_prior`` is grown along the prior when ``thresholds`` names growing
-    (:func:`threshold_growth`).
+    (:func:`~cablekit.interactive.grow.growth_from`).
     """
     if method in PRIOR_METHODS:
         if scores.prior is None:
             raise InputError(f"{scores.name}: method {method} needs a cable prior")
         if method == "mcor_prior":
             t3 = (thresholds["c0_min"], thresholds["r2_min"], thresholds["prior_min"])
-            grow = threshold_growth(thresholds)
+            grow = growth_from(thresholds)
             return mcor_prior_masks(
                 scores.c0, scores.r2, scores.prior, t3, scores.prior_soft, grow, scores.target_image
             )
@@ -170,28 +170,6 @@ def method_masks(scores: SequenceScores, method: str, thresholds: dict[str, floa
     if method == "flowstd":
         return flowstd_action_masks(scores, thresholds["std_min"])
     raise InputError(f"method: expected one of {ALL_METHODS}, got {method!r}")
-
-
-def threshold_growth(thresholds: dict[str, float]) -> GrowBounds | None:
-    """The growing bounds named in a threshold dict (None: no ``grow_*`` key, no growing).
-
-    ``grow_c0_min`` (with ``grow_r2_min``) grows along coherent motion, ``grow_occluded``
-    into unseen pixels; ``grow_crossing`` and ``grow_colour`` (with
-    ``grow_colour_share``) are their guards.
-    """
-    c0 = thresholds.get("grow_c0_min")
-    occluded = thresholds.get("grow_occluded")
-    if c0 is None and occluded is None:
-        return None
-    return GrowBounds(
-        c0,
-        thresholds.get("grow_r2_min", GrowBounds.r2_min),
-        thresholds["prior_min"],
-        thresholds.get("grow_crossing", GrowBounds.crossing),
-        occluded,
-        thresholds.get("grow_colour"),
-        thresholds.get("grow_colour_share", GrowBounds.colour_share),
-    )
 
 
 def scores_from_result(

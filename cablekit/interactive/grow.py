@@ -36,7 +36,8 @@ action.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
 
 import cv2
 import numpy as np
@@ -84,17 +85,34 @@ class GrowBounds:
     colour_share: float = 0.05
 
     def __post_init__(self) -> None:
-        names = ("c0_min", "r2_min", "prior_min", "crossing", "occluded_min", "colour_max")
-        for name in (*names, "colour_share"):
-            value = getattr(self, name)
-            if value is None and name in ("c0_min", "occluded_min", "colour_max"):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if value is None and f.name in ("c0_min", "occluded_min", "colour_max"):
                 continue
             if not isinstance(value, int | float) or np.isnan(value) or value < 0:
-                raise InputError(f"grow {name}: expected a non-negative number, got {value!r}")
+                raise InputError(f"grow {f.name}: expected a non-negative number, got {value!r}")
         if self.colour_share > 1:
             raise InputError(
                 f"grow colour_share: expected a value in [0, 1], got {self.colour_share}"
             )
+
+
+def growth_from(values: Mapping[str, object]) -> GrowBounds | None:
+    """The growing bounds named by ``grow_*`` keys and ``prior_min`` (a threshold dict or
+    :meth:`SegmentationConfig.to_dict`); None when ``grow_c0_min`` and ``grow_occluded``
+    are both absent or None: no growing. Missing keys take :class:`GrowBounds`' defaults."""
+    c0, occluded = values.get("grow_c0_min"), values.get("grow_occluded")
+    if c0 is None and occluded is None:
+        return None
+    return GrowBounds(
+        c0,
+        values.get("grow_r2_min", GrowBounds.r2_min),
+        values["prior_min"],
+        values.get("grow_crossing", GrowBounds.crossing),
+        occluded,
+        values.get("grow_colour"),
+        values.get("grow_colour_share", GrowBounds.colour_share),
+    )
 
 
 def prior_half_width(gate: np.ndarray) -> np.ndarray:

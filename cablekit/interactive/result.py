@@ -31,7 +31,7 @@ import numpy as np
 
 from cablekit.errors import InputError
 from cablekit.interactive.config import SegmentationConfig
-from cablekit.interactive.grow import GrowBounds, grow_masks
+from cablekit.interactive.grow import GrowBounds, grow_masks, growth_from
 
 #: The paper's three interactive segmentation methods.
 PAPER_METHODS = ("mcor", "mseg", "flowstd")
@@ -264,19 +264,9 @@ def mcor_prior_masks(
 
 
 def grow_bounds(config: SegmentationConfig) -> GrowBounds | None:
-    """The growing bounds of a config (None when ``grow_c0_min`` and ``grow_occluded``
-    are both None: no growing)."""
-    if config.grow_c0_min is None and config.grow_occluded is None:
-        return None
-    return GrowBounds(
-        config.grow_c0_min,
-        config.grow_r2_min,
-        config.prior_min,
-        config.grow_crossing,
-        config.grow_occluded,
-        config.grow_colour,
-        config.grow_colour_share,
-    )
+    """The growing bounds of a config (:func:`~cablekit.interactive.grow.growth_from`;
+    None when ``grow_c0_min`` and ``grow_occluded`` are both None: no growing)."""
+    return growth_from(config.to_dict())
 
 
 def mseg_prior_masks(
