@@ -288,3 +288,42 @@ def test_board_scenes_are_seeded_and_drawn_from_the_datasets_scene_kinds(tmp_pat
     write_mask_dataset(tmp_path / "board", replace(config, count=1))
     assert read_mask_dataset(tmp_path / "board").scenes == "board"
     assert read_mask_dataset(tmp_path / "board").load(0)[1].any()
+
+
+def test_shadows_keep_the_drawn_share_of_the_light(renderer):
+    """The ambient light casts no shadow: a box's shadow on a white table keeps
+    ``ambient / (ambient + diffuse * cos)`` of the lit brightness. Ambient light on the key
+    light would leave it black, as MuJoCo's shadow removes all of the shadowing light."""
+    from cablekit.sim.masks.layout import ambient_for_shadow, ambient_light
+
+    level, diffuse = 0.4, 1.0
+    ambient, scale = ambient_for_shadow(level, diffuse)
+    assert ambient == pytest.approx(0.4 * 1.175) and scale == pytest.approx(0.6 * 1.175 / 0.8)
+    table = _flat("plane", (2, 2, 0.1), (0, 0, 0), (1, 1, 1, 1))
+    table.emission = 0.0
+    box = _flat("box", (0.04, 0.04, 0.04), (-0.12, 0, 0.12), (0, 0, 1, 1))
+    key = Light(
+        np.array([-1.0, 0, 1.0]),
+        np.array([1.0, 0, -1.0]),
+        np.full(3, diffuse * scale * 0.5),
+        np.zeros(3),
+        np.zeros(3),
+        directional=True,
+        shadow=True,
+    )
+    layout = MaskLayout(_top_down_camera(), [table, box], [], [], shadows=True)
+    eye, target = np.array([0.0, 0, 0.5]), np.zeros(3)
+    shade, lit = (slice(33, 39), slice(40, 50)), (slice(33, 39), slice(70, 90))
+
+    def ratio(lights) -> float:
+        layout.lights = lights
+        grey = renderer.render(layout)[0].astype(float).mean(axis=2)
+        return float(grey[shade].mean() / grey[lit].mean())
+
+    cosine = np.sqrt(0.5)  # the key light's incidence on the table
+    expected = ambient / (ambient + diffuse * scale * 0.5 * cosine)
+    assert ratio([ambient_light(np.full(3, ambient), target, eye), key]) == pytest.approx(
+        expected, abs=0.01
+    )
+    key.ambient = np.full(3, ambient)
+    assert ratio([key]) < 0.05

@@ -98,6 +98,12 @@ class LayoutConfig:
     tubes: bool = True
     #: relative frequency of lying, hanging, dangling cables and harness bundles
     shape_weights: tuple[float, float, float, float] = (0.5, 0.2, 0.12, 0.18)
+    #: share of a key-lit surface's brightness that is ambient light, so remains in the key
+    #: light's shadow: the light a room scatters back, which MuJoCo does not model. Fill lights
+    #: add to it; the darkest shadow of an image keeps 0.35 / 0.6 / 0.8 of the lit brightness
+    #: (10th / 50th / 90th percentile, seed 3001), where a near-black shadow looked like a dark
+    #: cable before (0 / 0.16 / 0.54)
+    shadow_level: tuple[float, float] = (0.1, 0.5)
 
 
 # --- geometry helpers --------------------------------------------------------------------
@@ -164,18 +170,38 @@ def random_camera(
     return camera.with_pose(look_at(eye, target, roll)), target, float(extent)
 
 
-def random_lights(
-    rng: np.random.Generator, target: np.ndarray, eye: np.ndarray, shadows: bool
-) -> list[Light]:
-    """1-4 lights on the camera's side of any wall: a key light casting shadows, fill lights.
+def ambient_for_shadow(level: float, diffuse: float) -> tuple[float, float]:
+    """Ambient light and a diffuse scale giving shadows ``level`` times as bright as lit
+    surfaces, at the lit brightness of the unscaled lights plus 0.375 (the mean ambient light
+    before it was drawn this way, so the exposure stays as it was).
 
-    Hard (small bulb) or soft light, a colour cast shared by all, ambient light.
+    Lit brightness ``B = 0.375 + 0.8 * diffuse`` (incidence cosine 0.8); returns
+    ``(level * B, (1 - level) * B / (0.8 * diffuse))``.
+    """
+    lit = 0.375 + 0.8 * diffuse
+    return level * lit, (1.0 - level) * lit / (0.8 * diffuse)
+
+
+def random_lights(
+    rng: np.random.Generator,
+    target: np.ndarray,
+    eye: np.ndarray,
+    shadows: bool,
+    shadow_level: tuple[float, float] = (0.1, 0.5),
+) -> list[Light]:
+    """An ambient light, then 1-4 lights on the camera's side of any wall: a key light
+    casting shadows, fill lights.
+
+    Hard (small bulb) or soft light, a colour cast shared by all. The ambient light keeps
+    the key light's shadows at least ``shadow_level`` (drawn uniformly) as bright as lit
+    surfaces (:func:`ambient_for_shadow`).
     """
     count = int(rng.integers(1, 5))
     cast = np.clip(1.0 + rng.normal(0, 0.12, 3), 0.6, 1.3)
     total = rng.uniform(0.9, 1.8)
     shares = np.sort(rng.dirichlet(np.ones(count) * 1.5))[::-1]
-    ambient = rng.uniform(0.2, 0.55)
+    ambient, scale = ambient_for_shadow(rng.uniform(*shadow_level), total)
+    total *= scale
     span = max(float(np.linalg.norm(eye - target)), 0.2)
     lights = []
     for k in range(count):
@@ -189,7 +215,7 @@ def random_lights(
                 position=position,
                 direction=aim - position,
                 diffuse=tint * total * shares[k],
-                ambient=tint * (ambient if k == 0 else 0.0),
+                ambient=np.zeros(3),
                 specular=tint * rng.uniform(0.1, 0.6),
                 directional=bool(rng.random() < 0.4),
                 shadow=bool(shadows and k == 0),
@@ -198,7 +224,24 @@ def random_lights(
                 softness=float(_log_uniform(rng, 0.005, 0.3)),
             )
         )
-    return lights
+    return [ambient_light(cast * ambient, target, eye), *lights]
+
+
+def ambient_light(ambient: np.ndarray, target: np.ndarray, eye: np.ndarray) -> Light:
+    """A light giving only ambient light, which casts no shadow.
+
+    MuJoCo's shadow removes all of the shadowing light, its ambient part too, so ambient
+    light on the key light would leave its shadows lit by the fill lights only (black in a
+    one-light scene).
+    """
+    return Light(
+        position=np.asarray(eye, float),
+        direction=np.asarray(target, float) - eye,
+        diffuse=np.zeros(3),
+        ambient=np.asarray(ambient, float),
+        specular=np.zeros(3),
+        directional=True,
+    )
 
 
 def _surface(
@@ -425,7 +468,9 @@ def random_layout(
     return MaskLayout(
         camera=camera,
         primitives=primitives,
-        lights=random_lights(rng, target, camera.world_T_camera[:3, 3], shadows),
+        lights=random_lights(
+            rng, target, camera.world_T_camera[:3, 3], shadows, config.shadow_level
+        ),
         textures=textures.slots,
         shadows=shadows,
         cable_count=len(lines),

@@ -77,7 +77,7 @@ class MaskRenderSettings:
     texture_size: int = 512
     max_geom: int = 6000
     shadow_size: int = 1024
-    max_light: int = 4
+    max_light: int = 5
     znear: float = 0.01
     zfar: float = 20.0
     tube_slots: tuple[tuple[int, int], ...] = ((8, 64), (4, 192))
