@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from executor_tasks import default_sigint
 
 #: Outcome classes, in the order the report prints them.
 OUTCOMES = ("clean", "traceback", "abort", "silent", "lost data", "hang", "other")
@@ -775,6 +776,7 @@ def run_sigint(argv: list[str], cwd: Path, started: str, timeout: float = 120) -
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         env=_environment(),
+        preexec_fn=default_sigint,
     )
     chunks: list[bytes] = []
 

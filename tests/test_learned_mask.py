@@ -25,9 +25,10 @@ from cablekit.sim.masks import MaskDatasetConfig, generate_chunk
 
 #: Held-out simulated images: this seed is never used in training.
 HELD_OUT_SEED = 4242
-#: Lower bound of the pooled IoU on them. The shipped model (16000 steps from scratch, one
-#: `cablekit train mask` run; see its record) reaches 0.615 on these four images with the default
-#: working width (the model before it: 0.527); the issue's target of 0.90 is not reached yet.
+#: Lower bound of the pooled IoU on them. The shipped model (session 12: 26000 steps from scratch
+#: on 2 threads, one `cablekit train mask` run; see its record) reaches 0.641 on these four images
+#: with the default working width (the model before it: 0.637); the issue's target of 0.90 is not
+#: reached yet.
 #: Predicting every pixel as cable gives about 0.03.
 IOU_BOUND = 0.55
 

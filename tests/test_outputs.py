@@ -242,7 +242,20 @@ def test_swapping_a_folder_out_removes_only_the_old_folder(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["out", lookalike.name])
 
 
-def test_a_ctrl_c_during_a_swap_or_a_temporary_folder_is_delivered_after_it(tmp_path, monkeypatch):
+@pytest.fixture
+def terminal_sigint():
+    """Python's own Ctrl-C handler, as in a terminal (pytest-xdist workers, and jobs started in
+    the background, inherit an ignored SIGINT)."""
+    import signal
+
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_a_ctrl_c_during_a_swap_or_a_temporary_folder_is_delivered_after_it(
+    tmp_path, monkeypatch, terminal_sigint
+):
     """SIGINT raised inside the guarded steps arrives once they are done: the swap is whole,
     and a temporary folder whose creation was interrupted is removed again."""
     import signal

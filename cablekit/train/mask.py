@@ -34,7 +34,7 @@ class TrainConfig:
     Parameters
     ----------
     steps : int
-        Optimiser steps.
+        Optimiser steps (26000: the shipped recipe, about 59 min on two idle cores).
     batch : int
         Crops per step.
     learning_rate : float
@@ -49,9 +49,10 @@ class TrainConfig:
         Fraction of each dataset held out for evaluation (its last images).
     seed : int
     threads : int
-        PyTorch CPU threads (1: the shipped recipe). On an idle two-core machine 2 threads
-        ran 8-9.4 steps/s against 6 for 1 thread (session 10); with the other core busy, 1
-        thread was faster (session 5). The same seed and thread count give the same model.
+        PyTorch CPU threads (2: the shipped recipe). On an idle two-core machine 2 threads
+        ran 7.4-11.6 steps/s against about 6 for 1 thread (sessions 10, 12); with the other
+        core busy, 1 thread was faster (session 5). The same seed and thread count give the
+        same model.
     eval_every : int
         Steps between evaluations (and exports). They do not change the weights, only
         the time (about 15 s each for 292 held-out images).
@@ -62,7 +63,7 @@ class TrainConfig:
     augment : AugmentConfig
     """
 
-    steps: int = 16000
+    steps: int = 26000
     batch: int = 8
     learning_rate: float = 4e-3
     weight_decay: float = 1e-4
@@ -70,8 +71,8 @@ class TrainConfig:
     boundary_weight: float = 0.0
     holdout: float = 0.05
     seed: int = 0
-    threads: int = 1
-    eval_every: int = 1000
+    threads: int = 2
+    eval_every: int = 2000
     widths: tuple[int, int, int, int, int] = (16, 24, 40, 64, 96)
     extra_blocks: tuple[int, int, int, int] = (0, 0, 0, 0)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
