@@ -327,25 +327,3 @@ def test_shadows_keep_the_drawn_share_of_the_light(renderer):
     )
     key.ambient = np.full(3, ambient)
     assert ratio([key]) < 0.05
-
-
-def test_dead_leaf_radii_follow_the_inverse_cube_law():
-    from cablekit.sim.masks.textures import leaf_radii
-
-    radii = leaf_radii(np.random.default_rng(0), 200_000, 2.0, 1e6)
-    assert radii.min() >= 2.0 and radii.max() <= 1e6
-    # p(r) ~ r**-3 above r_min: P(r > x) = (r_min / x) ** 2, so the median is r_min * sqrt(2)
-    assert np.median(radii) == pytest.approx(2.0 * np.sqrt(2.0), rel=0.01)
-    assert np.mean(radii > 20.0) == pytest.approx(0.01, abs=0.001)
-
-
-def test_dead_leaves_cover_the_texture_with_a_few_colours():
-    from cablekit.sim.masks.textures import dead_leaves_texture
-
-    a = dead_leaves_texture(np.random.default_rng(5), 256)
-    b = dead_leaves_texture(np.random.default_rng(5), 256)
-    assert a.shape == (256, 256, 3) and a.dtype == np.uint8
-    np.testing.assert_array_equal(a, b)
-    # many leaves of every size: strong edges everywhere, not one flat ground
-    edges = np.abs(np.diff(a.astype(float).mean(axis=2), axis=1)) > 8
-    assert edges.mean() > 0.01 and edges[:128].mean() > 0.005 and edges[128:].mean() > 0.005

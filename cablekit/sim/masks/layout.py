@@ -245,13 +245,8 @@ def ambient_light(ambient: np.ndarray, target: np.ndarray, eye: np.ndarray) -> L
 
 
 def _surface(
-    rng: np.random.Generator,
-    slots: int,
-    position: np.ndarray,
-    rotation: np.ndarray,
-    repeats: tuple[int, int] = (2, 4),
+    rng: np.random.Generator, slots: int, position: np.ndarray, rotation: np.ndarray
 ) -> Primitive:
-    """A textured plane; ``repeats`` is the half-open range of its ``TEXTURE_REPEATS`` index."""
     return Primitive(
         kind="plane",
         size=np.array([4.0, 4.0, 0.1]),
@@ -261,7 +256,7 @@ def _surface(
         specular=float(rng.uniform(0.0, 0.5)),
         shininess=float(rng.uniform(0.0, 0.8)),
         texture=int(rng.integers(slots)),
-        texrepeat=int(rng.integers(*repeats)),
+        texrepeat=int(rng.integers(2, 4)),
     )
 
 
@@ -281,8 +276,7 @@ def room(
             yaw = heading - np.pi / 2 + np.radians(rng.uniform(-50, 50))
             R = _rot_z(yaw) @ np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
             offset = _rot_z(yaw) @ np.array([0.0, rng.uniform(0.4, 3.0) * extent + 0.1, 0.0])
-            # walls also at 3 repeats: a texture then spans several of a room's objects
-            parts.append(_surface(rng, slots, offset, R, repeats=(1, 4)))
+            parts.append(_surface(rng, slots, offset, R))
     return parts
 
 

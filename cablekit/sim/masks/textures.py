@@ -2,7 +2,7 @@
 
 Each maker draws an ``(S, S, 3)`` uint8 RGB image from a
 ``numpy.random.Generator``. Besides plain and natural surfaces (wood, noise,
-concrete, fabric, bushes; dead leaves for a room's many other objects) there are deliberate non-cable distractors: printed
+concrete, fabric, bushes) there are deliberate non-cable distractors: printed
 lines, grids, pegboards, text-like rows of glyphs and stripes, so that a thin
 dark line alone is not enough to call a pixel "cable".
 """
@@ -158,52 +158,6 @@ def wood(rng: np.random.Generator, size: int) -> np.ndarray:
     return _to_uint8(img)
 
 
-def leaf_radii(rng: np.random.Generator, count: int, r_min: float, r_max: float) -> np.ndarray:
-    """``(count,)`` radii of density ``p(r) ~ r**-3`` on ``[r_min, r_max]`` (inverse CDF): the
-    scale-invariant size law of the dead-leaves model."""
-    u = rng.uniform(0.0, 1.0, count)
-    return (r_min**-2 - u * (r_min**-2 - r_max**-2)) ** -0.5
-
-
-def dead_leaves_texture(rng: np.random.Generator, size: int) -> np.ndarray:
-    """Dead leaves: opaque discs, ellipses and rotated rectangles of every size, each one colour
-    of a small palette, laid over one another, then softly lit and slightly blurred.
-
-    The model shares natural photos' statistics (occlusion edges, a 1/f spectrum, blobs of
-    every size and colour): the unlabelled objects of a cluttered room, none of them long and
-    thin (axis ratios >= 0.3), so colour and shading alone are not cable.
-    """
-    palette = np.array([_random_colour(rng, 0.9) for _ in range(int(rng.integers(3, 9)))])
-    img = np.empty((size, size, 3), np.float32)
-    img[:] = palette[0]
-    count = int(rng.integers(600, 1200))  # covers the image about 3-6 times at these radii
-    radii = leaf_radii(rng, count, max(size / 64, 1.5), size / 3)
-    centres = rng.uniform(-0.1, 1.1, (count, 2)) * size
-    for r, (x, y) in zip(radii, centres, strict=True):
-        colour = palette[int(rng.integers(len(palette)))] * rng.uniform(0.8, 1.2)
-        colour = tuple(map(float, np.clip(colour, 0, 1)))
-        kind = int(rng.integers(3))
-        axes = (max(int(r), 1), max(int(r * rng.uniform(0.3, 1.0)), 1))
-        angle = float(rng.uniform(0, 180))
-        if kind == 0:
-            cv2.circle(img, (int(x), int(y)), axes[0], colour, -1, cv2.LINE_AA)
-        elif kind == 1:
-            cv2.ellipse(
-                img,
-                ((float(x), float(y)), (2.0 * axes[0], 2.0 * axes[1]), angle),
-                colour,
-                -1,
-                cv2.LINE_AA,
-            )
-        else:
-            box = cv2.boxPoints(((float(x), float(y)), (2.0 * axes[0], 2.0 * axes[1]), angle))
-            cv2.fillPoly(img, [box.astype(np.int32)], colour, cv2.LINE_AA)
-    light = 1.0 + rng.uniform(0.0, 0.25) * smooth_noise(rng, (size, size), size / 4)
-    fine = 1.0 + rng.uniform(0.0, 0.05) * smooth_noise(rng, (size, size), 0.7)
-    img = cv2.GaussianBlur(img * (light * fine)[..., None], (0, 0), rng.uniform(0.3, 1.2))
-    return _to_uint8(img)
-
-
 def bushes(rng: np.random.Generator, size: int) -> np.ndarray:
     """Leaves (outdoor scenes)."""
     return bushes_texture(rng, size, size)
@@ -221,7 +175,6 @@ TEXTURES = {
     "pegboard": (pegboard_texture, 0.7),
     "stripes": (stripes_texture, 1.0),
     "bushes": (bushes, 0.3),
-    "dead leaves": (dead_leaves_texture, 3.0),
 }
 
 
