@@ -33,7 +33,7 @@ lint: setup
 # Speed benchmarks (minutes). The paper-scale accuracy benchmark takes hours:
 #   .venv/bin/python benchmarks/bench_evaluate.py --out bench_out
 bench: setup
-	for b in flow mcor sim grasp triangulate bags mask_render; do MUJOCO_GL=egl $(BIN)/python benchmarks/bench_$$b.py || exit 1; done
+	for b in flow mcor sim grasp triangulate bags mask_render mask_photos; do MUJOCO_GL=egl $(BIN)/python benchmarks/bench_$$b.py || exit 1; done
 
 clean:
 	rm -rf $(VENV) demo_out .pytest_cache .ruff_cache *.egg-info
