@@ -9,7 +9,8 @@ lattice, blood vessels, text strokes); the table lists each photo.
 
     .venv/bin/python benchmarks/bench_mask_photos.py [--model A.onnx B.onnx] [--out DIR]
 
-``--out`` (a new or empty folder) gets, per photo, the photo beside it with the called pixels in red.
+``--out`` (a new or empty folder) gets, per photo, the photo beside it with the called pixels in red,
+and ``sheet.png``: :data:`SHEET` of them for the first model, two per row (``docs/mask_real_photos.png``).
 """
 
 from __future__ import annotations
@@ -43,6 +44,10 @@ PHOTOS = {
 }
 
 
+#: The photos of the sheet.
+SHEET = ("astronaut", "coffee", "rocket", "chelsea", "camera", "hubble_deep_field")
+
+
 def photo(name: str) -> np.ndarray:
     """``(H, W, 3)`` uint8 RGB of a scikit-image sample photo (grey ones repeated)."""
     image = getattr(skimage.data, name)()
@@ -58,6 +63,19 @@ def overlay(image: np.ndarray, called: np.ndarray) -> np.ndarray:
     return np.concatenate([image, tinted], axis=1)
 
 
+def sheet(pictures: list[np.ndarray], height: int = 220, columns: int = 2) -> np.ndarray:
+    """Pictures scaled to ``height`` px, ``columns`` per row, rows padded black to one width."""
+    scaled = [
+        cv2.resize(
+            p, (round(p.shape[1] * height / p.shape[0]), height), interpolation=cv2.INTER_AREA
+        )
+        for p in pictures
+    ]
+    rows = [np.concatenate(scaled[i : i + columns], axis=1) for i in range(0, len(scaled), columns)]
+    width = max(r.shape[1] for r in rows)
+    return np.concatenate([np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0))) for r in rows])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", type=Path, nargs="+", default=[MODEL_FILE], help="ONNX models")
@@ -71,7 +89,7 @@ def main() -> None:
         args.out.mkdir(parents=True, exist_ok=True)
     print("| photo | size | " + " | ".join(names) + " |")
     print("| --- | --- |" + " --- |" * len(models))
-    shares = []
+    shares, pictures = [], []
     for name, what in PHOTOS.items():
         image = photo(name)
         called = [model.probability(image) > 0.5 for model in models]
@@ -79,9 +97,13 @@ def main() -> None:
         cells = " | ".join(f"{s:.3f}" for s in shares[-1])
         print(f"| {name}: {what} | {image.shape[1]}x{image.shape[0]} | {cells} |", flush=True)
         if args.out is not None:
+            if name in SHEET:
+                pictures.append(cv2.cvtColor(overlay(image, called[0]), cv2.COLOR_RGB2BGR))
             for tag, c in zip(names, called, strict=True):
                 picture = cv2.cvtColor(overlay(image, c), cv2.COLOR_RGB2BGR)
                 cv2.imwrite(str(args.out / f"{name}_{tag.replace('/', '_')}.png"), picture)
+    if args.out is not None:
+        cv2.imwrite(str(args.out / "sheet.png"), sheet(pictures), [cv2.IMWRITE_PNG_COMPRESSION, 9])
     mean = np.mean(shares, axis=0)
     print("| mean over photos | |" + "".join(f" **{m:.3f}** |" for m in mean))
 
