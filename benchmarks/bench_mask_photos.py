@@ -9,7 +9,7 @@ lattice, blood vessels, text strokes); the table lists each photo.
 
     .venv/bin/python benchmarks/bench_mask_photos.py [--model A.onnx B.onnx] [--out DIR]
 
-``--out`` (a new or empty folder) gets, per photo, the photo beside it with the called pixels in red,
+``--out`` (a new or empty folder) gets, per photo, the photo beside ``cablekit mask --overlay``'s picture of it,
 and ``sheet.png``: :data:`SHEET` of them for the first model, two per row (``docs/mask_real_photos.png``).
 """
 
@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 import skimage.data
 
-from cablekit.detect.learned import CableMaskModel
+from cablekit.detect.learned import CableMaskModel, mask_overlay
 from cablekit.detect.learned.model import MODEL_FILE
 
 #: scikit-image's bundled real photos (colour first), and what in them looks most like a cable.
@@ -56,11 +56,11 @@ def photo(name: str) -> np.ndarray:
     return np.ascontiguousarray(image[..., :3])
 
 
-def overlay(image: np.ndarray, called: np.ndarray) -> np.ndarray:
-    """The photo beside a copy with the called pixels tinted red."""
-    tinted = image.copy()
-    tinted[called] = (0.4 * tinted[called] + 0.6 * np.array([255, 0, 0])).astype(np.uint8)
-    return np.concatenate([image, tinted], axis=1)
+def side_by_side(image: np.ndarray, called: np.ndarray) -> np.ndarray:
+    """The photo beside ``cablekit mask --overlay``'s picture of the called pixels, BGR."""
+    return cv2.cvtColor(
+        np.concatenate([image, mask_overlay(image, called)], axis=1), cv2.COLOR_RGB2BGR
+    )
 
 
 def sheet(pictures: list[np.ndarray], height: int = 220, columns: int = 2) -> np.ndarray:
@@ -98,9 +98,9 @@ def main() -> None:
         print(f"| {name}: {what} | {image.shape[1]}x{image.shape[0]} | {cells} |", flush=True)
         if args.out is not None:
             if name in SHEET:
-                pictures.append(cv2.cvtColor(overlay(image, called[0]), cv2.COLOR_RGB2BGR))
+                pictures.append(side_by_side(image, called[0]))
             for tag, c in zip(names, called, strict=True):
-                picture = cv2.cvtColor(overlay(image, c), cv2.COLOR_RGB2BGR)
+                picture = side_by_side(image, c)
                 cv2.imwrite(str(args.out / f"{name}_{tag.replace('/', '_')}.png"), picture)
     if args.out is not None:
         cv2.imwrite(str(args.out / "sheet.png"), sheet(pictures), [cv2.IMWRITE_PNG_COMPRESSION, 9])

@@ -435,3 +435,16 @@ def test_bag_writer_never_replaces_a_user_file(tmp_path):
     with pytest.raises(InputError, match="lies below a file"):
         with open_bag_writer(tmp_path / "afile" / "b.mcap", "mcap"):
             pass
+
+
+def test_a_cablekit_bag_folder_holding_a_user_file_is_not_replaced(sim_sequence, tmp_path):
+    from cablekit.io.bags_write import check_bag_target, foreign_bag_files
+
+    bag = write_sequence_bag(sim_sequence, tmp_path / "rec", SequenceBagOptions("mcap"))
+    assert bag.is_dir() and foreign_bag_files(bag) == []
+    check_bag_target(bag)  # cablekit's own bag, nothing else: may be replaced
+    (bag / "notes.txt").write_text("mine")
+    assert foreign_bag_files(bag) == ["notes.txt"]
+    with pytest.raises(InputError, match=r"holds notes\.txt, which cablekit did not write"):
+        write_sequence_bag(sim_sequence, bag, SequenceBagOptions("mcap"))
+    assert (bag / "notes.txt").read_text() == "mine"

@@ -85,3 +85,37 @@ def test_cable_outputs_are_deleted_only_inside_an_exploration(tmp_path):
     assert not (mine / "motion_correlation_buffers" / "cable000_g0").exists()
     assert (mine / "motion_correlation_buffers" / "cable000_good").is_dir()
     assert (mine / "motion_correlation_buffers" / "cable000_g1_notes").is_dir()
+
+
+def test_cable_outputs_keep_what_cablekit_did_not_write(tmp_path):
+    """Only cablekit's PNGs leave a cable's mask and annotation folders, and a grasp's
+    sequence holding a user's file is refused before anything is deleted."""
+    import numpy as np
+
+    from cablekit.errors import InputError
+    from cablekit.explore.config import EXPLORE_SPLIT
+    from cablekit.explore.records import CablePaths, remove_cable_outputs
+    from cablekit.io import write_mask
+    from cablekit.io.cmcor import ANNOTATIONS_DIR, SEQUENCE_KIND
+    from cablekit.io.outputs import claim_output_folder, write_owner
+
+    claim_output_folder(tmp_path, "exploration", recognised=lambda p: True)
+    paths = CablePaths(tmp_path, "cable000")
+    mask = np.zeros((4, 6), bool)
+    masks, notes = paths.folder, tmp_path / ANNOTATIONS_DIR / EXPLORE_SPLIT / "cable000_g0"
+    for folder in (masks, notes):
+        folder.mkdir(parents=True)
+        write_mask(folder / "a.png", mask)
+    (notes / "mine.txt").write_text("mine")
+    sequence = paths.buffers / "cable000_g0"
+    sequence.mkdir(parents=True)
+    (sequence / "actions_gripper.json").write_text("{}")
+    write_owner(sequence, SEQUENCE_KIND)
+    (sequence / "extra.txt").write_text("mine")
+    with pytest.raises(InputError, match=r"extra\.txt, which cablekit did not write; refusing"):
+        remove_cable_outputs(paths)
+    assert (masks / "a.png").is_file() and (notes / "a.png").is_file()
+    (sequence / "extra.txt").unlink()
+    remove_cable_outputs(paths)
+    assert not sequence.exists() and not masks.exists()
+    assert sorted(p.name for p in notes.iterdir()) == ["mine.txt"]

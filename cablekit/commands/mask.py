@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
 from tqdm import tqdm
 
 from cablekit.errors import InputError
@@ -40,18 +39,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def overlay_image(rgb: np.ndarray, mask: np.ndarray) -> np.ndarray:
-    """The image dimmed, the mask tinted red, its outline bright: ``(H, W, 3)`` uint8."""
-    out = (rgb.astype(np.float32) * 0.6).astype(np.uint8)
-    out[mask] = (0.35 * rgb[mask] + 0.65 * np.array([255, 30, 30])).astype(np.uint8)
-    from cablekit.detect.learned.scores import mask_boundary
-
-    out[mask_boundary(mask)] = (255, 255, 0)
-    return out
-
-
 def run(args: argparse.Namespace) -> int:
-    from cablekit.detect.learned import CableMaskModel, InferenceConfig
+    from cablekit.detect.learned import CableMaskModel, InferenceConfig, mask_overlay
     from cablekit.io import read_image_rgb, write_image_rgb, write_mask
     from cablekit.io.mask_outputs import MaskOutputFolder, image_files, write_probability_png
 
@@ -77,6 +66,6 @@ def run(args: argparse.Namespace) -> int:
         if args.probability:
             write_probability_png(targets[1], prob)
         if args.overlay:
-            write_image_rgb(targets[-1], overlay_image(rgb, mask))
+            write_image_rgb(targets[-1], mask_overlay(rgb, mask))
     print(f"wrote {len(files)} mask{'s' if len(files) != 1 else ''} to {args.out}")
     return 0

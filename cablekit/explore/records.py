@@ -19,7 +19,13 @@ from pathlib import Path
 from cablekit.errors import FormatError, InputError
 from cablekit.explore.config import EXPLORATION_DIR, EXPLORATION_KIND, EXPLORE_SPLIT
 from cablekit.io import ANNOTATIONS_DIR, BUFFERS_DIR, atomic_path
-from cablekit.io.outputs import read_owner
+from cablekit.io.cmcor import SEQUENCE_KIND
+from cablekit.io.outputs import (
+    check_removable,
+    read_owner,
+    remove_cablekit_pngs,
+    remove_result,
+)
 
 
 @dataclass
@@ -168,22 +174,33 @@ def remove_cable_outputs(paths: CablePaths) -> None:
     """Delete what an earlier run wrote for a cable (its record, masks, sequences, annotations).
 
     Only inside a folder claimed as an exploration output
-    (:func:`cablekit.io.outputs.claim_output_folder`); anything else is refused.
+    (:func:`cablekit.io.outputs.claim_output_folder`); anything else is refused. Of the
+    cable's folders only what cablekit wrote goes: its grasps' CMCor sequences whole
+    (a sequence holding other files is refused), and cablekit's PNGs in its mask and
+    annotation folders (other files stay).
     """
-    import shutil
-
     owner = read_owner(paths.root)
     if owner is None or owner["kind"] != EXPLORATION_KIND:
         raise InputError(
             f"{paths.root}: not a cablekit exploration output; refusing to delete in it"
         )
+    sequences = _grasp_folders(paths.buffers, paths.name)
+    for d in sequences:  # refuse before anything is deleted
+        check_removable(d, SEQUENCE_KIND)
+    for d in sequences:
+        remove_result(d, SEQUENCE_KIND)
+    for d in _grasp_folders(paths.root / ANNOTATIONS_DIR / EXPLORE_SPLIT, paths.name):
+        remove_cablekit_pngs(d)
+    remove_cablekit_pngs(paths.folder)
     paths.record.unlink(missing_ok=True)
-    shutil.rmtree(paths.folder, ignore_errors=True)
-    for folder in (paths.buffers, paths.root / ANNOTATIONS_DIR / EXPLORE_SPLIT):
-        if folder.is_dir():
-            for d in folder.glob(f"{paths.name}_g[0-9]*"):
-                if re.fullmatch(rf"{re.escape(paths.name)}_g\d+", d.name):  # its grasps, _gN
-                    shutil.rmtree(d, ignore_errors=True)
+
+
+def _grasp_folders(folder: Path, name: str) -> list[Path]:
+    """The folders ``<name>_gN`` (one per grasp) in ``folder``, sorted."""
+    if not folder.is_dir():
+        return []
+    pattern = re.compile(rf"{re.escape(name)}_g\d+")
+    return sorted(d for d in folder.glob(f"{name}_g[0-9]*") if pattern.fullmatch(d.name))
 
 
 def load_cable_record(path: Path) -> CableExploration:

@@ -146,12 +146,32 @@ def is_cablekit_bag(path: Path) -> bool:
         return False
 
 
+def foreign_bag_files(path: Path) -> list[str]:
+    """Entries of the rosbag2 folder ``path`` that are not its bag (``metadata.yaml`` and
+    the storage files it names), sorted; every entry when the metadata cannot be read."""
+    from ruamel.yaml import YAML
+
+    entries = sorted(p.name for p in Path(path).iterdir())
+    try:
+        info = YAML(typ="safe").load((Path(path) / "metadata.yaml").read_text())
+        named = info["rosbag2_bagfile_information"]["relative_file_paths"]
+    except Exception:
+        return entries
+    return [e for e in entries if e != "metadata.yaml" and e not in named]
+
+
 def check_bag_target(path: Path, option: str = "--out") -> None:
-    """Refuse to write a bag at ``path`` unless it is new or an earlier cablekit bag."""
+    """Refuse to write a bag at ``path`` unless it is new or an earlier cablekit bag that
+    holds nothing else (it is replaced whole)."""
     path = Path(path)
     check_output_location(path, option)
     if path.exists() and not is_cablekit_bag(path):
         raise InputError(f"{path}: exists and is not a cablekit export; refusing to replace it")
+    extra = foreign_bag_files(path) if path.is_dir() else []
+    if extra:
+        raise InputError(
+            f"{path}: holds {extra[0]}, which cablekit did not write; refusing to replace it"
+        )
 
 
 @contextlib.contextmanager

@@ -23,6 +23,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import shutil
 import struct
 import zlib
 from collections.abc import Callable
@@ -215,6 +216,43 @@ def foreign_entry(directory: Path, kind: str) -> str | None:
     if extra:
         return f"holds {extra[0]}, which cablekit did not write"
     return None
+
+
+def remove_result(directory: Path, kind: str) -> None:
+    """Delete the ``kind`` result folder ``directory`` (missing: nothing to do).
+
+    Raises
+    ------
+    InputError
+        When it holds anything cablekit did not write as that result
+        (:func:`foreign_entry`); then nothing is deleted.
+    """
+    directory = Path(directory)
+    if not directory.is_dir():
+        return
+    check_removable(directory, kind)
+    shutil.rmtree(directory)
+
+
+def check_removable(directory: Path, kind: str) -> None:
+    """Raise :class:`InputError` unless the folder ``directory`` holds only what cablekit
+    wrote as a ``kind`` result (:func:`foreign_entry`)."""
+    foreign = foreign_entry(directory, kind)
+    if foreign is not None:
+        raise InputError(f"{directory}: {foreign}; refusing to delete it")
+
+
+def remove_cablekit_pngs(directory: Path) -> None:
+    """Delete the PNGs cablekit wrote in ``directory`` (:func:`is_cablekit_png`), then the
+    folder if that emptied it; every other file stays."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        return
+    for path in directory.iterdir():
+        if path.suffix == ".png" and path.is_file() and is_cablekit_png(path):
+            path.unlink()
+    if not any(directory.iterdir()):
+        directory.rmdir()
 
 
 def write_owner(directory: Path, kind: str) -> None:

@@ -13,6 +13,7 @@ from cablekit.detect.learned.model import (
     cable_probability,
     shipped_model,
 )
+from cablekit.detect.learned.overlay import mask_overlay
 from cablekit.detect.learned.scores import MaskScores, boundary_distance, mask_scores, pooled_iou
 
 __all__ = [
@@ -23,6 +24,7 @@ __all__ = [
     "boundary_distance",
     "cable_mask",
     "cable_probability",
+    "mask_overlay",
     "mask_scores",
     "pooled_iou",
     "shipped_model",
