@@ -1,11 +1,13 @@
-"""The learned cable mask on real photos that show no cable: the share of pixels it calls cable.
+"""The learned cable mask on real photos that show (almost) no cable: the share of pixels it calls cable.
 
-cablekit has no labelled real photos of cables, but scikit-image ships a dozen real
-photos inside its package (nothing is downloaded). None of them shows a cable, so
-every pixel the model calls cable (probability > 0.5, the default working width)
-is a false positive, and the ideal share is 0. Some hold thin or tube-like
-structures that a cable detector may be forgiven for (whiskers, a gantry's
-lattice, blood vessels, text strokes); the table lists each photo.
+cablekit has no labelled real photos of cables, but scikit-image ships 17 real
+photos inside its package (nothing is downloaded). Only the motorcycle garage shows
+cables (a few thin ones, well under 1 % of its pixels), so nearly every pixel the
+model calls cable (probability > 0.5, the default working width) is a false
+positive, and the ideal share is about 0. Some hold thin or tube-like structures
+that a cable detector may be forgiven for (whiskers, a gantry's lattice, blood
+vessels, pen strokes); the table lists each photo. The photos are split: model
+choices use the validation half, and the test half is only reported.
 
     .venv/bin/python benchmarks/bench_mask_photos.py [--model A.onnx B.onnx] [--out DIR]
 
@@ -25,22 +27,27 @@ import skimage.data
 from cablekit.detect.learned import CableMaskModel, mask_overlay
 from cablekit.detect.learned.model import MODEL_FILE
 
-#: scikit-image's bundled real photos (colour first), and what in them looks most like a cable.
+#: scikit-image's bundled real photos (colour first): what in them looks most like a cable, and
+#: the split. Choices between models are made on the validation photos only; the test photos
+#: are reported and used for no choice.
 PHOTOS = {
-    "astronaut": "a person in a space suit, a flag, a model rocket",
-    "chelsea": "a cat's face (whiskers)",
-    "coffee": "a cup on a saucer, a spoon, wood",
-    "rocket": "a rocket on its pad, lattice towers",
-    "hubble_deep_field": "galaxies on black",
-    "immunohistochemistry": "stained tissue",
-    "retina": "a retina (blood vessels)",
-    "brick": "a brick wall",
-    "grass": "grass (thin blades)",
-    "gravel": "gravel",
-    "camera": "a man with a camera on a tripod",
-    "coins": "coins",
-    "moon": "the moon's surface",
-    "page": "a printed page",
+    "astronaut": ("a person in a space suit, a flag, a model rocket", "validation"),
+    "chelsea": ("a cat's face (whiskers)", "validation"),
+    "coffee": ("a cup on a saucer, a spoon, wood", "validation"),
+    "rocket": ("a rocket on its pad, lattice towers", "test"),
+    "hubble_deep_field": ("galaxies on black", "test"),
+    "stereo_motorcycle": ("a motorcycle in a cluttered garage (a few real cables)", "test"),
+    "immunohistochemistry": ("stained tissue", "validation"),
+    "retina": ("a retina (blood vessels)", "test"),
+    "brick": ("a brick wall", "validation"),
+    "grass": ("grass (thin blades)", "test"),
+    "gravel": ("gravel", "validation"),
+    "camera": ("a man with a camera on a tripod", "test"),
+    "coins": ("coins", "test"),
+    "moon": ("the moon's surface", "validation"),
+    "page": ("a printed page", "test"),
+    "clock": ("a blurred clock on a plain wall", "validation"),
+    "text": ("handwriting and ruled lines on paper", "test"),
 }
 
 
@@ -51,6 +58,8 @@ SHEET = ("astronaut", "coffee", "rocket", "chelsea", "camera", "hubble_deep_fiel
 def photo(name: str) -> np.ndarray:
     """``(H, W, 3)`` uint8 RGB of a scikit-image sample photo (grey ones repeated)."""
     image = getattr(skimage.data, name)()
+    if isinstance(image, tuple):  # a stereo pair and its disparity: the left view
+        image = image[0]
     if image.ndim == 2:
         image = np.repeat(image[..., None], 3, axis=2)
     return np.ascontiguousarray(image[..., :3])
@@ -89,13 +98,15 @@ def main() -> None:
         args.out.mkdir(parents=True, exist_ok=True)
     print("| photo | size | " + " | ".join(names) + " |")
     print("| --- | --- |" + " --- |" * len(models))
-    shares, pictures = [], []
-    for name, what in PHOTOS.items():
+    shares, splits, pictures = [], [], []
+    for name, (what, split) in PHOTOS.items():
         image = photo(name)
         called = [model.probability(image) > 0.5 for model in models]
         shares.append([float(c.mean()) for c in called])
+        splits.append(split)
         cells = " | ".join(f"{s:.3f}" for s in shares[-1])
-        print(f"| {name}: {what} | {image.shape[1]}x{image.shape[0]} | {cells} |", flush=True)
+        size = f"{image.shape[1]}x{image.shape[0]}"
+        print(f"| {name}: {what} ({split}) | {size} | {cells} |", flush=True)
         if args.out is not None:
             if name in SHEET:
                 pictures.append(side_by_side(image, called[0]))
@@ -104,8 +115,10 @@ def main() -> None:
                 cv2.imwrite(str(args.out / f"{name}_{tag.replace('/', '_')}.png"), picture)
     if args.out is not None:
         cv2.imwrite(str(args.out / "sheet.png"), sheet(pictures), [cv2.IMWRITE_PNG_COMPRESSION, 9])
-    mean = np.mean(shares, axis=0)
-    print("| mean over photos | |" + "".join(f" **{m:.3f}** |" for m in mean))
+    for split in ("validation", "test"):
+        rows = [row for row, s in zip(shares, splits, strict=True) if s == split]
+        mean = np.mean(rows, axis=0)
+        print(f"| mean, {len(rows)} {split} photos | |" + "".join(f" **{m:.3f}** |" for m in mean))
 
 
 if __name__ == "__main__":

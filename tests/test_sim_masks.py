@@ -327,3 +327,65 @@ def test_shadows_keep_the_drawn_share_of_the_light(renderer):
     )
     key.ambient = np.full(3, ambient)
     assert ratio([key]) < 0.05
+
+
+def test_rings_are_tight_fat_non_cable_loops_resting_on_the_table():
+    from cablekit.sim.masks.scenery import ring
+
+    for seed in range(40):
+        rng = np.random.default_rng(seed)
+        parts = ring(rng, np.array([0.3, -0.2]), 0.5, np.array([0.9, 0.1, 0.1]))
+        assert parts and all(p.kind == "capsule" and p.label == 0 for p in parts)
+        tube = parts[0].size[0]
+        assert 0.003 <= tube <= 0.12 and all(p.size[0] == tube for p in parts)
+        ends = np.array([p.position for p in parts])
+        if len(parts) == 39:  # a closed ring of 40 points: every capsule as far from its centre
+            distance = np.linalg.norm(ends - ends.mean(axis=0), axis=1)
+            assert np.ptp(distance) < 1e-9 * distance.mean() + 1e-12
+            assert 1.2 <= distance.mean() / tube <= 4.0
+        lowest = min(p.position[2] - abs(p.rotation[2, 2]) * p.size[2] for p in parts) - tube
+        assert lowest > -0.1 * tube  # on the table or above it, never sunk into it
+
+
+def test_clutter_posts_stand_on_the_table_and_rods_lie_on_it():
+    from cablekit.sim.masks.layout import LayoutConfig
+    from cablekit.sim.masks.scenery import clutter
+
+    config = LayoutConfig(clutter_count=(300, 300))
+    parts = clutter(np.random.default_rng(3), config, 2, np.zeros(3), 0.5)
+    kinds = {p.kind for p in parts}
+    assert {"box", "cylinder", "capsule", "sphere", "ellipsoid"} <= kinds
+    posts = [p for p in parts if p.kind == "cylinder" and abs(p.rotation[2, 2]) > 0.999]
+    upright = [p for p in posts if p.size[1] == 0.0]  # rods standing as posts
+    assert upright
+    for p in upright:
+        if p.position[2] <= p.size[2] + 1e-9:  # not lifted: its foot is on the table
+            assert p.position[2] == pytest.approx(p.size[2])
+    lying = [
+        p for p in parts if p.kind == "cylinder" and p.size[1] == 0.0 and p.rotation[2, 2] == 0
+    ]
+    assert lying
+    for p in lying:
+        if p.position[2] <= p.size[0] + 1e-9:
+            assert p.position[2] == pytest.approx(p.size[0])
+
+
+def test_foreground_objects_are_large_short_and_between_camera_and_table():
+    from cablekit.sim.masks.layout import LayoutConfig, random_camera
+    from cablekit.sim.masks.scenery import foreground_objects
+
+    rng = np.random.default_rng(11)
+    config = LayoutConfig(foreground_count=(2, 2))
+    assert foreground_objects(rng, LayoutConfig(foreground_count=(0, 0)), None, None, 1.0) == []
+    for _ in range(30):
+        camera, target, extent = random_camera(config, rng, 448, 336)
+        eye = camera.world_T_camera[:3, 3]
+        parts = foreground_objects(rng, config, camera, target, extent)
+        assert len(parts) == 2
+        for p in parts:
+            assert p.label == 0 and p.kind in {"ellipsoid", "sphere", "box", "cylinder", "capsule"}
+            assert p.position[2] >= p.size.max() - 1e-12  # above the table
+            along = (p.position - eye) @ (target - eye) / np.linalg.norm(target - eye) ** 2
+            assert 0.3 < along < 1.0  # in front of the camera, nearer than the table's centre
+            if p.kind == "capsule":  # a bottle, not a cable: at most 3 times as long as wide
+                assert (p.size[2] + p.size[0]) / p.size[0] <= 3.0 + 1e-9

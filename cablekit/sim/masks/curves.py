@@ -106,6 +106,13 @@ def bundle(
     return cables
 
 
+def ring_arc(radius: float, arc: float, points: int) -> np.ndarray:
+    """An arc of a circle of ``radius`` m in the ``z = 0`` plane around the origin, ``arc``
+    radians long (``2 pi``: the closed ring), as ``(points, 3)`` evenly spaced points."""
+    angle = np.linspace(0.0, arc, points)
+    return np.column_stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(points)])
+
+
 def lift_crossings(cables: list[np.ndarray], radii: list[float]) -> list[np.ndarray]:
     """Raise each cable where it crosses an earlier one, so it lies on top of it."""
     out: list[np.ndarray] = []

@@ -1,9 +1,10 @@
-"""Random mask scenes: camera, lights, table, wall, clutter and cables of one image.
+"""Random mask scenes: camera, lights and cables of one image, around the scenery.
 
 :func:`random_layout` draws everything a photo of cables varies from a
 ``numpy.random.Generator`` (see :class:`LayoutConfig` for the ranges) and
 returns a :class:`MaskLayout`: plain primitives the renderer writes into a
 MuJoCo scene. Cable capsules carry their instance label (``k + 1``); all else
+(the table, walls, clutter and large objects of :mod:`~cablekit.sim.masks.scenery`)
 is label 0.
 """
 
@@ -16,31 +17,8 @@ import numpy as np
 
 from cablekit.camera import Camera
 from cablekit.sim.masks import curves
-
-
-@dataclass
-class Primitive:
-    """One geom: ``kind`` in plane/box/cylinder/capsule/sphere/ellipsoid/tube.
-
-    ``size`` follows MuJoCo (half sizes; capsule ``(r, r, half_length)``),
-    ``rotation`` is the 3x3 world-from-geom matrix, ``texture`` a slot or -1 and
-    ``texrepeat`` an index into the renderer's ``TEXTURE_REPEATS``. A ``"tube"``
-    is a whole solid-colour cable: radius ``size[0]`` around the ``(N, 3)`` centre
-    line ``path`` (world frame; ``position`` and ``rotation`` unused).
-    """
-
-    kind: str
-    size: np.ndarray
-    position: np.ndarray
-    rotation: np.ndarray
-    rgba: np.ndarray
-    specular: float = 0.3
-    shininess: float = 0.3
-    emission: float = 0.0
-    texture: int = -1
-    texrepeat: int = 0
-    label: int = 0
-    path: np.ndarray | None = None
+from cablekit.sim.masks.primitives import Primitive, log_uniform
+from cablekit.sim.masks.scenery import clutter, foreground_objects, room
 
 
 @dataclass
@@ -104,24 +82,9 @@ class LayoutConfig:
     #: (10th / 50th / 90th percentile, seed 3001), where a near-black shadow looked like a dark
     #: cable before (0 / 0.16 / 0.54)
     shadow_level: tuple[float, float] = (0.1, 0.5)
-
-
-# --- geometry helpers --------------------------------------------------------------------
-def _rot_z(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _random_rotation(rng: np.random.Generator) -> np.ndarray:
-    q, r = np.linalg.qr(rng.standard_normal((3, 3)))
-    q *= np.sign(np.diag(r))
-    if np.linalg.det(q) < 0:
-        q[:, 0] *= -1
-    return q
-
-
-def _log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
-    return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+    #: how many large smooth objects stand between the camera and the table
+    #: (:func:`foreground_objects`); (0, 0) draws none
+    foreground_count: tuple[int, int] = (0, 2)
 
 
 def look_at(eye: np.ndarray, target: np.ndarray, roll: float) -> np.ndarray:
@@ -145,7 +108,7 @@ def random_camera(
     config: LayoutConfig, rng: np.random.Generator, width: int, height: int
 ) -> tuple[Camera, np.ndarray, float]:
     """A camera looking at the table; returns ``(camera, target, visible half-extent m)``."""
-    distance = _log_uniform(rng, *config.distance_m)
+    distance = log_uniform(rng, *config.distance_m)
     elevation = np.radians(rng.uniform(*config.elevation_deg))
     azimuth = rng.uniform(0, 2 * np.pi)
     target = np.r_[rng.uniform(-0.05, 0.05, 2), 0.0]
@@ -221,7 +184,7 @@ def random_lights(
                 shadow=bool(shadows and k == 0),
                 cutoff_deg=float(rng.uniform(40, 90)),
                 exponent=float(rng.uniform(0, 6)),
-                softness=float(_log_uniform(rng, 0.005, 0.3)),
+                softness=float(log_uniform(rng, 0.005, 0.3)),
             )
         )
     return [ambient_light(cast * ambient, target, eye), *lights]
@@ -242,83 +205,6 @@ def ambient_light(ambient: np.ndarray, target: np.ndarray, eye: np.ndarray) -> L
         specular=np.zeros(3),
         directional=True,
     )
-
-
-def _surface(
-    rng: np.random.Generator, slots: int, position: np.ndarray, rotation: np.ndarray
-) -> Primitive:
-    return Primitive(
-        kind="plane",
-        size=np.array([4.0, 4.0, 0.1]),
-        position=position,
-        rotation=rotation,
-        rgba=np.r_[np.clip(rng.uniform(0.6, 1.0) * (1 + rng.normal(0, 0.1, 3)), 0, 1), 1.0],
-        specular=float(rng.uniform(0.0, 0.5)),
-        shininess=float(rng.uniform(0.0, 0.8)),
-        texture=int(rng.integers(slots)),
-        texrepeat=int(rng.integers(2, 4)),
-    )
-
-
-def room(
-    rng: np.random.Generator,
-    config: LayoutConfig,
-    slots: int,
-    extent: float,
-    camera: Camera,
-) -> list[Primitive]:
-    """The table top (``z = 0``) and, sometimes, one or two walls behind it, facing the camera."""
-    parts = [_surface(rng, slots, np.zeros(3), np.eye(3))]
-    forward = camera.world_T_camera[:3, 2]
-    heading = np.arctan2(forward[1], forward[0]) if np.hypot(*forward[:2]) > 1e-3 else 0.0
-    if rng.random() < config.wall_probability:
-        for _ in range(int(rng.integers(1, 3))):
-            yaw = heading - np.pi / 2 + np.radians(rng.uniform(-50, 50))
-            R = _rot_z(yaw) @ np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
-            offset = _rot_z(yaw) @ np.array([0.0, rng.uniform(0.4, 3.0) * extent + 0.1, 0.0])
-            parts.append(_surface(rng, slots, offset, R))
-    return parts
-
-
-def clutter(
-    rng: np.random.Generator, config: LayoutConfig, slots: int, center: np.ndarray, extent: float
-) -> list[Primitive]:
-    """Objects that are not cables: boxes, rods, plates, balls, edges, on and above the table."""
-    out = []
-    for _ in range(int(rng.integers(config.clutter_count[0], config.clutter_count[1] + 1))):
-        kind = str(rng.choice(["box", "box", "cylinder", "sphere", "ellipsoid", "plate", "rod"]))
-        s = _log_uniform(rng, 0.01, 0.4) * max(extent, 0.1)
-        size = rng.uniform(0.2, 1.0, 3) * s
-        rotation = _rot_z(rng.uniform(0, 2 * np.pi))
-        if kind == "plate":
-            kind, size[2] = "box", rng.uniform(0.0005, 0.004)
-        elif kind == "rod":
-            kind = "cylinder"
-            size = np.array([rng.uniform(0.003, 0.03), 0.0, rng.uniform(0.05, 0.5)])
-            rotation = rotation @ np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
-        elif rng.random() < 0.2:
-            rotation = _random_rotation(rng)
-        xy = center[:2] + rng.uniform(-1.5, 1.5, 2) * extent
-        z = size[2] if kind in ("box", "ellipsoid") else size[0] if kind == "sphere" else size[2]
-        if kind == "cylinder" and size[1] == 0.0:
-            z = size[0]
-        if rng.random() < 0.15:
-            z += rng.uniform(0.0, 1.0) * extent
-        colour = np.clip(rng.uniform(0, 1, 3) * rng.uniform(0.3, 1.2), 0, 1)
-        out.append(
-            Primitive(
-                kind=kind,
-                size=size,
-                position=np.r_[xy, z],
-                rotation=rotation,
-                rgba=np.r_[colour, 1.0],
-                specular=float(rng.uniform(0, 0.8)),
-                shininess=float(rng.uniform(0, 1)),
-                texture=int(rng.integers(slots)) if rng.random() < 0.5 else -1,
-                texrepeat=int(rng.integers(0, 3)),
-            )
-        )
-    return out
 
 
 def cable_colours(rng: np.random.Generator, count: int) -> np.ndarray:
@@ -420,7 +306,7 @@ def random_cables(
     shapes = (curves.lying_cable, curves.hanging_cable, curves.dangling_cable, "bundle")
     weights = np.asarray(config.shape_weights) / np.sum(config.shape_weights)
     while len(lines) < target:
-        radius = _log_uniform(rng, *config.radius_m)
+        radius = log_uniform(rng, *config.radius_m)
         step = max(extent * 2.5 / config.max_capsules_per_cable, 2.0 * radius, 0.0015)
         shape = shapes[int(rng.choice(len(shapes), p=weights))]
         if shape == "bundle":
@@ -460,6 +346,7 @@ def random_layout(
     primitives = room(rng, config, slots, extent, camera) + clutter(
         rng, config, slots, target, extent
     )
+    primitives += foreground_objects(rng, config, camera, target, extent)
     lines, radii = random_cables(rng, config, target, extent)
     px = config.chain_tolerance_px
     for k, (points, radius) in enumerate(zip(lines, radii, strict=True)):

@@ -1,0 +1,215 @@
+"""Everything in a mask scene that is not a cable: the table, walls, clutter and large objects.
+
+Each maker draws from a ``numpy.random.Generator`` and returns :class:`Primitive` geoms of
+label 0. The clutter holds what a cable detector must learn to refuse: rods and square
+bars in cable colours (lying, or standing as posts), boxes, plates, balls, and rings curled
+far tighter than a cable bends; :func:`foreground_objects` adds the large smooth objects of
+real rooms (people, machines, furniture) between the camera and the table.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import cv2
+import numpy as np
+
+from cablekit.sim.masks import curves
+from cablekit.sim.masks.primitives import Primitive, log_uniform, random_rotation, rot_z
+
+if TYPE_CHECKING:
+    from cablekit.camera import Camera
+    from cablekit.sim.masks.layout import LayoutConfig
+
+
+def _surface(
+    rng: np.random.Generator, slots: int, position: np.ndarray, rotation: np.ndarray
+) -> Primitive:
+    return Primitive(
+        kind="plane",
+        size=np.array([4.0, 4.0, 0.1]),
+        position=position,
+        rotation=rotation,
+        rgba=np.r_[np.clip(rng.uniform(0.6, 1.0) * (1 + rng.normal(0, 0.1, 3)), 0, 1), 1.0],
+        specular=float(rng.uniform(0.0, 0.5)),
+        shininess=float(rng.uniform(0.0, 0.8)),
+        texture=int(rng.integers(slots)),
+        texrepeat=int(rng.integers(2, 4)),
+    )
+
+
+def room(
+    rng: np.random.Generator,
+    config: LayoutConfig,
+    slots: int,
+    extent: float,
+    camera: Camera,
+) -> list[Primitive]:
+    """The table top (``z = 0``) and, sometimes, one or two walls behind it, facing the camera."""
+    parts = [_surface(rng, slots, np.zeros(3), np.eye(3))]
+    forward = camera.world_T_camera[:3, 2]
+    heading = np.arctan2(forward[1], forward[0]) if np.hypot(*forward[:2]) > 1e-3 else 0.0
+    if rng.random() < config.wall_probability:
+        for _ in range(int(rng.integers(1, 3))):
+            yaw = heading - np.pi / 2 + np.radians(rng.uniform(-50, 50))
+            R = rot_z(yaw) @ np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
+            offset = rot_z(yaw) @ np.array([0.0, rng.uniform(0.4, 3.0) * extent + 0.1, 0.0])
+            parts.append(_surface(rng, slots, offset, R))
+    return parts
+
+
+def clutter(
+    rng: np.random.Generator, config: LayoutConfig, slots: int, center: np.ndarray, extent: float
+) -> list[Primitive]:
+    """Objects that are not cables, on and above the table: boxes, rods and square bars
+    (lying, or standing as posts), plates, balls, edges, and rings (see :func:`ring`)."""
+    out = []
+    kinds = ["box", "box", "cylinder", "sphere", "ellipsoid", "plate", "rod", "bar", "ring"]
+    for _ in range(int(rng.integers(config.clutter_count[0], config.clutter_count[1] + 1))):
+        kind = str(rng.choice(kinds))
+        colour = np.clip(rng.uniform(0, 1, 3) * rng.uniform(0.3, 1.2), 0, 1)
+        xy = center[:2] + rng.uniform(-1.5, 1.5, 2) * extent
+        if kind == "ring":
+            out += ring(rng, xy, extent, colour)
+            continue
+        s = log_uniform(rng, 0.01, 0.4) * max(extent, 0.1)
+        size = rng.uniform(0.2, 1.0, 3) * s
+        rotation = rot_z(rng.uniform(0, 2 * np.pi))
+        if kind == "plate":
+            kind, size[2] = "box", rng.uniform(0.0005, 0.004)
+        elif kind in ("rod", "bar"):
+            r = rng.uniform(0.003, 0.03)
+            size = np.array([r, r * rng.uniform(0.3, 1.0) if kind == "bar" else 0.0, 0.0])
+            size[2] = rng.uniform(0.05, 0.5)
+            kind = "box" if kind == "bar" else "cylinder"
+            if rng.random() < 0.7:  # lying; else a post standing on the table
+                rotation = rotation @ np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
+        elif rng.random() < 0.2:
+            rotation = random_rotation(rng)
+        # lowest point on the table: the half extent of the rotated box along z
+        z = float(np.abs(rotation[2]) @ np.r_[size[0], size[1] or size[0], size[2]])
+        if kind == "sphere":
+            z = size[0]
+        elif kind == "cylinder":
+            z = float(np.abs(rotation[2, 2]) * size[2] + np.hypot(*rotation[2, :2]) * size[0])
+        if rng.random() < 0.15:
+            z += rng.uniform(0.0, 1.0) * extent
+        out.append(
+            Primitive(
+                kind=kind,
+                size=size,
+                position=np.r_[xy, z],
+                rotation=rotation,
+                rgba=np.r_[colour, 1.0],
+                specular=float(rng.uniform(0, 0.8)),
+                shininess=float(rng.uniform(0, 1)),
+                texture=int(rng.integers(slots)) if rng.random() < 0.5 else -1,
+                texrepeat=int(rng.integers(0, 3)),
+            )
+        )
+    return out
+
+
+def ring(
+    rng: np.random.Generator, xy: np.ndarray, extent: float, colour: np.ndarray
+) -> list[Primitive]:
+    """A ring or an open arc that is not a cable: a tyre, tape roll, O-ring, handle or hook.
+
+    Its tube radius is 0.25-0.8 of its ring radius, a bend far tighter than a cable's
+    (a few cable diameters at least, the generator's tightest loops about 0.1), so a fat
+    tube curled this tightly is something else. Half are dark rubber; they lie on the
+    table, stand on it like a wheel, or float at any angle.
+    """
+    tube = float(np.clip(log_uniform(rng, 0.02, 0.15) * extent, 0.003, 0.12))
+    radius = tube / rng.uniform(0.25, 0.8)
+    arc = 2 * np.pi if rng.random() < 0.5 else rng.uniform(0.3, 0.9) * 2 * np.pi
+    points = curves.ring_arc(radius, arc, max(int(arc / (2 * np.pi) * 40), 8))
+    pose = rng.random()
+    if pose < 0.4:
+        rotation, z = rot_z(rng.uniform(0, 2 * np.pi)), tube
+    elif pose < 0.7:
+        rotation = rot_z(rng.uniform(0, 2 * np.pi)) @ np.array(
+            [[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]]
+        )
+        z = radius + tube
+    else:
+        rotation, z = random_rotation(rng), radius + tube + rng.uniform(0.0, 0.5) * extent
+    if rng.random() < 0.5:
+        colour = np.full(3, rng.uniform(0.02, 0.2))
+    path = points @ rotation.T + np.r_[xy, z]
+    specular, shininess = float(rng.uniform(0, 0.8)), float(rng.uniform(0, 1))
+    centers, rotations, half = curves.capsule_chain(path)
+    return [
+        Primitive(
+            kind="capsule",
+            size=np.array([tube, tube, h]),
+            position=c,
+            rotation=R,
+            rgba=np.r_[colour, 1.0],
+            specular=specular,
+            shininess=shininess,
+        )
+        for c, R, h in zip(centers, rotations, half, strict=True)
+    ]
+
+
+def object_colour(rng: np.random.Generator) -> np.ndarray:
+    """RGB of a large everyday object: a saturated paint or plastic, a skin tone, or dark."""
+    kind = rng.random()
+    if kind < 0.5:
+        hsv = (rng.uniform(0, 180), rng.uniform(0.5, 1.0) * 255, rng.uniform(0.3, 1.0) * 255)
+    elif kind < 0.7:
+        hsv = (rng.uniform(3, 13), rng.uniform(0.25, 0.6) * 255, rng.uniform(0.35, 0.95) * 255)
+    else:
+        hsv = (rng.uniform(0, 180), rng.uniform(0, 0.4) * 255, rng.uniform(0.03, 0.25) * 255)
+    pixel = np.array([[hsv]], dtype=np.float32).astype(np.uint8)
+    return cv2.cvtColor(pixel, cv2.COLOR_HSV2RGB)[0, 0].astype(float) / 255.0
+
+
+def foreground_objects(
+    rng: np.random.Generator,
+    config: LayoutConfig,
+    camera: Camera,
+    target: np.ndarray,
+    extent: float,
+) -> list[Primitive]:
+    """Large smooth objects close to the camera: balls, blobs, boxes, drums and bottles.
+
+    Real photos of cables hold people, machines, tools and furniture, large smooth and
+    shaded shapes in saturated colours, skin tones or black; the clutter on the table is
+    small beside them. Each is placed 5-60 % of the way from the table to the camera and
+    spans 15-60 % of the half view there. None is long and thin: a bottle (capsule) is at
+    most 3 times as long as it is wide.
+    """
+    lo, hi = config.foreground_count
+    if hi <= 0:
+        return []
+    eye = camera.world_T_camera[:3, 3]
+    distance = float(np.linalg.norm(eye - target))
+    out = []
+    for _ in range(int(rng.integers(lo, hi + 1))):
+        depth = rng.uniform(0.4, 0.95) * distance
+        half_view = depth * extent / (1.2 * distance)
+        lateral = camera.world_T_camera[:3, :2] @ rng.uniform(-1.0, 1.0, 2) * half_view
+        position = eye + (target - eye) / distance * depth + lateral
+        s = rng.uniform(0.15, 0.6) * half_view
+        kind = str(rng.choice(["ellipsoid", "ellipsoid", "sphere", "box", "cylinder", "capsule"]))
+        size = rng.uniform(0.4, 1.0, 3) * s
+        if kind == "capsule":
+            size = np.array([s * rng.uniform(0.3, 0.6), 0.0, 0.0])
+            size[1], size[2] = size[0], size[0] * rng.uniform(0.5, 2.0)
+        elif kind == "sphere":
+            size[:] = s
+        position[2] = max(position[2], float(size.max()))
+        out.append(
+            Primitive(
+                kind=kind,
+                size=size,
+                position=position,
+                rotation=random_rotation(rng),
+                rgba=np.r_[object_colour(rng), 1.0],
+                specular=float(rng.uniform(0, 1.0)),
+                shininess=float(rng.uniform(0, 1)),
+            )
+        )
+    return out
