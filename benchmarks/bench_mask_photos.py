@@ -52,7 +52,7 @@ PHOTOS = {
 
 
 #: The photos of the sheet.
-SHEET = ("astronaut", "coffee", "rocket", "chelsea", "camera", "hubble_deep_field")
+SHEET = ("astronaut", "coffee", "rocket", "stereo_motorcycle", "camera", "hubble_deep_field")
 
 
 def photo(name: str) -> np.ndarray:

@@ -18,27 +18,37 @@ from cablekit.detect.learned import (
     mask_scores,
     pooled_iou,
 )
-from cablekit.detect.learned.model import expected_sha256
+from cablekit.detect.learned.model import PRIOR_MODEL_FILE, expected_sha256
 from cablekit.errors import FormatError, InputError
 from cablekit.io.jsonio import read_json
 from cablekit.sim.masks import MaskDatasetConfig, generate_chunk
 
 #: Held-out simulated images: this seed is never used in training.
 HELD_OUT_SEED = 4242
-#: Lower bound of the pooled IoU on them. The shipped model (session 12: 26000 steps from scratch
-#: on 2 threads, one `cablekit train mask` run; see its record) reaches 0.641 on these four images
-#: with the default working width (the model before it: 0.637); the issue's target of 0.90 is not
-#: reached yet.
+#: Lower bound of the pooled IoU on them. The shipped model (session 13: 26000 steps from scratch
+#: on 2 threads, one `cablekit train mask` run; see its record) reaches 0.493 on these four images
+#: of today's generator with the default working width (the model before it: 0.496; both scored
+#: about 0.64 on the four images this seed drew before session 13's scenery); the issue's target of
+#: 0.90 is not reached yet.
 #: Predicting every pixel as cable gives about 0.03.
-IOU_BOUND = 0.55
+IOU_BOUND = 0.45
 
 
-def test_shipped_model_files_are_consistent():
-    assert MODEL_FILE.is_file() and MODEL_FILE.stat().st_size <= 10 * 2**20
-    record = read_json(MODEL_FILE.with_suffix(".json"))
-    assert record["sha256"] == expected_sha256(MODEL_FILE)
+@pytest.mark.parametrize("path", [MODEL_FILE, PRIOR_MODEL_FILE], ids=["mask", "prior"])
+def test_shipped_model_files_are_consistent(path):
+    assert path.is_file() and path.stat().st_size <= 10 * 2**20
+    record = read_json(path.with_suffix(".json"))
+    assert record["sha256"] == expected_sha256(path) and record["model"] == path.name
     assert record["steps_done"] >= 1 and 0.0 <= record["holdout"]["pooled_iou"] <= 1.0
     assert record["data"][0]["seed"] != HELD_OUT_SEED
+
+
+def test_the_prior_is_the_model_the_fused_defaults_were_chosen_with():
+    from cablekit.detect.prior import model_prior_settings
+
+    assert expected_sha256(PRIOR_MODEL_FILE).startswith("fcb1af5f")  # session 12's model
+    assert model_prior_settings()["model_sha256"] == expected_sha256(PRIOR_MODEL_FILE)
+    assert expected_sha256(MODEL_FILE) != expected_sha256(PRIOR_MODEL_FILE)
 
 
 @pytest.mark.parametrize("shape", [(37, 53, 3), (120, 160, 3), (33, 700, 3), (48, 64)])

@@ -218,6 +218,7 @@ def test_model_prior_runs_at_the_prior_working_width_with_mirrors():
     1280x720 one shrunk to it, each averaged over its mirror images; the prior has the
     target's size."""
     from cablekit.detect.learned import CableMaskModel, InferenceConfig
+    from cablekit.detect.learned.model import PRIOR_MODEL_FILE
     from cablekit.detect.prior import (
         PRIOR_MAX_ENLARGE,
         PRIOR_MIRRORS,
@@ -231,8 +232,8 @@ def test_model_prior_runs_at_the_prior_working_width_with_mirrors():
     rgb = rng.integers(0, 255, (360, 640, 3), dtype=np.uint8)
     cv2.line(rgb, (20, 40), (600, 300), (200, 30, 30), 5)
     config = InferenceConfig(working_width=960, max_enlarge=1.5, mirrors=PRIOR_MIRRORS)
-    expected = CableMaskModel(config=config).probability(rgb)
-    native = CableMaskModel(config=InferenceConfig(working_width=None)).probability(rgb)
+    expected = CableMaskModel(path=PRIOR_MODEL_FILE, config=config).probability(rgb)
+    native = CableMaskModel(PRIOR_MODEL_FILE, InferenceConfig(working_width=None)).probability(rgb)
     prior = model_prior(rgb)
     assert prior.shape == (360, 640)
     np.testing.assert_array_equal(prior, expected)

@@ -11,7 +11,7 @@ from synthetic import write_synthetic_sequence
 from tiny_sim import tiny_sequence_dir
 
 from cablekit.cli import main
-from cablekit.detect.learned.model import MODEL_FILE, expected_sha256
+from cablekit.detect.learned.model import PRIOR_MODEL_FILE, expected_sha256
 from cablekit.detect.prior import PRIOR_KEPT_MIN
 from cablekit.interactive import SEGMENT_DEFAULT, SegmentationConfig
 from cablekit.interactive.result_folder import RESULT_FILE
@@ -38,7 +38,7 @@ def test_default_is_the_validated_combination(tiny, tmp_path):
         settings = doc["extra"]["prior_model"]
         assert (settings["working_width"], settings["max_enlarge"]) == (960, 1.5)
         assert settings["mirrors"] == ["horizontal", "vertical"]
-        assert settings["model_sha256"] == expected_sha256(MODEL_FILE)
+        assert settings["model_sha256"] == expected_sha256(PRIOR_MODEL_FILE)
     cfg = SegmentationConfig.fused() if method == "mcor_prior" else SegmentationConfig.dis_mcor()
     assert doc["parameters"]["c0_min"] == cfg.c0_min and doc["parameters"]["r2_min"] == cfg.r2_min
     assert doc["parameters"]["use_arm_masks"] is True  # "auto" with the simulator's arm masks

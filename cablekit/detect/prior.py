@@ -142,8 +142,8 @@ PRIOR_MIRRORS = ("horizontal", "vertical")
 
 
 def model_prior(rgb: np.ndarray) -> np.ndarray:
-    """The shipped learned model's cable probability of an RGB image, (H, W) float32,
-    at :data:`PRIOR_WORKING_WIDTH` (enlarged at most :data:`PRIOR_MAX_ENLARGE`, or shrunk),
+    """The shipped prior model's (``cable_prior.onnx``) cable probability of an RGB image,
+    (H, W) float32, at :data:`PRIOR_WORKING_WIDTH` (enlarged at most :data:`PRIOR_MAX_ENLARGE`, or shrunk),
     averaged over :data:`PRIOR_MIRRORS`.
 
     Raises
@@ -153,13 +153,14 @@ def model_prior(rgb: np.ndarray) -> np.ndarray:
     """
     try:
         from cablekit.detect.learned import InferenceConfig, cable_probability, shipped_model
+        from cablekit.detect.learned.model import PRIOR_MODEL_FILE
     except ImportError:
         raise InputError(
             "--prior model: this cablekit has no learned cable model (cablekit.detect.learned); "
             "use --prior truth, a probability file, or none"
         ) from None
     image = np.asarray(rgb)
-    model = shipped_model(InferenceConfig(**_prior_inference()))
+    model = shipped_model(InferenceConfig(**_prior_inference()), PRIOR_MODEL_FILE)
     return check_prior(cable_probability(image, model), image.shape[:2], "--prior model")
 
 
@@ -173,11 +174,11 @@ def _prior_inference() -> dict:
 
 
 def model_prior_settings() -> dict:
-    """How :func:`model_prior` runs, for a result's record: the shipped model's sha256, the
+    """How :func:`model_prior` runs, for a result's record: the prior model's sha256, the
     working width, the largest enlargement and the mirrors."""
-    from cablekit.detect.learned.model import MODEL_FILE, expected_sha256
+    from cablekit.detect.learned.model import PRIOR_MODEL_FILE, expected_sha256
 
-    return {"model_sha256": expected_sha256(MODEL_FILE), **_prior_inference()}
+    return {"model_sha256": expected_sha256(PRIOR_MODEL_FILE), **_prior_inference()}
 
 
 def prior_file_in(folder: Path, sequence: str) -> Path:

@@ -25,9 +25,13 @@ import numpy as np
 
 from cablekit.errors import FormatError, InputError, MissingDependencyError
 
-#: The shipped model, inside this package.
+#: The shipped models, inside this package: the mask model (``cablekit mask``, ``reconstruct``,
+#: :func:`cable_probability`) and MCor's prior (:func:`cablekit.detect.prior.model_prior`). The
+#: prior stays the model the fused defaults were chosen with (session 12) until they are chosen
+#: again with a newer one (``benchmarks/choose_defaults.py``).
 MODEL_DIR = Path(__file__).parent / "models"
 MODEL_FILE = MODEL_DIR / "cable_mask.onnx"
+PRIOR_MODEL_FILE = MODEL_DIR / "cable_prior.onnx"
 #: Input sizes are padded to multiples of this (the network's total stride).
 STRIDE = 32
 #: ``InferenceConfig.mirrors`` names and the image axis each one flips.
@@ -211,10 +215,13 @@ def as_rgb_float(rgb: np.ndarray) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=4)
-def shipped_model(config: InferenceConfig | None = None) -> CableMaskModel:
-    """The shipped model with an :class:`InferenceConfig` (default: one thread, working
-    width 448), loaded once per config."""
-    return CableMaskModel(config=config or InferenceConfig())
+def shipped_model(
+    config: InferenceConfig | None = None, path: Path = MODEL_FILE
+) -> CableMaskModel:
+    """A shipped model (default: the mask model, :data:`MODEL_FILE`) with an
+    :class:`InferenceConfig` (default: one thread, working width 448), loaded once per
+    config and file."""
+    return CableMaskModel(path=path, config=config or InferenceConfig())
 
 
 def cable_probability(rgb: np.ndarray, model: CableMaskModel | None = None) -> np.ndarray:

@@ -115,10 +115,11 @@ def ring(
 ) -> list[Primitive]:
     """A ring or an open arc that is not a cable: a tyre, tape roll, O-ring, handle or hook.
 
-    Its tube radius is 0.25-0.8 of its ring radius, a bend far tighter than a cable's
-    (a few cable diameters at least, the generator's tightest loops about 0.1), so a fat
-    tube curled this tightly is something else. Half are dark rubber; they lie on the
-    table, stand on it like a wheel, or float at any angle.
+    Its tube radius is 0.25-0.8 of its ring radius all the way round. The generator's
+    cables bend that tightly only in short stretches: tube radius times curvature has a
+    median of 0.01 along a cable, and its 99th percentile is 0.1 for half the cables and
+    0.4 for nine in ten (400 layouts of :class:`LayoutConfig`). Half the rings are dark
+    rubber; they lie on the table, stand on it like a wheel, or float at any angle.
     """
     tube = float(np.clip(log_uniform(rng, 0.02, 0.15) * extent, 0.003, 0.12))
     radius = tube / rng.uniform(0.25, 0.8)
