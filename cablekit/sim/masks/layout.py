@@ -17,7 +17,7 @@ import numpy as np
 
 from cablekit.camera import Camera
 from cablekit.sim.masks import curves
-from cablekit.sim.masks.primitives import Primitive, log_uniform
+from cablekit.sim.masks.primitives import Primitive, capsule_chain_primitives, log_uniform
 from cablekit.sim.masks.scenery import clutter, foreground_objects, room
 
 
@@ -277,21 +277,7 @@ def cable_primitives(
                 path=np.asarray(points, float),
             )
         ]
-    centers, rotations, half = curves.capsule_chain(points)
-    # let neighbouring capsules overlap slightly so the chain shows no seams
-    return [
-        Primitive(
-            kind="capsule",
-            size=np.array([radius, radius, h]),
-            position=c,
-            rotation=R,
-            rgba=col,
-            specular=specular,
-            shininess=shininess,
-            label=label,
-        )
-        for c, R, h, col in zip(centers, rotations, half, rgba, strict=True)
-    ]
+    return capsule_chain_primitives(points, radius, rgba, specular, shininess, label)
 
 
 def random_cables(

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cablekit.sim.masks import curves
+
 
 @dataclass
 class Primitive:
@@ -51,3 +53,35 @@ def random_rotation(rng: np.random.Generator) -> np.ndarray:
 def log_uniform(rng: np.random.Generator, lo: float, hi: float) -> float:
     """A number between ``lo`` and ``hi``, uniform in its logarithm."""
     return float(np.exp(rng.uniform(np.log(lo), np.log(hi))))
+
+
+def capsule_chain_primitives(
+    points: np.ndarray,
+    radius: float,
+    rgba: np.ndarray,
+    specular: float,
+    shininess: float,
+    label: int = 0,
+    emission: float = 0.0,
+) -> list[Primitive]:
+    """Capsules of ``radius`` m joining consecutive ``(N, 3)`` ``points``, one geom each.
+
+    ``rgba`` is one ``(4,)`` colour or ``(N - 1, 4)``, one per capsule. Neighbouring
+    capsules share their end spheres, so the chain shows no seams.
+    """
+    centers, rotations, half = curves.capsule_chain(points)
+    colours = np.broadcast_to(np.asarray(rgba, float), (len(half), 4))
+    return [
+        Primitive(
+            kind="capsule",
+            size=np.array([radius, radius, h]),
+            position=c,
+            rotation=R,
+            rgba=col,
+            specular=specular,
+            shininess=shininess,
+            emission=emission,
+            label=label,
+        )
+        for c, R, h, col in zip(centers, rotations, half, colours, strict=True)
+    ]

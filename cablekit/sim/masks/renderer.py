@@ -21,8 +21,8 @@ import numpy as np
 
 from cablekit.camera import Camera
 from cablekit.errors import InputError
-from cablekit.sim.masks import curves
 from cablekit.sim.masks.layout import Light, MaskLayout, Primitive
+from cablekit.sim.masks.primitives import capsule_chain_primitives
 from cablekit.sim.masks.tubes import tube_slot_xml, tube_vertices
 from cablekit.sim.render import (
     GLResources,
@@ -329,22 +329,15 @@ def _end_sphere(prim: Primitive, centre: np.ndarray) -> Primitive:
 
 def _capsules(prim: Primitive) -> list[Primitive]:
     """A tube primitive as the capsule chain along its path."""
-    centers, rotations, half = curves.capsule_chain(prim.path)
-    r = float(prim.size[0])
-    return [
-        Primitive(
-            kind="capsule",
-            size=np.array([r, r, h]),
-            position=c,
-            rotation=R,
-            rgba=prim.rgba,
-            specular=prim.specular,
-            shininess=prim.shininess,
-            emission=prim.emission,
-            label=prim.label,
-        )
-        for c, R, h in zip(centers, rotations, half, strict=True)
-    ]
+    return capsule_chain_primitives(
+        prim.path,
+        float(prim.size[0]),
+        prim.rgba,
+        prim.specular,
+        prim.shininess,
+        prim.label,
+        prim.emission,
+    )
 
 
 def _set_material(geom: mujoco.MjvGeom, prim: Primitive) -> None:

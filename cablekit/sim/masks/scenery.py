@@ -15,7 +15,13 @@ import cv2
 import numpy as np
 
 from cablekit.sim.masks import curves
-from cablekit.sim.masks.primitives import Primitive, log_uniform, random_rotation, rot_z
+from cablekit.sim.masks.primitives import (
+    Primitive,
+    capsule_chain_primitives,
+    log_uniform,
+    random_rotation,
+    rot_z,
+)
 
 if TYPE_CHECKING:
     from cablekit.camera import Camera
@@ -139,19 +145,7 @@ def ring(
         colour = np.full(3, rng.uniform(0.02, 0.2))
     path = points @ rotation.T + np.r_[xy, z]
     specular, shininess = float(rng.uniform(0, 0.8)), float(rng.uniform(0, 1))
-    centers, rotations, half = curves.capsule_chain(path)
-    return [
-        Primitive(
-            kind="capsule",
-            size=np.array([tube, tube, h]),
-            position=c,
-            rotation=R,
-            rgba=np.r_[colour, 1.0],
-            specular=specular,
-            shininess=shininess,
-        )
-        for c, R, h in zip(centers, rotations, half, strict=True)
-    ]
+    return capsule_chain_primitives(path, tube, np.r_[colour, 1.0], specular, shininess)
 
 
 def object_colour(rng: np.random.Generator) -> np.ndarray:
