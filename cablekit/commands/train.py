@@ -42,6 +42,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"crop size in px ({defaults.augment.crop})",
     )
     m.add_argument(
+        "--cable-centred",
+        type=float,
+        default=defaults.augment.cable_centred_probability,
+        help="share of crops centred on a cable pixel, the rest anywhere "
+        f"({defaults.augment.cable_centred_probability})",
+    )
+    m.add_argument(
         "--widths",
         type=_widths,
         default=defaults.widths,
@@ -141,10 +148,14 @@ def run_mask(args: argparse.Namespace) -> int:
         widths=args.widths,
         extra_blocks=args.extra_blocks,
         boundary_weight=args.boundary_weight,
-        augment=dataclasses.replace(base.augment, crop=args.crop),
+        augment=dataclasses.replace(
+            base.augment, crop=args.crop, cable_centred_probability=args.cable_centred
+        ),
     )
     if config.augment.crop < 32 or config.augment.crop % 32:
         raise InputError(f"--crop: expected a multiple of 32, got {config.augment.crop}")
+    if not 0.0 <= args.cable_centred <= 1.0:
+        raise InputError(f"--cable-centred: expected a share in [0, 1], got {args.cable_centred}")
     total = sum(d.count for d in datasets)
     with tqdm(total=total, unit="img", desc="load") as bar:
         load = bar.update
