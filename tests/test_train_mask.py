@@ -194,3 +194,37 @@ def test_train_mask_rejects_bad_block_counts(capsys):
         main(["train", "mask", "--data", "x", "--out", "m.onnx", "--extra-blocks", "1,2"])
     assert stop.value.code == 2
     assert "--extra-blocks: expected 4 non-negative integers, got '1,2'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("bad", ["1.5", "-0.1", "nan", "half"])
+def test_train_mask_rejects_a_bad_cable_centred_share(capsys, bad):
+    from cablekit.cli import main
+
+    with pytest.raises(SystemExit) as stop:
+        main(["train", "mask", "--data", "x", "--out", "m.onnx", "--cable-centred", bad])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert f"--cable-centred: expected a share in [0, 1], got '{bad}'" in err
+
+
+def test_cable_centred_share_reaches_the_training_config(monkeypatch, tmp_path):
+    """The parsed share is the AugmentConfig's (checked up to the point training would start)."""
+    from cablekit.cli import main
+
+    seen = {}
+
+    def fake_train(datasets, out, config, *args, **kwargs):
+        seen["share"] = config.augment.cable_centred_probability
+        raise SystemExit(0)
+
+    monkeypatch.setattr("cablekit.train.require_torch", lambda: None)
+    monkeypatch.setattr("cablekit.train.mask.train_mask_model", fake_train)
+    monkeypatch.setattr("cablekit.sim.masks.read_mask_dataset", lambda path: _Dataset())
+    with pytest.raises(SystemExit):
+        main(["train", "mask", "--data", "d", "--out", str(tmp_path / "m.onnx"),
+              "--cable-centred", "0.25"])  # fmt: skip
+    assert seen == {"share": 0.25}
+
+
+class _Dataset:
+    count = 1

@@ -43,7 +43,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     m.add_argument(
         "--cable-centred",
-        type=float,
+        type=_share,
         default=defaults.augment.cable_centred_probability,
         help="share of crops centred on a cable pixel, the rest anywhere "
         f"({defaults.augment.cable_centred_probability})",
@@ -105,6 +105,17 @@ def _integers(text: str, count: int, least: int) -> tuple[int, ...]:
     return values
 
 
+def _share(text: str) -> float:
+    """``--cable-centred 0.25`` -> a share in [0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a share in [0, 1], got {text!r}")
+    return value
+
+
 def _widths(text: str) -> tuple[int, ...]:
     """``--widths 16,24,40,64,96`` -> five positive channel counts."""
     return _integers(text, 5, 1)
@@ -154,8 +165,6 @@ def run_mask(args: argparse.Namespace) -> int:
     )
     if config.augment.crop < 32 or config.augment.crop % 32:
         raise InputError(f"--crop: expected a multiple of 32, got {config.augment.crop}")
-    if not 0.0 <= args.cable_centred <= 1.0:
-        raise InputError(f"--cable-centred: expected a share in [0, 1], got {args.cable_centred}")
     total = sum(d.count for d in datasets)
     with tqdm(total=total, unit="img", desc="load") as bar:
         load = bar.update
