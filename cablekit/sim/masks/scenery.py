@@ -3,7 +3,7 @@
 Each maker draws from a ``numpy.random.Generator`` and returns :class:`Primitive` geoms of
 label 0. The clutter holds what a cable detector must learn to refuse: rods and square
 bars in cable colours (lying, or standing as posts), boxes, plates, balls, and rings curled
-far tighter than a cable bends; :func:`foreground_objects` adds the large smooth objects of
+tightly all the way round; :func:`foreground_objects` adds the large smooth objects of
 real rooms (people, machines, furniture) between the camera and the table.
 """
 
@@ -26,6 +26,10 @@ from cablekit.sim.masks.primitives import (
 if TYPE_CHECKING:
     from cablekit.camera import Camera
     from cablekit.sim.masks.layout import LayoutConfig
+
+#: A quarter turn about x: a geom's local z axis (a rod's, a wall's normal, a ring's axis)
+#: becomes horizontal.
+QUARTER_TURN_X = np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
 
 
 def _surface(
@@ -58,7 +62,7 @@ def room(
     if rng.random() < config.wall_probability:
         for _ in range(int(rng.integers(1, 3))):
             yaw = heading - np.pi / 2 + np.radians(rng.uniform(-50, 50))
-            R = rot_z(yaw) @ np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
+            R = rot_z(yaw) @ QUARTER_TURN_X
             offset = rot_z(yaw) @ np.array([0.0, rng.uniform(0.4, 3.0) * extent + 0.1, 0.0])
             parts.append(_surface(rng, slots, offset, R))
     return parts
@@ -89,7 +93,7 @@ def clutter(
             size[2] = rng.uniform(0.05, 0.5)
             kind = "box" if kind == "bar" else "cylinder"
             if rng.random() < 0.7:  # lying; else a post standing on the table
-                rotation = rotation @ np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]])
+                rotation = rotation @ QUARTER_TURN_X
         elif rng.random() < 0.2:
             rotation = random_rotation(rng)
         # lowest point on the table: the half extent of the rotated box along z
@@ -135,10 +139,7 @@ def ring(
     if pose < 0.4:
         rotation, z = rot_z(rng.uniform(0, 2 * np.pi)), tube
     elif pose < 0.7:
-        rotation = rot_z(rng.uniform(0, 2 * np.pi)) @ np.array(
-            [[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]]
-        )
-        z = radius + tube
+        rotation, z = rot_z(rng.uniform(0, 2 * np.pi)) @ QUARTER_TURN_X, radius + tube
     else:
         rotation, z = random_rotation(rng), radius + tube + rng.uniform(0.0, 0.5) * extent
     if rng.random() < 0.5:
