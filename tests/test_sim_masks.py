@@ -389,3 +389,47 @@ def test_foreground_objects_are_large_short_and_between_camera_and_table():
             assert 0.3 < along < 1.0  # in front of the camera, nearer than the table's centre
             if p.kind == "capsule":  # a bottle, not a cable: at most 3 times as long as wide
                 assert (p.size[2] + p.size[0]) / p.size[0] <= 3.0 + 1e-9
+
+
+def test_frames_are_straight_tubes_joined_at_corners_standing_on_the_table():
+    from cablekit.sim.masks.scenery import _bent_rail, frame
+
+    for seed in range(40):
+        parts = frame(np.random.default_rng(seed), np.array([0.2, 0.1]), 0.5, np.full(3, 0.5))
+        tubes = [p for p in parts if p.kind == "capsule"]
+        assert len(tubes) >= 3 and all(p.label == 0 for p in parts)
+        assert {p.kind for p in parts} <= {"capsule", "sphere"}
+        radius = tubes[0].size[0]
+        assert 0.003 <= radius <= 0.04 and all(p.size[0] == radius for p in tubes)
+        assert all(2 * p.size[2] >= 8 * radius - 1e-12 for p in tubes)  # 4 diameters at least
+        lowest = min(p.position[2] - abs(p.rotation[2, 2]) * p.size[2] - radius for p in tubes)
+        assert lowest == pytest.approx(0.0, abs=1e-9)  # resting on the table
+    for seed in range(20):
+        points, edges = _bent_rail(np.random.default_rng(seed), 1.0)
+        assert edges[: len(points) - 1] == [(i, i + 1) for i in range(len(points) - 1)]
+        steps = np.diff(points, axis=0)
+        steps /= np.linalg.norm(steps, axis=1, keepdims=True)
+        turns = np.degrees(np.arccos(np.sum(steps[1:] * steps[:-1], axis=1)))
+        assert np.all((turns > 40 - 1e-6) & (turns < 130 + 1e-6))  # corners, not bends
+
+
+def test_cloth_folds_are_low_wide_ridges_on_their_sheet():
+    from cablekit.sim.masks.scenery import cloth
+
+    upright = 0
+    for seed in range(30):
+        sheet, *folds = cloth(np.random.default_rng(seed), np.array([0.0, 0.3]), 0.5, np.ones(3))
+        assert sheet.kind == "box" and 2 <= len(folds) <= 7
+        normal = sheet.rotation[:, 2]
+        upright += abs(normal[2]) < 1e-9
+        if abs(normal[2]) > 1 - 1e-9:  # lying flat: the sheet's underside on the table
+            assert sheet.position[2] == pytest.approx(sheet.size[2])
+        for f in folds:
+            assert f.kind == "ellipsoid" and f.label == 0
+            np.testing.assert_array_equal(f.rgba, sheet.rgba)
+            assert 0.3 - 1e-9 <= f.size[2] / f.size[1] <= 0.8 + 1e-9  # flat, not round
+            assert f.size[0] >= f.size[1]  # long
+            np.testing.assert_allclose(f.rotation[:, 2], normal, atol=1e-9)
+            # centred in the sheet's top face: half sunk into it
+            assert (f.position - sheet.position) @ normal == pytest.approx(sheet.size[2])
+    assert 3 <= upright <= 20

@@ -2,8 +2,9 @@
 
 Each maker draws from a ``numpy.random.Generator`` and returns :class:`Primitive` geoms of
 label 0. The clutter holds what a cable detector must learn to refuse: rods and square
-bars in cable colours (lying, or standing as posts), boxes, plates, balls, and rings curled
-tightly all the way round; :func:`foreground_objects` adds the large smooth objects of
+bars in cable colours (lying, or standing as posts), boxes, plates, balls, rings curled
+tightly all the way round, frames of straight tubes joined at corners (:func:`frame`) and
+folded cloth (:func:`cloth`); :func:`foreground_objects` adds the large smooth objects of
 real rooms (people, machines, furniture) between the camera and the table.
 """
 
@@ -72,15 +73,17 @@ def clutter(
     rng: np.random.Generator, config: LayoutConfig, slots: int, center: np.ndarray, extent: float
 ) -> list[Primitive]:
     """Objects that are not cables, on and above the table: boxes, rods and square bars
-    (lying, or standing as posts), plates, balls, edges, and rings (see :func:`ring`)."""
+    (lying, or standing as posts), plates, balls, edges, rings (:func:`ring`), frames
+    (:func:`frame`) and folded cloth (:func:`cloth`)."""
     out = []
     kinds = ["box", "box", "cylinder", "sphere", "ellipsoid", "plate", "rod", "bar", "ring"]
+    kinds += ["frame", "cloth"]
     for _ in range(int(rng.integers(config.clutter_count[0], config.clutter_count[1] + 1))):
         kind = str(rng.choice(kinds))
         colour = np.clip(rng.uniform(0, 1, 3) * rng.uniform(0.3, 1.2), 0, 1)
         xy = center[:2] + rng.uniform(-1.5, 1.5, 2) * extent
-        if kind == "ring":
-            out += ring(rng, xy, extent, colour)
+        if kind in ("ring", "frame", "cloth"):
+            out += {"ring": ring, "frame": frame, "cloth": cloth}[kind](rng, xy, extent, colour)
             continue
         s = log_uniform(rng, 0.01, 0.4) * max(extent, 0.1)
         size = rng.uniform(0.2, 1.0, 3) * s
@@ -147,6 +150,148 @@ def ring(
     path = points @ rotation.T + np.r_[xy, z]
     specular, shininess = float(rng.uniform(0, 0.8)), float(rng.uniform(0, 1))
     return capsule_chain_primitives(path, tube, np.r_[colour, 1.0], specular, shininess)
+
+
+def _tripod(rng: np.random.Generator, size: float) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Three legs from an apex to the table, sometimes with a centre column."""
+    height = size * rng.uniform(0.6, 1.3)
+    angles = np.radians(rng.uniform(0, 120) + np.arange(3) * 120 + rng.uniform(-15, 15, 3))
+    spread = size * rng.uniform(0.25, 0.6)
+    feet = np.column_stack([spread * np.cos(angles), spread * np.sin(angles), np.zeros(3)])
+    points = np.vstack([[0.0, 0.0, height], feet, [0.0, 0.0, height * rng.uniform(0.2, 0.6)]])
+    edges = [(0, 1), (0, 2), (0, 3)] + ([(0, 4)] if rng.random() < 0.5 else [])
+    return points, edges
+
+
+def _stand(rng: np.random.Generator, size: float) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Four legs joined by top rails and some lower rails (a chair, stool, table or rack);
+    half of them with a back rising above two legs (a chair)."""
+    w, d = size * rng.uniform(0.3, 1.0), size * rng.uniform(0.3, 1.0)
+    h = size * rng.uniform(0.4, 1.0)
+    corners = np.array([[-w, -d], [w, -d], [w, d], [-w, d]]) / 2
+    feet = np.column_stack([corners, np.zeros(4)])
+    tops = np.column_stack([corners, np.full(4, h)])
+    low = np.column_stack([corners, np.full(4, h * rng.uniform(0.15, 0.5))])
+    points = np.vstack([feet, tops, low])
+    edges = [(i, i + 4) for i in range(4)] + [(4 + i, 4 + (i + 1) % 4) for i in range(4)]
+    edges += [(8 + i, 8 + (i + 1) % 4) for i in range(4) if rng.random() < 0.5]
+    if rng.random() < 0.5:
+        back = h * rng.uniform(0.5, 1.0)
+        points = np.vstack([points, tops[2:] + np.array([0.0, 0.0, back])])
+        edges += [(6, 12), (7, 13), (12, 13)]
+    return points, edges
+
+
+def _bent_rail(rng: np.random.Generator, size: float) -> tuple[np.ndarray, list[tuple[int, int]]]:
+    """Three to six straight tubes, each turned 40-130 degrees from the one before (a
+    handrail, a bicycle's or a machine's frame); one in three closes into a loop."""
+    count = int(rng.integers(3, 7))
+    points = [np.zeros(3)]
+    direction = rng.standard_normal(3)
+    direction /= np.linalg.norm(direction)
+    for _ in range(count):
+        points.append(points[-1] + direction * size * rng.uniform(0.2, 0.7))
+        turn = np.cross(direction, rng.standard_normal(3))
+        turn /= max(float(np.linalg.norm(turn)), 1e-9)
+        angle = np.radians(rng.uniform(40, 130))
+        direction = np.cos(angle) * direction + np.sin(angle) * turn
+    edges = [(i, i + 1) for i in range(count)]
+    if rng.random() < 1 / 3:
+        edges.append((count, 0))
+    return np.array(points), edges
+
+
+def frame(
+    rng: np.random.Generator, xy: np.ndarray, extent: float, colour: np.ndarray
+) -> list[Primitive]:
+    """Straight tubes joined at corners that are not a cable: a tripod, the legs and rails
+    of a chair, stool, table or rack, or a bent rail or machine frame.
+
+    Each tube is at least 4 times as long as it is thick and meets the next at a corner
+    (a cable bends smoothly). The tubes are bright metal, black or painted; a
+    third of the frames have a ball at every joint. Frames stand on the table, or one in
+    five lies on its side.
+    """
+    tube = float(np.clip(log_uniform(rng, 0.008, 0.05) * extent, 0.003, 0.04))
+    size = max(rng.uniform(0.3, 1.2) * extent, 40 * tube)
+    make = (_tripod, _stand, _bent_rail)[int(rng.choice(3, p=[0.3, 0.35, 0.35]))]
+    points, edges = make(rng, size)
+    rotation = rot_z(rng.uniform(0, 2 * np.pi))
+    if rng.random() < 0.2:
+        rotation = rotation @ QUARTER_TURN_X
+    points = points @ rotation.T
+    points += np.r_[xy, tube - points[:, 2].min()]
+    finish = rng.random()
+    if finish < 0.4:  # bright metal
+        colour, specular, shininess = np.full(3, rng.uniform(0.5, 0.9)), 1.0, 0.9
+    else:
+        if finish < 0.7:
+            colour = np.full(3, rng.uniform(0.02, 0.15))
+        specular, shininess = float(rng.uniform(0, 0.8)), float(rng.uniform(0, 1))
+    rgba = np.r_[colour, 1.0]
+    parts = [
+        p
+        for i, j in edges
+        for p in capsule_chain_primitives(points[[i, j]], tube, rgba, specular, shininess)
+    ]
+    if rng.random() < 1 / 3:
+        joints = sorted({k for edge in edges for k in edge})
+        ball = tube * rng.uniform(1.2, 1.8)
+        parts += [
+            Primitive("sphere", np.full(3, ball), points[k], np.eye(3), rgba, specular, shininess)
+            for k in joints
+        ]
+    return parts
+
+
+def cloth(
+    rng: np.random.Generator, xy: np.ndarray, extent: float, colour: np.ndarray
+) -> list[Primitive]:
+    """A folded cloth: a sheet with 2-7 long, low, flattened ridges (folds) in its colour.
+
+    A fold is a half-sunk ellipsoid 3-12 times as long as it is wide and at most 0.8 as
+    high as half its width, so it is shaded like a flattened ridge that fades into the sheet
+    at both ends, where a cable is round and ends. The folds fan out from one side of the
+    sheet. The sheet lies on the table, or one in three hangs upright (a curtain or
+    clothes).
+    """
+    length, width = rng.uniform(0.3, 1.2, 2) * extent
+    if rng.random() < 0.6:
+        colour = object_colour(rng) * rng.uniform(0.6, 1.0)
+    rgba = np.r_[colour, 1.0]
+    specular, shininess = float(rng.uniform(0, 0.3)), float(rng.uniform(0, 0.3))
+    thick = max(0.002 * extent, 0.0005)
+    parts = [
+        Primitive("box", np.array([length / 2, width / 2, thick]), np.zeros(3), np.eye(3), rgba)
+    ]
+    heading = rng.uniform(-0.3, 0.3)
+    for _ in range(int(rng.integers(2, 8))):
+        half_width = min(log_uniform(rng, 0.02, 0.1) * extent, width / 4)
+        half_length = min(half_width * rng.uniform(3, 12), length / 2)
+        height = half_width * rng.uniform(0.3, 0.8)
+        angle = heading + rng.uniform(-0.35, 0.35)
+        centre = np.r_[
+            rng.uniform(-0.5, 0.5) * (length - half_length), rng.uniform(-0.4, 0.4) * width, thick
+        ]
+        parts.append(
+            Primitive(
+                "ellipsoid",
+                np.array([half_length, half_width, height]),
+                centre,
+                rot_z(angle),
+                rgba,
+                specular,
+                shininess,
+            )
+        )
+    if rng.random() < 1 / 3:
+        pose, lift = rot_z(rng.uniform(0, 2 * np.pi)) @ QUARTER_TURN_X, width / 2
+    else:
+        pose, lift = rot_z(rng.uniform(0, 2 * np.pi)), thick
+    for p in parts:
+        p.position = pose @ p.position + np.r_[xy, lift]
+        p.rotation = pose @ p.rotation
+    return parts
 
 
 def object_colour(rng: np.random.Generator) -> np.ndarray:
