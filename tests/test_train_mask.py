@@ -18,7 +18,8 @@ def test_missing_torch_names_the_extra(monkeypatch):
         require_torch()
 
 
-def test_tiny_training_run_is_reproducible_and_exports(tmp_path):
+@pytest.mark.parametrize("precision", ["float32", "bfloat16"])
+def test_tiny_training_run_is_reproducible_and_exports(tmp_path, precision):
     pytest.importorskip("torch", reason="training needs PyTorch (pip install 'cablekit[train]')")
     from cablekit.detect.learned import CableMaskModel
     from cablekit.io.jsonio import read_json
@@ -35,6 +36,7 @@ def test_tiny_training_run_is_reproducible_and_exports(tmp_path):
         holdout=0.25,
         widths=(4, 4, 8, 8, 8),
         augment=AugmentConfig(crop=32),
+        precision=precision,
     )
     records = []
     for run in ("a", "b"):
@@ -43,7 +45,7 @@ def test_tiny_training_run_is_reproducible_and_exports(tmp_path):
         assert out.is_file() and (tmp_path / run / "m.onnx.sha256").is_file()
         saved = read_json(tmp_path / run / "m.json")
         assert saved["steps_done"] == 3 and saved["holdout_images"] == 1
-        assert saved["data"][0]["seed"] == 11
+        assert saved["data"][0]["seed"] == 11 and saved["config"]["precision"] == precision
         prob = CableMaskModel(out).probability(np.zeros((40, 50, 3), np.uint8))
         assert prob.shape == (40, 50)
     # seeded: the same loss and held-out IoU both times
@@ -207,14 +209,16 @@ def test_train_mask_rejects_a_bad_cable_centred_share(capsys, bad):
     assert f"--cable-centred: expected a share in [0, 1], got '{bad}'" in err
 
 
-def test_cable_centred_share_reaches_the_training_config(monkeypatch, tmp_path):
-    """The parsed share is the AugmentConfig's (checked up to the point training would start)."""
+def test_cable_centred_share_and_precision_reach_the_training_config(monkeypatch, tmp_path):
+    """The parsed share is the AugmentConfig's and the precision the TrainConfig's (checked
+    up to the point training would start)."""
     from cablekit.cli import main
 
     seen = {}
 
     def fake_train(datasets, out, config, *args, **kwargs):
         seen["share"] = config.augment.cable_centred_probability
+        seen["precision"] = config.precision
         raise SystemExit(0)
 
     monkeypatch.setattr("cablekit.train.require_torch", lambda: None)
@@ -222,8 +226,21 @@ def test_cable_centred_share_reaches_the_training_config(monkeypatch, tmp_path):
     monkeypatch.setattr("cablekit.sim.masks.read_mask_dataset", lambda path: _Dataset())
     with pytest.raises(SystemExit):
         main(["train", "mask", "--data", "d", "--out", str(tmp_path / "m.onnx"),
-              "--cable-centred", "0.25"])  # fmt: skip
-    assert seen == {"share": 0.25}
+              "--cable-centred", "0.25", "--precision", "bfloat16"])  # fmt: skip
+    assert seen == {"share": 0.25, "precision": "bfloat16"}
+
+
+def test_train_mask_rejects_an_unknown_precision(capsys):
+    from cablekit.cli import main
+    from cablekit.errors import InputError
+    from cablekit.train.mask import TrainConfig
+
+    with pytest.raises(SystemExit) as stop:
+        main(["train", "mask", "--data", "x", "--out", "m.onnx", "--precision", "half"])
+    assert stop.value.code == 2
+    assert "--precision: invalid choice: 'half'" in capsys.readouterr().err
+    with pytest.raises(InputError, match="--precision: expected one of float32, bfloat16"):
+        TrainConfig(precision="float16")
 
 
 class _Dataset:

@@ -39,7 +39,7 @@ def export_onnx(torch, model, out: Path, check_size: int = 96) -> None:
     import numpy as np
     import onnxruntime as ort
 
-    net = copy.deepcopy(model).eval()
+    net = copy.deepcopy(model).eval().to(memory_format=torch.contiguous_format)
     x = torch.rand(1, 3, check_size, check_size + 32, generator=torch.Generator().manual_seed(0))
     with atomic_path(Path(out)) as tmp, warnings.catch_warnings():
         # the TorchScript exporter (dynamo=False) is deprecated but needs no onnxscript

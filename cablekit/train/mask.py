@@ -26,6 +26,9 @@ from cablekit.train.data import AugmentConfig, ImageSet, load_split, sample_batc
 from cablekit.train.export import export_onnx, file_sha256, write_record
 from cablekit.train.resume import load_onnx_weights, set_train_mode
 
+#: ``TrainConfig.precision`` values.
+PRECISIONS = ("float32", "bfloat16")
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -56,6 +59,11 @@ class TrainConfig:
     eval_every : int
         Steps between evaluations (and exports). They do not change the weights, only
         the time (about 15 s each for 292 held-out images).
+    precision : str
+        ``"float32"``, or ``"bfloat16"``: the forward pass under CPU autocast in bfloat16
+        with channels-last tensors (weights, gradients and the optimiser stay float32, and
+        the exported model is float32). About 2.3x faster per step on CPUs with AMX or
+        AVX-512 BF16 (session 14), slower on CPUs without them.
     widths : tuple
         CableNet channel widths.
     extra_blocks : tuple
@@ -73,6 +81,7 @@ class TrainConfig:
     seed: int = 0
     threads: int = 2
     eval_every: int = 2000
+    precision: str = "float32"
     widths: tuple[int, int, int, int, int] = (16, 24, 40, 64, 96)
     extra_blocks: tuple[int, int, int, int] = (0, 0, 0, 0)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
@@ -83,6 +92,10 @@ class TrainConfig:
                 raise InputError(
                     f"--{name.replace('_', '-')}: expected >= 1, got {getattr(self, name)}"
                 )
+        if self.precision not in PRECISIONS:
+            raise InputError(
+                f"--precision: expected one of {', '.join(PRECISIONS)}, got {self.precision!r}"
+            )
         if not self.boundary_weight >= 0:
             raise InputError(f"--boundary-weight: expected >= 0, got {self.boundary_weight}")
 
@@ -194,6 +207,9 @@ def train_mask_model(
     frozen = init is not None
     if frozen:
         load_onnx_weights(torch, model, Path(init))
+    fast = config.precision == "bfloat16"
+    if fast:
+        model = model.to(memory_format=torch.channels_last)
     optimiser = torch.optim.AdamW(
         model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
     )
@@ -224,9 +240,15 @@ def train_mask_model(
         for group in optimiser.param_groups:
             group["lr"] = _learning_rate(config, step)
         images, masks = sample_batch(train_sets, config.batch, rng, config.augment)
-        logits = model.logits(torch.from_numpy(images))
+        x = torch.from_numpy(images)
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=fast):
+            logits = model.logits(x.to(memory_format=torch.channels_last) if fast else x)
         loss = bce_dice_loss(
-            torch, logits, torch.from_numpy(masks), config.dice_weight, config.boundary_weight
+            torch,
+            logits.float(),
+            torch.from_numpy(masks),
+            config.dice_weight,
+            config.boundary_weight,
         )
         optimiser.zero_grad()
         loss.backward()
