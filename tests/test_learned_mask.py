@@ -25,11 +25,10 @@ from cablekit.sim.masks import MaskDatasetConfig, generate_chunk
 
 #: Held-out simulated images: this seed is never used in training.
 HELD_OUT_SEED = 4242
-#: Lower bound of the pooled IoU on them. The shipped model (session 13: 26000 steps from scratch
-#: on 2 threads, one `cablekit train mask` run; see its record) reaches 0.493 on these four images
-#: of today's generator with the default working width (the model before it: 0.496; both scored
-#: about 0.64 on the four images this seed drew before session 13's scenery); the issue's target of
-#: 0.90 is not reached yet.
+#: Lower bound of the pooled IoU on them. The shipped model (session 14: 40000 bfloat16 steps from
+#: scratch on 2 threads, one `cablekit train mask` run; see its record) reaches 0.592 on these four
+#: images of today's generator with the default working width (session 13's model: 0.553, the
+#: prior: 0.530); the issue's target of 0.90 is not reached yet.
 #: Predicting every pixel as cable gives about 0.03.
 IOU_BOUND = 0.45
 

@@ -37,7 +37,8 @@ class TrainConfig:
     Parameters
     ----------
     steps : int
-        Optimiser steps (26000: the shipped recipe, about 59 min on two idle cores).
+        Optimiser steps (40000: the shipped recipe, 48 min on two cores with AMX in bfloat16;
+        the session-13 model took 26000 steps in float32, 47 min).
     batch : int
         Crops per step.
     learning_rate : float
@@ -60,10 +61,10 @@ class TrainConfig:
         Steps between evaluations (and exports). They do not change the weights, only
         the time (about 15 s each for 292 held-out images).
     precision : str
-        ``"float32"``, or ``"bfloat16"``: the forward pass under CPU autocast in bfloat16
+        ``"bfloat16"`` (the shipped recipe): the forward pass under CPU autocast in bfloat16
         with channels-last tensors (weights, gradients and the optimiser stay float32, and
-        the exported model is float32). About 2.3x faster per step on CPUs with AMX or
-        AVX-512 BF16 (session 14), slower on CPUs without them.
+        the exported model is float32); 2.3-2.4x faster per step than ``"float32"`` on
+        CPUs with AMX or AVX-512 BF16 (session 14), slower on CPUs without them.
     widths : tuple
         CableNet channel widths.
     extra_blocks : tuple
@@ -71,7 +72,7 @@ class TrainConfig:
     augment : AugmentConfig
     """
 
-    steps: int = 26000
+    steps: int = 40000
     batch: int = 8
     learning_rate: float = 4e-3
     weight_decay: float = 1e-4
@@ -80,8 +81,8 @@ class TrainConfig:
     holdout: float = 0.05
     seed: int = 0
     threads: int = 2
-    eval_every: int = 2000
-    precision: str = "float32"
+    eval_every: int = 4000
+    precision: str = "bfloat16"
     widths: tuple[int, int, int, int, int] = (16, 24, 40, 64, 96)
     extra_blocks: tuple[int, int, int, int] = (0, 0, 0, 0)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
