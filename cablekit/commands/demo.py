@@ -73,8 +73,9 @@ def demo_commands(out: Path, seed: int, jobs: int) -> dict[str, list[list[str]]]
         "multiview": [
             ["reconstruct", "study", "--out", str(out / "multiview"), "--views", "2,5,15",
              "--seed", str(seed)],
+            # beside the study, not in it: the next run replaces the study folder whole
             ["reconstruct", str(out / "multiview" / "example_input"), "--out",
-             str(out / "multiview" / "reconstruction")],
+             str(out / "reconstruction")],
         ],
     }  # fmt: skip
 
@@ -103,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
     reports = {
         "segmentation": ("evaluation/report.md", "segment/overlay.png"),
         "explore": ("explore/report/multigrasp.md",),
-        "multiview": ("multiview/study.md",),
+        "multiview": ("multiview/study.md", "reconstruction/reconstruction.json"),
     }
     for step in steps:
         print(f"  {step:<13} " + ", ".join(str(args.out / r) for r in reports[step]))
