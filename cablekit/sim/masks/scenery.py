@@ -76,14 +76,14 @@ def clutter(
     (lying, or standing as posts), plates, balls, edges, rings (:func:`ring`), frames
     (:func:`frame`) and folded cloth (:func:`cloth`)."""
     out = []
-    kinds = ["box", "box", "cylinder", "sphere", "ellipsoid", "plate", "rod", "bar", "ring"]
-    kinds += ["frame", "cloth"]
+    kinds = ["box", "box", "cylinder", "sphere", "ellipsoid", "plate", "rod", "bar"]
+    kinds += list(_GROUPS)
     for _ in range(int(rng.integers(config.clutter_count[0], config.clutter_count[1] + 1))):
         kind = str(rng.choice(kinds))
         colour = np.clip(rng.uniform(0, 1, 3) * rng.uniform(0.3, 1.2), 0, 1)
         xy = center[:2] + rng.uniform(-1.5, 1.5, 2) * extent
-        if kind in ("ring", "frame", "cloth"):
-            out += {"ring": ring, "frame": frame, "cloth": cloth}[kind](rng, xy, extent, colour)
+        if kind in _GROUPS:
+            out += _GROUPS[kind](rng, xy, extent, colour)
             continue
         s = log_uniform(rng, 0.01, 0.4) * max(extent, 0.1)
         size = rng.uniform(0.2, 1.0, 3) * s
@@ -292,6 +292,10 @@ def cloth(
         p.position = pose @ p.position + np.r_[xy, lift]
         p.rotation = pose @ p.rotation
     return parts
+
+
+#: Clutter made of several geoms: kind -> maker ``(rng, xy, extent, colour) -> primitives``.
+_GROUPS = {"ring": ring, "frame": frame, "cloth": cloth}
 
 
 def object_colour(rng: np.random.Generator) -> np.ndarray:
