@@ -245,3 +245,45 @@ def test_train_mask_rejects_an_unknown_precision(capsys):
 
 class _Dataset:
     count = 1
+
+
+def _run_train_to(monkeypatch, out):
+    """``cablekit train mask --out OUT`` up to the point training would start; returns its
+    exit status (0: it would have trained)."""
+    from cablekit.cli import main
+
+    def fake_train(*args, **kwargs):
+        raise SystemExit(0)
+
+    monkeypatch.setattr("cablekit.train.require_torch", lambda: None)
+    monkeypatch.setattr("cablekit.train.mask.train_mask_model", fake_train)
+    monkeypatch.setattr("cablekit.sim.masks.read_mask_dataset", lambda path: _Dataset())
+    try:
+        return main(["train", "mask", "--data", "d", "--out", str(out)])
+    except SystemExit as stop:
+        return stop.code
+
+
+def test_train_mask_never_overwrites_a_model_it_did_not_train(monkeypatch, tmp_path, capsys):
+    import shutil
+
+    from cablekit.detect.learned.model import MODEL_FILE
+
+    foreign = tmp_path / "theirs.onnx"
+    foreign.write_bytes(b"someone's model")
+    assert _run_train_to(monkeypatch, foreign) == 2
+    err = capsys.readouterr().err
+    assert f"--out {foreign}: {foreign} exists and is not a model cablekit trained" in err
+    assert foreign.read_bytes() == b"someone's model"
+    # a record of someone else's beside a missing model is refused too
+    (tmp_path / "notes.json").write_text('{"mine": 1}')
+    assert _run_train_to(monkeypatch, tmp_path / "notes.onnx") == 2
+    assert (tmp_path / "notes.json").read_text() == '{"mine": 1}'
+    # a model cablekit trained (its record names its sha256) may be replaced, as may a new name
+    for suffix in (".onnx", ".onnx.sha256", ".json"):
+        shutil.copy(MODEL_FILE.with_name("cable_mask" + suffix), tmp_path / ("ours" + suffix))
+    assert _run_train_to(monkeypatch, tmp_path / "ours.onnx") == 0
+    assert _run_train_to(monkeypatch, tmp_path / "new.onnx") == 0
+    # the same model with its bytes changed is no longer cablekit's
+    (tmp_path / "ours.onnx").write_bytes(b"edited")
+    assert _run_train_to(monkeypatch, tmp_path / "ours.onnx") == 2

@@ -150,6 +150,7 @@ def _train_defaults():
 def run_mask(args: argparse.Namespace) -> int:
     from cablekit.sim.masks import read_mask_dataset
     from cablekit.train import require_torch
+    from cablekit.train.export import check_model_target
     from cablekit.train.mask import TrainConfig, train_mask_model
 
     require_torch()
@@ -157,6 +158,7 @@ def run_mask(args: argparse.Namespace) -> int:
         raise InputError(f"--out {args.out}: expected a .onnx file name")
     if args.out.is_dir():
         raise InputError(f"--out {args.out}: is a folder")
+    check_model_target(args.out)
     datasets = [read_mask_dataset(d) for d in args.data]
     if args.init is not None and not args.init.is_file():
         raise InputError(f"--init {args.init}: no such model file")

@@ -7,11 +7,14 @@ import hashlib
 import warnings
 from pathlib import Path
 
+from cablekit.errors import FormatError, InputError
 from cablekit.io.images import atomic_path
-from cablekit.io.jsonio import write_json
+from cablekit.io.jsonio import read_json, write_json
 
 #: ONNX input and output names (the inference side reads them).
 INPUT_NAME, OUTPUT_NAME = "rgb", "probability"
+#: The ``kind`` of a training record.
+MODEL_KIND = "cablekit-cable-mask-model"
 
 
 def file_sha256(path: Path) -> str:
@@ -28,6 +31,33 @@ def sha256_path(model_path: Path) -> Path:
     """``model.onnx`` -> ``model.onnx.sha256``."""
     p = Path(model_path)
     return p.with_name(p.name + ".sha256")
+
+
+def is_cablekit_model(out: Path) -> bool:
+    """Whether ``out`` is a model file cablekit trained: its record beside it
+    (:func:`record_path`) is a training record naming the file's sha256."""
+    try:
+        record = read_json(record_path(out))
+        digest = file_sha256(out)
+    except (FormatError, OSError):
+        return False
+    return (
+        isinstance(record, dict)
+        and record.get("kind") == MODEL_KIND
+        and (record.get("sha256") == digest)
+    )
+
+
+def check_model_target(out: Path) -> None:
+    """Raise :class:`InputError` unless training may write ``out``, its record and its hash:
+    none of them exists, or ``out`` is a model cablekit trained (:func:`is_cablekit_model`)."""
+    out = Path(out)
+    present = [p for p in (out, record_path(out), sha256_path(out)) if p.exists()]
+    if present and not is_cablekit_model(out):
+        raise InputError(
+            f"--out {out}: {present[0]} exists and is not a model cablekit trained; refusing "
+            "to overwrite it: remove it or choose another --out"
+        )
 
 
 def export_onnx(torch, model, out: Path, check_size: int = 96) -> None:

@@ -23,7 +23,7 @@ from cablekit.errors import InputError
 from cablekit.sim.masks import MaskDataset
 from cablekit.train import require_torch
 from cablekit.train.data import AugmentConfig, ImageSet, load_split, sample_batch
-from cablekit.train.export import export_onnx, file_sha256, write_record
+from cablekit.train.export import MODEL_KIND, export_onnx, file_sha256, write_record
 from cablekit.train.resume import load_onnx_weights, set_train_mode
 
 #: ``TrainConfig.precision`` values.
@@ -215,7 +215,7 @@ def train_mask_model(
         model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
     )
     record = {
-        "kind": "cablekit-cable-mask-model",
+        "kind": MODEL_KIND,
         "config": dataclasses.asdict(config),
         "data": [
             {
