@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from dataclasses import replace as dataclasses_replace
 
 import numpy as np
 import pytest
@@ -51,6 +52,19 @@ def test_tiny_training_run_is_reproducible_and_exports(tmp_path, precision):
     # seeded: the same loss and held-out IoU both times
     assert records[0]["history"][-1]["loss"] == pytest.approx(records[1]["history"][-1]["loss"])
     assert records[0]["holdout"]["pooled_iou"] == pytest.approx(records[1]["holdout"]["pooled_iou"])
+
+
+def test_auto_precision_follows_the_cpu(monkeypatch):
+    """auto: bfloat16 only where oneDNN reports native bfloat16 (9x slower without it)."""
+    torch = pytest.importorskip("torch", reason="training needs PyTorch")
+    from cablekit.train.mask import resolve_precision
+
+    assert resolve_precision(torch, "float32") == "float32"
+    assert resolve_precision(torch, "bfloat16") == "bfloat16"
+    monkeypatch.setattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", lambda: False)
+    assert resolve_precision(torch, "auto") == "float32"
+    monkeypatch.setattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", lambda: True)
+    assert resolve_precision(torch, "auto") == "bfloat16"
 
 
 def test_one_batch_overfits():
@@ -287,3 +301,35 @@ def test_train_mask_never_overwrites_a_model_it_did_not_train(monkeypatch, tmp_p
     # the same model with its bytes changed is no longer cablekit's
     (tmp_path / "ours.onnx").write_bytes(b"edited")
     assert _run_train_to(monkeypatch, tmp_path / "ours.onnx") == 2
+
+
+def _jitter_step_by_step(x, rng, config):
+    """The colour jitter's definition, one step after the other."""
+    grey = x.mean(axis=2, keepdims=True)
+    x = grey + (x - grey) * (1 + rng.uniform(-config.saturation, config.saturation))
+    mean = x.mean()
+    x = mean + (x - mean) * (1 + rng.uniform(-config.contrast, config.contrast))
+    x = x * (1 + rng.uniform(-config.brightness, config.brightness))
+    if rng.random() < config.channel_shuffle_probability:
+        x = x[..., rng.permutation(3)]
+    if rng.random() < config.grey_probability:
+        x = np.repeat(x.mean(axis=2, keepdims=True), 3, axis=2)
+    return np.clip(x, 0.0, 1.0)
+
+
+def test_colour_jitter_as_one_matrix_is_the_step_by_step_jitter():
+    from cablekit.train.data import AugmentConfig, colour_jitter
+
+    config = AugmentConfig(channel_shuffle_probability=0.5, grey_probability=0.3)
+    image = np.random.default_rng(1).random((24, 20, 3)).astype(np.float32)
+    for seed in range(40):
+        out = colour_jitter(image, np.random.default_rng(seed), config)
+        reference = _jitter_step_by_step(image, np.random.default_rng(seed), config)
+        assert out.shape == (24, 20, 3) and out.dtype == np.float32
+        np.testing.assert_allclose(out, reference, atol=1e-5)
+    # no jitter: the image itself; grey always: three equal channels, their mean
+    still = AugmentConfig(brightness=0, contrast=0, saturation=0, channel_shuffle_probability=0,
+                          grey_probability=0)  # fmt: skip
+    np.testing.assert_allclose(colour_jitter(image, np.random.default_rng(0), still), image, atol=1e-6)
+    grey = colour_jitter(image, np.random.default_rng(0), dataclasses_replace(still, grey_probability=1))
+    np.testing.assert_allclose(grey, np.repeat(image.mean(axis=2, keepdims=True), 3, axis=2), atol=1e-6)

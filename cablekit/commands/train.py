@@ -94,7 +94,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         choices=_precisions(),
         default=defaults.precision,
         help="bfloat16: the forward pass in bfloat16 autocast, channels-last (about 2.3x "
-        f"faster on CPUs with AMX or AVX-512 BF16; default {defaults.precision})",
+        "faster on CPUs with AMX or AVX-512 BF16, far slower without them); auto: bfloat16 "
+        f"only where the CPU has such units (default {defaults.precision})",
     )
     m.set_defaults(func=run_mask)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])

@@ -100,18 +100,23 @@ def random_crop(
 
 
 def colour_jitter(rgb: np.ndarray, rng: np.random.Generator, config: AugmentConfig) -> np.ndarray:
-    """Brightness, contrast, saturation, channel order and grey, on ``(H, W, 3)`` float [0, 1]."""
-    x = rgb
-    grey = x.mean(axis=2, keepdims=True)
-    x = grey + (x - grey) * (1 + rng.uniform(-config.saturation, config.saturation))
-    mean = x.mean()
-    x = mean + (x - mean) * (1 + rng.uniform(-config.contrast, config.contrast))
-    x = x * (1 + rng.uniform(-config.brightness, config.brightness))
+    """Saturation, contrast, brightness, channel order and grey, on ``(H, W, 3)`` float [0, 1].
+
+    In this order: ``g + s (x - g)`` with ``g`` the pixel's channel mean, ``m + c (x - m)``
+    with ``m`` the image mean, ``b x``, a channel permutation, the channel mean. Each step is
+    linear in the colour, so they are applied as one 3 x 3 matrix and one offset.
+    """
+    s = 1 + rng.uniform(-config.saturation, config.saturation)
+    c = 1 + rng.uniform(-config.contrast, config.contrast)
+    b = 1 + rng.uniform(-config.brightness, config.brightness)
+    mixing = b * c * (s * np.eye(3) + (1 - s) / 3)
     if rng.random() < config.channel_shuffle_probability:
-        x = x[..., rng.permutation(3)]
+        mixing = mixing[rng.permutation(3)]
     if rng.random() < config.grey_probability:
-        x = np.repeat(x.mean(axis=2, keepdims=True), 3, axis=2)
-    return np.clip(x, 0.0, 1.0)
+        mixing = np.repeat(mixing.mean(axis=0, keepdims=True), 3, axis=0)
+    offset = b * (1 - c) * float(rgb.mean())
+    out = rgb.reshape(-1, 3) @ mixing.T.astype(np.float32) + np.float32(offset)
+    return np.clip(out, 0.0, 1.0, out=out).reshape(rgb.shape)
 
 
 def sample_batch(

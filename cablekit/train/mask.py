@@ -26,8 +26,8 @@ from cablekit.train.data import AugmentConfig, ImageSet, load_split, sample_batc
 from cablekit.train.export import MODEL_KIND, export_onnx, file_sha256, write_record
 from cablekit.train.resume import load_onnx_weights, set_train_mode
 
-#: ``TrainConfig.precision`` values.
-PRECISIONS = ("float32", "bfloat16")
+#: ``TrainConfig.precision`` values ("auto": bfloat16 where the CPU has bfloat16 units).
+PRECISIONS = ("auto", "float32", "bfloat16")
 
 
 @dataclass(frozen=True)
@@ -61,10 +61,12 @@ class TrainConfig:
         Steps between evaluations (and exports). They do not change the weights, only
         the time (about 15 s each for 292 held-out images).
     precision : str
-        ``"bfloat16"`` (the shipped recipe): the forward pass under CPU autocast in bfloat16
-        with channels-last tensors (weights, gradients and the optimiser stay float32, and
-        the exported model is float32); 2.3-2.4x faster per step than ``"float32"`` on
-        CPUs with AMX or AVX-512 BF16 (session 14), slower on CPUs without them.
+        ``"bfloat16"``: the forward pass under CPU autocast in bfloat16 with channels-last
+        tensors (weights, gradients and the optimiser stay float32, and the exported model
+        is float32); 2.3-2.4x faster per step than ``"float32"`` on CPUs with AMX or
+        AVX-512 BF16 (session 14), and 9x slower on an AVX2-only CPU (session 16: 1.78 s
+        against 0.19 s). ``"auto"`` (default) picks bfloat16 only where oneDNN reports
+        bfloat16 support (:func:`resolve_precision`); the record holds the choice.
     widths : tuple
         CableNet channel widths.
     extra_blocks : tuple
@@ -82,7 +84,7 @@ class TrainConfig:
     seed: int = 0
     threads: int = 2
     eval_every: int = 4000
-    precision: str = "bfloat16"
+    precision: str = "auto"
     widths: tuple[int, int, int, int, int] = (16, 24, 40, 64, 96)
     extra_blocks: tuple[int, int, int, int] = (0, 0, 0, 0)
     augment: AugmentConfig = field(default_factory=AugmentConfig)
@@ -163,6 +165,18 @@ def evaluate(torch, model, sets: list[ImageSet], threshold: float = 0.5) -> dict
     }
 
 
+def resolve_precision(torch, precision: str) -> str:
+    """``"auto"`` -> ``"bfloat16"`` where oneDNN has native bfloat16 kernels (AMX or
+    AVX-512 BF16), else ``"float32"``; other values unchanged."""
+    if precision != "auto":
+        return precision
+    try:
+        native = bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):
+        native = False
+    return "bfloat16" if native else "float32"
+
+
 def _learning_rate(config: TrainConfig, step: int) -> float:
     warm = max(config.steps // 20, 1)
     if step < warm:
@@ -208,7 +222,8 @@ def train_mask_model(
     frozen = init is not None
     if frozen:
         load_onnx_weights(torch, model, Path(init))
-    fast = config.precision == "bfloat16"
+    precision = resolve_precision(torch, config.precision)
+    fast = precision == "bfloat16"
     if fast:
         model = model.to(memory_format=torch.channels_last)
     optimiser = torch.optim.AdamW(
@@ -229,6 +244,7 @@ def train_mask_model(
         ],
         "train_images": sum(len(s) for s in train_sets),
         "holdout_images": sum(len(s) for s in held_sets),
+        "precision": precision,
         "gflop_640x480": conv_flops(model, 480, 640) / 1e9,
         "torch": torch.__version__,
         "init": {"model": str(init), "sha256": file_sha256(init)} if frozen else None,
