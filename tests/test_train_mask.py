@@ -253,7 +253,7 @@ def test_train_mask_rejects_an_unknown_precision(capsys):
         main(["train", "mask", "--data", "x", "--out", "m.onnx", "--precision", "half"])
     assert stop.value.code == 2
     assert "--precision: invalid choice: 'half'" in capsys.readouterr().err
-    with pytest.raises(InputError, match="--precision: expected one of float32, bfloat16"):
+    with pytest.raises(InputError, match="--precision: expected one of auto, float32, bfloat16"):
         TrainConfig(precision="float16")
 
 

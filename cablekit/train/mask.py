@@ -21,7 +21,7 @@ import numpy as np
 from cablekit.detect.learned.scores import mask_scores, pooled_iou
 from cablekit.errors import InputError
 from cablekit.sim.masks import MaskDataset
-from cablekit.train import require_torch
+from cablekit.train import keep_freed_memory, require_torch
 from cablekit.train.data import AugmentConfig, ImageSet, load_split, sample_batch
 from cablekit.train.export import MODEL_KIND, export_onnx, file_sha256, write_record
 from cablekit.train.resume import load_onnx_weights, set_train_mode
@@ -38,7 +38,8 @@ class TrainConfig:
     ----------
     steps : int
         Optimiser steps (40000: the shipped recipe, 48 min on two cores with AMX in bfloat16;
-        the session-13 model took 26000 steps in float32, 47 min).
+        the session-13 model took 26000 steps in float32, 47 min; on an AVX2-only CPU 24000
+        float32 steps took 57 min, session 16, before :func:`keep_freed_memory`).
     batch : int
         Crops per step.
     learning_rate : float
@@ -214,6 +215,7 @@ def train_mask_model(
 
     if not datasets:
         raise InputError("--data: expected at least one mask dataset")
+    keep_freed_memory()
     torch.manual_seed(config.seed)
     torch.set_num_threads(config.threads)
     rng = np.random.default_rng(config.seed)
