@@ -333,3 +333,14 @@ def test_colour_jitter_as_one_matrix_is_the_step_by_step_jitter():
     np.testing.assert_allclose(colour_jitter(image, np.random.default_rng(0), still), image, atol=1e-6)
     grey = colour_jitter(image, np.random.default_rng(0), dataclasses_replace(still, grey_probability=1))
     np.testing.assert_allclose(grey, np.repeat(image.mean(axis=2, keepdims=True), 3, axis=2), atol=1e-6)
+
+
+def test_keep_freed_memory_sets_glibc_and_is_harmless_without_it(monkeypatch):
+    import ctypes.util
+
+    from cablekit.train import keep_freed_memory
+
+    if sys.platform.startswith("linux"):
+        assert keep_freed_memory() is True  # glibc accepts both mallopt settings
+    monkeypatch.setattr(ctypes.util, "find_library", lambda name: None)
+    assert keep_freed_memory() is False
