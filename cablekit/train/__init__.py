@@ -37,8 +37,9 @@ def keep_freed_memory(limit_bytes: int = 1 << 30) -> bool:
     them to the kernel, so each step faults its pages in again: 12-15 % of the
     CPU time went to the kernel, and a step of the shipped network took 18 %
     longer on average (session 16, two threads, float32, 108-142 against 93-126 ms).
-    The results are the same bytes; the process keeps up to ``limit_bytes`` of
-    freed memory. Returns whether both settings took (False without glibc).
+    The results are the same (400 steps: the same held-out IoU to the last digit);
+    the process keeps up to ``limit_bytes`` of freed memory. Returns whether both
+    settings took (False without glibc).
     """
     name = ctypes.util.find_library("c")
     try:
