@@ -222,6 +222,20 @@ def test_atomic_directory_replaces_only_an_empty_or_cablekit_folder(tmp_path):
         assert [p.name for p in folder.iterdir()] == ["a.txt"]
 
 
+def test_atomic_directory_keeps_a_file_added_to_a_cablekit_folder(tmp_path):
+    from cablekit.io import atomic_directory
+    from cablekit.io.outputs import write_owner
+
+    ours = tmp_path / "ours"
+    ours.mkdir()
+    write_owner(ours, "segmentation")
+    (ours / "notes.txt").write_text("mine")
+    with pytest.raises(InputError, match=r"holds notes\.txt, which cablekit did not write"):
+        with atomic_directory(ours) as tmp:
+            (tmp / "a.txt").write_text("new")
+    assert (ours / "notes.txt").read_text() == "mine" and not (ours / "a.txt").exists()
+
+
 def test_swapping_a_folder_out_removes_only_the_old_folder(tmp_path):
     """move_into_place swaps the old folder onto a fresh name of its own, so a folder of the
     user's that happens to look like a swap name is left alone."""

@@ -21,7 +21,13 @@ import numpy as np
 
 from cablekit.errors import FormatError, InputError
 from cablekit.io.interrupts import interrupts_deferred
-from cablekit.io.outputs import check_output_path, mark_png, read_owner, write_owner
+from cablekit.io.outputs import (
+    check_output_path,
+    foreign_entry,
+    mark_png,
+    read_owner,
+    write_owner,
+)
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -217,17 +223,22 @@ def atomic_directory(path: Path) -> Iterator[Path]:
     """Like :func:`atomic_path`, for a folder: yields a new empty temporary folder.
 
     An existing folder at ``path`` is replaced only when it is empty or carries
-    cablekit's ownership file (:mod:`cablekit.io.outputs`); anything else is refused
-    before any work.
+    cablekit's ownership file and holds nothing but the files it lists
+    (:func:`~cablekit.io.outputs.foreign_entry`); anything else is refused before any work.
 
     Raises
     ------
     InputError
-        ``path`` is a folder that cablekit did not write.
+        ``path`` is a folder that cablekit did not write, or holds files it did not write.
     """
     path = Path(path)
-    if path.is_dir() and any(path.iterdir()) and read_owner(path) is None:
-        raise InputError(f"{path}: a folder cablekit did not write; refusing to replace it")
+    if path.is_dir() and any(path.iterdir()):
+        owner = read_owner(path)
+        if owner is None:
+            raise InputError(f"{path}: a folder cablekit did not write; refusing to replace it")
+        foreign = foreign_entry(path, owner["kind"])
+        if foreign is not None:
+            raise InputError(f"{path}: {foreign}; refusing to replace it")
     with atomic_path(path) as tmp:
         tmp.mkdir()
         yield tmp
