@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
 import sys
-from dataclasses import replace as dataclasses_replace
 
 import numpy as np
 import pytest
@@ -331,7 +331,7 @@ def test_colour_jitter_as_one_matrix_is_the_step_by_step_jitter():
     still = AugmentConfig(brightness=0, contrast=0, saturation=0, channel_shuffle_probability=0,
                           grey_probability=0)  # fmt: skip
     np.testing.assert_allclose(colour_jitter(image, np.random.default_rng(0), still), image, atol=1e-6)
-    grey = colour_jitter(image, np.random.default_rng(0), dataclasses_replace(still, grey_probability=1))
+    grey = colour_jitter(image, np.random.default_rng(0), dataclasses.replace(still, grey_probability=1))
     np.testing.assert_allclose(grey, np.repeat(image.mean(axis=2, keepdims=True), 3, axis=2), atol=1e-6)
 
 

@@ -42,12 +42,11 @@ def keep_freed_memory(limit_bytes: int = 1 << 30) -> bool:
     settings took (False without glibc).
     """
     name = ctypes.util.find_library("c")
+    if name is None:
+        return False
     try:
-        libc = ctypes.CDLL(name) if name else None
-        mallopt = libc.mallopt if libc is not None else None
+        mallopt = ctypes.CDLL(name).mallopt
     except (OSError, AttributeError):
-        mallopt = None
-    if mallopt is None:
         return False
     return bool(mallopt(_M_TRIM_THRESHOLD, limit_bytes)) and bool(
         mallopt(_M_MMAP_THRESHOLD, limit_bytes)
