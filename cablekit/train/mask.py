@@ -38,8 +38,8 @@ class TrainConfig:
     ----------
     steps : int
         Optimiser steps (40000: the shipped recipe, 48 min on two cores with AMX in bfloat16;
-        the session-13 model took 26000 steps in float32, 47 min; on an AVX2-only CPU 24000
-        float32 steps took 57 min, session 16, before :func:`keep_freed_memory`).
+        the session-13 model took 26000 steps in float32, 47 min; on an AVX2-only CPU the
+        40000 float32 steps took 64.4 min, session 17).
     batch : int
         Crops per step.
     learning_rate : float
@@ -62,12 +62,12 @@ class TrainConfig:
         Steps between evaluations (and exports). They do not change the weights, only
         the time (about 15 s each for 292 held-out images).
     precision : str
-        ``"bfloat16"``: the forward pass under CPU autocast in bfloat16 with channels-last
-        tensors (weights, gradients and the optimiser stay float32, and the exported model
-        is float32); 2.3-2.4x faster per step than ``"float32"`` on CPUs with AMX or
-        AVX-512 BF16 (session 14), and 9x slower on an AVX2-only CPU (session 16: 1.78 s
-        against 0.19 s). ``"auto"`` (default) picks bfloat16 only where oneDNN reports
-        bfloat16 support (:func:`resolve_precision`); the record holds the choice.
+        ``"bfloat16"``: the forward pass under CPU autocast in bfloat16 (weights, gradients
+        and the optimiser stay float32, and the exported model is float32); 2.3-2.4x faster
+        per step than ``"float32"`` on CPUs with AMX or AVX-512 BF16 (session 14), and 9x
+        slower on an AVX2-only CPU (session 16: 1.78 s against 0.19 s). ``"auto"`` (default)
+        picks bfloat16 only where oneDNN reports bfloat16 support (:func:`resolve_precision`);
+        the record holds the choice. Both run with channels-last tensors.
     widths : tuple
         CableNet channel widths.
     extra_blocks : tuple
@@ -226,8 +226,8 @@ def train_mask_model(
         load_onnx_weights(torch, model, Path(init))
     precision = resolve_precision(torch, config.precision)
     fast = precision == "bfloat16"
-    if fast:
-        model = model.to(memory_format=torch.channels_last)
+    # channels-last in both precisions: float32 steps 1.25x faster on AVX2 (session 17)
+    model = model.to(memory_format=torch.channels_last)
     optimiser = torch.optim.AdamW(
         model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
     )
@@ -261,7 +261,7 @@ def train_mask_model(
         images, masks = sample_batch(train_sets, config.batch, rng, config.augment)
         x = torch.from_numpy(images)
         with torch.autocast("cpu", dtype=torch.bfloat16, enabled=fast):
-            logits = model.logits(x.to(memory_format=torch.channels_last) if fast else x)
+            logits = model.logits(x.to(memory_format=torch.channels_last))
         loss = bce_dice_loss(
             torch,
             logits.float(),
