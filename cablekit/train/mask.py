@@ -39,7 +39,8 @@ class TrainConfig:
     steps : int
         Optimiser steps (40000: the shipped recipe, 48 min on two cores with AMX in bfloat16;
         the session-13 model took 26000 steps in float32, 47 min; on an AVX2-only CPU the
-        40000 float32 steps took 64.4 min, session 17).
+        40000 float32 steps took 64.4 min, and 36000 steps, of the same quality, 49.7 min;
+        session 17).
     batch : int
         Crops per step.
     learning_rate : float
