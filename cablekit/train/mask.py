@@ -227,7 +227,7 @@ def train_mask_model(
         load_onnx_weights(torch, model, Path(init))
     precision = resolve_precision(torch, config.precision)
     fast = precision == "bfloat16"
-    # channels-last in both precisions: float32 steps 1.25x faster on AVX2 (session 17)
+    # channels-last in both precisions: real float32 steps 15-18 % faster on AVX2 (session 17)
     model = model.to(memory_format=torch.channels_last)
     optimiser = torch.optim.AdamW(
         model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
