@@ -20,7 +20,7 @@ def test_missing_torch_names_the_extra(monkeypatch):
 
 
 @pytest.mark.parametrize("precision", ["float32", "bfloat16"])
-def test_tiny_training_run_is_reproducible_and_exports(tmp_path, precision):
+def test_tiny_training_run_is_reproducible_and_exports(tmp_path, monkeypatch, precision):
     pytest.importorskip("torch", reason="training needs PyTorch (pip install 'cablekit[train]')")
     from cablekit.detect.learned import CableMaskModel
     from cablekit.io.jsonio import read_json
@@ -30,8 +30,9 @@ def test_tiny_training_run_is_reproducible_and_exports(tmp_path, precision):
 
     data = tmp_path / "data"
     write_mask_dataset(data, MaskDatasetConfig(count=4, width=64, height=64, seed=11))
+    # no step count given: the precision's default (here 3), recorded in the config
+    monkeypatch.setattr("cablekit.train.mask.default_steps", lambda p: {precision: 3}[p])
     config = TrainConfig(
-        steps=3,
         batch=2,
         eval_every=3,
         holdout=0.25,
@@ -45,7 +46,8 @@ def test_tiny_training_run_is_reproducible_and_exports(tmp_path, precision):
         records.append(train_mask_model([read_mask_dataset(data)], out, config))
         assert out.is_file() and (tmp_path / run / "m.onnx.sha256").is_file()
         saved = read_json(tmp_path / run / "m.json")
-        assert saved["steps_done"] == 3 and saved["holdout_images"] == 1
+        assert saved["steps_done"] == 3 and saved["config"]["steps"] == 3
+        assert saved["holdout_images"] == 1
         assert saved["data"][0]["seed"] == 11 and saved["config"]["precision"] == precision
         prob = CableMaskModel(out).probability(np.zeros((40, 50, 3), np.uint8))
         assert prob.shape == (40, 50)
@@ -242,6 +244,31 @@ def test_cable_centred_share_and_precision_reach_the_training_config(monkeypatch
         main(["train", "mask", "--data", "d", "--out", str(tmp_path / "m.onnx"),
               "--cable-centred", "0.25", "--precision", "bfloat16"])  # fmt: skip
     assert seen == {"share": 0.25, "precision": "bfloat16"}
+
+
+def test_default_steps_follow_the_precision(monkeypatch, tmp_path):
+    """Without --steps the config leaves the count to the precision (40000 in bfloat16, 36000
+    in float32: each within the hour on two cores); --steps N and TrainConfig checks stand."""
+    from cablekit.cli import main
+    from cablekit.errors import InputError
+    from cablekit.train.mask import TrainConfig, default_steps
+
+    assert (default_steps("bfloat16"), default_steps("float32")) == (40000, 36000)
+    seen = []
+
+    def fake_train(datasets, out, config, *args, **kwargs):
+        seen.append(config.steps)
+        raise SystemExit(0)
+
+    monkeypatch.setattr("cablekit.train.require_torch", lambda: None)
+    monkeypatch.setattr("cablekit.train.mask.train_mask_model", fake_train)
+    monkeypatch.setattr("cablekit.sim.masks.read_mask_dataset", lambda path: _Dataset())
+    for extra in ([], ["--steps", "1234"]):
+        with pytest.raises(SystemExit):
+            main(["train", "mask", "--data", "d", "--out", str(tmp_path / "m.onnx"), *extra])
+    assert seen == [None, 1234]
+    with pytest.raises(InputError, match="--steps: expected >= 1, got 0"):
+        TrainConfig(steps=0)
 
 
 def test_train_mask_rejects_an_unknown_precision(capsys):

@@ -30,7 +30,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     m.add_argument("--out", type=Path, required=True, help="ONNX model file to write")
     defaults = _train_defaults()
     m.add_argument(
-        "--steps", type=int, default=defaults.steps, help=f"optimiser steps ({defaults.steps})"
+        "--steps",
+        type=int,
+        default=defaults.steps,
+        help="optimiser steps (default: 40000 in bfloat16, 36000 in float32, each under an "
+        "hour on two cores)",
     )
     m.add_argument(
         "--batch", type=int, default=defaults.batch, help=f"crops per step ({defaults.batch})"

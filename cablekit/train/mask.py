@@ -36,11 +36,11 @@ class TrainConfig:
 
     Parameters
     ----------
-    steps : int
-        Optimiser steps (40000: the shipped recipe, 48 min on two cores with AMX in bfloat16;
-        the session-13 model took 26000 steps in float32, 47 min; on an AVX2-only CPU the
-        40000 float32 steps took 64.4 min, and 36000 steps, of the same quality, 49.7 min;
-        session 17).
+    steps : int or None
+        Optimiser steps; ``None`` (default): :func:`default_steps` for the precision used,
+        40000 in bfloat16 (the shipped recipe, 48.4 min on two cores with AMX) and 36000 in
+        float32 (49.7 min on an AVX2-only CPU and the same quality; the 40000 float32 steps
+        took 64.4 min there, session 17).
     batch : int
         Crops per step.
     learning_rate : float
@@ -76,7 +76,7 @@ class TrainConfig:
     augment : AugmentConfig
     """
 
-    steps: int = 40000
+    steps: int | None = None
     batch: int = 8
     learning_rate: float = 4e-3
     weight_decay: float = 1e-4
@@ -93,7 +93,7 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         for name in ("steps", "batch", "threads", "eval_every"):
-            if getattr(self, name) < 1:
+            if getattr(self, name) is not None and getattr(self, name) < 1:
                 raise InputError(
                     f"--{name.replace('_', '-')}: expected >= 1, got {getattr(self, name)}"
                 )
@@ -179,6 +179,12 @@ def resolve_precision(torch, precision: str) -> str:
     return "bfloat16" if native else "float32"
 
 
+def default_steps(precision: str) -> int:
+    """Steps that reach the shipped model's quality within the hour on two cores: 40000 in
+    ``"bfloat16"`` (AMX or AVX-512 BF16 units), 36000 in ``"float32"`` (session 17)."""
+    return 40000 if precision == "bfloat16" else 36000
+
+
 def _learning_rate(config: TrainConfig, step: int) -> float:
     warm = max(config.steps // 20, 1)
     if step < warm:
@@ -226,6 +232,8 @@ def train_mask_model(
     if frozen:
         load_onnx_weights(torch, model, Path(init))
     precision = resolve_precision(torch, config.precision)
+    if config.steps is None:
+        config = dataclasses.replace(config, steps=default_steps(precision))
     fast = precision == "bfloat16"
     # channels-last in both precisions: real float32 steps 15-18 % faster on AVX2 (session 17)
     model = model.to(memory_format=torch.channels_last)
