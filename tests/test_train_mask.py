@@ -237,9 +237,7 @@ def test_cable_centred_share_and_precision_reach_the_training_config(monkeypatch
         seen["precision"] = config.precision
         raise SystemExit(0)
 
-    monkeypatch.setattr("cablekit.train.require_torch", lambda: None)
-    monkeypatch.setattr("cablekit.train.mask.train_mask_model", fake_train)
-    monkeypatch.setattr("cablekit.sim.masks.read_mask_dataset", lambda path: _Dataset())
+    _stub_training(monkeypatch, fake_train)
     with pytest.raises(SystemExit):
         main(["train", "mask", "--data", "d", "--out", str(tmp_path / "m.onnx"),
               "--cable-centred", "0.25", "--precision", "bfloat16"])  # fmt: skip
@@ -260,9 +258,7 @@ def test_default_steps_follow_the_precision(monkeypatch, tmp_path):
         seen.append(config.steps)
         raise SystemExit(0)
 
-    monkeypatch.setattr("cablekit.train.require_torch", lambda: None)
-    monkeypatch.setattr("cablekit.train.mask.train_mask_model", fake_train)
-    monkeypatch.setattr("cablekit.sim.masks.read_mask_dataset", lambda path: _Dataset())
+    _stub_training(monkeypatch, fake_train)
     for extra in ([], ["--steps", "1234"]):
         with pytest.raises(SystemExit):
             main(["train", "mask", "--data", "d", "--out", str(tmp_path / "m.onnx"), *extra])
@@ -288,6 +284,14 @@ class _Dataset:
     count = 1
 
 
+def _stub_training(monkeypatch, fake_train) -> None:
+    """``cablekit train mask`` with no torch needed, any --data, and ``fake_train`` in place
+    of :func:`train_mask_model`."""
+    monkeypatch.setattr("cablekit.train.require_torch", lambda: None)
+    monkeypatch.setattr("cablekit.train.mask.train_mask_model", fake_train)
+    monkeypatch.setattr("cablekit.sim.masks.read_mask_dataset", lambda path: _Dataset())
+
+
 def _run_train_to(monkeypatch, out):
     """``cablekit train mask --out OUT`` up to the point training would start; returns its
     exit status (0: it would have trained)."""
@@ -296,9 +300,7 @@ def _run_train_to(monkeypatch, out):
     def fake_train(*args, **kwargs):
         raise SystemExit(0)
 
-    monkeypatch.setattr("cablekit.train.require_torch", lambda: None)
-    monkeypatch.setattr("cablekit.train.mask.train_mask_model", fake_train)
-    monkeypatch.setattr("cablekit.sim.masks.read_mask_dataset", lambda path: _Dataset())
+    _stub_training(monkeypatch, fake_train)
     try:
         return main(["train", "mask", "--data", "d", "--out", str(out)])
     except SystemExit as stop:

@@ -33,8 +33,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--steps",
         type=int,
         default=defaults.steps,
-        help="optimiser steps (default: 40000 in bfloat16, 36000 in float32, each under an "
-        "hour on two cores)",
+        help=f"optimiser steps (default: {_default_steps('bfloat16')} in bfloat16, "
+        f"{_default_steps('float32')} in float32, each under an hour on two cores)",
     )
     m.add_argument(
         "--batch", type=int, default=defaults.batch, help=f"crops per step ({defaults.batch})"
@@ -143,6 +143,13 @@ def _precisions() -> tuple[str, ...]:
     from cablekit.train.mask import PRECISIONS
 
     return PRECISIONS
+
+
+def _default_steps(precision: str) -> int:
+    """:func:`cablekit.train.mask.default_steps` (imports no torch)."""
+    from cablekit.train.mask import default_steps
+
+    return default_steps(precision)
 
 
 def _train_defaults():
