@@ -25,10 +25,10 @@ from cablekit.sim.masks import MaskDatasetConfig, generate_chunk
 
 #: Held-out simulated images: this seed is never used in training.
 HELD_OUT_SEED = 4242
-#: Lower bound of the pooled IoU on them. The shipped model (session 14: 40000 bfloat16 steps from
-#: scratch on 2 threads, one `cablekit train mask` run; see its record) reaches 0.592 on these four
-#: images of today's generator with the default working width (session 13's model: 0.553, the
-#: prior: 0.530); the issue's target of 0.90 is not reached yet.
+#: Lower bound of the pooled IoU on them. The shipped model (cable_mask.onnx: 40000 bfloat16 steps
+#: from scratch on 2 threads, one `cablekit train mask` run; see its record) reaches 0.592 on these
+#: four images of today's generator with the default working width (the mask model before it,
+#: 47b40bf0: 0.553, the prior: 0.530); the issue's target of 0.90 is not reached yet.
 #: Predicting every pixel as cable gives about 0.03.
 IOU_BOUND = 0.45
 
@@ -45,7 +45,7 @@ def test_shipped_model_files_are_consistent(path):
 def test_the_prior_is_the_model_the_fused_defaults_were_chosen_with():
     from cablekit.detect.prior import model_prior_settings
 
-    assert expected_sha256(PRIOR_MODEL_FILE).startswith("fcb1af5f")  # session 12's model
+    assert expected_sha256(PRIOR_MODEL_FILE).startswith("fcb1af5f")  # the fused defaults' model
     assert model_prior_settings()["model_sha256"] == expected_sha256(PRIOR_MODEL_FILE)
     assert expected_sha256(MODEL_FILE) != expected_sha256(PRIOR_MODEL_FILE)
 

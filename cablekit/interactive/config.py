@@ -45,8 +45,8 @@ PHOTOMETRIC_MAX: float = 30.0
 #: exact validation search of the seeds (union, beta 0.4) and growing's reported grid on
 #: simulated validation sequences only (``benchmarks/choose_defaults.py``; evidence in the
 #: README, "Defaults chosen on validation"). Used by ``cablekit explore --flow dis`` and
-#: ``cablekit segment --prior model`` (:meth:`SegmentationConfig.fused`). Last chosen (session
-#: 11) over the 24 validation sequences of seeds 6161, 8282 and 6606, with the prior of
+#: ``cablekit segment --prior model`` (:meth:`SegmentationConfig.fused`). Last chosen over
+#: the 24 validation sequences of seeds 6161, 8282 and 6606, with the prior of
 #: :func:`cablekit.detect.prior.model_prior`: validation F_0.4 0.755 (0.662 with the same
 #: seeds and no growing, the defaults before).
 FUSED_THRESHOLDS: dict[str, float | None] = {

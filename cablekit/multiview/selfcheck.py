@@ -69,13 +69,13 @@ class SelfCheckConfig:
     views) while s_bend, wave and crossing passes at 10-50 views stay at
     0.09-0.23. Every miss there stays flagged (33), 45 of 159 passes flagged
     (44 without the cap).
-    Session 6: a view no longer constrains the points it sees only through a
+    Gap-aware prediction: a view no longer constrains the points it sees only through a
     bridged gap (:func:`predicted_sigma`). On the fresh seed 900 six crossings
     seen from the linear trajectory missed (90-95 % within 2 mm, the hidden
     stretch interpolated) with confidence medium; four are flagged by it.
     Without a threshold change, on seeds 400 / 401 it flags 3 more passes
     (25 -> 28 of 138) and no miss more.
-    Session 7: ``max_hidden_share`` 0.05. The two crossings left silent on seed
+    Hidden stretch: ``max_hidden_share`` 0.05. The two crossings left silent on seed
     900 (linear, 30 and 50 views) hide 12 % of the curve in every view, at the top
     of the cable's lift, and the views fix the stretch's ends to 1.5-3 mm across
     the cable; the fill is 2.7 mm off there. The circular crossings hide as much

@@ -36,7 +36,7 @@ def keep_freed_memory(limit_bytes: int = 1 << 30) -> bool:
     each) every time. By default glibc serves them with ``mmap`` and returns
     them to the kernel, so each step faults its pages in again: 12-15 % of the
     CPU time went to the kernel, and a step of the shipped network took 18 %
-    longer on average (session 16, two threads, float32, 108-142 against 93-126 ms).
+    longer on average (AVX2-only CPU, two threads, float32, 108-142 against 93-126 ms).
     The results are the same (400 steps: the same held-out IoU to the last digit);
     the process keeps up to ``limit_bytes`` of freed memory. Returns whether both
     settings took (False without glibc).

@@ -40,7 +40,7 @@ class TrainConfig:
         Optimiser steps; ``None`` (default): :func:`default_steps` for the precision used,
         40000 in bfloat16 (the shipped recipe, 48.4 min on two cores with AMX) and 36000 in
         float32 (49.7 min on an AVX2-only CPU and the same quality; the 40000 float32 steps
-        took 64.4 min there, session 17).
+        took 64.4 min there).
     batch : int
         Crops per step.
     learning_rate : float
@@ -56,8 +56,8 @@ class TrainConfig:
     seed : int
     threads : int
         PyTorch CPU threads (2: the shipped recipe). On an idle two-core machine 2 threads
-        ran 7.4-11.6 steps/s against about 6 for 1 thread (sessions 10, 12); with the other
-        core busy, 1 thread was faster (session 5). The same seed and thread count give the
+        ran 7.4-11.6 steps/s against about 6 for 1 thread; with the other
+        core busy, 1 thread was faster. The same seed and thread count give the
         same model.
     eval_every : int
         Steps between evaluations (and exports). They do not change the weights, only
@@ -65,8 +65,8 @@ class TrainConfig:
     precision : str
         ``"bfloat16"``: the forward pass under CPU autocast in bfloat16 (weights, gradients
         and the optimiser stay float32, and the exported model is float32); 2.3-2.4x faster
-        per step than ``"float32"`` on CPUs with AMX or AVX-512 BF16 (session 14), and 9x
-        slower on an AVX2-only CPU (session 16: 1.78 s against 0.19 s). ``"auto"`` (default)
+        per step than ``"float32"`` on CPUs with AMX or AVX-512 BF16, and 9x
+        slower on an AVX2-only CPU (1.78 s against 0.19 s). ``"auto"`` (default)
         picks bfloat16 only where oneDNN reports bfloat16 support (:func:`resolve_precision`);
         the record holds the choice. Both run with channels-last tensors.
     widths : tuple
@@ -181,7 +181,7 @@ def resolve_precision(torch, precision: str) -> str:
 
 def default_steps(precision: str) -> int:
     """Steps that reach the shipped model's quality within the hour on two cores: 40000 in
-    ``"bfloat16"`` (AMX or AVX-512 BF16 units), 36000 in ``"float32"`` (session 17)."""
+    ``"bfloat16"`` (AMX or AVX-512 BF16 units), 36000 in ``"float32"`` (AVX2 only)."""
     return 40000 if precision == "bfloat16" else 36000
 
 
@@ -235,7 +235,7 @@ def train_mask_model(
     if config.steps is None:
         config = dataclasses.replace(config, steps=default_steps(precision))
     fast = precision == "bfloat16"
-    # channels-last in both precisions: real float32 steps 15-18 % faster on AVX2 (session 17)
+    # channels-last in both precisions: real float32 steps 15-18 % faster on AVX2
     model = model.to(memory_format=torch.channels_last)
     optimiser = torch.optim.AdamW(
         model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay

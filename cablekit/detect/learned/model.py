@@ -27,7 +27,7 @@ from cablekit.errors import FormatError, InputError, MissingDependencyError
 
 #: The shipped models, inside this package: the mask model (``cablekit mask``, ``reconstruct``,
 #: :func:`cable_probability`) and MCor's prior (:func:`cablekit.detect.prior.model_prior`). The
-#: prior stays the model the fused defaults were chosen with (session 12) until they are chosen
+#: prior stays the model the fused defaults were chosen with (cable_prior.onnx) until they are chosen
 #: again with a newer one (``benchmarks/choose_defaults.py``).
 MODEL_DIR = Path(__file__).parent / "models"
 MODEL_FILE = MODEL_DIR / "cable_mask.onnx"
