@@ -52,7 +52,7 @@ def test_evaluate_with_truth_prior_and_growing(dataset, tmp_path, capsys):
             "mseg_prior_prior_min"} <= t3.keys()  # fmt: skip
     results = json.loads((out / "results.json").read_text())
     assert results["prior"] == "truth" and results["grow"] is True
-    # the reported grid of growing (session 11: hidden pixels and the colour check too)
+    # the reported grid of growing (hidden pixels and the colour check too)
     grid = results["grow_grid"]
     assert grid["grow_occluded"] == [0.5, 0.7] and grid["grow_colour"] == [8.0, 12.0, 16.0, None]
     assert grid["grow_colour_share"] == [0.0, 0.05, 0.1] and grid["grow_crossing"] == [1.6, None]
