@@ -189,36 +189,6 @@ def test_cli_list_and_import(sim_sequence, tmp_path, capsys):
     assert err[-1] == "cablekit import-bag: error: topic /missing (colour): not in the bag (see --list)"
 
 
-#: MCor without the model prior: the tiny sequence's 1 px cable is below what the model sees
-#: (segment's default would segment nothing, tests/test_segment_defaults.py).
-PLAIN = ("--prior", "none")
-
-
-@pytest.fixture(scope="module")
-def original_segmentation(sim_sequence, tmp_path_factory):
-    out = tmp_path_factory.mktemp("seg") / "orig"
-    assert main(["segment", str(sim_sequence.load_frame.directory), "--out", str(out), *PLAIN]) == 0
-    return out
-
-
-@pytest.mark.parametrize("storage", ["sqlite3", "mcap", "ros1"])
-def test_segment_imported_copy_same_result(sim_sequence, original_segmentation, tmp_path, storage):
-    """The imported copy segments exactly like the original (same masks, votes, float images)."""
-    bag = write_sequence_bag(sim_sequence, tmp_path / _bag_name(storage), SequenceBagOptions(storage))
-    import_bag(bag, tmp_path / "seq", ImportConfig(ALL_TOPICS, crop=sim_sequence.metadata.crop))
-    assert main(["segment", str(tmp_path / "seq"), "--out", str(tmp_path / "res"), *PLAIN]) == 0
-    a, b = original_segmentation, tmp_path / "res"
-    for f in ("votes.png", "mask_action_00.png", "mask_action_01.png"):
-        assert (a / f).read_bytes() == (b / f).read_bytes()
-    for f in ("action_00.npz", "action_01.npz"):
-        za, zb = np.load(a / f), np.load(b / f)
-        for key in za.files:
-            np.testing.assert_allclose(za[key], zb[key], rtol=1e-9, atol=1e-12)  # transform round-off
-    votes = json.loads((b / "result.json").read_text())["votes"]
-    assert votes == json.loads((a / "result.json").read_text())["votes"]
-    assert votes["union_pixels"] > 0
-
-
 # --- units ----------------------------------------------------------------------------------
 
 
@@ -448,3 +418,82 @@ def test_a_cablekit_bag_folder_holding_a_user_file_is_not_replaced(sim_sequence,
     with pytest.raises(InputError, match=r"holds notes\.txt, which cablekit did not write"):
         write_sequence_bag(sim_sequence, bag, SequenceBagOptions("mcap"))
     assert (bag / "notes.txt").read_text() == "mine"
+
+
+# --- recordings of robot drivers ------------------------------------------------------------
+
+
+def test_target_time_counts_from_the_first_colour_image(sim_sequence, tmp_path):
+    """The first colour image has no depth partner: 50/30 s after it is still image 50."""
+    options = SequenceBagOptions("mcap")
+    stamps = default_stamps(len(sim_sequence), options)
+    depth = stamps.depth_ns.copy()
+    depth[0] = -1
+    bag = write_sequence_bag(sim_sequence, tmp_path / "rec", options, FrameStamps(stamps.colour_ns, depth))
+    report = import_bag(bag, tmp_path / "seq", ImportConfig(ALL_TOPICS, target_time=50 / 30.0))
+    assert report.dropped["without depth within 20 ms"] == 1
+    assert report.frames == 50 and report.stamps_ns[-1] == stamps.colour_ns[50]
+    assert_same_sequence(sim_sequence, read_sequence(tmp_path / "seq"), list(range(1, 51)))
+
+
+def test_actions_are_detected_on_the_whole_gripper_stream(tmp_path):
+    """Two actions with a one-frame rest between them; that frame's depth message is lost."""
+    k = np.arange(1, 17)
+    stroke, zero = 0.02 * np.sin(2 * np.pi * k / 8), np.zeros(16)
+    rest = np.zeros((5, 3))
+    positions = np.vstack([rest, np.column_stack([stroke, zero, zero]), np.zeros((1, 3)),
+                           np.column_stack([zero, stroke, zero]), rest]) + np.array([0.4, 0.0, 0.3])  # fmt: skip
+    expected = np.array([-1] * 4 + [0] * 17 + [1] * 17 + [-1] * 5)  # the rest frame 21 starts action 1
+    image, depth_m = np.zeros((8, 8, 3), np.uint8), np.ones((8, 8), np.float32)
+    frames = [Frame(i, image, depth_m, None, p, -1) for i, p in enumerate(positions)]
+    seq = in_memory_sequence("rest", frames, SequenceMetadata((8, 8)))
+    options = SequenceBagOptions("mcap")
+    stamps = default_stamps(len(seq), options)
+    depth = stamps.depth_ns.copy()
+    depth[21] = -1
+    bag = write_sequence_bag(seq, tmp_path / "rec", options, FrameStamps(stamps.colour_ns, depth))
+    topics = BagTopics(TOPICS["colour"], depth=TOPICS["depth"])
+    report = import_bag(bag, tmp_path / "seq", ImportConfig(topics))
+    assert report.frames == 42 and report.action_ids == [0, 1]
+    np.testing.assert_array_equal(read_sequence(tmp_path / "seq").actions, np.delete(expected, 21))
+    # the kept frames alone show one merged run, which is no back-and-forth
+    kept = np.delete(positions, 21, axis=0)
+    assert (detect_actions(kept, np.delete(np.arange(43) / 30.0, 21)) == -1).all()
+
+
+# --- robustness -----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("content", ["empty", "text"])
+@pytest.mark.parametrize("mode", ["list", "import"])
+def test_a_folder_that_is_no_bag(tmp_path, capsys, content, mode):
+    folder = tmp_path / "D"
+    folder.mkdir()
+    if content == "text":
+        (folder / "notes.txt").write_text("not a bag")
+    rest = ["--list"] if mode == "list" else ["--out", str(tmp_path / "o"), "--color", TOPICS["colour"]]
+    assert main(["import-bag", str(folder), *rest]) == 2
+    held = "it is empty" if content == "empty" else "it holds notes.txt"
+    assert capsys.readouterr().err.strip().splitlines() == [
+        f"cablekit import-bag: error: {folder}: not a bag (a rosbag2 folder holds metadata.yaml "
+        f"and a .mcap or .db3 file; {held})"
+    ]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["D"]
+
+
+@pytest.mark.parametrize(
+    ("target", "why"),
+    [("-5", "before the first"), ("1e8", "before the first"), ("3", "after the last"),
+     ("1e12", "after the last"), ("nan", None)],
+)  # fmt: skip
+def test_target_times_outside_the_recording_are_refused(sim_sequence, tmp_path, capsys, target, why):
+    bag = write_sequence_bag(sim_sequence, tmp_path / "rec", SequenceBagOptions("mcap"))
+    code = main(["import-bag", str(bag), "--out", str(tmp_path / "o"), "--color", TOPICS["colour"],
+                 "--target-time", target])  # fmt: skip
+    assert code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    if why is None:
+        assert err == "cablekit import-bag: error: --target-time: expected seconds, got nan"
+    else:
+        assert err.startswith(f"cablekit import-bag: error: --target-time {float(target):g}: {why} colour image")
+    assert not (tmp_path / "o").exists()

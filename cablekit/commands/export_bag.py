@@ -1,12 +1,13 @@
-"""``cablekit export-bag PATH... --out FILE.mcap``: results (or a sequence) as a ROS 2 bag.
+"""``cablekit export-bag RESULT... --out FILE.mcap``: results (or a sequence) as a ROS 2 bag.
 
-PATH may be a segmentation result, a reconstruction and a sequence folder, in
+RESULT may be a segmentation result, a reconstruction and a sequence folder, in
 any combination: the segmentation (masks, votes, overlay) and the
 reconstruction (3D spline as ``nav_msgs/Path`` and a ``Marker`` line strip,
 grasp ``PoseStamped``, camera poses) go into one MCAP bag that ROS 2 tools
 and Foxglove open; a sequence given with a segmentation adds its target image
 and camera info. A sequence alone is recorded as a bag (colour, depth, camera
-info, arm masks, TF, actions: what ``import-bag`` reads back).
+info, arm masks, TF, actions, the grasped segment, and the metadata and topics
+``import-bag`` restores without options).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from tqdm import tqdm
@@ -31,16 +33,30 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="Write cablekit results as an MCAP rosbag2 for ROS 2 tools and Foxglove: "
         "masks and votes as sensor_msgs/Image, the 3D spline as nav_msgs/Path and a "
         "visualization_msgs/Marker LINE_STRIP, the grasp as geometry_msgs/PoseStamped. A "
-        "sequence folder alone is recorded as a bag instead.",
+        "sequence folder alone is recorded as a bag instead, which import-bag turns back into "
+        "the same sequence without options.",
         epilog="--out FILE.mcap writes one MCAP file; another name writes a rosbag2 folder.",
     )
-    p.add_argument("paths", type=Path, nargs="+", metavar="PATH", help="result or sequence folders")
-    p.add_argument("--out", type=Path, required=True, help="FILE.mcap, or a bag folder / .bag")
+    p.add_argument(
+        "paths",
+        type=Path,
+        nargs="+",
+        metavar="RESULT",
+        help="segmentation or reconstruction result folders, or a sequence folder",
+    )
+    p.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        metavar="FILE",
+        help="FILE.mcap (one MCAP file), FILE.bag (ROS 1) or another name (a rosbag2 folder)",
+    )
     p.add_argument("--frame", default="base_link", help="frame_id of 3D results (base_link)")
     p.add_argument(
         "--stamp",
         type=float,
-        help="message time, Unix seconds (default: the imported target image's, else now)",
+        help="message time, Unix seconds; of a sequence, its first image (default: the "
+        "imported target image's, else now; a sequence starts at 1700000000)",
     )
     p.add_argument(
         "--storage",
@@ -66,8 +82,10 @@ def _sources(paths: list[Path]) -> dict[str, Path]:
 
 
 def _stamp_ns(args: argparse.Namespace, sequence: Path | None) -> int:
+    from cablekit.io.bags import seconds_to_ns
+
     if args.stamp is not None:
-        return round(args.stamp * 1e9)
+        return seconds_to_ns(args.stamp, "--stamp")
     from cablekit.io.bags_read import IMPORT_REPORT_FILE
 
     if sequence is not None and (sequence / IMPORT_REPORT_FILE).is_file():
@@ -84,15 +102,19 @@ def run(args: argparse.Namespace) -> int:
     found = _sources(args.paths)
     if set(found) == {"sequence"}:
         from cablekit.io import read_sequence
+        from cablekit.io.bags import seconds_to_ns
         from cablekit.io.bags_write import SequenceBagOptions, write_sequence_bag
 
+        options = SequenceBagOptions(args.storage)
+        if args.stamp is not None:
+            options = replace(options, start_ns=seconds_to_ns(args.stamp, "--stamp"))
         check_bag_target(args.out)
         sequence = read_sequence(found["sequence"])
         with tqdm(total=len(sequence), desc="export-bag", unit="img", file=sys.stderr) as bar:
             write_sequence_bag(
                 sequence,
                 args.out,
-                SequenceBagOptions(args.storage),
+                options,
                 None,
                 lambda n: bar.update(n - bar.n),
             )

@@ -1,7 +1,8 @@
 """``cablekit import-bag BAG --out SEQUENCE``: a ROS 1 / ROS 2 recording becomes a CMCor sequence.
 
 ``cablekit import-bag BAG --list`` prints the bag's topics with their types and
-message counts, to pick the topics from.
+message counts, to pick the topics from. A bag ``export-bag`` wrote needs no
+topic options: what it recorded of the sequence is restored.
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from tqdm import tqdm
 
@@ -16,7 +18,9 @@ from cablekit.action_detection import ActionDetectionConfig
 from cablekit.commands.common import parse_list
 from cablekit.errors import InputError
 from cablekit.io.bags import DEFAULT_TYPESTORE, TYPESTORES, list_topics
-from cablekit.sequence import ImageCrop
+
+if TYPE_CHECKING:
+    from cablekit.io.bags_info import ImportRequest
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -27,13 +31,22 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "write a CMCor sequence folder every cablekit command reads. Colour images are the "
         "master stream; depth and arm masks are paired with them within --tolerance, the "
         "gripper position is interpolated at their stamps; frames without partners are dropped "
-        "and reported.",
+        "and reported. A bag written by cablekit export-bag names its topics, TF frames, crop "
+        "and metadata: they are restored unless an option names another.",
         epilog="Example: cablekit import-bag run.mcap --out seq --color /camera/color/image_raw "
         "--depth /camera/aligned_depth_to_color/image_raw --base-frame base_link --tool-frame "
-        "tool0. Run with --list first to see the topics.",
+        "tool0. Run with --list first to see the topics. Of an export-bag bag: "
+        "cablekit import-bag B.mcap --out seq.",
     )
-    p.add_argument("bag", type=Path, help="a .bag file, a rosbag2 folder, or a .mcap / .db3 file")
-    p.add_argument("--out", type=Path, help="sequence folder to write (replaced if a sequence)")
+    p.add_argument(
+        "bag",
+        type=Path,
+        metavar="BAG",
+        help="a .bag file, a rosbag2 folder, or a .mcap / .db3 file",
+    )
+    p.add_argument(
+        "--out", type=Path, metavar="DIR", help="sequence folder to write (replaced if a sequence)"
+    )
     p.add_argument("--list", action="store_true", help="print topics, types and counts, then exit")
     p.add_argument(
         "--typestore",
@@ -41,27 +54,44 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=DEFAULT_TYPESTORE,
         help="message types for bags without stored definitions (default ros2_humble)",
     )
-    t = p.add_argument_group("topics")
-    t.add_argument("--color", help="colour sensor_msgs/Image or CompressedImage topic")
+    p.add_argument(
+        "--ignore-export-info",
+        action="store_true",
+        help="treat a bag of export-bag like any recording: topics, frames and crop only from "
+        "the options",
+    )
+    t = p.add_argument_group("topics (default: what export-bag recorded, else none)")
+    t.add_argument(
+        "--color", metavar="TOPIC", help="colour sensor_msgs/Image or CompressedImage topic"
+    )
     t.add_argument(
         "--camera-info",
+        metavar="TOPIC",
         help="sensor_msgs/CameraInfo topic (default: camera_info beside --color, when present)",
     )
-    t.add_argument("--depth", help="depth (aligned to colour): 16UC1 in mm or 32FC1 in m")
+    t.add_argument(
+        "--depth", metavar="TOPIC", help="depth (aligned to colour): 16UC1 in mm or 32FC1 in m"
+    )
     t.add_argument(
         "--depth-unaligned",
         action="store_true",
         help="the depth is not aligned to colour: register it with --depth-info and TF",
     )
-    t.add_argument("--depth-info", help="CameraInfo of the unaligned depth camera")
-    t.add_argument("--arm-mask", help="robot arm mask images (mono8, > 0 = arm)")
-    t.add_argument("--actions", help="std_msgs integer action id topic (else detected)")
-    t.add_argument("--gripper-pose", help="geometry_msgs/PoseStamped of the gripper (else TF)")
+    t.add_argument("--depth-info", metavar="TOPIC", help="CameraInfo of the unaligned depth camera")
+    t.add_argument("--arm-mask", metavar="TOPIC", help="robot arm mask images (mono8, > 0 = arm)")
+    t.add_argument(
+        "--actions", metavar="TOPIC", help="std_msgs integer action id topic (else detected)"
+    )
+    t.add_argument(
+        "--gripper-pose", metavar="TOPIC", help="geometry_msgs/PoseStamped of the gripper (else TF)"
+    )
     f = p.add_argument_group("frames")
-    f.add_argument("--base-frame", default="base_link", help="robot base TF frame (base_link)")
-    f.add_argument("--tool-frame", default="tool0", help="gripper TF frame (tool0)")
+    f.add_argument("--base-frame", metavar="FRAME", help="robot base TF frame (default base_link)")
+    f.add_argument("--tool-frame", metavar="FRAME", help="gripper TF frame (default tool0)")
     f.add_argument(
-        "--camera-frame", help="colour optical frame in TF (default: the camera info's frame_id)"
+        "--camera-frame",
+        metavar="FRAME",
+        help="colour optical frame in TF (default: the camera info's frame_id)",
     )
     s = p.add_argument_group("timing and actions")
     s.add_argument(
@@ -73,7 +103,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument(
         "--target-time",
         type=float,
-        help="target image time: seconds after the first colour image, or a Unix time",
+        metavar="SECONDS",
+        help="target image time: seconds after the first colour image, or a Unix time; "
+        "it must lie within the recording",
     )
     s.add_argument(
         "--rest-speed",
@@ -87,71 +119,79 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="flow crop written to the sequence (crop_origin, crop_size), pixels",
     )
     s.add_argument(
-        "--scale-factor", type=float, default=1.0, help="flow scale of the crop (default 1)"
+        "--scale-factor", type=float, help="flow scale of the crop (default 1, or the recorded)"
     )
     s.add_argument(
         "--threads", type=int, default=2, help="threads encoding the PNG files (default 2)"
     )
-    s.add_argument(
-        "--keep-distortion", action="store_true", help="do not undistort images with D"
-    )
+    s.add_argument("--keep-distortion", action="store_true", help="do not undistort images with D")
     p.set_defaults(func=run)
 
 
 def _print_topics(bag: Path, typestore: str) -> None:
+    from cablekit.io.bags import open_bag
+    from cablekit.io.bags_info import read_export_info
+
     topics = list_topics(bag, typestore)
     width = max((len(t.name) for t in topics), default=5)
     print(f"{'topic':<{width}}  {'type':<34} messages")
     for t in topics:
         print(f"{t.name:<{width}}  {t.msgtype:<34} {t.count}")
+    with open_bag(bag, typestore) as reader:
+        info = read_export_info(reader, bag)
+    if info is not None:
+        print(
+            f"recorded by cablekit export-bag from sequence {info.sequence} ({info.frames} "
+            f"frames): cablekit import-bag {bag} --out DIR restores it"
+        )
 
 
-def _camera_info_topic(args: argparse.Namespace) -> str | None:
-    """``--camera-info``, or ``<namespace of --color>/camera_info`` when the bag has it."""
-    if args.camera_info is not None:
-        return args.camera_info
-    namespace = args.color.rsplit("/", 1)[0]
-    candidate = f"{namespace}/camera_info"
-    names = {t.name for t in list_topics(args.bag, args.typestore)}
-    return candidate if candidate in names else None
-
-
-def _crop(args: argparse.Namespace) -> ImageCrop | None:
+def _crop(args: argparse.Namespace) -> tuple[int, int, int, int] | None:
     if args.crop is None:
         return None
     values = parse_list(args.crop, "crop")
     if len(values) != 4:
         raise InputError(f"--crop: expected X,Y,W,H, got {args.crop!r}")
-    return ImageCrop((values[0], values[1]), (values[2], values[3]), args.scale_factor)
+    return (values[0], values[1], values[2], values[3])
 
 
-def run(args: argparse.Namespace) -> int:
-    from cablekit.io.bags_import import import_bag
-    from cablekit.io.bags_read import BagTopics, ImportConfig, TfFrames
+def _request(args: argparse.Namespace) -> ImportRequest:
+    from cablekit.io.bags_info import ImportRequest
 
-    if args.list:
-        _print_topics(args.bag, args.typestore)
-        return 0
-    if args.out is None or args.color is None:
-        raise InputError("--out and --color are required (use --list to see the topics)")
-    topics = BagTopics(
+    return ImportRequest(
         colour=args.color,
-        camera_info=_camera_info_topic(args),
+        camera_info=args.camera_info,
         depth=args.depth,
         depth_info=args.depth_info,
         arm_mask=args.arm_mask,
         actions=args.actions,
         gripper_pose=args.gripper_pose,
+        base_frame=args.base_frame,
+        tool_frame=args.tool_frame,
+        camera_frame=args.camera_frame,
+        crop=_crop(args),
+        scale_factor=args.scale_factor,
+        use_export_info=not args.ignore_export_info,
     )
-    config = ImportConfig(
-        topics=topics,
-        frames=TfFrames(args.base_frame, args.tool_frame, args.camera_frame),
+
+
+def run(args: argparse.Namespace) -> int:
+    from cablekit.io.bags_import import import_bag
+    from cablekit.io.bags_info import resolve_import
+
+    if args.list:
+        _print_topics(args.bag, args.typestore)
+        return 0
+    if args.out is None:
+        raise InputError("--out: required (use --list to see the topics)")
+    config = resolve_import(
+        args.bag,
+        _request(args),
+        args.typestore,
         tolerance=args.tolerance,
-        typestore=args.typestore,
         target_time=args.target_time,
         undistort=not args.keep_distortion,
         detection=ActionDetectionConfig(rest_speed=args.rest_speed),
-        crop=_crop(args),
         threads=args.threads,
         depth_aligned=not args.depth_unaligned,
     )
@@ -163,7 +203,8 @@ def run(args: argparse.Namespace) -> int:
             for other in bars.values():
                 other.close()
             name = "read bag" if stage == "index" else "write frames"
-            bar = bars[stage] = tqdm(total=total, desc=name, unit="msg" if stage == "index" else "img", file=sys.stderr)
+            unit = "msg" if stage == "index" else "img"
+            bar = bars[stage] = tqdm(total=total, desc=name, unit=unit, file=sys.stderr)
         bar.update(done - bar.n)
 
     try:
@@ -171,7 +212,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         for bar in bars.values():
             bar.close()
-    if topics.camera_info is None:
+    if config.topics.camera_info is None:
         print("note: no camera info topic; the sequence has no camera_matrix", file=sys.stderr)
     print(f"wrote {args.out}: {report.summary()}")
     if report.undistorted:

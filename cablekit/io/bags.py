@@ -12,6 +12,7 @@ arrays of :mod:`cablekit.sequence` (RGB uint8, depth float32 metres, bool masks)
 from __future__ import annotations
 
 import contextlib
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,6 +47,9 @@ ACTION_TYPES = tuple(
 #: A ``std_msgs/String`` (JSON) every bag cablekit writes carries: what it holds, and that it is cablekit's.
 INFO_TOPIC = "/cablekit/export_info"
 _TF_MSG = "geometry_msgs/TransformStamped[] transforms\n"
+#: Latest time a message header holds, seconds: ``builtin_interfaces/Time.sec`` is an int32.
+MAX_STAMP_S = 2**31 - 1
+_STORAGE_SUFFIXES = (".mcap", ".db3")
 
 #: Bytes per channel and channel count of the raw image encodings cablekit reads.
 ENCODINGS = {
@@ -105,13 +109,50 @@ def bag_errors() -> tuple[type[BaseException], ...]:
 
 
 def bag_paths(path: Path) -> list[Path]:
-    """The paths ``AnyReader`` opens for ``path``: a ``.bag`` file, a rosbag2 folder or file."""
+    """The paths ``AnyReader`` opens for ``path``: a ``.bag`` file, a rosbag2 folder or file.
+
+    A folder without ``metadata.yaml`` (a recording cut short) is read through its
+    one ``.mcap`` or ``.db3`` file.
+
+    Raises
+    ------
+    FormatError
+        When ``path`` is missing, a file of another kind, or a folder that holds no bag.
+    """
     path = Path(path)
     if not path.exists():
         raise FormatError(f"{path}: bag does not exist")
-    if path.is_file() and path.suffix not in (".bag", ".mcap", ".db3"):
+    if path.is_file() and path.suffix not in (".bag", *_STORAGE_SUFFIXES):
         raise FormatError(f"{path}: not a bag (expected a .bag, .mcap or .db3 file or a folder)")
-    return [path]
+    if not path.is_dir() or (path / "metadata.yaml").is_file():
+        return [path]
+    entries = sorted(p.name for p in path.iterdir())
+    storage = [name for name in entries if Path(name).suffix in _STORAGE_SUFFIXES]
+    if len(storage) == 1 and (path / storage[0]).is_file():
+        return [path / storage[0]]
+    if not entries:
+        held = "it is empty"
+    elif storage:
+        held = f"it holds {len(storage)} storage files ({', '.join(storage[:3])}) to choose from"
+    else:
+        held = f"it holds {entries[0]}" + (f" and {len(entries) - 1} more" if len(entries) > 1 else "")
+    raise FormatError(
+        f"{path}: not a bag (a rosbag2 folder holds metadata.yaml and a .mcap or .db3 file; {held})"
+    )
+
+
+def seconds_to_ns(seconds: float, what: str) -> int:
+    """Unix seconds as integer nanoseconds of a message stamp.
+
+    Raises
+    ------
+    InputError
+        For NaN, infinities, negative times and times after :data:`MAX_STAMP_S`.
+    """
+    value = float(seconds)
+    if not math.isfinite(value) or not 0 <= value <= MAX_STAMP_S:
+        raise InputError(f"{what}: expected Unix seconds in 0..{MAX_STAMP_S}, got {seconds!r}")
+    return round(value * 1e9)
 
 
 @contextlib.contextmanager
@@ -125,8 +166,9 @@ def open_bag(path: Path, typestore: str = DEFAULT_TYPESTORE) -> Iterator[Any]:
     from rosbags.highlevel import AnyReader
 
     store = get_typestore(typestore)
-    reader = AnyReader(bag_paths(path), default_typestore=store)
+    paths = bag_paths(path)
     try:
+        reader = AnyReader(paths, default_typestore=store)
         reader.open()
     except (*bag_errors(), OSError) as exc:
         raise FormatError(f"{path}: cannot open the bag ({_one_line(exc)})") from None

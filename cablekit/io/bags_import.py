@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -21,20 +21,19 @@ import numpy as np
 from cablekit.depth_registration import DepthRegistration, register_depth
 from cablekit.errors import FormatError, InputError
 from cablekit.io.bags import bag_errors, colour_image, depth_image, mask_image, open_bag
+from cablekit.io.bags_plan import FramePlan, plan_frames
 from cablekit.io.bags_read import (
     IMPORT_REPORT_FILE,
     BagIndex,
-    FramePlan,
     ImportConfig,
     ImportReport,
     bag_connections,
     camera_matrix,
     camera_pose_from_tf,
-    plan_frames,
     read_index,
     short_message,
 )
-from cablekit.io.cmcor import ACTIONS_FILE, actions_file_dict
+from cablekit.io.cmcor import ACTIONS_FILE, GRASPED_SEGMENT_FILE, actions_file_dict
 from cablekit.io.images import (
     check_output_folder,
     output_folder,
@@ -56,6 +55,7 @@ class _Undistorter:
 
     def __init__(self, K: np.ndarray | None, D: np.ndarray | None, size: tuple[int, int]) -> None:
         self.maps = None
+        self.size = size
         self.registration: DepthRegistration | None = None
         if K is not None and D is not None and np.any(D != 0):
             self.maps = cv2.initUndistortRectifyMap(K, D, None, K, size, cv2.CV_32FC1)
@@ -224,7 +224,45 @@ def _metadata(reader, conns, index: BagIndex, config: ImportConfig, plan: FrameP
     metadata = SequenceMetadata(
         image_size=size, camera_matrix=K, robot_base_to_camera_transform=camera_T_base, crop=crop
     )
+    if config.export is not None:
+        metadata = _restored_metadata(metadata, config.export.metadata)
     return metadata, (K, D, model), camera_frame
+
+
+def _same(a: np.ndarray | None, b: np.ndarray | None, atol: float) -> bool:
+    return a is not None and b is not None and np.allclose(a, b, rtol=0, atol=atol)
+
+
+def _restored_metadata(found: SequenceMetadata, recorded: SequenceMetadata) -> SequenceMetadata:
+    """``found`` (from the bag's messages) with what ``export-bag`` recorded of the sequence.
+
+    The camera matrix and transform are taken as recorded (exactly, where the
+    messages carry them rounded) when the bag's agree with them; the gripper
+    depth, focal length and ``poor_arm_masks`` only the export info holds.
+    """
+    K, T = found.camera_matrix, found.robot_base_to_camera_transform
+    return replace(
+        found,
+        camera_matrix=recorded.camera_matrix if _same(K, recorded.camera_matrix, 1e-9) else K,
+        robot_base_to_camera_transform=recorded.robot_base_to_camera_transform
+        if _same(T, recorded.robot_base_to_camera_transform, 1e-6)
+        else T,
+        gripper_depth=recorded.gripper_depth,
+        focal_length=recorded.focal_length if _same(K, recorded.camera_matrix, 1e-9) else None,
+        poor_arm_masks=recorded.poor_arm_masks,
+    )
+
+
+def _write_grasped_segment(reader, config: ImportConfig, plan: FramePlan, undistort, tmp: Path) -> None:
+    """Write the grasped segment an export recorded (its first message) into the sequence."""
+    topic = config.export.grasped_segment if config.export is not None else None
+    if topic is None or topic not in reader.topics or plan.keep[0] != 0:
+        return  # none recorded, or the image 0 it shows was dropped
+    conn, _t, raw = next(reader.messages(connections=reader.topics[topic].connections))
+    mask = mask_image(reader.deserialize(raw, conn.msgtype), conn.msgtype, topic)
+    mask = undistort(mask, nearest=True)
+    _check_size(topic, mask, undistort.size, "grasped segment")
+    write_mask(tmp / GRASPED_SEGMENT_FILE, mask)
 
 
 def import_bag(
@@ -278,6 +316,7 @@ def import_bag(
                 if undistort.maps is None
                 else f"{model} D={np.round(D, 6).tolist()}",
                 stamps_ns=[int(t) for t in plan.colour_ns],
+                export_of=None if config.export is None else f"sequence {config.export.sequence}",
             )
             with output_folder(out, "sequence") as tmp:
                 writer = ParallelFrameWriter(tmp, metadata, config.threads)
@@ -288,7 +327,9 @@ def import_bag(
                     writer.finish()
                 finally:
                     writer.close()
-                write_json(tmp / IMPORT_REPORT_FILE, {**asdict(report), "config": asdict(config)})
+                _write_grasped_segment(reader, config, plan, undistort, tmp)
+                record = asdict(replace(config, export=None))
+                write_json(tmp / IMPORT_REPORT_FILE, {**asdict(report), "config": record})
         except bag_errors() as exc:
             raise FormatError(f"{bag}: corrupt message ({short_message(exc)})") from None
     return report

@@ -1,8 +1,8 @@
 """A ROS bag (ROS 1, rosbag2 sqlite3 or MCAP) becomes a CMCor sequence.
 
-Two passes over the bag: the first reads every selected message except the
-image pixels (stamps, camera info, TF, poses, actions) and plans the frames:
-the colour images are the master stream, depth and arm masks are paired with
+Two passes over the bag: the first (here) reads every selected message except
+the image pixels (stamps, camera info, TF, poses, actions), and
+:mod:`cablekit.io.bags_plan` plans the frames: the colour images are the master stream, depth and arm masks are paired with
 them by approximate time synchronisation within a tolerance, the gripper
 position is interpolated at their stamps; a colour image without a partner is
 dropped and counted by reason in the :class:`ImportReport`, never silently.
@@ -16,11 +16,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from cablekit.action_detection import ActionDetectionConfig, detect_actions
+from cablekit.action_detection import ActionDetectionConfig
 from cablekit.camera import invert_transform
 from cablekit.errors import FormatError, InputError
 from cablekit.io.bags import (
@@ -36,8 +36,11 @@ from cablekit.io.bags import (
     message_time_ns,
     msg_field,
 )
-from cablekit.io.bags_sync import PoseTrack, TfTree, match_nearest, step_values
+from cablekit.io.bags_sync import PoseTrack, TfTree
 from cablekit.sequence import ImageCrop
+
+if TYPE_CHECKING:
+    from cablekit.io.bags_info import ExportInfo
 
 IMPORT_REPORT_FILE = "import_report.json"
 _DISTORTION_MODELS = ("plumb_bob", "rational_polynomial")
@@ -101,9 +104,12 @@ class ImportConfig:
     typestore : str
         ``rosbags`` typestore for bags without stored message definitions.
     target_time : float or None
-        Time of the target image, seconds since the first colour image (or a
-        Unix time); later frames are dropped. None: the last frame after the
-        actions with no arm pixels (the last frame without arm masks).
+        Time of the target image, seconds after the first colour image (kept
+        or not), or a Unix time (from 1e8 s on); the kept frame nearest to it
+        is the target, later frames are dropped. A time before the first or
+        after the last colour image is refused. None: the last frame after the
+        actions with no arm pixels (the last frame without arm masks, or of
+        an export).
     undistort : bool
         Undistort images with the camera info's ``D`` (CMCor sequences have no
         distortion model); False keeps them as recorded.
@@ -116,6 +122,10 @@ class ImportConfig:
     depth_aligned : bool
         The depth images are registered to colour (same size and pixels); False:
         they are registered here, with ``topics.depth_info`` and TF.
+    export : ExportInfo or None
+        What ``export-bag`` recorded of the sequence in this bag
+        (:func:`~cablekit.io.bags_info.resolve_import`): its metadata and
+        grasped segment are restored and its last image stays the target.
     """
 
     topics: BagTopics
@@ -128,14 +138,22 @@ class ImportConfig:
     crop: ImageCrop | None = None
     threads: int = 2
     depth_aligned: bool = True
+    export: ExportInfo | None = None
 
     def __post_init__(self) -> None:
         if self.threads < 1:
             raise InputError(f"--threads: expected >= 1, got {self.threads}")
         if not self.depth_aligned and (self.topics.depth is None or self.topics.depth_info is None):
             raise InputError("--depth-unaligned: needs --depth and --depth-info (its CameraInfo)")
-        if not np.isfinite(self.tolerance) or self.tolerance < 0:
-            raise InputError(f"--tolerance: expected seconds >= 0, got {self.tolerance}")
+        if not np.isfinite(self.tolerance) or not 0 <= self.tolerance <= 3600:
+            raise InputError(f"--tolerance: expected seconds in 0..3600, got {self.tolerance}")
+        if self.target_time is not None and not np.isfinite(self.target_time):
+            raise InputError(f"--target-time: expected seconds, got {self.target_time}")
+        if self.target_time is not None and self.target_time < 0:
+            raise InputError(
+                f"--target-time {self.target_time:g}: before the first colour image (expected "
+                "seconds after it, or a Unix time)"
+            )
 
 
 @dataclass
@@ -152,12 +170,19 @@ class ImportReport:
     camera_frame: str | None
     undistorted: str | None
     stamps_ns: list[int]
+    export_of: str | None = None
 
     def summary(self) -> str:
         drops = ", ".join(f"{n} {why}" for why, n in self.dropped.items() if n) or "none"
+        restored = (
+            ""
+            if self.export_of is None
+            else f"; restored the topics, crop and metadata export-bag recorded of {self.export_of}"
+        )
         return (
             f"{self.frames} of {self.colour_messages} colour images kept (dropped: {drops}); "
-            f"actions {self.action_ids} from {self.actions_source}; target image {self.target_index}"
+            f"actions {self.action_ids} from {self.actions_source}; target image "
+            f"{self.target_index}{restored}"
         )
 
 
@@ -296,18 +321,7 @@ def read_index(reader: Any, conns: dict[str, list], progress: Callable[[int], No
     return index
 
 
-# --- planning -------------------------------------------------------------------------------
-
-
-@dataclass
-class FramePlan:
-    colour_ns: np.ndarray  # stamps of the colour messages kept, in message order
-    keep: np.ndarray  # colour message ordinal -> frame index or -1
-    depth_of: dict[int, int]  # depth message ordinal -> frame index
-    mask_of: dict[int, int]
-    positions: np.ndarray
-    actions: np.ndarray
-    dropped: dict[str, int]
+# --- camera --------------------------------------------------------------------------------
 
 
 def camera_matrix(info: Any, topic: str) -> tuple[np.ndarray, np.ndarray, str]:
@@ -323,81 +337,6 @@ def camera_matrix(info: Any, topic: str) -> tuple[np.ndarray, np.ndarray, str]:
             f"(expected {' or '.join(_DISTORTION_MODELS)})"
         )
     return K.reshape(3, 3), D, model
-
-
-def _gripper_positions(index: BagIndex, config: ImportConfig, stamps: np.ndarray) -> np.ndarray:
-    tol = int(config.tolerance * 1e9)
-    if config.topics.gripper_pose is not None:
-        return index.pose.at(stamps, tol)[:, :3, 3]
-    try:
-        return index.tf.lookup(config.frames.base, config.frames.tool, stamps, tol)[:, :3, 3]
-    except InputError as exc:
-        raise FormatError(f"topic /tf: {exc} (set --base-frame / --tool-frame)") from None
-
-
-def _target_cut(config: ImportConfig, stamps: np.ndarray, actions: np.ndarray) -> int:
-    """Index of the last frame to keep when ``--target-time`` is given (else the last)."""
-    if config.target_time is None:
-        return len(stamps) - 1
-    t = config.target_time
-    target_ns = round(t * 1e9) + (int(stamps[0]) if t < 1e8 else 0)
-    i = int(np.argmin(np.abs(stamps - target_ns)))
-    if actions[i] >= 0:
-        raise InputError(f"--target-time {t}: falls inside action {actions[i]}")
-    return i
-
-
-def _target_from_arm(actions: np.ndarray, arm_empty: np.ndarray) -> int:
-    """Last frame after the actions whose arm mask is empty (the last frame when none is)."""
-    acted = np.flatnonzero(actions >= 0)
-    start = int(acted[-1]) + 1 if acted.size else 0
-    clear = np.flatnonzero(arm_empty[start:])
-    return start + int(clear[-1]) if clear.size else len(actions) - 1
-
-
-def plan_frames(index: BagIndex, config: ImportConfig) -> FramePlan:
-    tol = int(config.tolerance * 1e9)
-    colour = np.asarray(index.colour_ns, dtype=np.int64)
-    ok = np.ones(len(colour), bool)
-    dropped: dict[str, int] = {}
-    partners: dict[str, np.ndarray] = {}
-    for role, stamps in (("depth", index.depth_ns), ("arm_mask", index.mask_ns)):
-        if getattr(config.topics, role) is None:
-            continue
-        match = match_nearest(colour, np.asarray(stamps, dtype=np.int64), tol)
-        dropped[f"without {role.replace('_', ' ')} within {config.tolerance * 1000:g} ms"] = int(
-            np.count_nonzero(ok & (match < 0))
-        )
-        ok &= match >= 0
-        partners[role] = match
-    positions = _gripper_positions(index, config, colour)
-    no_pose = ok & ~np.isfinite(positions).all(axis=1)
-    dropped["without a gripper position"] = int(np.count_nonzero(no_pose))
-    ok &= ~no_pose
-    kept = np.flatnonzero(ok)
-    if kept.size == 0:
-        raise FormatError(f"topic {config.topics.colour}: no colour image has all its partners")
-    stamps = colour[kept]
-    if config.topics.actions is not None:
-        actions = step_values(index.action_ns, np.asarray(index.action_values), stamps, -1)
-    else:
-        actions = detect_actions(positions[kept], (stamps - stamps[0]) / 1e9, config.detection)
-    actions = np.asarray(actions, dtype=np.int64)
-    last = _target_cut(config, stamps, actions)
-    if config.target_time is None and "arm_mask" in partners:
-        empty = np.asarray(index.mask_empty, bool)[partners["arm_mask"][kept]]
-        last = _target_from_arm(actions, empty)
-    dropped["after the target image"] = len(kept) - 1 - last
-    kept, actions = kept[: last + 1], actions[: last + 1]
-    keep = np.full(len(colour), -1, dtype=np.int64)
-    keep[kept] = np.arange(len(kept))
-    maps = {
-        role: {int(partners[role][c]): int(f) for f, c in enumerate(kept)} for role in partners
-    }
-    return FramePlan(
-        colour[kept], keep, maps.get("depth", {}), maps.get("arm_mask", {}),
-        positions[kept], actions, dropped,
-    )  # fmt: skip
 
 
 def camera_pose_from_tf(

@@ -23,7 +23,6 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from cablekit import __version__
 from cablekit.camera import invert_transform
 from cablekit.errors import InputError
 from cablekit.io.bags import (
@@ -31,12 +30,15 @@ from cablekit.io.bags import (
     COMPRESSED_TYPE,
     IMAGE_TYPE,
     INFO_TOPIC,
+    MAX_STAMP_S,
     POSE_TYPE,
     TF_TYPE,
     _rosbags,
     get_typestore,
     open_bag,
 )
+from cablekit.io.bags_info import GRASPED_TOPIC, sequence_export_info
+from cablekit.io.bags_read import TfFrames
 from cablekit.io.images import depth_to_millimetres, move_into_place, temporary_folder
 from cablekit.io.outputs import check_output_location
 from cablekit.sequence import Sequence
@@ -87,6 +89,8 @@ class SequenceBagOptions:
             )
         if self.gripper not in ("tf", "pose"):
             raise InputError(f"gripper: expected tf or pose, got {self.gripper!r}")
+        if not np.isfinite(self.frame_rate) or not 0 < self.frame_rate <= 10_000:
+            raise InputError(f"frame_rate: expected 0..10000 frames/s, got {self.frame_rate}")
 
 
 #: Topic names :func:`write_sequence_bag` uses (and ``import-bag``'s defaults).
@@ -289,21 +293,31 @@ def default_stamps(n: int, options: SequenceBagOptions) -> FrameStamps:
     return FrameStamps(t, t.copy())
 
 
-def _add_topics(w: BagWriter, sequence: Sequence, options: SequenceBagOptions) -> None:
+def _add_topics(w: BagWriter, sequence: Sequence, options: SequenceBagOptions) -> dict[str, str | None]:
+    """Add the topics of a sequence; returns role -> topic (None: not recorded)."""
     first = sequence[0]
-    w.add(TOPICS["colour"], COMPRESSED_TYPE if options.compressed_colour else IMAGE_TYPE)
-    if sequence.metadata.camera_matrix is not None:
-        w.add(TOPICS["camera_info"], CAMERA_INFO_TYPE)
-    if first.depth is not None:
-        w.add(TOPICS["depth"], IMAGE_TYPE)
-    if first.arm_mask is not None:
-        w.add(TOPICS["arm_mask"], IMAGE_TYPE)
-    w.add(TOPICS["actions"], "std_msgs/msg/Int32")
+    meta = sequence.metadata
+    roles = {
+        "colour": COMPRESSED_TYPE if options.compressed_colour else IMAGE_TYPE,
+        "camera_info": CAMERA_INFO_TYPE if meta.camera_matrix is not None else None,
+        "depth": IMAGE_TYPE if first.depth is not None else None,
+        "arm_mask": IMAGE_TYPE if first.arm_mask is not None else None,
+        "actions": "std_msgs/msg/Int32",
+        "gripper_pose": POSE_TYPE if options.gripper == "pose" else None,
+    }
+    topics: dict[str, str | None] = {}
+    for role, msgtype in roles.items():
+        topics[role] = TOPICS[role] if msgtype is not None else None
+        if msgtype is not None:
+            w.add(TOPICS[role], msgtype)
+    topics["depth_info"] = None
+    topics["grasped_segment"] = GRASPED_TOPIC if sequence.grasped_segment is not None else None
+    if sequence.grasped_segment is not None:
+        w.add(GRASPED_TOPIC, IMAGE_TYPE)
     w.add(INFO_TOPIC, "std_msgs/msg/String")
     w.add("/tf", TF_TYPE)
     w.add("/tf_static", TF_TYPE)
-    if options.gripper == "pose":
-        w.add(TOPICS["gripper_pose"], POSE_TYPE)
+    return topics
 
 
 def _write_frame(w: BagWriter, frame, t: int, t_depth: int, options: SequenceBagOptions, K) -> None:
@@ -335,6 +349,18 @@ def _write_frame(w: BagWriter, frame, t: int, t_depth: int, options: SequenceBag
         w.write("/tf", t, transform_message(w, hb, options.tool_frame, T))
 
 
+def check_stamps(stamps: FrameStamps) -> None:
+    """Raise :class:`InputError` unless every stamp fits a message header (0..MAX_STAMP_S s)."""
+    colour = np.asarray(stamps.colour_ns, dtype=np.int64)
+    depth = np.asarray(stamps.depth_ns, dtype=np.int64)
+    every = np.concatenate([colour, depth[depth >= 0]])
+    if colour.size and (colour.min() < 0 or every.max() > MAX_STAMP_S * 1_000_000_000):
+        raise InputError(
+            f"stamps: {every.min() / 1e9:.3f}..{every.max() / 1e9:.3f} s, expected Unix seconds "
+            f"in 0..{MAX_STAMP_S} (the last frame too)"
+        )
+
+
 def write_sequence_bag(
     sequence: Sequence,
     path: Path,
@@ -363,12 +389,18 @@ def write_sequence_bag(
     stamps = stamps or default_stamps(n, options)
     if len(stamps.colour_ns) != n or len(stamps.depth_ns) != n:
         raise InputError(f"stamps: expected {n} colour and depth stamps")
+    check_stamps(stamps)
     K = sequence.metadata.camera_matrix
     with open_bag_writer(Path(path), options.storage) as w:
-        _add_topics(w, sequence, options)
+        topics = _add_topics(w, sequence, options)
         t0 = int(stamps.colour_ns[0])
-        info = json.dumps({"cablekit": __version__, "sequence": sequence.name, "frames": n})
+        frames = TfFrames(options.base_frame, options.tool_frame, options.camera_frame)
+        info = json.dumps(sequence_export_info(sequence, topics, frames))
         w.write(INFO_TOPIC, t0, w.types["std_msgs/msg/String"](data=info))
+        if sequence.grasped_segment is not None:
+            mask = np.where(sequence.grasped_segment, 255, 0).astype(np.uint8)
+            header = w.header(t0, options.camera_frame)
+            w.write(GRASPED_TOPIC, t0, image_message(w, header, mask, "mono8"))
         if sequence.metadata.robot_base_to_camera_transform is not None:
             base_T_cam = invert_transform(sequence.metadata.robot_base_to_camera_transform)
             hb = w.header(t0, options.base_frame)

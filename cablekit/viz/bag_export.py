@@ -6,7 +6,9 @@ Topics (one message each, at one stamp)::
     /cablekit/segmentation/votes             sensor_msgs/Image mono8, V(p) = number of votes
     /cablekit/segmentation/mask              sensor_msgs/Image mono8, union V >= 1 (0 / 255)
     /cablekit/segmentation/action_AA/mask    sensor_msgs/Image mono8, M_a (0 / 255)
-    /cablekit/segmentation/overlay           sensor_msgs/Image rgb8 (when the result has one)
+    /cablekit/segmentation/overlay           sensor_msgs/Image rgb8, the image of overlay.png
+                                             (without its title and legend; when the result
+                                             has one)
     /camera/color/image_raw, camera_info     the target image and camera (with --sequence)
     /cablekit/reconstruction/path            nav_msgs/Path along the 3D spline (x = tangent)
     /cablekit/reconstruction/marker          visualization_msgs/Marker LINE_STRIP of the spline
@@ -134,6 +136,7 @@ def _mono8(mask: np.ndarray) -> np.ndarray:
 
 
 def _export_segmentation(w: BagWriter, t: int, directory: Path, sequence) -> list[str]:
+    from cablekit.interactive.display import picture_image
     from cablekit.interactive.result_folder import OVERLAY_FILE, read_action_masks, read_result_json
     from cablekit.io.images import read_image_rgb
 
@@ -156,11 +159,12 @@ def _export_segmentation(w: BagWriter, t: int, directory: Path, sequence) -> lis
         w.write(topic, t, image_message(w, h, image, enc))
         topics.append(topic)
     if (directory / OVERLAY_FILE).is_file():
+        overlay = read_image_rgb(directory / OVERLAY_FILE)
         w.add(f"{SEG}/overlay", IMAGE_TYPE)
         w.write(
             f"{SEG}/overlay",
             t,
-            image_message(w, h, read_image_rgb(directory / OVERLAY_FILE), "rgb8"),
+            image_message(w, h, picture_image(overlay, masks[0].shape), "rgb8"),
         )
         topics.append(f"{SEG}/overlay")
     if sequence is not None:
