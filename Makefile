@@ -30,10 +30,17 @@ demo: setup
 lint: setup
 	$(BIN)/ruff check .
 
-# Speed benchmarks (minutes). The paper-scale accuracy benchmark takes hours:
-#   .venv/bin/python benchmarks/bench_evaluate.py --out bench_out
+# Speed benchmarks (full mode, tens of minutes): each writes its headline rows to
+# $(BENCH_OUT)/NAME.json, then docs/results.md's performance section is rewritten from them.
+# The paper-scale accuracy benchmark takes hours and is left out:
+#   .venv/bin/python benchmarks/bench_evaluate.py --out bench_out/evaluate
+BENCH_OUT := bench_out/performance
+BENCHMARKS := mcor flow triangulate multiview grasp prior bags sim mask_render mask_photos
 bench: setup
-	for b in flow mcor sim grasp triangulate bags mask_render mask_photos; do MUJOCO_GL=egl $(BIN)/python benchmarks/bench_$$b.py || exit 1; done
+	rm -rf $(BENCH_OUT) && mkdir -p $(BENCH_OUT)
+	for b in $(BENCHMARKS); do MUJOCO_GL=egl $(BIN)/python benchmarks/bench_$$b.py --json $(BENCH_OUT)/$$b.json || exit 1; done
+	MUJOCO_GL=egl $(BIN)/python benchmarks/bench_mask.py --render-count 0 --json $(BENCH_OUT)/mask.json
+	$(BIN)/python benchmarks/write_results.py $(BENCH_OUT) --doc docs/results.md
 
 clean:
 	rm -rf $(VENV) demo_out .pytest_cache .ruff_cache *.egg-info

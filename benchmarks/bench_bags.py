@@ -10,10 +10,13 @@
    atomic sequence folder);
 3. prints seconds, frames/s and the import's cost relative to the bare read.
 
+The headline figure is the import rate against the camera rate (15 frames/s).
+``--quick``: 12 frames at 320x180.
+
 Usage::
 
     .venv/bin/python benchmarks/bench_bags.py [--out /tmp/bench_bags] \
-        [--frames 400 --width 1280 --height 720 --storage mcap] [--keep]
+        [--frames 400 --width 1280 --height 720 --storage mcap] [--keep] [--quick] [--json FILE]
 """
 
 from __future__ import annotations
@@ -24,13 +27,20 @@ import time
 from pathlib import Path
 
 import numpy as np
+from machine import FRAME_INTERVAL_MS, Headline, add_arguments, machine_line, report
 
 from cablekit.camera import Camera
-from cablekit.io.bags import open_bag
-from cablekit.io.bags_import import import_bag
-from cablekit.io.bags_read import BagTopics, ImportConfig, bag_connections, read_index
-from cablekit.io.bags_write import TOPICS, SequenceBagOptions, write_sequence_bag
 from cablekit.sequence import Frame, Sequence, SequenceMetadata
+
+try:
+    from cablekit.io.bags import open_bag
+    from cablekit.io.bags_import import import_bag
+    from cablekit.io.bags_read import BagTopics, ImportConfig, bag_connections, read_index
+    from cablekit.io.bags_write import TOPICS, SequenceBagOptions, write_sequence_bag
+except ImportError as exc:  # the [bags] extra (rosbags) is missing
+    MISSING = str(exc)
+else:
+    MISSING = ""
 
 
 def trajectory(n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -101,7 +111,16 @@ def main() -> None:
     p.add_argument("--height", type=int, default=720)
     p.add_argument("--storage", choices=("mcap", "sqlite3", "ros1"), default="mcap")
     p.add_argument("--keep", action="store_true", help="keep the bag and the sequence")
+    add_arguments(p)
     args = p.parse_args()
+    machine = machine_line()
+    print(machine)
+    if MISSING:
+        print(f"note: the [bags] extra is not installed ({MISSING}): every row skipped")
+        report([], args, machine)
+        return
+    if args.quick:
+        args.frames, args.width, args.height = 12, 320, 180
     scratch = args.out is None
     if scratch:
         import tempfile
@@ -131,9 +150,9 @@ def main() -> None:
         read_index(reader, bag_connections(reader, config), None)
     t_index = time.perf_counter() - t
     t = time.perf_counter()
-    report = import_bag(bag, seq_dir, config)
+    summary = import_bag(bag, seq_dir, config)
     t_import = time.perf_counter() - t
-    n = report.frames
+    n = summary.frames
     png = png_floor(sequence, min(20, args.frames))
     print(
         f"bare read + deserialise   {t_read:7.2f} s  {count} messages  {args.frames / t_read:7.1f} frames/s"
@@ -145,7 +164,15 @@ def main() -> None:
           f"({t_import / t_read:.1f}x the bare read; PNG encoding of colour + depth is the rest)")  # fmt: skip
     print(f"PNG encoding alone        {png * 1000:7.1f} ms per frame (colour + depth, one thread): "
           f"{png * n:.1f} s of the import's work; --threads {config.threads} spreads it")  # fmt: skip
-    print(report.summary())
+    print(summary.summary())
+    rate = n / t_import
+    headlines = [
+        Headline(
+            "bags", f"`cablekit import-bag`, {n} frames {args.width}x{args.height} {args.storage}, "
+            "whole import", f"{rate:.1f} frames/s ({t_import:.2f} s; bare read {t_read:.2f} s)",
+            rate * FRAME_INTERVAL_MS / 1e3, "the camera rate (15 frames/s)",
+        )
+    ]  # fmt: skip
     if not args.keep:
         shutil.rmtree(seq_dir, ignore_errors=True)
         if bag.is_dir():
@@ -154,6 +181,7 @@ def main() -> None:
             bag.unlink()
         if scratch:
             shutil.rmtree(args.out, ignore_errors=True)
+    report(headlines, args, machine)
 
 
 if __name__ == "__main__":

@@ -21,8 +21,13 @@ simulator writes ``scale_factor`` 1.5), with and without camera effects::
     .venv/bin/python benchmarks/bench_evaluate.py --out /shared/bench --paper-scale \
         --ray auto --jobs 16
 
+``--quick`` is the same protocol on two tiny simulated sequences (one validation,
+one test, 64x36, one short action each, clean camera, no panels) in a temporary folder
+unless ``--out`` is given: seconds, and figures that mean nothing.
+
 Usage::
 
+    .venv/bin/python benchmarks/bench_evaluate.py --quick [--json FILE]
     .venv/bin/python benchmarks/bench_evaluate.py --out /tmp/bench_eval \
         [--data DIR] [--validation 8 --test 66 --width 640 --height 360 --seed 0] \
         [--frames-per-period 60 --flow-every 1] [--camera-effects realistic,none] \
@@ -32,16 +37,40 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import shutil
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from machine import Headline, add_arguments, machine_line, report
+
+
+def simulate_quick(data: Path, args: argparse.Namespace) -> None:
+    """The ``--quick`` dataset: one validation and one test sequence of one short action."""
+    from cablekit.sim.dataset import DatasetConfig, simulate_dataset
+    from cablekit.sim.interaction import InteractionConfig
+    from cablekit.sim.scene_layout import SceneConfig
+
+    interaction = InteractionConfig(
+        frames_per_period=4, periods=1, approach_frames=2, retract_frames=2, target_settle=0.5
+    )
+    scene = SceneConfig(width=args.width, height=args.height, texture_size=(256, 192))
+    config = DatasetConfig(
+        validation=1, test=1, seed=args.seed, scene=scene, interaction=interaction
+    )
+    t = time.perf_counter()
+    simulate_dataset(data, config)
+    print(f"simulated {data} (2 tiny sequences) in {time.perf_counter() - t:.0f} s")
 
 
 def simulate(data: Path, args: argparse.Namespace) -> None:
     from cablekit.cli import main
 
     if args.skip_simulate:
+        return
+    if args.quick:
+        simulate_quick(data, args)
         return
     cmd = ["simulate", "dataset", "--out", str(data), "--validation", str(args.validation)]
     cmd += ["--test", str(args.test), "--seed", str(args.seed), "--jobs", str(args.jobs)]
@@ -83,7 +112,7 @@ def side_by_side(reports: dict) -> str:
     return markdown_table(header, rows)
 
 
-def search_speed(data: Path, out: Path, flow: str) -> str:
+def search_speed(data: Path, out: Path, flow: str) -> tuple[str, float]:
     """Fast search vs. naive mask evaluation at a sample of grid points, same data."""
     from cablekit.evaluate import EvaluationOptions
     from cablekit.evaluate.metrics import confusion, union_mask
@@ -109,11 +138,12 @@ def search_speed(data: Path, out: Path, flow: str) -> str:
             )
     naive = (time.perf_counter() - t) / sample * n_points
     h, w = scores[0].shape
-    return (
+    text = (
         f"MCor threshold search, {len(scores)} validation sequences {w}x{h}, "
         f"{len(grids.c0_min)}x{len(grids.r2_min)} grid, 4 betas: {fast:.2f} s; naive masks at "
         f"every grid point (extrapolated from {sample}): {naive:.0f} s; ratio {naive / fast:.0f}x"
     )
+    return text, naive / fast
 
 
 def false_positive_breakdown(data: Path, out: Path, report, flow: str) -> str:
@@ -165,6 +195,8 @@ def false_positive_breakdown(data: Path, out: Path, report, flow: str) -> str:
         arm_region = arm >= 0.5 * max(n_arm, 1)
         gt = scores.ground_truth
         for m, names in METHOD_THRESHOLDS.items():
+            if any(k not in thresholds for k in names):  # a method the report did not search
+                continue
             th = {k: thresholds[k] for k in names}
             pred = union_mask(method_masks(scores, m, th))
             fp = pred & ~gt
@@ -176,6 +208,8 @@ def false_positive_breakdown(data: Path, out: Path, report, flow: str) -> str:
             ]
     rows = []
     for m, t in totals.items():
+        if not t.any():
+            continue
         pred = t.sum()
         rows.append([m, f"{int(pred)}"] + [f"{100 * v / max(pred, 1):.1f}%" for v in t])
     table = markdown_table(
@@ -197,7 +231,7 @@ def false_positive_breakdown(data: Path, out: Path, report, flow: str) -> str:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--out", type=Path, help="output folder (required without --quick)")
     p.add_argument("--data", type=Path, help="dataset folder (default OUT/dataset)")
     p.add_argument("--skip-simulate", action="store_true", help="use --data as it is")
     p.add_argument("--validation", type=int, default=8)
@@ -213,13 +247,25 @@ def main() -> None:
     p.add_argument("--paper-scale", action="store_true", help="8 + 66 at 1280x720, both cameras")
     p.add_argument("--flows", default="dis,oracle")
     p.add_argument("--panels", type=int, default=None)
+    add_arguments(p)
     args = p.parse_args()
+    machine = machine_line()
+    print(machine)
+    scratch = None
+    if args.quick:
+        args.width, args.height, args.camera_effects, args.jobs = 64, 36, "none", 1
+        args.panels = 0 if args.panels is None else args.panels
+        if args.out is None:
+            args.out = scratch = Path(tempfile.mkdtemp(prefix="bench_evaluate_"))
+    elif args.out is None:
+        p.error("--out is required (or --quick)")
     if args.paper_scale:
         args.validation, args.test, args.width, args.height = 8, 66, 1280, 720
         args.frames_per_period, args.flow_every = 60, 1
         args.camera_effects = "realistic,none"
     settings = args.camera_effects.split(",")
     root, data = args.out, args.data
+    headlines = []
     for effects in settings:
         args.effects = effects
         if len(settings) > 1:
@@ -227,12 +273,16 @@ def main() -> None:
             args.data = None if data is None else data / f"camera_{effects}"
             print(f"\n# camera effects: {effects}\n")
         t = time.perf_counter()
-        run_benchmark(args)
+        headlines.append(run_benchmark(args))
         print(f"\ncamera {effects}: simulated and evaluated in {time.perf_counter() - t:.0f} s")
+    report(headlines, args, machine)
+    if scratch is not None:
+        shutil.rmtree(scratch, ignore_errors=True)
 
 
-def run_benchmark(args: argparse.Namespace) -> None:
-    """Simulate (unless --skip-simulate) and evaluate one dataset; print the tables."""
+def run_benchmark(args: argparse.Namespace) -> Headline:
+    """Simulate (unless --skip-simulate) and evaluate one dataset; print the tables; return the
+    threshold search's speed against the naive search."""
 
     import matplotlib
 
@@ -268,7 +318,15 @@ def run_benchmark(args: argparse.Namespace) -> None:
         except (OSError, KeyError) as exc:
             print(f"(not a simulated dataset with ground_truth/: {exc})")
     print()
-    print(search_speed(data, args.out / f"eval_{next(iter(reports))}", next(iter(reports))))
+    text, ratio = search_speed(data, args.out / f"eval_{next(iter(reports))}", next(iter(reports)))
+    print(text)
+    return Headline(
+        "evaluation",
+        f"threshold search of the evaluation protocol (camera {args.effects})",
+        text.split(": ", 1)[1].split(";")[0],
+        ratio,
+        "faster than naive masks at every grid point (same data)",
+    )
 
 
 if __name__ == "__main__":

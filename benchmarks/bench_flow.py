@@ -12,7 +12,11 @@ importable) this prints
 - the median time per frame at 640x480 and 1280x720 with 1 and 2 OpenCV
   threads (``cv2.setNumThreads``).
 
-Run: ``.venv/bin/python benchmarks/bench_flow.py [--repeats 5] [--scenes 3]``.
+The headline figure is the default's time per 1280x720 frame on two threads
+against the camera's frame interval (15 frames/s). ``--quick``: the default and
+the stock ultrafast setting only, one 320x240 scene, one timed run.
+
+Run: ``.venv/bin/python benchmarks/bench_flow.py [--repeats 5] [--scenes 3] [--quick] [--json FILE]``.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from collections.abc import Callable
 
 import cv2
 import numpy as np
+from machine import FRAME_INTERVAL_MS, Headline, add_arguments, machine_line, report
 
 from cablekit.flow import endpoint_error, make_flow_estimator, opencv_threads
 from cablekit.flow.synthetic import CableSceneConfig, FlowPair, cable_flow_pair
@@ -31,23 +36,28 @@ SIZES = ((640, 480), (1280, 720))
 THREADS = (1, 2)
 
 
-def settings() -> list[tuple[str, str, dict]]:
-    """``(label, method, options)`` of every estimator setting available here."""
+def settings(quick: bool = False) -> list[tuple[str, str, dict]]:
+    """``(label, method, options)`` of every estimator setting available here (with ``quick``:
+    the default and the stock ultrafast preset)."""
     out = []
-    for preset in ("ultrafast", "fast", "medium"):
+    for preset in ("ultrafast",) if quick else ("ultrafast", "fast", "medium"):
         out.append((f"dis {preset} finest 0", "dis", {"preset": preset}))
         out.append((f"dis {preset} stock", "dis", {"preset": preset, "finest_scale": None}))
+    if quick:
+        return out
     out.append(("dis ultrafast finest 0 stride 6", "dis", {"patch_stride": 6}))
     out.append(("dis ultrafast finest 0 up 1.5", "dis", {"upscale": 1.5}))
     out.append(("farneback", "farneback", {}))
     if hasattr(cv2, "optflow"):
         out += [("tvl1 (contrib)", "tvl1", {}), ("deepflow (contrib)", "deepflow", {})]
         out.append(("rlof (contrib)", "rlof", {}))
+    else:
+        print("note: opencv-contrib not installed (cv2.optflow): tvl1, deepflow, rlof rows skipped")
     return out
 
 
-def scenes(count: int, cables_only: bool) -> list[FlowPair]:
-    config = CableSceneConfig(size=(640, 480), thickness=14, cables_only=cables_only)
+def scenes(count: int, cables_only: bool, size=(640, 480)) -> list[FlowPair]:
+    config = CableSceneConfig(size=size, thickness=14, cables_only=cables_only)
     return [cable_flow_pair(np.random.default_rng(seed), config) for seed in range(count)]
 
 
@@ -73,26 +83,33 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5, help="timed runs per cell (median)")
     parser.add_argument("--scenes", type=int, default=3, help="synthetic scenes for the EPE")
+    add_arguments(parser)
     args = parser.parse_args()
+    machine = machine_line()
+    print(machine)
+    sizes, epe_size = SIZES, (640, 480)
+    if args.quick:
+        sizes, epe_size, args.scenes, args.repeats = ((320, 240),), (320, 240), 1, 1
 
-    warp_pairs = scenes(args.scenes, cables_only=False)
-    moving_pairs = scenes(args.scenes, cables_only=True)
+    warp_pairs = scenes(args.scenes, cables_only=False, size=epe_size)
+    moving_pairs = scenes(args.scenes, cables_only=True, size=epe_size)
     timing_pairs = {
         size: cable_flow_pair(np.random.default_rng(100), CableSceneConfig(size=size))
-        for size in SIZES
+        for size in sizes
     }
     header = ["setting", "EPE warp", "EPE cables"] + [
-        f"{w}x{h} {t}T ms" for (w, h) in SIZES for t in THREADS
+        f"{w}x{h} {t}T ms" for (w, h) in sizes for t in THREADS
     ]
     print(f"OpenCV {cv2.__version__}, default threads {cv2.getNumThreads()}")
-    print(f"EPE: mean px over cable pixels, {args.scenes} scenes 640x480, 14 px cables, <= 7 px")
+    print(f"EPE: mean px over cable pixels, {args.scenes} scenes {epe_size[0]}x{epe_size[1]}, "
+          "14 px cables, <= 7 px")  # fmt: skip
     print(f"time: median of {args.repeats} runs per frame")
     print(" | ".join(f"{h:>16}" if i else f"{h:<32}" for i, h in enumerate(header)))
     rows = {}
-    for label, method, options in settings():
+    for label, method, options in settings(args.quick):
         estimator = make_flow_estimator(method, **options)
         row = [mean_cable_epe(estimator, warp_pairs), mean_cable_epe(estimator, moving_pairs)]
-        for size in SIZES:
+        for size in sizes:
             for threads in THREADS:
                 row.append(median_ms(estimator, timing_pairs[size], threads, args.repeats))
         rows[label] = row
@@ -104,12 +121,25 @@ def main() -> None:
     print(
         "default (dis ultrafast, finest scale 0) vs stock ultrafast: EPE ratio "
         f"warp {default[0] / stock[0]:.2f}, cables {default[1] / stock[1]:.2f}; "
-        f"time ratio 640x480 1T {default[2] / stock[2]:.1f}x"
+        f"time ratio {sizes[0][0]}x{sizes[0][1]} 1T {default[2] / stock[2]:.1f}x"
     )
-    print(
-        f"default at 640x480: {default[2]:.1f} ms on 1 thread, {default[3]:.1f} ms on 2 "
-        f"({default[2] / default[3]:.2f}x); at 1280x720: {default[4]:.1f} / {default[5]:.1f} ms"
-    )
+    for k, (w, h) in enumerate(sizes):
+        one, two = default[2 + 2 * k], default[3 + 2 * k]
+        print(f"default at {w}x{h}: {one:.1f} ms on 1 thread, {two:.1f} ms on 2 ({one / two:.2f}x)")
+    (w, h), two = sizes[-1], default[-1]
+    headlines = [
+        Headline(
+            "flow", f"DIS default (ultrafast, finest scale 0), {w}x{h} frame, 2 OpenCV threads",
+            f"{two:.1f} ms/frame", FRAME_INTERVAL_MS / two,
+            f"the camera's frame interval ({FRAME_INTERVAL_MS:.1f} ms)",
+        ),
+        Headline(
+            "flow", f"DIS default against the stock ultrafast preset, end-point error on 14 px "
+            f"cables ({epe_size[0]}x{epe_size[1]})", f"EPE {default[1]:.3f} px (stock "
+            f"{stock[1]:.3f} px)", stock[1] / default[1], "lower error than the stock preset",
+        ),
+    ]  # fmt: skip
+    report(headlines, args, machine)
 
 
 if __name__ == "__main__":

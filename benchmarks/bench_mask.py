@@ -8,7 +8,11 @@ never used in training, at 640 x 360 and 1280 x 720. The ridge thresholds are
 chosen on a separate validation set (seed 999), then applied to the test sets.
 Missing sets are generated into ``--out`` first.
 
-    MUJOCO_GL=egl .venv/bin/python benchmarks/bench_mask.py --out bench_mask [--repeats 20]
+    MUJOCO_GL=egl .venv/bin/python benchmarks/bench_mask.py [--out bench_out/mask] [--repeats 20]
+        [--quick] [--json FILE]
+
+``--quick``: two images per set at 160x90 and 320x180 in a temporary folder (unless
+``--out`` is given), speed on a 320x240 image, no rendering rate.
 
 It also prints the rendering rate of ``cablekit simulate masks`` at 512 x 512
 with one and two processes (target >= 10 images/s on two cores) and the CPU
@@ -24,12 +28,15 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import shutil
+import tempfile
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 from bench_mask_render import render_rate, render_stages
+from machine import Headline, add_arguments, machine_line, report
 
 from cablekit.detect.learned import CableMaskModel, InferenceConfig, mask_scores, pooled_iou
 from cablekit.detect.learned.ridge import RidgeConfig, ridge_response
@@ -41,6 +48,14 @@ SETS = (
     ("test_640x360", 1000, 40, 640, 360),
     ("test_1280x720", 1001, 24, 1280, 720),
 )
+#: The sets of ``--quick``: the same seeds, two small images each.
+QUICK_SETS = (
+    ("validation_160x90", 999, 2, 160, 90),
+    ("test_160x90", 1000, 2, 160, 90),
+    ("test_320x180", 1001, 2, 320, 180),
+)
+#: DESIGN.md: <= 30 ms per 640x480 image where ridge filters take 680-910 ms.
+RIDGE_RATIO_TARGET = 680.0 / 30.0
 
 
 def dataset(out: Path, name: str, seed: int, count: int, width: int, height: int):
@@ -83,9 +98,30 @@ def _count(ds, limit: int) -> int:
     return min(ds.count, limit) if limit > 0 else ds.count
 
 
+def print_render_rate(out: Path, count: int) -> None:
+    """The rendering rate of ``cablekit simulate masks`` at 512 x 512 (``count`` 0: skipped)."""
+    if count <= 0:
+        return
+    config = MaskDatasetConfig(count=count, width=512, height=512, seed=12345)
+    for jobs in (1, 2):
+        rate, cpu = render_rate(out, config, jobs)
+        print(
+            f"simulate masks, 512x512, {count} images: {rate:.2f} images/s "
+            f"with {jobs} process(es), {cpu:.0f} CPU ms per image "
+            f"(at most {2000 / cpu:.1f} images/s on two free cores)"
+        )
+    stages = render_stages(dataclasses.replace(config, count=min(count, 16)))
+    print(
+        "generator stages, CPU ms per 512x512 image: "
+        + ", ".join(f"{k} {v:.1f}" for k, v in stages.items())
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--out", type=Path, default=Path("bench_mask"), help="folder of the sets")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="folder of the sets (default: bench_out/mask)"
+    )
     parser.add_argument("--repeats", type=int, default=20, help="timed runs per method")
     parser.add_argument("--model", type=Path, default=None, help="ONNX model (default: shipped)")
     parser.add_argument("--limit", type=int, default=0, help="use only the first N images per set")
@@ -95,28 +131,31 @@ def main() -> None:
     parser.add_argument(
         "--skip-ridge", action="store_true", help="leave the (slow) ridge-filter rows out"
     )
+    add_arguments(parser)
     args = parser.parse_args()
-    if args.render_count > 0:
-        config = MaskDatasetConfig(count=args.render_count, width=512, height=512, seed=12345)
-        for jobs in (1, 2):
-            rate, cpu = render_rate(args.out, config, jobs)
-            print(
-                f"simulate masks, 512x512, {args.render_count} images: {rate:.2f} images/s "
-                f"with {jobs} process(es), {cpu:.0f} CPU ms per image "
-                f"(at most {2000 / cpu:.1f} images/s on two free cores)"
-            )
-        stages = render_stages(dataclasses.replace(config, count=min(args.render_count, 16)))
-        print(
-            "generator stages, CPU ms per 512x512 image: "
-            + ", ".join(f"{k} {v:.1f}" for k, v in stages.items())
+    machine = machine_line()
+    print(machine)
+    set_specs, speed_size = SETS, (640, 480)
+    if args.quick:
+        set_specs, speed_size, args.render_count = QUICK_SETS, (320, 240), 0
+        args.repeats = min(args.repeats, 2)
+        print("(no rendering rate with --quick: bench_mask_render.py --quick runs it)")
+    scratch = args.out is None and args.quick
+    if args.out is None:
+        args.out = (
+            Path(tempfile.mkdtemp(prefix="bench_mask_")) if scratch else Path("bench_out/mask")
         )
-    sets = {name: dataset(args.out, name, *rest) for name, *rest in SETS}
+    print_render_rate(args.out, args.render_count)
+
+    sets = {name: dataset(args.out, name, *rest) for name, *rest in set_specs}
+    validation, *tests = sets
     model = CableMaskModel(args.model, InferenceConfig(threads=1))
     full = CableMaskModel(args.model, InferenceConfig(threads=1, working_width=None))
     ridges = {} if args.skip_ridge else {m: RidgeConfig(method=m) for m in ("sato", "frangi")}
 
-    rgb, _ = sets["test_640x360"].load(0)
-    image = cv2.resize(rgb, (640, 480), interpolation=cv2.INTER_LINEAR)
+    rgb, _ = sets[tests[0]].load(0)
+    image = cv2.resize(rgb, speed_size, interpolation=cv2.INTER_LINEAR)
+    speed_at = f"{speed_size[0]}x{speed_size[1]}"
     cv2.setNumThreads(1)
     speed = {
         "learned (ONNX)": time_ms(model.probability, image, args.repeats),
@@ -127,7 +166,7 @@ def main() -> None:
             lambda x, c=cfg: ridge_response(x, c), image, max(args.repeats // 5, 2)
         )
 
-    val = sets["validation_640x360"]
+    val = sets[validation]
     val_images = [val.load(i) for i in range(_count(val, args.limit))]
     thresholds = {
         m: best_threshold(
@@ -143,9 +182,10 @@ def main() -> None:
     )
 
     print()
-    print("| method | ms / 640x480, 1 core | set | pooled IoU | mean IoU | boundary px |")
+    print(f"| method | ms / {speed_at}, 1 core | set | pooled IoU | mean IoU | boundary px |")
     print("| --- | --- | --- | --- | --- | --- |")
-    for name in ("test_640x360", "test_1280x720"):
+    learned_iou = {}
+    for name in tests:
         ds = sets[name]
         images = [ds.load(i) for i in range(_count(ds, args.limit))]
         rows = {
@@ -162,16 +202,41 @@ def main() -> None:
             ]
         for method, scores in rows.items():
             p, mean, dist = summarise(scores)
+            if method == "learned (ONNX)":
+                learned_iou[name] = p
             print(
                 f"| {method} | {speed[method]:.1f} | {name} ({len(images)}, seed {ds.seed}) | "
                 f"{p:.3f} | {mean:.3f} | {dist:.2f} |"
             )
-    line = f"\nlearned model: {speed['learned (ONNX)']:.1f} ms per 640x480 image on one core"
-    line += " (target <= 30 ms)"
+    learned = speed["learned (ONNX)"]
+    line = f"\nlearned model: {learned:.1f} ms per {speed_at} image on one core"
+    line += " (target <= 30 ms at 640x480)"
     if "sato ridge" in speed:
-        ratio = speed["sato ridge"] / speed["learned (ONNX)"]
+        ratio = speed["sato ridge"] / learned
         line += f", {ratio:.1f}x faster than the Sato ridge filter"
     print(line)
+    headlines = []
+    if ridges:
+        faster = min(speed["sato ridge"], speed["frangi ridge"])
+        headlines.append(
+            Headline(
+                "mask",
+                f"learned cable probability, one {speed_at} image, one core",
+                f"{learned:.1f} ms (Sato {speed['sato ridge']:.0f} ms, Frangi "
+                f"{speed['frangi ridge']:.0f} ms); pooled IoU "
+                + ", ".join(f"{v:.3f} on {k}" for k, v in learned_iou.items()),
+                faster / learned,
+                "faster than the faster ridge filter (same run)",
+                f">= {RIDGE_RATIO_TARGET:.1f}x (DESIGN.md: <= 30 ms where ridge filters take "
+                "680-910 ms)",
+                RIDGE_RATIO_TARGET,
+            )
+        )
+    else:
+        print("note: --skip-ridge: no same-run reference, no headline figure")
+    report(headlines, args, machine)
+    if scratch:
+        shutil.rmtree(args.out, ignore_errors=True)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,10 @@ that a cable detector may be forgiven for (whiskers, a gantry's lattice, blood
 vessels, pen strokes); the table lists each photo. The photos are split: model
 choices use the validation half, and the test half is only reported.
 
+``--quick`` scores one validation and one test photo.
+
     .venv/bin/python benchmarks/bench_mask_photos.py [--model A.onnx B.onnx] [--out DIR]
+        [--quick] [--json FILE]
 
 ``--out`` (a new or empty folder) gets, per photo, the photo beside ``cablekit mask --overlay``'s picture of it,
 and ``sheet.png``: :data:`SHEET` of them for the first model, two per row (``docs/mask_real_photos.png``).
@@ -23,6 +26,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import skimage.data
+from machine import Headline, add_arguments, machine_line, report
 
 from cablekit.detect.learned import CableMaskModel, mask_overlay
 from cablekit.detect.learned.model import MODEL_FILE
@@ -89,7 +93,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", type=Path, nargs="+", default=[MODEL_FILE], help="ONNX models")
     parser.add_argument("--out", type=Path, default=None, help="folder for overlay pictures")
+    add_arguments(parser)
     args = parser.parse_args()
+    machine = machine_line()
+    print(machine)
+    photos = {k: PHOTOS[k] for k in ("astronaut", "rocket")} if args.quick else PHOTOS
     models = [CableMaskModel(path=m) for m in args.model]
     names = [m.parent.name + "/" + m.name if m != MODEL_FILE else "shipped" for m in args.model]
     if args.out is not None:
@@ -99,7 +107,7 @@ def main() -> None:
     print("| photo | size | " + " | ".join(names) + " |")
     print("| --- | --- |" + " --- |" * len(models))
     shares, splits, pictures = [], [], []
-    for name, (what, split) in PHOTOS.items():
+    for name, (what, split) in photos.items():
         image = photo(name)
         called = [model.probability(image) > 0.5 for model in models]
         shares.append([float(c.mean()) for c in called])
@@ -115,10 +123,21 @@ def main() -> None:
                 cv2.imwrite(str(args.out / f"{name}_{tag.replace('/', '_')}.png"), picture)
     if args.out is not None:
         cv2.imwrite(str(args.out / "sheet.png"), sheet(pictures), [cv2.IMWRITE_PNG_COMPRESSION, 9])
+    means = {}
     for split in ("validation", "test"):
         rows = [row for row, s in zip(shares, splits, strict=True) if s == split]
-        mean = np.mean(rows, axis=0)
+        means[split] = mean = np.mean(rows, axis=0)
         print(f"| mean, {len(rows)} {split} photos | |" + "".join(f" **{m:.3f}** |" for m in mean))
+    headline = Headline(
+        "mask",
+        f"learned mask ({names[0]}) on {len(photos)} real photos with (almost) no cable: share "
+        "of pixels called cable (false positives)",
+        f"validation {means['validation'][0]:.3f}, test {means['test'][0]:.3f}",
+        None,
+        "",
+        "none set (no labelled real photos: DESIGN.md's IoU >= 0.75 cannot be scored here)",
+    )
+    report([headline], args, machine)
 
 
 if __name__ == "__main__":

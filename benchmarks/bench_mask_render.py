@@ -1,6 +1,8 @@
 """Rendering rate of ``cablekit simulate masks`` at 512 x 512, measured in one run.
 
-Target (issue 11): at least 10 images/s at 512 x 512 on two cores. Prints, for
+Target: at least 10 images/s at 512 x 512 on two cores (an absolute budget; the
+headline ratio is the two-process rate over 10 images/s, and the rate two free cores
+would sustain from the CPU time is printed beside it). Prints, for
 ``--jobs 1`` and ``--jobs 2``, the images per second of a whole
 ``write_mask_dataset`` run (files, process start and texture banks included)
 and the CPU milliseconds per image of all its processes; two free cores can
@@ -11,7 +13,10 @@ llvmpipe), and, with ``--baseline``, the same dataset run through the
 scene geometry of the first pass (every capsule of the centre lines, no tubes)
 for comparison in the same run.
 
+``--quick``: 2 images at 128 x 128, stage times of 1.
+
     MUJOCO_GL=egl .venv/bin/python benchmarks/bench_mask_render.py [--count 96] [--baseline]
+        [--quick] [--json FILE]
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from machine import Headline, add_arguments, machine_line, report
 
 from cablekit.sim.masks import MaskDatasetConfig, write_mask_dataset
 from cablekit.sim.masks.dataset import PNG_PARAMS
@@ -102,16 +108,23 @@ def main() -> None:
     parser.add_argument(
         "--baseline", action="store_true", help="also time the first-pass settings (slow)"
     )
+    add_arguments(parser)
     args = parser.parse_args()
+    machine = machine_line()
+    print(machine)
+    if args.quick:
+        args.count, args.size, args.stages = 2, 128, 1
     config = MaskDatasetConfig(count=args.count, width=args.size, height=args.size, seed=12345)
     configs = {"this generator": config}
     if args.baseline:
         configs["every capsule, no tubes"] = baseline_config(config)
     size = f"{args.size}x{args.size}"
+    rates = {}
     with tempfile.TemporaryDirectory(prefix="bench_mask_render_") as tmp:
         for name, cfg in configs.items():
             for jobs in (1, 2):
                 rate, cpu = render_rate(Path(tmp), cfg, jobs)
+                rates[name, jobs] = rate, cpu
                 print(
                     f"{name}: simulate masks {size}, {args.count} images, --jobs {jobs}: "
                     f"{rate:.2f} images/s, {cpu:.0f} CPU ms per image "
@@ -124,6 +137,19 @@ def main() -> None:
         + ", ".join(f"{k} {v:.1f}" for k, v in stages.items())
         + f"; sum {sum(stages.values()):.1f}"
     )
+    rate, cpu = rates["this generator", 2]
+    headline = Headline(
+        "mask",
+        f"`cablekit simulate masks`, {size}, {args.count} images, two processes",
+        f"{rate:.2f} images/s (two free cores from CPU time: {2000 / cpu:.1f} images/s)",
+        rate / 10.0,
+        "the 10 images/s target",
+        ">= 10 images/s at 512x512 on two cores (an absolute budget: ratio >= 1x)"
+        if args.size == 512
+        else "none set (the target is at 512x512)",
+        1.0 if args.size == 512 else None,
+    )
+    report([headline], args, machine)
 
 
 if __name__ == "__main__":

@@ -23,17 +23,19 @@ The correlation stage is also timed with the photometric consistency check
 (:mod:`cablekit.interactive.photometric`), where the moving samples pass and
 where they all fail.
 
-Run: ``.venv/bin/python benchmarks/bench_mcor.py [--quick]``.
+``--quick`` runs every table on tiny inputs (320x180 correlation frames, 320x240 and
+640x360 sequences of 8 frames): the same code paths in seconds, figures not comparable.
+
+Run: ``.venv/bin/python benchmarks/bench_mcor.py [--quick] [--json FILE]``.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import time
 import tracemalloc
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import cv2
@@ -41,6 +43,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
+from machine import FRAME_INTERVAL_MS, Headline, add_arguments, machine_line, report
 from mcor_oracle import OracleAccumulator, OriginalOnlineMCor
 
 from cablekit.flow import CroppedFlow, make_flow_estimator
@@ -56,6 +59,26 @@ from cablekit.interactive.accumulator import arm_invalid_mask
 from cablekit.sequence import ImageCrop, in_memory_sequence
 
 F, Z = 644.86, 1.0  # CMCor focal length (px) and gripper depth (m)
+CAMERA_FPS = 1e3 / FRAME_INTERVAL_MS
+
+
+@dataclass(frozen=True)
+class Scale:
+    """Input sizes and frame counts of one run (full, or ``--quick``: tiny, seconds)."""
+
+    correlation_shape: tuple[int, int] = (720, 1280)
+    frames: int = 61
+    oracle_frames: int = 11
+    original_frames: int = 8
+    pipeline_sizes: tuple[tuple[int, int], ...] = ((640, 480), (1280, 720))
+    sequence_frames: int | None = None  # None: the whole sequence
+    roi_image: tuple[int, int] = (1280, 720)
+    fused_sizes: tuple[tuple[int, int], ...] = ((1280, 720), (640, 360))
+    all_flows: bool = True
+
+
+FULL = Scale()
+QUICK = Scale((180, 320), 6, 3, 3, ((320, 240),), 8, (640, 360), ((640, 360),), False)
 
 
 def correlation_frames(n: int, shape=(720, 1280), moving=0.05, seed=0):
@@ -123,10 +146,10 @@ def time_accumulator(
     return 1e3 * float(np.median(times)), 1e3 * float(np.mean(times)), 1e3 * finish, peak / 2**20
 
 
-def bench_correlation(quick: bool) -> None:
+def bench_correlation(scale: Scale) -> list[Headline]:
     cv2.setNumThreads(1)
-    n = 31 if quick else 61
-    flows, d_g = correlation_frames(n)
+    n = scale.frames
+    flows, d_g = correlation_frames(n, scale.correlation_shape)
     shape = flows[0].shape[:2]
     moving = (np.linalg.norm(flows[5] - flows[0], axis=2) > 0.67).mean()
     print(
@@ -134,8 +157,8 @@ def bench_correlation(quick: bool) -> None:
     )
     rows = [
         ("cablekit", lambda: ActionAccumulator(0, shape, SegmentationConfig()), n),
-        ("oracle (plain numpy)", lambda: OracleAccumulator(shape), 6 if quick else 11),
-        ("original online variant", lambda: OriginalOnlineMCor(shape), 4 if quick else 8),
+        ("oracle (plain numpy)", lambda: OracleAccumulator(shape), scale.oracle_frames),
+        ("original online variant", lambda: OriginalOnlineMCor(shape), scale.original_frames),
     ]
     results = {}
     for name, make, frames in rows:
@@ -153,7 +176,7 @@ def bench_correlation(quick: bool) -> None:
           f"peak {peak:7.1f} MiB ({n - 1} frames; arm {100 * invalid[1].mean():.1f}% of the image "
           f"after 4 px dilation)")  # fmt: skip
     arm = np.zeros(shape, bool)
-    arm[400:, 500:800] = True
+    arm[shape[0] * 5 // 9 :, shape[1] * 2 // 5 : shape[1] * 5 // 8] = True
     t0 = time.perf_counter()
     for _ in range(20):
         arm_invalid_mask(arm, 4)
@@ -175,10 +198,18 @@ def bench_correlation(quick: bool) -> None:
     print(
         f"  (of the original variant's time, one batched np.linalg.eigh of all pixels: {eigh_ms:.0f} ms)"
     )
-    print(f"speed-up vs oracle:                  {results['oracle (plain numpy)'] / ours:6.1f}x")
-    print(f"speed-up vs original online variant: {results['original online variant'] / ours:6.1f}x")
-    print(f"speed-up vs DESIGN.md's ~70 ms for the original on this machine: {70.0 / ours:6.1f}x")
-    print(f"target <= 3.5 ms/frame: {'met' if ours <= 3.5 else 'NOT met'} ({ours:.2f} ms)")
+    oracle, original = results["oracle (plain numpy)"], results["original online variant"]
+    print(f"speed-up vs oracle:                  {oracle / ours:6.1f}x")
+    print(f"speed-up vs original online variant: {original / ours:6.1f}x")
+    where = f"MCor correlation stage, {shape[1]}x{shape[0]} frame, one core"
+    target = ">= 20x (DESIGN.md: <= 3.5 ms where the original takes ~70 ms)"
+    value = f"{ours:.2f} ms/frame (oracle {oracle:.1f} ms, original {original:.0f} ms)"
+    return [
+        Headline("correlation", where, value, oracle / ours,
+                 "faster than the plain-numpy oracle", target, 20.0),
+        Headline("correlation", f"{where}, against the original online variant", f"{ours:.2f} ms/frame",
+                 original / ours, "faster than the original online variant", target, 20.0),
+    ]  # fmt: skip
 
 
 def pipeline_sequence(size: tuple[int, int]):
@@ -192,18 +223,18 @@ def pipeline_sequence(size: tuple[int, int]):
     return in_memory_sequence(f"synthetic_{w}x{h}", frames, metadata), spec
 
 
-def short_sequence(sequence, quick: bool):
-    """The first 40 frames and the target with ``quick``, else the whole sequence."""
-    if not quick:
+def short_sequence(sequence, frames: int | None):
+    """The first ``frames`` frames and the target, or the whole sequence with None."""
+    if frames is None:
         return sequence
-    frames = [sequence[i] for i in [*range(0, 40), len(sequence) - 1]]
+    frames = [sequence[i] for i in [*range(0, frames), len(sequence) - 1]]
     for i, f in enumerate(frames):
         f.index = i
     return in_memory_sequence(sequence.name, frames, sequence.metadata)
 
 
 def time_pipeline(sequence, flow, metric, config, label: str) -> float:
-    """Run the pipeline sequentially and in two threads; print both; return two-thread frames/s."""
+    """Run the pipeline sequentially and in two threads; print both; return two-thread ms/frame."""
     cpu0 = time.process_time()
     seq_run = segment_sequence(
         sequence, flow, config, metric, options=SessionOptions(threaded=False)
@@ -227,61 +258,82 @@ def time_pipeline(sequence, flow, metric, config, label: str) -> float:
           f"hidden by the overlap: {100 * hidden:4.0f}%")  # fmt: skip
     print(f"   cores busy on average (process CPU time / wall): sequential "
           f"{(cpu1 - cpu0) / s.wall:4.2f}, two threads {(cpu2 - cpu1) / p.wall:4.2f}")  # fmt: skip
-    return 1e3 / par_ms
+    return par_ms
 
 
-def bench_pipeline(quick: bool) -> None:
+def rate_headline(area: str, figure: str, ms: float, target: bool) -> Headline:
+    """A pipeline rate against the camera's frame interval (15 frames/s)."""
+    return Headline(
+        area, figure, f"{1e3 / ms:.1f} frames/s ({ms:.1f} ms/frame)", FRAME_INTERVAL_MS / ms,
+        f"the camera rate ({CAMERA_FPS:.0f} frames/s, {FRAME_INTERVAL_MS:.1f} ms/frame)",
+        ">= 1x (DESIGN.md: sustained >= 15 frames/s at the paper's ROI, 2 cores)" if target
+        else "none set (DESIGN.md's target is at the ROI)", 1.0 if target else None,
+    )  # fmt: skip
+
+
+def bench_pipeline(scale: Scale) -> list[Headline]:
     print("\n== whole pipeline: flow (DIS ultrafast, 1 OpenCV thread) || correlation, two threads")
     cv2.setNumThreads(1)
     sys.setswitchinterval(0.0005)  # as `cablekit segment` does: quick GIL hand-over
-    flows = {
-        "DIS finest scale 0 (cablekit default)": {"threads": 1},
-        "DIS finest scale 2 (OpenCV preset)": {"threads": 1, "finest_scale": None},
-    }
-    for size in [(640, 480), (1280, 720)]:
+    default = "DIS finest scale 0 (cablekit default)"
+    flows = {default: {"threads": 1}}
+    if scale.all_flows:
+        flows["DIS finest scale 2 (OpenCV preset)"] = {"threads": 1, "finest_scale": None}
+    out = []
+    for size in scale.pipeline_sizes:
         sequence, spec = pipeline_sequence(size)
-        sequence = short_sequence(sequence, quick)
+        sequence = short_sequence(sequence, scale.sequence_frames)
         metric = MetricDepth(spec.focal, spec.depth)
         for label, options in flows.items():
             flow = make_flow_estimator("dis", **options)
-            time_pipeline(sequence, flow, metric, None, f"{size[0]}x{size[1]}, {label}")
+            ms = time_pipeline(sequence, flow, metric, None, f"{size[0]}x{size[1]}, {label}")
+            if label == default and size == scale.pipeline_sizes[-1]:
+                figure = f"pipeline, full {size[0]}x{size[1]} frame, DIS default, two threads"
+                out.append(rate_headline("pipeline, full frame", figure, ms, False))
+    return out
 
 
 def board_roi(width: int = 1280, height: int = 720, scale: float = 1.5) -> ImageCrop:
     """The simulated task board's crop (``cablekit simulate``'s camera, seed 0), scaled 1.5x."""
-    from cablekit.sim.scene import SceneConfig, board_crop, scene_camera
+    from cablekit.sim.scene_layout import SceneConfig, board_crop, scene_camera
 
     camera = scene_camera(SceneConfig(width=width, height=height), np.random.default_rng(0))
     x, y, w, h = board_crop(camera)
     return ImageCrop((x, y), (w, h), scale)
 
 
-def bench_roi_pipeline(quick: bool) -> None:
+def bench_roi_pipeline(scale: Scale) -> list[Headline]:
     """DESIGN.md's target: >= 15 frames/s at the paper's ROI (task board crop, scaled 1.5x)
     on two cores, run as ``cablekit segment`` runs it (photometric check on)."""
-    roi = board_roi()
+    width, height = scale.roi_image
+    roi = board_roi(width, height)
     sw, sh = round(roi.size[0] * roi.scale_factor), round(roi.size[1] * roi.scale_factor)
-    print(f"\n== pipeline at the paper's ROI: 1280x720 images, board crop {roi.size[0]}x"
+    print(f"\n== pipeline at the paper's ROI: {width}x{height} images, board crop {roi.size[0]}x"
           f"{roi.size[1]} at {roi.origin} scaled {roi.scale_factor:g}x = {sw}x{sh} px of flow; "
           f"photometric check {PHOTOMETRIC_MAX:g}; two threads")  # fmt: skip
     sys.setswitchinterval(0.0005)
-    sequence, spec = pipeline_sequence((1280, 720))
-    sequence = short_sequence(sequence, quick)
+    sequence, spec = pipeline_sequence((width, height))
+    sequence = short_sequence(sequence, scale.sequence_frames)
     metric = MetricDepth(spec.focal, spec.depth)
     config = SegmentationConfig.from_beta(0.4, photometric_max=PHOTOMETRIC_MAX)
-    flows = {
-        "DIS default, OpenCV threads 2": {"threads": 2},
-        "DIS default, OpenCV threads 1": {"threads": 1},
-        "DIS default with patch stride 6, OpenCV threads 2": {"threads": 2, "patch_stride": 6},
-    }
-    rates = {}
+    default = "DIS default, OpenCV threads 2"
+    flows = {default: {"threads": 2}}
+    if scale.all_flows:
+        flows["DIS default, OpenCV threads 1"] = {"threads": 1}
+        flows["DIS default with patch stride 6, OpenCV threads 2"] = {
+            "threads": 2,
+            "patch_stride": 6,
+        }
+    times = {}
     for label, options in flows.items():
         flow = CroppedFlow(make_flow_estimator("dis", **options), roi)
-        rates[label] = time_pipeline(sequence, flow, metric, config, f"ROI, {label}")
-    best = max(rates, key=rates.get)
-    print(f"target >= 15 frames/s at the ROI: {'met' if rates[best] >= 15 else 'NOT met'} "
-          f"({rates[best]:.1f} frames/s, {best}); the default flow (cablekit segment, OpenCV's "
-          f"threads): {rates['DIS default, OpenCV threads 2']:.1f} frames/s")  # fmt: skip
+        times[label] = time_pipeline(sequence, flow, metric, config, f"ROI, {label}")
+    best = min(times, key=times.get)
+    print(f"fastest setting: {best}, {1e3 / times[best]:.1f} frames/s; the default flow "
+          f"(cablekit segment, OpenCV's threads): {1e3 / times[default]:.1f} frames/s")  # fmt: skip
+    figure = (f"pipeline at the paper's ROI ({width}x{height} images, board crop scaled "
+              f"{roi.scale_factor:g}x = {sw}x{sh}), `cablekit segment`'s flow, two threads")  # fmt: skip
+    return [rate_headline("pipeline, ROI", figure, times[default], True)]
 
 
 def _seconds(fn) -> tuple[float, object]:
@@ -290,7 +342,7 @@ def _seconds(fn) -> tuple[float, object]:
     return time.perf_counter() - t0, out
 
 
-def bench_roi_fused(quick: bool) -> None:
+def bench_roi_fused(scale: Scale) -> list[Headline]:
     """One table at the paper's ROI: MCor without the prior, with the model prior
     (``mcor_prior``) and with growing, end to end on two cores: the two-thread pipeline
     (DIS with its default preset for the input size, photometric check), plus the
@@ -305,11 +357,11 @@ def bench_roi_fused(quick: bool) -> None:
     fused = SegmentationConfig.fused()  # the fused defaults: growing with the colour check
     plain = SegmentationConfig.dis_mcor()
     rows = []
-    for size in ((1280, 720), (640, 360)):
+    for size in scale.fused_sizes:
         roi = board_roi(*size)
         sw, sh = round(roi.size[0] * roi.scale_factor), round(roi.size[1] * roi.scale_factor)
         sequence, spec = pipeline_sequence(size)
-        sequence = short_sequence(sequence, quick)
+        sequence = short_sequence(sequence, scale.sequence_frames)
         metric = MetricDepth(spec.focal, spec.depth)
         target = sequence.target_frame().rgb
         model_prior(target)  # load the model once (a robot keeps it loaded)
@@ -353,12 +405,14 @@ def bench_roi_fused(quick: bool) -> None:
     for where, label, n, wall, prior_s, masks_s, fps, fps_total, free in rows:
         print(f"| {where} | {label} | {n} | {wall:.2f} | {prior_s:.3f} | {masks_s:.3f} | "
               f"{fps:.1f} | {fps_total:.1f} | {free:.1f} |")  # fmt: skip
-    worst = min(r[7] for r in rows)
+    slowest = min(rows, key=lambda r: r[7])
     print(f"estimate for two free cores (CPU time of the slower stage per frame): slowest row "
           f"{min(r[8] for r in rows):.1f} frames/s")  # fmt: skip
-    print(f"target >= 15 frames/s end to end at the ROI: {'met' if worst >= 15 else 'NOT met'} "
-          f"(slowest row {worst:.1f} frames/s; the once-per-target prior and masks are amortised "
-          f"over every frame of the sequence: ~400 images, ~10x the frames of --quick)")  # fmt: skip
+    print(f"slowest row end to end: {slowest[7]:.1f} frames/s ({slowest[0]}, {slowest[1]}); the "
+          f"once-per-target prior and masks are amortised over every frame of the sequence")  # fmt: skip
+    figure = (f"end to end at the paper's ROI with the model prior and growing, slowest row "
+              f"({slowest[0]}, {slowest[2]} frames, prior and masks once)")  # fmt: skip
+    return [rate_headline("pipeline, ROI", figure, 1e3 / slowest[7], True)]
 
 
 class WaitingFlow:
@@ -374,13 +428,14 @@ class WaitingFlow:
         return self.flows[int(index) % len(self.flows)]
 
 
-def bench_gpu_like_pipeline(quick: bool) -> None:
+def bench_gpu_like_pipeline(scale: Scale) -> None:
     """The paper's set-up (Table VI): flow on a GPU, correlation on a CPU core."""
     print("\n== pipeline with a GPU-like flow stage (20 ms wait, GIL released) || correlation")
     sys.setswitchinterval(0.0005)
-    flows, _ = correlation_frames(8)
-    sequence, spec = pipeline_sequence((1280, 720))
-    sequence = short_sequence(sequence, quick)
+    w, h = scale.pipeline_sizes[-1]
+    flows, _ = correlation_frames(8, (h, w))
+    sequence, spec = pipeline_sequence((w, h))
+    sequence = short_sequence(sequence, scale.sequence_frames)
     flow = WaitingFlow(flows, 0.020)
     metric = MetricDepth(spec.focal, spec.depth)
     runs = {}
@@ -392,31 +447,32 @@ def bench_gpu_like_pipeline(quick: bool) -> None:
     s, p = runs[False], runs[True]
     n = s.frames
     flow_ms, corr_ms = 1e3 * s.flow / n, 1e3 * s.correlation / n
-    print(f"1280x720, {n} frames: flow {flow_ms:5.1f} ms + correlation {corr_ms:4.2f} ms per frame; "
+    print(f"{w}x{h}, {n} frames: flow {flow_ms:5.1f} ms + correlation {corr_ms:4.2f} ms per frame; "
           f"sequential {1e3 * s.wall / n:5.1f} ms ({n / s.wall:4.1f} frames/s), two threads "
           f"{1e3 * p.wall / n:5.1f} ms ({n / p.wall:4.1f} frames/s): total ~ the slower stage")  # fmt: skip
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer frames")
+    add_arguments(parser)
     parser.add_argument("--skip-pipeline", action="store_true")
     parser.add_argument(
         "--roi-only", action="store_true", help="only the ROI table with and without the prior"
     )
     args = parser.parse_args()
-    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
-    print(f"cores available: {os.cpu_count()} (load average {load}: other processes slow "
-          f"every figure alike; compare the ratios), numpy {np.__version__}, OpenCV {cv2.__version__}")  # fmt: skip
-    if args.roi_only:
-        bench_roi_fused(args.quick)
-        return
-    bench_correlation(args.quick)
+    machine = machine_line()
+    print(f"{machine} (other processes slow every figure alike; compare the ratios)")
+    scale = QUICK if args.quick else FULL
+    headlines = []
+    if not args.roi_only:
+        headlines += bench_correlation(scale)
     if not args.skip_pipeline:
-        bench_gpu_like_pipeline(args.quick)
-        bench_pipeline(args.quick)
-        bench_roi_pipeline(args.quick)
-        bench_roi_fused(args.quick)
+        if not args.roi_only:
+            bench_gpu_like_pipeline(scale)
+            headlines += bench_pipeline(scale)
+            headlines += bench_roi_pipeline(scale)
+        headlines += bench_roi_fused(scale)
+    report(headlines, args, machine)
 
 
 if __name__ == "__main__":

@@ -9,17 +9,21 @@ growing (:data:`cablekit.interactive.config.FUSED_THRESHOLDS`: also into the
 pixels an arm rectangle hid, under the colour check, with the target image's
 CIELAB conversion), measured in this run, beside the per-frame
 budget of the 15 frames/s pipeline (66.7 ms) for comparison. The learned model's
-own inference time is issue 11's benchmark.
+own inference time is bench_mask.py's.
 
-Run: ``.venv/bin/python benchmarks/bench_prior.py``
+``--quick``: one 320x180 action, one timed call per cell.
+
+Run: ``.venv/bin/python benchmarks/bench_prior.py [--quick] [--json FILE]``
 """
 
 from __future__ import annotations
 
+import argparse
 import time
 
 import cv2
 import numpy as np
+from machine import FRAME_INTERVAL_MS, Headline, add_arguments, machine_line, report
 
 from cablekit.interactive.config import SegmentationConfig
 from cablekit.interactive.grow import GrowBounds
@@ -62,6 +66,12 @@ def scene(size: tuple[int, int], rng: np.random.Generator):
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    args = parser.parse_args()
+    machine = machine_line()
+    print(machine)
+    sizes, timing = (((320, 180),), {"repeats": 1, "rounds": 1}) if args.quick else (SIZES, {})
     rng = np.random.default_rng(0)
     bounds = GrowBounds(0.1, 0.4, 0.5, 1.6)
     fused = SegmentationConfig.fused()
@@ -72,24 +82,37 @@ def main() -> None:
         "ms per 2-action result | MCor mask | + prior (hard) | + prior (soft) | + growing "
         "| + fused growing"
     )
-    for size in SIZES:
+    for size in sizes:
         c0, r2, prior, image = scene(size, rng)
-        plain = best_time(lambda c0=c0, r2=r2: mcor_masks(c0, r2, 0.18, 0.86))
-        hard = best_time(lambda c0=c0, r2=r2, p=prior: mcor_prior_masks(c0, r2, p, t3))
-        soft = best_time(lambda c0=c0, r2=r2, p=prior: mcor_prior_masks(c0, r2, p, t3, True))
+        plain = best_time(lambda c0=c0, r2=r2: mcor_masks(c0, r2, 0.18, 0.86), **timing)
+        hard = best_time(lambda c0=c0, r2=r2, p=prior: mcor_prior_masks(c0, r2, p, t3), **timing)
+        soft = best_time(
+            lambda c0=c0, r2=r2, p=prior: mcor_prior_masks(c0, r2, p, t3, True), **timing
+        )
         grow = best_time(
-            lambda c0=c0, r2=r2, p=prior: mcor_prior_masks(c0, r2, p, t3, False, bounds)
+            lambda c0=c0, r2=r2, p=prior: mcor_prior_masks(c0, r2, p, t3, False, bounds), **timing
         )
         full = best_time(
             lambda c0=c0, r2=r2, p=prior, im=image: mcor_prior_masks(
                 c0, r2, p, f3, False, fused_bounds, im
-            )
+            ),
+            **timing,
         )
         print(
             f"{size[0]}x{size[1]:<4}           | {1e3 * plain:8.2f} | {1e3 * hard:14.2f} | "
             f"{1e3 * soft:14.2f} | {1e3 * grow:9.2f} | {1e3 * full:15.2f}"
         )
     print("(once per result; the pipeline's per-frame budget at 15 frames/s is 66.7 ms)")
+    ms = 1e3 * full
+    headline = Headline(
+        "pipeline, ROI",
+        f"prior-gated mask with the fused defaults' growing, once per 2-action result, "
+        f"{sizes[-1][0]}x{sizes[-1][1]}",
+        f"{ms:.1f} ms once per result",
+        FRAME_INTERVAL_MS / ms,
+        f"the camera's frame interval ({FRAME_INTERVAL_MS:.1f} ms)",
+    )
+    report([headline], args, machine)
 
 
 if __name__ == "__main__":

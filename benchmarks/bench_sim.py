@@ -1,4 +1,4 @@
-"""Seconds per simulated ~400-frame sequence (issue 4 target: <= 60 s at 1280x720, 2 cores).
+"""Seconds per simulated ~400-frame sequence (target: <= 60 s at 1280x720, 2 cores).
 
 Each phase is timed in one run: scene build + settle, physics of the whole
 interaction (K_p = 3 periods of +-0.02 m per action, 15 fps), and rendering +
@@ -14,11 +14,14 @@ CPU time per sequence gives the projection of the paper-scale benchmark
 (74 sequences of ~400 images) in core-hours and on a cluster of ``--nodes``
 nodes of ``--cores`` cores each (Ray: ``cablekit simulate dataset --ray``).
 
+The target is an absolute budget (the ratio 60 s / measured); ``--quick``
+simulates one 160x90 sequence of one short action (one period of 4 frames).
+
 Usage::
 
     MUJOCO_GL=egl .venv/bin/python benchmarks/bench_sim.py [--sizes 640x360 1280x720]
         [--frames-per-period 60] [--flow-every 1] [--jobs 1]
-        [--camera-effects none,realistic] [--nodes 4 --cores 16]
+        [--camera-effects none,realistic] [--nodes 4 --cores 16] [--quick] [--json FILE]
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
+from machine import Headline, add_arguments, machine_line, report
 
 from cablekit.io import read_flow_npz, write_flow_npz
 from cablekit.sim.camera_effects import camera_effects, render_settings
@@ -78,7 +82,12 @@ def compression_error(scene, recording, frames: int = 3) -> tuple[float, float]:
 
 
 def one_sequence(
-    width: int, height: int, fpp: int, flow_every: int, seed: int, effects_name: str = "none"
+    width: int,
+    height: int,
+    interaction: InteractionConfig,
+    flow_every: int,
+    seed: int,
+    effects_name: str = "none",
 ) -> dict:
     """Simulate and write one sequence; returns phase timings in seconds."""
     out = Path(tempfile.mkdtemp(prefix="bench_sim_"))
@@ -94,7 +103,7 @@ def one_sequence(
         scene.settle()
         t1 = time.perf_counter()
         grasp = make_grasp(scene, 1, scene.config.segments // 2)
-        recording = record_interaction(scene, grasp, InteractionConfig(frames_per_period=fpp))
+        recording = record_interaction(scene, grasp, interaction)
         t2 = time.perf_counter()
         gt = GroundTruthConfig(flow=flow_every > 0, flow_every=max(flow_every, 1))
         write_recording(out / "seq", scene, recording, gt, effects=effects)
@@ -141,15 +150,24 @@ def main() -> None:
     parser.add_argument("--camera-effects", default="none", help="comma-separated: none,realistic")
     parser.add_argument("--nodes", type=int, default=4, help="cluster size for the projection")
     parser.add_argument("--cores", type=int, default=16, help="cores per node for the projection")
+    add_arguments(parser)
     args = parser.parse_args()
-    print(f"cores: {os.cpu_count()}, load average before: {os.getloadavg()[0]:.1f}")
+    interaction = InteractionConfig(frames_per_period=args.frames_per_period)
+    if args.quick:  # one short action: every phase, a few frames
+        args.sizes = ["160x90"]
+        interaction = InteractionConfig(
+            periods=1, frames_per_period=4, approach_frames=2, retract_frames=2
+        )
+    machine = machine_line()
+    print(machine)
+    headlines = []
     runs = [(size, e) for size in args.sizes for e in args.camera_effects.split(",")]
     frame_cost: dict = {}
     for size, effects_name in runs:
         w, h = (int(x) for x in size.split("x"))
         size_label, size = size, f"{size} camera {effects_name}"
         if args.jobs == 1:
-            results = [one_sequence(w, h, args.frames_per_period, args.flow_every, 0, effects_name)]
+            results = [one_sequence(w, h, interaction, args.flow_every, 0, effects_name)]
             wall = results[0]["total"]
         else:
             t0 = time.perf_counter()
@@ -157,7 +175,7 @@ def main() -> None:
                 futures = [
                     pool.submit(
                         one_sequence,
-                        *(w, h, args.frames_per_period, args.flow_every, s, effects_name),
+                        *(w, h, interaction, args.flow_every, s, effects_name),
                     )
                     for s in range(args.jobs)
                 ]
@@ -180,6 +198,21 @@ def main() -> None:
             f"{size}: {r['total']:.1f} s per sequence in one process; "
             f"{wall / len(results):.1f} s per sequence wall with {len(results)} process(es) "
             f"(target at 1280x720: <= 60 s, ratio {60.0 / (wall / len(results)):.2f}x)"
+        )
+        per_sequence = wall / len(results)
+        headlines.append(
+            Headline(
+                "simulation",
+                f"one simulated sequence, {size}, {r['frames']} frames with ground truth, "
+                f"{len(results)} process(es)",
+                f"{per_sequence:.1f} s per sequence (CPU {r['cpu']:.1f} s)",
+                60.0 / per_sequence,
+                "under the 60 s budget",
+                "<= 60 s at 1280x720 (an absolute budget: ratio >= 1x)"
+                if size_label == "1280x720"
+                else "none set (the budget is at 1280x720)",
+                1.0 if size_label == "1280x720" else None,
+            )
         )
         frame_cost[(size_label, effects_name)] = (r["render_write"], r["cpu"]) / np.float64(
             r["frames"]
@@ -212,6 +245,7 @@ def main() -> None:
                 f"({wall:.0f} ms wall per frame at this run's load)"
             )
     print(f"load average after: {os.getloadavg()[0]:.1f}")
+    report(headlines, args, machine)
 
 
 if __name__ == "__main__":

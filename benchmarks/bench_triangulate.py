@@ -7,11 +7,14 @@ the batched solve is :func:`cablekit.multiview.triangulate.nearest_points`,
 parallel-ray check included.
 Target (DESIGN.md): <= 0.4 ms and >= 100x the loop, measured in this run.
 
-Run: ``.venv/bin/python benchmarks/bench_triangulate.py``
+``--quick`` times fewer calls (the same inputs).
+
+Run: ``.venv/bin/python benchmarks/bench_triangulate.py [--quick] [--json FILE]``
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -20,6 +23,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
+from machine import Headline, add_arguments, machine_line, report
 from multiview_oracle import nearest_point_loop
 
 from cablekit.camera import Camera
@@ -41,6 +45,11 @@ def best_time(fn, repeats: int, rounds: int = 5) -> float:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    args = parser.parse_args()
+    machine = machine_line()
+    print(machine)
     rng = np.random.default_rng(0)
     cam = Camera.from_intrinsics(600.0, 600.0, 319.5, 239.5, 640, 480)
     poses = LinearTrajectory(look_at([0, 0, 0.6], [0, 0, 0.3], [0, 1, 0])).poses(N_VIEWS)
@@ -56,8 +65,11 @@ def main() -> None:
     loop = nearest_point_loop(origins, directions)
     agree = float(np.abs(batched - loop).max())
 
-    t_loop = best_time(lambda: nearest_point_loop(origins, directions), repeats=3, rounds=3)
-    t_batch = best_time(lambda: nearest_points(origins, directions), repeats=300)
+    loops, calls = (1, 1) if args.quick else (3, 3)
+    t_loop = best_time(lambda: nearest_point_loop(origins, directions), loops, calls)
+    t_batch = best_time(
+        lambda: nearest_points(origins, directions), *((20, 1) if args.quick else (300, 5))
+    )
     rays = N_SAMPLES * N_VIEWS
     print(f"triangulation, {N_SAMPLES} samples x {N_VIEWS} views ({rays} rays), one core")
     print(
@@ -70,6 +82,16 @@ def main() -> None:
     print(
         f"  3D error with 0.3 px noise:    mean {err.mean() * 1e3:.3f} mm, max {err.max() * 1e3:.3f} mm"
     )
+    headline = Headline(
+        "multi-view",
+        f"triangulation (Eq. 4-5), {N_SAMPLES} samples x {N_VIEWS} views, one core",
+        f"{t_batch * 1e3:.3f} ms (loop {t_loop * 1e3:.1f} ms)",
+        t_loop / t_batch,
+        "faster than the per-ray Python loop",
+        ">= 100x the loop (DESIGN.md: <= 0.4 ms where the loop takes ~40 ms)",
+        100.0,
+    )
+    report([headline], args, machine)
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Choose ``cablekit segment``'s and ``explore --flow dis``'s defaults on VALIDATION only (issue 12).
+"""Choose ``cablekit segment``'s and ``explore --flow dis``'s defaults on VALIDATION only.
 
 Reads the segmentation caches of ``cablekit evaluate DATASET --out EVAL --flow dis
 --arm-masks on --photometric-max 30`` runs (one or more datasets; only their validation

@@ -3,7 +3,7 @@
 Renders :mod:`cablekit.multiview.synthetic` captures of every curve family
 (and the S-bend with an occluding cable, ``crossing``) for the given seeds,
 trajectories and view counts, reconstructs each with the full method and
-counts, per case, whether the issue's target was met (<= 1 mm mean and >= 95 %
+counts, per case, whether the target was met (<= 1 mm mean and >= 95 %
 within 2 mm; <= 3 mm with 2 views) against whether the self-check flagged it
 (confidence ``low``, with a warning). Prints one JSON line per case, then the
 confusion table. With ``--cache DIR`` every case's self-check inputs are kept
@@ -15,6 +15,7 @@ Run: ``.venv/bin/python benchmarks/multiview_selfcheck.py --seeds 400,401 --cach
 (tuning seeds; then ``--recheck`` re-scores), fresh seeds (e.g. 700,701) for the verdict.
 ``--radius-mm`` and ``--supersample`` vary the capture (a thinner or thicker tube, aliased
 masks); ``--no-outline-fit`` detects the 2D curves without :mod:`cablekit.detect.silhouette`.
+``--quick`` runs one case (the S-bend, seed 300, linear, 3 views) in seconds.
 """
 
 from __future__ import annotations
@@ -144,7 +145,10 @@ def main() -> None:
     p.add_argument(
         "--no-outline-fit", action="store_true", help="2D centre lines without the outline fit"
     )
+    p.add_argument("--quick", action="store_true", help="one case: s_bend, seed 300, linear, 3")
     args = p.parse_args()
+    if args.quick:
+        args.families, args.seeds, args.trajectories, args.views = "s_bend", "300", "linear", "3"
     capture = replace(
         TubeCaptureConfig(), radius=1e-3 * args.radius_mm, supersample=args.supersample
     )

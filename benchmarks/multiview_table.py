@@ -7,7 +7,9 @@ triangulated spline alone (``refine=False``), printing one JSON line per case
 (mean / max error in mm, share of the cable within 2 mm, the self-check's
 confidence and warnings, seconds). Slow: minutes per curve at 100 views.
 
-Run: ``.venv/bin/python benchmarks/multiview_table.py --kind s_bend --seed 200``
+``--quick``: the linear trajectory with 3 views only, both methods.
+
+Run: ``.venv/bin/python benchmarks/multiview_table.py --kind s_bend --seed 200 [--quick]``
 """
 
 from __future__ import annotations
@@ -41,7 +43,10 @@ def main() -> None:
     p.add_argument("--trajectories", default="linear,circular")
     p.add_argument("--views", default="2,3,5,10,15,20,30,50,100")
     p.add_argument("--today", action="store_true", help="also without the joint refinement")
+    p.add_argument("--quick", action="store_true", help="linear, 3 views, both methods")
     args = p.parse_args()
+    if args.quick:
+        args.trajectories, args.views, args.today = "linear", "3", True
     cfg = TubeCaptureConfig()
     rng = np.random.default_rng(args.seed)
     curve = tube_curve(args.kind, rng)

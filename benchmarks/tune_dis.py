@@ -1,4 +1,4 @@
-"""Choose the DIS preset for the flow input size on VALIDATION sequences only (issue 12, item 4).
+"""Choose the DIS preset for the flow input size on VALIDATION sequences only.
 
 Every validation sequence of one or more simulated (or real) datasets is segmented
 once per DIS setting of a small grid (OpenCV presets x finest pyramid level), on
