@@ -28,13 +28,14 @@ Example
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
 import signal
 import socket
 import sys
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -162,6 +163,7 @@ def _run_processes(fn, tasks, config: ExecutorConfig, progress) -> list:
     import multiprocessing
 
     results: list = [None] * len(tasks)
+    _quiet_resource_tracker()
     pool = ProcessPoolExecutor(
         min(config.jobs, len(tasks)),
         mp_context=multiprocessing.get_context("spawn"),
@@ -330,6 +332,40 @@ def run_tasks(
         return []
     if config.ray is not None:
         return _run_ray(fn, tasks, config, progress)
-    if config.jobs == 1:
-        return _run_serial(fn, tasks, progress)
-    return _run_processes(fn, tasks, config, progress)
+    with terminate_as_exit():
+        if config.jobs == 1:
+            return _run_serial(fn, tasks, progress)
+        return _run_processes(fn, tasks, config, progress)
+
+
+@contextlib.contextmanager
+def terminate_as_exit() -> Iterator[None]:
+    """Turn SIGTERM into ``SystemExit(143)`` in this block (main thread only).
+
+    So a terminated run unwinds like an interrupted one: the workers are
+    stopped and the callers' clean-ups (temporary folders) run before the exit.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: object) -> None:
+        raise SystemExit(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL if previous is None else previous)
+
+
+#: ``-W`` option given to multiprocessing's resource tracker: when this process is
+#: killed its tracker would print a "leaked semaphore objects" warning as the first
+#: line on stderr (the semaphores are released by the tracker either way).
+TRACKER_WARNING_FILTER = "ignore:resource_tracker:UserWarning"
+
+
+def _quiet_resource_tracker() -> None:
+    """Have the resource tracker (started with the pool) ignore its leak warning."""
+    if TRACKER_WARNING_FILTER not in sys.warnoptions:
+        sys.warnoptions.append(TRACKER_WARNING_FILTER)

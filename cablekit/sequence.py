@@ -9,6 +9,7 @@ sequence never has to sit in memory.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
@@ -217,6 +218,26 @@ class Sequence:
 
 #: Largest plausible gripper depth in the camera frame, metres.
 MAX_GRIPPER_DEPTH_M = 100.0
+
+
+def check_gripper_depth(value: float, where: str) -> float:
+    """``value`` as a gripper depth in metres: finite, positive, at most :data:`MAX_GRIPPER_DEPTH_M`.
+
+    The one range check of every gripper depth (``--gripper-depth``, ``gripper_depth``
+    in ``actions_gripper.json``).
+
+    Raises
+    ------
+    InputError
+        Naming ``where``.
+    """
+    z = float(value)
+    if not (math.isfinite(z) and 0.0 < z <= MAX_GRIPPER_DEPTH_M):
+        raise InputError(
+            f"{where}: expected a positive depth of at most {MAX_GRIPPER_DEPTH_M:g} m "
+            f"(in front of the camera), got {value!r}"
+        )
+    return z
 
 
 def gripper_depth_in_camera(

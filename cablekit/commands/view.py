@@ -17,7 +17,7 @@ from tqdm import tqdm
 
 from cablekit.errors import InputError
 from cablekit.io import atomic_path
-from cablekit.io.outputs import check_output_location
+from cablekit.io.outputs import check_output_location, is_cablekit_recording
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -58,6 +58,11 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--save {save}: is a folder")
     if save is not None:
         check_output_location(save, "--save")
+        if save.exists() and not is_cablekit_recording(save):
+            raise InputError(
+                f"--save {save}: exists and is not a recording cablekit wrote; refusing to "
+                "replace it: remove it or choose another --save"
+            )
     total = None
     if kind == "sequence":
         from cablekit.io import read_sequence

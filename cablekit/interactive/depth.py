@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cablekit.errors import InputError
-from cablekit.sequence import Sequence
+from cablekit.sequence import Sequence, check_gripper_depth
 
 #: The depth used by Eq. 3: the gripper depth (as the paper's experiments did) or per pixel.
 DEPTH_MODES = ("gripper", "pixel")
@@ -44,14 +44,14 @@ class MetricDepth:
             raise InputError(
                 f"depth mode: expected one of {', '.join(DEPTH_MODES)}, got {self.mode!r}"
             )
-        if not np.isfinite(self.focal_length) or self.focal_length <= 0:
+        focal = self.focal_length
+        if not isinstance(focal, int | float | np.number) or not np.isfinite(focal) or focal <= 0:
             raise InputError(
                 f"focal length: expected a positive number of pixels, got {self.focal_length}"
             )
-        z = self.gripper_depth
-        if z is not None and (not np.isfinite(z) or z <= 0):
-            raise InputError(f"gripper depth: expected a positive number of metres, got {z}")
-        if self.mode == "gripper" and z is None:
+        if self.gripper_depth is not None:
+            check_gripper_depth(self.gripper_depth, "gripper depth")
+        if self.mode == "gripper" and self.gripper_depth is None:
             raise InputError(
                 "gripper depth: unknown (actions_gripper.json has neither gripper_depth nor "
                 "robot_base_to_camera_transform); give it explicitly or use per-pixel depth"

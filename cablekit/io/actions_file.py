@@ -14,12 +14,10 @@ import numpy as np
 
 from cablekit.errors import FormatError, InputError
 from cablekit.io.jsonio import finite_array, json_bool, json_int, read_json
-from cablekit.sequence import ImageCrop, SequenceMetadata
+from cablekit.sequence import ImageCrop, SequenceMetadata, check_gripper_depth
 
 #: Largest plausible gripper or camera coordinate, metres (beyond it: a unit or file error).
 MAX_COORDINATE_M = 1000.0
-#: Largest plausible gripper depth in the camera frame, metres.
-MAX_DEPTH_M = 100.0
 #: Largest flow-input ``scale_factor`` (the paper used 1.5); more would exhaust memory.
 MAX_SCALE_FACTOR = 8.0
 #: Largest image side or crop coordinate, pixels.
@@ -59,6 +57,17 @@ def _positive_float(data: dict, key: str, path: Path, maximum: float | None = No
     return value
 
 
+def _gripper_depth(data: dict, path: Path) -> float | None:
+    """``gripper_depth`` (:func:`~cablekit.sequence.check_gripper_depth`), or None when absent."""
+    value = _optional_float(data, "gripper_depth", path)
+    if value is None:
+        return None
+    try:
+        return check_gripper_depth(value, f"{path}: gripper_depth")
+    except InputError as exc:
+        raise FormatError(str(exc)) from None
+
+
 def _camera_matrix(data: dict, path: Path) -> np.ndarray | None:
     """``camera_matrix``: a pinhole matrix with positive focal lengths and last row 0 0 1."""
     K = _matrix(data, "camera_matrix", (3, 3), path)
@@ -80,6 +89,7 @@ def _rigid_transform(data: dict, key: str, path: Path) -> np.ndarray | None:
     R = T[:3, :3]
     rigid = (
         np.allclose(T[3], [0.0, 0.0, 0.0, 1.0])
+        and np.abs(R).max() <= 1.0 + RIGID_TOLERANCE  # a rotation's entries (no overflow)
         and np.allclose(R.T @ R, np.eye(3), atol=RIGID_TOLERANCE)
         and np.linalg.det(R) > 0
     )
@@ -190,7 +200,7 @@ def parse_actions_file(path: Path) -> ActionsFile:
         robot_base_to_camera_transform=_rigid_transform(
             data, "robot_base_to_camera_transform", path
         ),
-        gripper_depth=_positive_float(data, "gripper_depth", path, MAX_DEPTH_M),
+        gripper_depth=_gripper_depth(data, path),
         focal_length=_positive_float(data, "focal_length", path),
         crop=_parse_crop(data, path),
         poor_arm_masks=None if poor is None else json_bool(poor, f"{path}: poor_arm_masks"),

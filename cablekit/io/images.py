@@ -22,9 +22,12 @@ import numpy as np
 from cablekit.errors import FormatError, InputError
 from cablekit.io.interrupts import interrupts_deferred
 from cablekit.io.outputs import (
+    TEMPORARY_OWNER_FILE,
     check_output_path,
     foreign_entry,
+    is_abandoned_temporary,
     mark_png,
+    mark_temporary,
     read_owner,
     write_owner,
 )
@@ -151,6 +154,8 @@ def move_into_place(tmp: Path, path: Path) -> None:
     path = Path(path)
     if path.is_dir() and not Path(tmp).is_dir():
         raise InputError(f"{path}: is a folder, refusing to replace it with a file")
+    with contextlib.suppress(OSError):  # the temporary folder's mark stays behind
+        (Path(tmp) / TEMPORARY_OWNER_FILE).unlink()
     with interrupts_deferred():  # a Ctrl-C mid-swap would leave no result at all
         if path.is_dir():
             # a fresh empty folder of our own to swap the old one onto: nothing else is removed
@@ -172,18 +177,34 @@ def _temporary_name(path: Path) -> Path:
     return Path(tmp_name)
 
 
+def _umask() -> int:
+    """The process's file-mode creation mask."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def temporary_folder(path: Path) -> Path:
-    """Create an empty hidden folder ``.<name>.XXXX.tmp`` beside ``path``; return it.
+    """Create a hidden folder ``.<name>.XXXX.tmp`` beside ``path``, marked as cablekit's.
+
+    The folder holds only :data:`~cablekit.io.outputs.TEMPORARY_OWNER_FILE`
+    (which :func:`move_into_place` removes). Left-overs of earlier runs onto the
+    same ``path`` that were killed before they could clean up (SIGKILL, a power
+    cut) are removed first (:func:`remove_abandoned_temporaries`).
 
     A Ctrl-C during the call leaves no folder: it is held back until the folder
     exists, and then the folder is removed before ``KeyboardInterrupt`` goes on.
     The caller removes the folder (or renames it into place) when done.
     """
+    path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_abandoned_temporaries(path)
     folder = None
     try:
         with interrupts_deferred():
             folder = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent))
+            folder.chmod(0o777 & ~_umask())  # mkdtemp's 0700 would become the result's mode
+            mark_temporary(folder)
     except KeyboardInterrupt:
         if folder is not None:
             shutil.rmtree(folder, ignore_errors=True)
@@ -195,6 +216,22 @@ def stale_temporaries(path: Path) -> list[Path]:
     """Temporary files or folders of ``path`` left by interrupted writes, sorted."""
     path = Path(path)
     return sorted(path.parent.glob(f".{path.name}.*.tmp"))
+
+
+def remove_abandoned_temporaries(path: Path) -> list[Path]:
+    """Delete the temporary folders of ``path`` that cablekit made and no process owns.
+
+    A folder is removed only when its name is ``.<name>.XXXX.tmp`` **and** it holds
+    the mark of a cablekit process of this machine that has ended
+    (:func:`~cablekit.io.outputs.is_abandoned_temporary`); anything else is left.
+    Returns the folders removed.
+    """
+    removed = []
+    for tmp in stale_temporaries(path):
+        if is_abandoned_temporary(tmp):
+            shutil.rmtree(tmp, ignore_errors=True)
+            removed.append(tmp)
+    return removed
 
 
 @contextlib.contextmanager
@@ -220,7 +257,7 @@ def atomic_path(path: Path) -> Iterator[Path]:
 
 @contextlib.contextmanager
 def atomic_directory(path: Path) -> Iterator[Path]:
-    """Like :func:`atomic_path`, for a folder: yields a new empty temporary folder.
+    """Like :func:`atomic_path`, for a folder: yields a new temporary folder (:func:`temporary_folder`).
 
     An existing folder at ``path`` is replaced only when it is empty or carries
     cablekit's ownership file and holds nothing but the files it lists
@@ -239,9 +276,12 @@ def atomic_directory(path: Path) -> Iterator[Path]:
         foreign = foreign_entry(path, owner["kind"])
         if foreign is not None:
             raise InputError(f"{path}: {foreign}; refusing to replace it")
-    with atomic_path(path) as tmp:
-        tmp.mkdir()
+    tmp = temporary_folder(path)
+    try:
         yield tmp
+        move_into_place(tmp, path)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def check_output_folder(directory: Path, what: str, option: str = "--out") -> None:

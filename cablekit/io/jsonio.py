@@ -11,9 +11,26 @@ import numpy as np
 from cablekit.errors import FormatError
 from cablekit.io.images import atomic_path
 
+#: Integers beyond this magnitude are read as floats (``1e30``): NumPy and the range
+#: checks then see an ordinary (possibly infinite) number instead of a Python big int.
+_MAX_JSON_INT = 2**63 - 1
+
+
+def _parse_int(text: str) -> int | float:
+    """A JSON integer literal; one outside the 64-bit range becomes a float (maybe ``inf``)."""
+    if len(text) > 18:
+        value = float(text)  # never raises: a huge literal becomes inf
+        if abs(value) > _MAX_JSON_INT:
+            return value
+    return int(text)
+
 
 def read_json(path: Path) -> object:
     """The parsed content of a JSON file.
+
+    Integers outside the 64-bit range are read as floats (``10**30`` as ``1e30``,
+    longer ones as infinity), so every range check downstream refuses them
+    with its own message instead of failing on a Python big int.
 
     Raises
     ------
@@ -22,7 +39,7 @@ def read_json(path: Path) -> object:
     """
     try:
         with open(path) as fh:
-            return json.load(fh)
+            return json.load(fh, parse_int=_parse_int)
     except FileNotFoundError:
         raise FormatError(f"{path}: missing") from None
     except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
@@ -68,7 +85,7 @@ def finite_array(value: object, shape: tuple[int, ...], where: str) -> np.ndarra
     """
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise FormatError(f"{where}: expected numbers of shape {shape}") from None
     if arr.shape != shape or not np.all(np.isfinite(arr)):
         raise FormatError(f"{where}: expected finite numbers of shape {shape}, got {arr.shape}")

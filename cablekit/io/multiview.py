@@ -41,6 +41,7 @@ renamed when complete (:func:`cablekit.io.images.output_folder`).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -95,7 +96,11 @@ class MultiviewCapture:
 def _number(data: dict, key: str, default: float, where: str, integer: bool = False) -> float:
     """``data[key]`` as a finite number (bool and strings refused), or ``default`` when absent."""
     value = data.get(key, default)
-    ok = isinstance(value, int | float) and not isinstance(value, bool) and np.isfinite(value)
+    ok = isinstance(value, int | float) and not isinstance(value, bool)
+    try:
+        ok = ok and math.isfinite(float(value))  # float(10**400) raises OverflowError
+    except OverflowError:
+        ok = False
     if not ok or (integer and float(value) != int(value)):
         kind = "an integer" if integer else "a finite number"
         raise FormatError(f"{where} {key}: expected {kind}, got {value!r}")
@@ -113,7 +118,8 @@ def _flag(data: dict, key: str, where: str) -> bool:
 def _pose(value: object, where: str) -> np.ndarray:
     T = finite_array(value, (4, 4), where)
     R = T[:3, :3]
-    if not np.allclose(R @ R.T, np.eye(3), atol=1e-4) or np.linalg.det(R) < 0:
+    rotation = np.abs(R).max() <= 1.0 + 1e-4  # checked first: R @ R.T could overflow
+    if not (rotation and np.allclose(R @ R.T, np.eye(3), atol=1e-4)) or np.linalg.det(R) < 0:
         raise FormatError(f"{where}: the rotation part is not a rotation (orthonormal, det +1)")
     if not np.allclose(T[3], [0, 0, 0, 1]):
         raise FormatError(f"{where}: the last row must be [0, 0, 0, 1]")
@@ -122,9 +128,56 @@ def _pose(value: object, where: str) -> np.ndarray:
 
 def _camera(intr: dict, pose: np.ndarray, where: str) -> Camera:
     try:
-        return Camera.from_dict({**intr, "world_T_camera": pose})
+        camera = Camera.from_dict({**intr, "world_T_camera": pose})
     except CablekitError as exc:
         raise FormatError(f"{where}: {exc}") from None
+    problem = distortion_problem(camera)
+    if problem is not None:
+        raise FormatError(
+            f"{where} distortion {camera.distortion.tolist()}: no real lens: {problem}"
+        )
+    return camera
+
+
+#: Largest radial magnification (or its inverse) a lens may have over the image.
+MAX_RADIAL_SCALE = 3.0
+#: Largest tangential coefficient ``|p1|``, ``|p2|`` (real lenses: below 0.01).
+MAX_TANGENTIAL = 0.1
+
+
+def distortion_problem(camera: Camera) -> str | None:
+    """Why the camera's lens model cannot be a real lens over its image, or None.
+
+    The radial part ``r (1 + k1 r^2 + k2 r^4 + k3 r^6)`` must grow monotonically
+    from the image centre until it reaches the image corners (so every pixel has
+    one ray), and scale radii by between 1/:data:`MAX_RADIAL_SCALE` and
+    :data:`MAX_RADIAL_SCALE` on the way; the tangential coefficients must be at
+    most :data:`MAX_TANGENTIAL`. A model outside these bounds sends projected
+    points millions of pixels away, and the reconstruction's work with them.
+    """
+    k1, k2, p1, p2, k3 = camera.distortion
+    if max(abs(p1), abs(p2)) > MAX_TANGENTIAL:
+        return f"tangential coefficients above {MAX_TANGENTIAL}"
+    K = camera.K
+    corners = np.array(
+        [[0, 0], [camera.width, 0], [0, camera.height], [camera.width, camera.height]]
+    )
+    reach = float(
+        np.max(np.hypot((corners[:, 0] - K[0, 2]) / K[0, 0], (corners[:, 1] - K[1, 2]) / K[1, 1]))
+    )
+    r = np.linspace(0.0, MAX_RADIAL_SCALE * reach, 4001)[1:]
+    r2 = r * r
+    scale = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    slope = 1.0 + r2 * (3.0 * k1 + r2 * (5.0 * k2 + r2 * 7.0 * k3))
+    inside = np.flatnonzero(r * scale >= reach)
+    end = int(inside[0]) + 1 if inside.size else len(r)
+    if np.any(slope[:end] <= 0.0):
+        return "the radial distortion folds back before the image corners (not invertible)"
+    if not inside.size or scale[:end].min() < 1.0 / MAX_RADIAL_SCALE:
+        return f"it shrinks radii more than {MAX_RADIAL_SCALE:g} times within the image"
+    if scale[:end].max() > MAX_RADIAL_SCALE:
+        return f"it stretches radii more than {MAX_RADIAL_SCALE:g} times within the image"
+    return None
 
 
 def _file(directory: Path, name: object, where: str) -> Path:

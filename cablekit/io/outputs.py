@@ -24,6 +24,7 @@ import errno
 import json
 import os
 import shutil
+import socket
 import struct
 import zlib
 from collections.abc import Callable
@@ -33,6 +34,11 @@ from cablekit.errors import InputError
 
 #: Hidden file in every result folder cablekit writes: its kind and the files it holds.
 OWNER_FILE = ".cablekit-output.json"
+#: Hidden file in every temporary folder cablekit makes (``.<name>.XXXX.tmp``): the
+#: process that made it, so that a later run can tell a left-over of its own from a
+#: folder someone else made, and from one a running cablekit still fills.
+TEMPORARY_OWNER_FILE = ".cablekit-temporary.json"
+TEMPORARY_KIND = "cablekit temporary folder"
 #: Keyword of the PNG ``tEXt`` chunk cablekit adds to every PNG it writes.
 PNG_OWNER_KEYWORD = b"Software"
 PNG_OWNER_TEXT = b"cablekit"
@@ -180,7 +186,7 @@ def _listing(directory: Path) -> list[str]:
             out.append((rel / name).as_posix())
         if not dirs and not files and rel != Path("."):
             out.append(rel.as_posix() + "/")
-    return sorted(p for p in out if p != OWNER_FILE)
+    return sorted(p for p in out if p not in (OWNER_FILE, TEMPORARY_OWNER_FILE))
 
 
 def read_owner(directory: Path) -> dict | None:
@@ -320,8 +326,50 @@ def claim_output_folder(
             data = {"cablekit": __version__, "kind": kind, "files": []}
             (path / OWNER_FILE).write_text(json.dumps(data, indent=1))
     except OSError as exc:
-        raise InputError(f"{name}: cannot write there ({exc.strerror or type(exc).__name__})") from None
+        raise InputError(
+            f"{name}: cannot write there ({exc.strerror or type(exc).__name__})"
+        ) from None
     return path
+
+
+# --- temporary folders ------------------------------------------------------------------
+
+
+def mark_temporary(folder: Path) -> None:
+    """Write :data:`TEMPORARY_OWNER_FILE` into the new temporary folder ``folder``."""
+    data = {"kind": TEMPORARY_KIND, "pid": os.getpid(), "host": socket.gethostname()}
+    (Path(folder) / TEMPORARY_OWNER_FILE).write_text(json.dumps(data))
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):
+        return True  # another user's process, or an odd number: not provably gone
+    return True
+
+
+def is_abandoned_temporary(folder: Path) -> bool:
+    """Whether ``folder`` is a temporary folder cablekit made and no running process owns.
+
+    True only for a real folder (not a link) holding :data:`TEMPORARY_OWNER_FILE`
+    written on this machine by a process that has ended (killed, crashed).
+    """
+    folder = Path(folder)
+    if folder.is_symlink() or not folder.is_dir():
+        return False
+    try:
+        data = json.loads((folder / TEMPORARY_OWNER_FILE).read_text())
+    except (OSError, ValueError, UnicodeDecodeError):
+        return False
+    if not isinstance(data, dict) or data.get("kind") != TEMPORARY_KIND:
+        return False
+    pid = data.get("pid")
+    if not isinstance(pid, int) or isinstance(pid, bool) or pid <= 0:
+        return False
+    return data.get("host") == socket.gethostname() and not _process_alive(pid)
 
 
 # --- result files (PNG) -----------------------------------------------------------------
@@ -350,3 +398,22 @@ def is_cablekit_png(path: Path) -> bool:
     return head[:8] == b"\x89PNG\r\n\x1a\n" and (
         b"tEXt" + PNG_OWNER_KEYWORD + b"\x00" + PNG_OWNER_TEXT in head
     )
+
+
+# --- result files (Rerun recordings) ------------------------------------------------------
+
+#: The start of every Rerun recording file.
+RRD_MAGIC = b"RRF2"
+#: The application id cablekit gives its recordings, as its recordings' store info
+#: encodes it (protobuf field 1, 8 bytes), uncompressed near the start of the file.
+RRD_OWNER_MARK = b"\x0a\x08cablekit"
+
+
+def is_cablekit_recording(path: Path) -> bool:
+    """Whether the file at ``path`` is a Rerun recording of the application ``cablekit``."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(1024)
+    except OSError:
+        return False
+    return head.startswith(RRD_MAGIC) and RRD_OWNER_MARK in head

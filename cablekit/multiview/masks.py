@@ -23,6 +23,11 @@ from cablekit.errors import InputError
 
 MASK_SOURCES = ("learned", "colour")
 
+#: Widest cable a view's mask may show, as a fraction of the image's shorter side.
+MAX_WIDTH_FRACTION = 0.25
+#: Longest cable a view's mask may show, in cable widths (its area over its width squared).
+MAX_LENGTH_WIDTHS = 3000.0
+
 
 @dataclass(frozen=True)
 class MaskSourceConfig:
@@ -82,3 +87,39 @@ def view_mask(
     if config.source == "learned":
         return learned_mask(rgb, config.low, config.high)
     return threshold_mask(rgb, threshold or ColorThreshold())
+
+
+def cable_mask_problem(mask: np.ndarray) -> str | None:
+    """Why ``mask`` cannot be one cable's mask, or None; bounds the 2D model's work.
+
+    The 2D model's cost grows with the cable's width (cross-sections) and with
+    its length in widths (superpixels), so a mask that covers most of the image,
+    a blob wider than :data:`MAX_WIDTH_FRACTION` of the image's shorter side or
+    a speckle longer than :data:`MAX_LENGTH_WIDTHS` widths is refused instead of
+    taking minutes and gigabytes.
+
+    Parameters
+    ----------
+    mask : (H, W) bool array
+    """
+    from cablekit.detect.mask import largest_component
+    from cablekit.detect.superpixels import cable_width
+
+    mask = np.asarray(mask, dtype=bool)
+    if not mask.any():
+        return None  # the 2D model reports an empty mask itself
+    cover = float(mask.mean())
+    if cover > 0.5:
+        return f"it covers {cover:.0%} of the image, a cable mask covers a thin band"
+    largest = largest_component(mask)
+    width = cable_width(largest)
+    widest = MAX_WIDTH_FRACTION * min(mask.shape)
+    if width > widest:
+        return f"its largest region is {width:.0f} px wide, wider than a cable ({widest:.0f} px)"
+    length = largest.sum() / width**2
+    if length > MAX_LENGTH_WIDTHS:
+        return (
+            f"its largest region is {length:.0f} widths long ({width:.0f} px wide): "
+            "speckle, not a cable"
+        )
+    return None

@@ -17,7 +17,7 @@ from cablekit.detect.mask import ColorThreshold
 from cablekit.detect.model import CableModel2D, CableModelConfig, cable_model_2d
 from cablekit.errors import InputError
 from cablekit.multiview.correspondence import View
-from cablekit.multiview.masks import MaskSourceConfig, view_mask
+from cablekit.multiview.masks import MaskSourceConfig, cable_mask_problem, view_mask
 from cablekit.multiview.reprojection import curve_distances
 from cablekit.multiview.selfcheck import SelfCheck, SelfCheckConfig, self_check
 from cablekit.multiview.shape import ShapeConfig, ShapeEstimate, estimate_shape
@@ -125,6 +125,12 @@ def detect_views(
     cfg = config or ReconstructionConfig()
     models = []
     for i, mask in enumerate(fill_masks(images, masks, cfg)):
+        problem = cable_mask_problem(mask)
+        if problem is not None:
+            given = masks[i] is not None
+            raise InputError(
+                f"view {i}: {'mask' if given else cfg.masks.source + ' mask'}: {problem}"
+            )
         try:
             models.append(cable_model_2d(mask, cfg.model))
         except InputError as exc:

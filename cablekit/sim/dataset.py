@@ -37,6 +37,7 @@ from cablekit.io import (
     write_json,
     write_multigrasp,
 )
+from cablekit.io.images import remove_abandoned_temporaries
 from cablekit.sim.camera_effects import CameraEffects, render_settings
 from cablekit.sim.interaction import InteractionConfig, make_grasp, record_interaction
 from cablekit.sim.scene import SceneConfig, build_scene
@@ -427,6 +428,20 @@ def simulate_dataset(
     root = Path(root)
     jobs, pending = plan_dataset(root, config)
     record_dataset_settings(root, config)
-    run_tasks(run_task, [DatasetTask(root, job) for job in pending], executor, progress)
+    try:
+        run_tasks(run_task, [DatasetTask(root, job) for job in pending], executor, progress)
+    except BaseException:  # Ctrl-C, SIGTERM, a failed task: the stopped workers' folders
+        remove_abandoned_sequences(root, pending)
+        raise
     write_dataset_index(root, jobs)
     return jobs
+
+
+def remove_abandoned_sequences(root: Path, jobs: list[SequenceJob]) -> None:
+    """Delete the temporary sequence folders of ``jobs`` whose worker has ended.
+
+    Only folders marked as cablekit's by a process that is gone
+    (:func:`~cablekit.io.images.remove_abandoned_temporaries`); run after the workers stopped.
+    """
+    for job in jobs:
+        remove_abandoned_temporaries(sequence_path(root, job))
