@@ -7,6 +7,8 @@ saves them (``fig.savefig(path)``).
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from cablekit.errors import InputError
@@ -148,6 +150,58 @@ def sequence_panel(
     return fig
 
 
+def beta_labels(
+    chosen: dict[float, tuple[float, float]],
+    extent: tuple[float, float, float, float],
+    step: float = 0.08,
+) -> list[tuple[tuple[float, float], str, tuple[float, float]]]:
+    """Where :func:`f_beta_surface` writes the beta of each chosen point, so none overlap.
+
+    Betas that chose the same point share one label ("β=0.3, 0.4"). A label sits
+    level with its point, beside it on the side facing the middle of the plot (so
+    it stays inside the axes); labels on one side that would overlap are pushed
+    apart in the order of their points' heights, so their leader lines do not cross.
+
+    Parameters
+    ----------
+    chosen : dict beta -> (c0_min, R2_min)
+    extent : (c0 low, c0 high, R2 low, R2 high)
+        The plotted ranges.
+    step : float
+        Height of one label, a fraction of the axes height.
+
+    Returns
+    -------
+    list of ((c0, R2), text, (x, y)): each point, its label and the label's centre-left
+    (right, for labels left of their point) in axes fractions.
+    """
+    groups: dict[tuple[float, float], list[float]] = {}
+    for beta, point in sorted(chosen.items()):
+        groups.setdefault((float(point[0]), float(point[1])), []).append(beta)
+    x0, x1, y0, y1 = (float(v) for v in extent)
+
+    def fraction(v: float, lo: float, hi: float) -> float:
+        return (v - lo) / (hi - lo) if hi != lo else 0.5
+
+    labels = []
+    for point, betas in groups.items():
+        fx, fy = fraction(point[0], x0, x1), fraction(point[1], y0, y1)
+        x = fx + 0.06 if fx < 0.5 else fx - 0.06
+        labels.append([point, "β=" + ", ".join(f"{b:g}" for b in betas), x, fy])
+    labels.sort(key=lambda label: (-label[3], -label[2]))  # top to bottom
+    for side in (True, False):  # labels right of their points, then left of them
+        column = [label for label in labels if (label[2] < 0.5) == side]
+        if not column:
+            continue
+        column[0][3] = min(column[0][3], 1 - step / 2)
+        for above, below in itertools.pairwise(column):  # push down ...
+            below[3] = min(below[3], above[3] - step)
+        column[-1][3] = max(column[-1][3], step / 2)
+        for below, above in itertools.pairwise(column[::-1]):  # ... and up from the bottom
+            above[3] = max(above[3], below[3] + step)
+    return [(point, text, (x, y)) for point, text, x, y in labels]
+
+
 def f_beta_surface(
     mean_f: np.ndarray,
     c0_grid: np.ndarray,
@@ -176,15 +230,22 @@ def f_beta_surface(
         cmap="viridis",
     )
     fig.colorbar(im, ax=ax, label="mean F-beta (validation)")
-    for beta, (c0, r2) in chosen.items():
-        ax.plot([c0], [r2], "o", mfc="none", mec="white", ms=8)
+    extent = (c0_grid[0], c0_grid[-1], r2_grid[0], r2_grid[-1])
+    for (c0, r2), text, at in beta_labels(chosen, extent):
+        # white ring on a black one: visible on the map and, at its edge, on the white page
+        ax.plot([c0], [r2], "o", mfc="none", mec="black", mew=3.0, ms=8, clip_on=False)
+        ax.plot([c0], [r2], "o", mfc="none", mec="white", mew=1.5, ms=8, clip_on=False)
         ax.annotate(
-            f"β={beta:g}",
+            text,
             (c0, r2),
+            xytext=at,
+            textcoords="axes fraction",
+            ha="left" if at[0] < 0.5 else "right",
+            va="center",
             color="white",
             fontsize=7,
-            xytext=(4, 4),
-            textcoords="offset points",
+            bbox={"boxstyle": "round,pad=0.2", "fc": "black", "ec": "none", "alpha": 0.6},
+            arrowprops={"arrowstyle": "-", "color": "white", "lw": 0.8, "shrinkB": 5},
         )
     ax.set_xlabel("c0_min")
     ax.set_ylabel("R2_min")

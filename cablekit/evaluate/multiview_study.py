@@ -89,7 +89,7 @@ class StudyResult:
     examples : dict of str to Reconstruction
         The linear 15-view reconstructions per correspondence (when studied).
     example_capture : MultiviewCapture or None
-        Its input, as an ``INPUT_DIR``.
+        Its input, as a ``CAPTURE`` folder of ``cablekit reconstruct``.
     held_view : (rgb, camera) or None
         The held-out view of the rack scene.
     truth : (M, 3) float array

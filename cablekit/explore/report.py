@@ -25,6 +25,14 @@ from cablekit.explore.votes import (
     target_images,
 )
 from cablekit.grasp import CableSplineConfig, SegmentPose
+from cablekit.grasp.overlay import (
+    ENDPOINT_COLOUR,
+    GRASP_MARK_COLOUR,
+    PROPOSAL_COLOUR,
+    SPLINE_COLOUR,
+    legend_strip,
+    vote_colour,
+)
 from cablekit.io import atomic_path, read_mask, write_csv, write_image_rgb
 
 
@@ -92,10 +100,10 @@ def multigrasp_picture(
 ) -> np.ndarray:
     """Fig. 6-like picture: votes after the first grasp | after all grasps, with the
     proposals (yellow, numbered), grasps (white +), the >= 2-vote spline (red) and the
-    true endpoints (magenta circles).
+    true endpoints (magenta circles), and below both a legend of these marks.
 
     ``first_target`` and ``last_target`` are the (H, W, 3) uint8 target images of the
-    first and last grasp. Returns (H, 2 W, 3) uint8 RGB.
+    first and last grasp. Returns (H + legend, 2 W, 3) uint8 RGB.
     """
     import cv2
 
@@ -112,11 +120,24 @@ def multigrasp_picture(
     )
     if cable.true_endpoints is not None:
         for u, v in np.asarray(cable.true_endpoints):
-            cv2.circle(right, (round(u), round(v)), 7, (255, 0, 255), 2)
+            cv2.circle(right, (round(u), round(v)), 7, ENDPOINT_COLOUR, 2)
     label = f"{cable.n_grasps} grasp{'s' if cable.n_grasps != 1 else ''}"
     for img, text in ((left, "1 grasp"), (right, label)):
         cv2.putText(img, text, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2)
-    return np.hstack([left, right])
+    pictures = np.hstack([left, right])
+    first = vote_colour(first_target, cable.votes(1))
+    last = vote_colour(last_target, cable.votes())
+    if first == last:
+        entries = [("swatch", last, "votes (stronger: more actions)")]
+    else:  # each image's votes take the colour that stands out on it
+        entries = [("swatch", first, "votes, left"), ("swatch", last, "votes, right")]
+    entries += [
+        ("cross", GRASP_MARK_COLOUR, "executed grasp"),
+        ("outline", PROPOSAL_COLOUR, "grasp proposal, numbered"),
+        ("line", SPLINE_COLOUR, "cable spline (>= 2 votes)"),
+        ("circle", ENDPOINT_COLOUR, "true cable endpoint"),
+    ]
+    return np.vstack([pictures, legend_strip(pictures.shape[1], entries)])
 
 
 def registered_cables(cables: list, targets: list[list[np.ndarray]]) -> list:

@@ -21,9 +21,10 @@ Layout (``A`` = action id, two digits or more)::
                                valid_count (H, W) float32, N_a(p)
       mask_action_AA.png       M_a of the chosen method, 8-bit 0 / 255
       votes.npz                V(p) = sum_a M_a(p), the vote counts: ``votes`` (H, W) uint16
-      votes.png                the votes for viewing: 8-bit grey, all actions' votes = white
-      overlay.png              the target image with the votes in shades of green
-                               (optional; written by the command)
+      votes.png                the votes for viewing: a colour per count, with a colour bar
+                               and a title (a picture, zoomed; the counts are votes.npz)
+      overlay.png              the target image with the votes in a contrasting colour,
+                               titled, with a legend (optional; written by the command)
       prior.npz                the cable prior of the target image, ``prior`` (H, W)
                                float32 in [0, 1] (only when the result has one)
 
@@ -53,7 +54,7 @@ import numpy as np
 
 from cablekit.errors import FormatError, InputError
 from cablekit.interactive.config import SegmentationConfig
-from cablekit.interactive.display import votes_for_viewing
+from cablekit.interactive.display import votes_picture
 from cablekit.interactive.result import (
     METHODS,
     ActionResult,
@@ -65,7 +66,6 @@ from cablekit.interactive.result import (
 )
 from cablekit.io.images import (
     _imread,
-    _imwrite,
     check_output_folder,
     output_folder,
     read_mask,
@@ -177,7 +177,7 @@ def write_segmentation_result(
                     "mask_pixels": int(mask.sum()),
                 }
             )
-        write_votes(tmp, votes, len(masks))
+        write_votes(tmp, votes, len(masks), method)
         if result.prior is not None:
             with open(tmp / PRIOR_FILE, "wb") as fh:
                 arrays = {"prior": np.asarray(result.prior, np.float32)}
@@ -216,7 +216,7 @@ def write_segmentation_result(
     return directory
 
 
-def write_votes(directory: Path, votes: np.ndarray, n_actions: int) -> None:
+def write_votes(directory: Path, votes: np.ndarray, n_actions: int, method: str = "") -> None:
     """Write the vote counts (``votes.npz``) and their picture (``votes.png``) into a folder.
 
     Parameters
@@ -225,12 +225,14 @@ def write_votes(directory: Path, votes: np.ndarray, n_actions: int) -> None:
     votes : (H, W) int
         V(p), the number of actions whose mask holds p.
     n_actions : int
-        The count drawn white in the picture (every action voted).
+        The count drawn brightest in the picture (every action voted).
+    method : str
+        The method whose masks voted, named in the picture's title.
     """
     counts = np.clip(np.asarray(votes), 0, np.iinfo(np.uint16).max).astype(np.uint16)
     with open(Path(directory) / VOTES_COUNTS_FILE, "wb") as fh:
         np.savez_compressed(fh, votes=counts)
-    _imwrite(Path(directory) / VOTES_FILE, votes_for_viewing(counts, n_actions))
+    write_image_rgb(Path(directory) / VOTES_FILE, votes_picture(counts, n_actions, method))
 
 
 def read_votes(directory: Path) -> np.ndarray:

@@ -2,7 +2,7 @@
 
 Entities (static)::
 
-    segmentation/overlay                 overlay.png, when the folder has it
+    segmentation/overlay                 the image of overlay.png (no title, legend), if any
     segmentation/target                  the target image, when the sequence is given
     segmentation/votes                   V(p), class id = vote count
     segmentation/action_AA/mask          M_a of the stored method
@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from cablekit.interactive.display import picture_image
 from cablekit.interactive.result_folder import (
     OVERLAY_FILE,
     read_action_masks,
@@ -57,7 +58,9 @@ def log_segmentation(rec: Any, directory: Path, sequence: Sequence | None = None
     masks = read_action_masks(directory)
     overlay = directory / OVERLAY_FILE
     if overlay.is_file():
-        rec.log("segmentation/overlay", rr.Image(read_image_rgb(overlay)), static=True)
+        image = picture_image(read_image_rgb(overlay), masks[0].shape) if masks else None
+        if image is not None:
+            rec.log("segmentation/overlay", rr.Image(image), static=True)
     if sequence is not None:
         rec.log("segmentation/target", rr.Image(sequence.target_frame().rgb), static=True)
     votes = np.zeros(masks[0].shape, np.uint16) if masks else None
