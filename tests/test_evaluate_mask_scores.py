@@ -166,7 +166,7 @@ def test_evaluate_scores_the_shipped_model_on_a_simulated_sequence(simulated, tm
     assert "## Cable masks (test target images, 1 sequences" in report
     assert f"| learned (ONNX) | 0.5 | {expected.iou:.3f} |" in report
     # the segmentation cache is the same with and without --score-mask
-    cached = out / "segmentation" / "dis-gripper"
+    cached = out / "segmentation" / "dis-gripper-armauto-pc30"
     stamp = sorted(p.stat().st_mtime_ns for p in cached.rglob("result.json"))
     assert len(stamp) == 2
     assert main(args) == 0

@@ -37,7 +37,7 @@ def _rows(path):
 def test_evaluate_with_truth_prior_and_growing(dataset, tmp_path, capsys):
     out = tmp_path / "out"
     args = ["evaluate", str(dataset), "--out", str(out), "--flow", "oracle", "--quiet",
-            "--panels", "1", "--betas", "0.4", "--prior", "truth", "--grow"]  # fmt: skip
+            "--panels", "1", "--betas", "0.4", "--prior", "truth", "--grow", "--paper"]  # fmt: skip
     assert main(args) == 0
     t4 = {(r["method"], r["combine"]): r for r in _rows(out / "table_iv.csv")}
     assert {"mcor_prior", "mseg_prior", "mcor", "mseg", "flowstd"} <= {m for m, _ in t4}
@@ -61,7 +61,7 @@ def test_evaluate_with_truth_prior_and_growing(dataset, tmp_path, capsys):
     # the paper's claims are still checked on the paper's methods
     assert results["claims"][0]["claim"] == "MCor more precise than MSeg"
     # the cache is the one without a prior (the prior only gates the stored images)
-    assert (out / "segmentation" / "oracle-gripper" / "seq0" / "result.json").is_file()
+    assert (out / "segmentation" / "oracle-gripper" / "seq0" / "result.json").is_file()  # --paper
 
 
 def test_evaluate_prior_errors(dataset, tmp_path, capsys):

@@ -123,7 +123,7 @@ def test_truncated_cache_entry_is_recomputed_through_the_executor(clean, tmp_pat
     run_evaluation(clean, out, options, executor=executor)
     assert calls == [["seq0", "seq1", "seq2", "seq3"]]
     first = _table_iv(out)
-    npz = out / "segmentation" / "oracle-gripper" / "seq2" / "action_00.npz"
+    npz = out / "segmentation" / "oracle-gripper-armauto-pc30" / "seq2" / "action_00.npz"
     data = npz.read_bytes()
     npz.write_bytes(data[: len(data) // 2])
     run_evaluation(clean, out, options, executor=executor)

@@ -36,6 +36,7 @@ from cablekit.sim.scene_layout import BOARD_CENTER
 
 
 def _config(**kw) -> ExploreConfig:
+    kw = {"flow": "oracle", **kw}  # the loop's mechanics, on exact flow
     return ExploreConfig(
         cables=1, max_grasps=2, width=320, height=180, interaction=TINY, seed=0, **kw
     )
@@ -115,7 +116,9 @@ def test_rerun_with_other_settings_replaces_the_cable(explored, tmp_path):
     root, _ = explored
     copy = tmp_path / "copy"
     shutil.copytree(root, copy)
-    one = ExploreConfig(cables=1, max_grasps=1, width=320, height=180, interaction=TINY, seed=0)
+    one = ExploreConfig(
+        cables=1, max_grasps=1, width=320, height=180, interaction=TINY, seed=0, flow="oracle"
+    )
     records = explore(copy, one)
     assert records[0].sequences == ["cable000_g0"]
     assert not (copy / BUFFERS_DIR / "cable000_g1").exists()

@@ -62,7 +62,7 @@ def test_help_uses_the_conventions(capsys):
     with pytest.raises(SystemExit):
         main(["explore", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert "--out DIR" in text and "(default: 16)" in text and "(default: oracle)" in text
+    assert "--out DIR" in text and "(default: 16)" in text and "(default: dis)" in text
     assert "(default: 20)" in text and "(16)" not in text
 
 

@@ -309,12 +309,12 @@ def test_evaluation_cache_key_includes_arm_masks(tmp_path, occluded_scene):
     action = accumulate(flows, d_g, invalid)
     result = SegmentationResult("s", (3, 1), [action], ARM, flow="dis", depth_mode="gripper")
     write_cached_result(tmp_path / "on", result)
-    assert cache_is_current(tmp_path / "on", EvaluationOptions(arm_masks="on"))
-    assert cache_is_current(tmp_path / "on", EvaluationOptions(arm_masks="auto"))
-    assert not cache_is_current(tmp_path / "on", EvaluationOptions(arm_masks="off"))
+    assert cache_is_current(tmp_path / "on", EvaluationOptions(arm_masks="on", photometric_max=None))
+    assert cache_is_current(tmp_path / "on", EvaluationOptions(arm_masks="auto", photometric_max=None))
+    assert not cache_is_current(tmp_path / "on", EvaluationOptions(arm_masks="off", photometric_max=None))
     result.config = SegmentationConfig(use_arm_masks=True, arm_margin=2.0)
     write_cached_result(tmp_path / "margin", result)
-    assert not cache_is_current(tmp_path / "margin", EvaluationOptions(arm_masks="on"))
+    assert not cache_is_current(tmp_path / "margin", EvaluationOptions(arm_masks="on", photometric_max=None))
     # the DIS settings are part of the key: an entry written before they were recorded (the
     # ULTRAFAST default of earlier versions) is segmented again
     doc_path = tmp_path / "on" / "result.json"
@@ -322,7 +322,7 @@ def test_evaluation_cache_key_includes_arm_masks(tmp_path, occluded_scene):
     assert doc["extra"]["flow_settings"]["preset"] == "auto"
     doc["extra"] = {}
     doc_path.write_text(json.dumps(doc))
-    assert not cache_is_current(tmp_path / "on", EvaluationOptions(arm_masks="on"))
+    assert not cache_is_current(tmp_path / "on", EvaluationOptions(arm_masks="on", photometric_max=None))
 
 
 @pytest.mark.parametrize(("with_masks", "mode", "status", "used"), [

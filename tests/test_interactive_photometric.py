@@ -180,7 +180,7 @@ def test_evaluation_cache_is_keyed_by_the_photometric_threshold(swept_scene, tmp
     write_cached_result(tmp_path / "pc", result)
     assert cache_is_current(tmp_path / "pc", EvaluationOptions(photometric_max=30.0))
     assert not cache_is_current(tmp_path / "pc", EvaluationOptions(photometric_max=20.0))
-    assert not cache_is_current(tmp_path / "pc", EvaluationOptions())
+    assert not cache_is_current(tmp_path / "pc", EvaluationOptions(photometric_max=None))
     back = read_segmentation_result(tmp_path / "pc").actions[0]  # N_a(p) is stored too
     np.testing.assert_array_equal(back.valid_count, action.valid_count)
     assert back.valid_count[0, 50] == len(d_g) - 10

@@ -129,7 +129,7 @@ def test_study_command_writes_table_plot_and_example_input(tmp_path, scene):
     for name in ("study.md", "study.csv", "study.png", "shape_linear_15.png"):
         assert (out / name).is_file()
     assert (out / "example_input" / "cameras.json").is_file()
-    # the example input runs through the INPUT_DIR form
+    # the example input runs through the CAPTURE form
     assert (
         main(
             [

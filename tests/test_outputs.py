@@ -187,6 +187,13 @@ def _all_parsers(parser):
                 yield from _all_parsers(sub)
 
 
+FILE_OUTPUTS = {
+    "cablekit simulate preview": "FILE",
+    "cablekit train mask": "FILE",
+    "cablekit export-bag": "FILE",
+}  # the commands whose --out is one file; every other --out is a folder
+
+
 def test_help_writes_defaults_one_way_and_names_outputs_dir():
     from cablekit.cli import build_parser
 
@@ -194,8 +201,8 @@ def test_help_writes_defaults_one_way_and_names_outputs_dir():
         for action in parser._actions:
             text = action.help if isinstance(action.help, str) else ""
             assert "(default " not in text and "(default=" not in text, (parser.prog, text)
-            if "--out" in action.option_strings and not parser.prog.endswith("preview"):
-                assert action.metavar == "DIR", parser.prog
+            if "--out" in action.option_strings:
+                assert action.metavar == FILE_OUTPUTS.get(parser.prog, "DIR"), parser.prog
     parsers = {p.prog: p for p in _all_parsers(build_parser())}
     info = {a.dest: a for a in parsers["cablekit info"]._actions}
     assert "delta_g" in info and info["sequence"].metavar == "SEQUENCE"

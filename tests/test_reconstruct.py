@@ -218,7 +218,7 @@ def test_cli_views_without_masks_get_learned_masks_or_need_a_colour(input_dir, t
     assert report["masks_computed"] == [0, 1, 2, 3, 4, 5, 6]
     assert report["ground_truth"]["mean_mm"] < 1.5
     assert main([*args, str(tmp_path / "t"), "--masks", "truth"]) == 2
-    assert "with INPUT_DIR" in capsys.readouterr().err
+    assert "with CAPTURE" in capsys.readouterr().err
 
 
 def test_cli_bad_input_is_one_line_on_stderr(tmp_path, capsys):

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 
-import cv2
 import numpy as np
 import pytest
 from synthetic import write_synthetic_sequence
@@ -20,6 +19,7 @@ from cablekit.interactive import (
     intersection,
     union,
 )
+from cablekit.interactive.display import PICTURE_IMAGE_ORIGIN, vote_colours
 from cablekit.interactive.result_folder import (
     RESULT_FILE,
     read_action_masks,
@@ -137,11 +137,14 @@ def test_result_folder_contents(sequence, dis_result):
         assert len(a.indices) == a.n_samples
     votes = read_votes(dis_result)
     np.testing.assert_array_equal(votes, result.votes(doc["method"]))
-    picture = cv2.imread(str(dis_result / "votes.png"), cv2.IMREAD_UNCHANGED)
-    np.testing.assert_array_equal(picture, np.round(255 * votes / len(result.actions)))
+    # the pictures: the image zoomed 3x (256 px wide), each pixel its count's colour
+    left, top = PICTURE_IMAGE_ORIGIN
+    picture = read_image_rgb(dis_result / "votes.png")[top : top + 3 * 192, left : left + 3 * 256]
+    colours = vote_colours(len(result.actions))[votes]
+    np.testing.assert_array_equal(picture, np.repeat(np.repeat(colours, 3, 0), 3, 1))
     assert doc["votes"]["union_pixels"] == int((votes >= 1).sum())
     overlay = read_image_rgb(dis_result / "overlay.png")
-    assert overlay.shape == (192, 256, 3)
+    assert overlay.shape[1] == 8 + 3 * 256 + 8 and overlay.shape[0] > top + 3 * 192
     assert not list(dis_result.parent.glob(".*tmp"))  # no temporary folder left
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 
-import cv2
 import pytest
 from synthetic import write_synthetic_sequence
 from tiny_sim import tiny_sequence_dir
@@ -14,7 +13,7 @@ from cablekit.cli import main
 from cablekit.detect.learned.model import PRIOR_MODEL_FILE, expected_sha256
 from cablekit.detect.prior import PRIOR_KEPT_MIN
 from cablekit.interactive import SEGMENT_DEFAULT, SegmentationConfig
-from cablekit.interactive.result_folder import RESULT_FILE
+from cablekit.interactive.result_folder import RESULT_FILE, read_votes
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +61,7 @@ def test_a_prior_uses_the_fused_thresholds(tiny, tmp_path):
     assert [doc["parameters"][k] for k in names] == [getattr(fused, k) for k in names]
     assert fused.grow_occluded is not None and fused.grow_colour is not None
     # explicit thresholds still win over the defaults
-    doc = _run(tiny, tmp_path / "d", "--prior", "truth", "--c0-min", "0.5", "--grow", "0.1", "0.3")
+    doc = _run(tiny, tmp_path / "d", "--prior", "truth", "--c0-min", "0.5", "--grow-bounds", "0.1", "0.3")
     assert doc["parameters"]["c0_min"] == 0.5
     assert (doc["parameters"]["grow_c0_min"], doc["parameters"]["grow_r2_min"]) == (0.1, 0.3)
     doc = _run(tiny, tmp_path / "h", "--prior", "truth", "--grow-occluded", "off",
@@ -79,11 +78,13 @@ def test_bad_growing_options_are_one_line_errors(tiny, tmp_path, capsys):
     assert "--grow-occluded: expected a value in [0, 1], got 2.0" in capsys.readouterr().err
     for bad, message in (
         (["--grow-colour", "-1"], "expected a non-negative number or 'off', got '-1'"),
-        (["--grow", "0.1", "0.2", "--no-grow"], "not allowed with argument --grow"),
+        (["--grow", "0.1", "0.2"], "unrecognized arguments: 0.1 0.2 (see cablekit segment --help)"),
     ):
         with pytest.raises(SystemExit) as exc:
             main([*base, *bad])
         assert exc.value.code == 2 and message in capsys.readouterr().err
+    assert main([*base, "--grow-bounds", "0.1", "0.2", "--no-grow"]) == 2
+    assert "--grow-bounds: not allowed with --no-grow" in capsys.readouterr().err
     assert not (tmp_path / "x").exists()
 
 
@@ -120,7 +121,7 @@ def test_the_default_falls_back_to_mcor_where_the_model_does_not_see_the_cable(t
     dis = SegmentationConfig.dis_mcor()
     assert (doc["parameters"]["c0_min"], doc["parameters"]["r2_min"]) == (dis.c0_min, dis.r2_min)
     assert "the model does not see this cable" in capsys.readouterr().err
-    votes = cv2.imread(str(tmp_path / "a" / "votes.png"), cv2.IMREAD_UNCHANGED) > 0
+    votes = read_votes(tmp_path / "a") > 0
     assert (votes & moved).sum() / moved.sum() > 0.9  # measured 0.985
     assert (votes & moved).sum() / votes.sum() > 0.85  # measured 0.948
     kept = _run(seq.path, tmp_path / "b", "--prior", "model")

@@ -151,7 +151,7 @@ def test_photo_effects_keep_shape_and_are_seeded():
 def test_bad_sizes_are_refused():
     with pytest.raises(InputError, match="--count"):
         MaskDatasetConfig(count=0)
-    with pytest.raises(InputError, match="--size"):
+    with pytest.raises(InputError, match="--width/--height"):
         MaskDatasetConfig(width=8)
 
 

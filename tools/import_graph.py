@@ -24,14 +24,14 @@ from pathlib import Path
 
 #: Layers, most basic first: a module may import its own layer and those before it.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "__init__", "executor"),
+    ("errors", "__init__", "executor", "lazy"),
     ("camera", "depth_registration"),
     ("sequence", "action_detection"),
     ("io",),
     ("flow",),
     ("interactive",),
     ("grasp", "detect", "multiview"),
-    ("sim", "evaluate"),
+    ("sim", "evaluate", "segment"),
     ("explore", "train"),
     ("viz",),
     ("commands", "cli", "__main__"),

@@ -24,24 +24,24 @@ from cablekit.evaluate.options import (
     DEPTH_CHOICES,
     FLOW_CHOICES,
     EvaluationOptions,
+    protocol_defaults,
 )
 from cablekit.evaluate.scores import METHODS
+from cablekit.interactive.config import PHOTOMETRIC_MAX
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "evaluate",
-        help="evaluate MSeg / MCor / ablation on a CMCor-layout dataset (paper 000, Sec. V)",
-        description="Segment every annotated sequence that is not cached yet, search the "
-        "thresholds on the validation split (Table III), evaluate the test split (Tables IV, "
-        "VI) and write report.md, CSV, JSON and figures under --out.",
+        help="evaluate MSeg / MCor / ablation on a CMCor-layout dataset",
+        description="The MCor paper's evaluation protocol (Sec. V): segment every annotated "
+        "sequence that is not cached yet, search the thresholds on the validation split (Table "
+        "III), evaluate the test split (Tables IV, VI) and write report.md, CSV, JSON and "
+        "figures under --out. Flow validity and the prior default to cablekit segment's "
+        "validated settings; --paper gives the paper's formulation.",
     )
-    p.add_argument(
-        "dataset_dir",
-        type=Path,
-        metavar="DATASET",
-        help="a CMCor dataset: the folder holding motion_correlation_buffers/",
-    )
+    dataset_help = "a CMCor dataset: the folder holding motion_correlation_buffers/"
+    p.add_argument("dataset_dir", type=Path, metavar="DATASET", help=dataset_help)
     p.add_argument(
         "--out",
         type=Path,
@@ -49,12 +49,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="DIR",
         help="output folder, also the segmentation cache (new, empty or an earlier evaluation)",
     )
-    p.add_argument(
-        "--flow",
-        default="dis",
-        choices=FLOW_CHOICES,
-        help="optical flow (default: dis; oracle = simulator ground truth)",
-    )
+    flow_help = "optical flow (default: dis; oracle = simulator ground truth)"
+    p.add_argument("--flow", default="dis", choices=FLOW_CHOICES, help=flow_help)
     add_executor_arguments(p)
     p.add_argument(
         "--methods",
@@ -66,27 +62,28 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--betas", default=betas, metavar="LIST", help=f"F-beta weights (default: {betas})"
     )
-    p.add_argument(
-        "--depth",
-        default="gripper",
-        choices=DEPTH_CHOICES,
-        help="depth of Eq. 3 (default: gripper)",
-    )
+    depth_help = "depth of Eq. 3 (default: gripper)"
+    p.add_argument("--depth", default="gripper", choices=DEPTH_CHOICES, help=depth_help)
     p.add_argument(
         "--arm-masks",
-        default="off",
+        default=argparse.SUPPRESS,
         choices=ARM_MASK_CHOICES,
-        help="exclude arm-covered samples: off (the paper's formulation), on, or auto "
-        "(when a sequence has arm masks and poor_arm_masks is not set) (default: off)",
+        help="exclude arm-covered samples: auto (when a sequence has arm masks and "
+        "poor_arm_masks is not set), on, or off (the paper's formulation) (default: auto, as "
+        "in cablekit segment; off with --paper)",
     )
     p.add_argument(
         "--photometric-max",
         type=photometric_max_value,
-        default=None,
+        default=argparse.SUPPRESS,
         metavar="V|off",
         help="exclude moving samples whose flow-matched colour differs by more than V (0-255) "
-        "from the target's; cablekit segment has it on (default: off, the paper's formulation)",
+        f"from the target's (default: {PHOTOMETRIC_MAX:g}, as in cablekit segment; off with "
+        "--paper)",
     )
+    paper_help = "the paper's protocol: --arm-masks off --photometric-max off --prior none "
+    paper_help += "unless given (the published Tables III and IV are computed this way)"
+    p.add_argument("--paper", action="store_true", help=paper_help)
     add_prior_arguments(p)
     p.add_argument(
         "--score-mask",
@@ -94,13 +91,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="also score the learned mask and Sato / Frangi ridge filters on each target image "
         "against the simulator's instance masks (mask_scores.csv)",
     )
-    p.add_argument(
-        "--panels",
-        type=int,
-        default=None,
-        metavar="N",
-        help="number of Fig. 4-style panels to draw (default: every sequence)",
-    )
+    panels_help = "number of Fig. 4-style panels to draw (default: every sequence)"
+    p.add_argument("--panels", type=int, metavar="N", help=panels_help)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -112,8 +104,8 @@ def _command_line(args: argparse.Namespace) -> str:
     parts += ["--betas", args.betas, "--depth", args.depth, "--arm-masks", args.arm_masks]
     if args.ray is not None:
         parts += ["--ray", args.ray] if args.ray else ["--ray"]
-    if args.photometric_max is not None:
-        parts += ["--photometric-max", f"{args.photometric_max:g}"]
+    photometric = "off" if args.photometric_max is None else f"{args.photometric_max:g}"
+    parts += ["--photometric-max", photometric]
     parts += prior_command_parts(args)
     parts += ["--score-mask"] if args.score_mask else []
     if args.panels is not None:
@@ -121,8 +113,16 @@ def _command_line(args: argparse.Namespace) -> str:
     return " ".join(shlex.quote(p) for p in parts)
 
 
+def resolve_defaults(args: argparse.Namespace) -> None:
+    """Fill in the options not given (:func:`~cablekit.evaluate.options.protocol_defaults`)."""
+    for name, value in protocol_defaults(args.paper).items():
+        if not hasattr(args, name):  # not given (photometric "off" is None)
+            setattr(args, name, value)
+
+
 def options_from_args(args: argparse.Namespace) -> EvaluationOptions:
     """The :class:`EvaluationOptions` of the parsed arguments (checked)."""
+    resolve_defaults(args)
     return EvaluationOptions(
         flow=args.flow,
         jobs=args.jobs,

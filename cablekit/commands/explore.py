@@ -59,9 +59,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--flow",
         choices=("dis", "oracle"),
-        default="oracle",
-        help="flow for MCor: ground truth (oracle) or OpenCV DIS on the board crop "
-        "(default: oracle)",
+        default="dis",
+        help="flow for MCor: OpenCV DIS on the board crop, as every command, or the "
+        "simulator's ground truth (oracle) (default: dis)",
     )
     p.add_argument(
         "--method",

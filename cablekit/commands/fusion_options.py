@@ -12,12 +12,13 @@ def add_prior_arguments(p: argparse.ArgumentParser) -> None:
     """``--prior``, ``--prior-soft``, ``--objective`` and ``--fb-max`` of the evaluation."""
     p.add_argument(
         "--prior",
-        default="model",
-        metavar="model|truth|none|DIR",
+        default=argparse.SUPPRESS,
+        metavar="model|truth|none|PATH",
         help="cable prior of each target image: the learned model, the simulator's cable masks "
-        "(truth), a folder of <sequence>.png|.npy, or none; adds the rows mcor_prior and "
+        "(truth), PATH = a folder of <sequence>.png|.npy (one probability image per sequence, "
+        "as segment's --prior PATH takes one), or none; adds the rows mcor_prior and "
         "mseg_prior beside the paper's methods, which it does not change (default: model; "
-        "none: the paper's methods only)",
+        "none with --paper)",
     )
     p.add_argument(
         "--prior-soft",

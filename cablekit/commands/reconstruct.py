@@ -2,7 +2,7 @@
 
 Two uses of one sub-command:
 
-``cablekit reconstruct INPUT_DIR --out DIR``
+``cablekit reconstruct CAPTURE --out DIR``
     Reads a multi-view folder (images, optional masks, ``cameras.json``; format
     in :mod:`cablekit.io.multiview`), segments views without a mask with the
     learned model (``--masks colour``: the colour threshold), detects the
@@ -18,7 +18,7 @@ Two uses of one sub-command:
     epipolar matching with 2 px rejection; mean and max 3D error (mm) against the
     ground truth and reprojection error (px). Writes ``study.json``,
     ``study.csv``, ``study.md``, ``study.png`` (like Fig. 6), the figures of
-    the linear 15-view case and ``example_input/`` (a ready INPUT_DIR).
+    the linear 15-view case and ``example_input/`` (a ready CAPTURE).
 
 A folder literally called ``study`` is passed as ``./study``.
 """
@@ -40,7 +40,7 @@ from cablekit.multiview.pipeline import ReconstructionConfig
 from cablekit.multiview.shape import CORRESPONDENCES, ShapeConfig
 from cablekit.multiview.study import TUBE_SCENES
 
-#: ``--masks`` of INPUT_DIR (views without a mask); the study's are STUDY_MASKS (every view).
+#: ``--masks`` of CAPTURE (views without a mask); the study's are STUDY_MASKS (every view).
 INPUT_MASKS = MASK_SOURCES
 
 
@@ -52,10 +52,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "Sec. II-III): 2D cable model per view, correspondence, ray triangulation, 3D B-spline, "
         "reprojection error, grasp at the middle. 'cablekit reconstruct study --out DIR' runs the "
         "paper's trajectory / number-of-views study in simulation instead.",
-        epilog="INPUT_DIR holds cameras.json and the images (see cablekit.io.multiview). "
+        epilog="CAPTURE holds cameras.json and the images (see cablekit.io.multiview). "
         "A folder literally named 'study' is given as ./study.",
     )
-    p.add_argument("input", metavar="INPUT_DIR|study", help="multi-view folder, or 'study'")
+    p.add_argument("input", metavar="CAPTURE|study", help="multi-view folder, or 'study'")
     p.add_argument("--out", type=Path, required=True, help="output folder (replaced if a result)")
     g = p.add_argument_group("method")
     g.add_argument(
@@ -85,7 +85,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--masks",
         choices=sorted({*INPUT_MASKS, *STUDY_MASKS, "threshold"}),
         default=None,
-        help="INPUT_DIR: how views without a mask file are segmented, 'learned' (the shipped "
+        help="CAPTURE: how views without a mask file are segmented, 'learned' (the shipped "
         "model, default) or 'colour' (cable_color of cameras.json); study: every view's mask "
         "from the simulator ('truth', default), 'colour' or 'learned' ('threshold' = 'colour')",
     )
@@ -131,13 +131,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def mask_choice(value: str | None, study: bool) -> str:
-    """``--masks`` for the form run (default: learned for INPUT_DIR, truth for the study)."""
+    """``--masks`` for the form run (default: learned for CAPTURE, truth for the study)."""
     if value is None:
         return "truth" if study else "learned"
     value = "colour" if value == "threshold" else value
     allowed = STUDY_MASKS if study else INPUT_MASKS
     if value not in allowed:
-        form = "study" if study else "INPUT_DIR"
+        form = "study" if study else "CAPTURE"
         raise InputError(
             f"--masks: expected one of {', '.join(allowed)} with {form}, got {value!r}"
         )
@@ -164,11 +164,11 @@ def config_from_args(args: argparse.Namespace, study: bool = False) -> Reconstru
     return ReconstructionConfig(shape=shape, masks=MaskSourceConfig(source=source))
 
 
-# --- reconstruct INPUT_DIR ----------------------------------------------------------------
+# --- reconstruct CAPTURE ----------------------------------------------------------------
 
 
 def run_reconstruct(input_dir: Path, out: Path, config: ReconstructionConfig, figures: bool) -> int:
-    """``cablekit reconstruct INPUT_DIR --out DIR``."""
+    """``cablekit reconstruct CAPTURE --out DIR``."""
     from cablekit.evaluate.reconstruction import (
         capture_config,
         reconstruct_capture,

@@ -22,17 +22,10 @@ once (:mod:`cablekit.detect.prior`) and stores it in the result folder;
 ``--method`` then defaults to ``mcor_prior`` (MCor where the probability exceeds
 ``--prior-min``). ``result.json`` records the source.
 
-Defaults chosen on validation (issue 12): with ``--flow dis`` (the default) and no
-``--method``, ``--prior`` or ``--beta``, the run uses the combination with the best
-validation F_0.4 on simulated validation sequences,
-:data:`~cablekit.interactive.config.SEGMENT_DEFAULT`, with its validated thresholds
-(:meth:`~cablekit.interactive.SegmentationConfig.dis_mcor` /
-:meth:`~cablekit.interactive.SegmentationConfig.fused`); any other flow, or a
-``--beta``, uses that row of Table III. ``result.json`` records which
-(``extra.combination``: method, prior, ``validated-dis`` or ``table-iii``). Where the
-model's prior keeps almost nothing of what MCor segments (the model does not see this
-cable), the default gives MCor's result and records ``extra.combination.fallback``
-(:func:`fall_back_to_mcor`).
+The work is :func:`cablekit.segment.segment_folder` (the defaults chosen on
+validation, the flow crop, the prior and its fallback are described there);
+this module parses the options into :class:`~cablekit.segment.SegmentOptions`,
+prints and exits.
 """
 
 from __future__ import annotations
@@ -45,31 +38,22 @@ from tqdm import tqdm
 
 from cablekit.commands.common import (
     add_flow_arguments,
-    flow_estimator_from_args,
+    flow_options,
     photometric_max_value,
     with_option_names,
 )
 from cablekit.commands.fusion_options import add_fb_max_argument
 from cablekit.detect.prior import PRIOR_KEPT_MIN
-from cablekit.errors import CablekitError, InputError
-from cablekit.interactive import (
-    DEPTH_MODES,
-    DIS_MCOR_THRESHOLDS,
+from cablekit.errors import CablekitError
+from cablekit.interactive.config import (
     FUSED_THRESHOLDS,
-    METHODS,
     PHOTOMETRIC_MAX,
-    PRIOR_METHODS,
     SEGMENT_DEFAULT,
     TABLE_III,
-    SegmentationConfig,
-    SegmentationResult,
-    SessionOptions,
-    metric_depth_for,
-    segment_sequence,
-    union,
-    vote_image,
 )
-from cablekit.interactive.display import contrasting_vote_overlay
+from cablekit.interactive.depth import DEPTH_MODES
+from cablekit.interactive.result import METHODS
+from cablekit.segment import ARM_MASK_VALUES, VALIDATED, SegmentOptions
 
 #: Option of each configuration field, for the messages.
 OPTION_NAMES = {
@@ -87,8 +71,8 @@ OPTION_NAMES = {
     "gripper depth": "--gripper-depth",
     "grow_occluded": "--grow-occluded",
     "grow_colour": "--grow-colour",
-    "grow_c0_min": "--grow",
-    "grow_r2_min": "--grow",
+    "grow_c0_min": "--grow-bounds",
+    "grow_r2_min": "--grow-bounds",
 }
 
 
@@ -181,16 +165,21 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         f"0-255) from the target's: occlusions (default {PHOTOMETRIC_MAX:g}; off: the paper's "
         "formulation)",
     )
-    grow = p.add_mutually_exclusive_group()
-    grow.add_argument(
+    p.add_argument(
         "--grow",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="grow mcor_prior's pixels along the prior while the flow stays coherent with the "
+        "gripper (default: on with a prior and DIS flow, at the validated bounds; as in "
+        "cablekit evaluate)",
+    )
+    p.add_argument(
+        "--grow-bounds",
         type=float,
         nargs=2,
         metavar=("C0", "R2"),
-        help="grow mcor_prior's pixels along the prior where |c0| > C0 and R^2 > R2 "
-        "(default: the validated bounds, with a prior and DIS flow)",
+        help="grow where |c0| > C0 and R^2 > R2 (implies --grow; default: the validated bounds)",
     )
-    grow.add_argument("--no-grow", action="store_true", help="no seed growing of mcor_prior at all")
     p.add_argument(
         "--grow-occluded",
         type=photometric_max_value,
@@ -214,224 +203,76 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-#: ``--arm-masks`` values and the ``use_arm_masks`` they give (None = auto).
-ARM_MASK_CHOICES = ("auto", "on", "off")
-ARM_MASK_VALUES = {"auto": None, "on": True, "off": False}
+#: ``--arm-masks`` values.
+ARM_MASK_CHOICES = tuple(ARM_MASK_VALUES)
 
 
-def config_from_args(args: argparse.Namespace) -> SegmentationConfig:
-    """The thresholds: the ``--beta`` row of Table III, then any explicit flag."""
-    try:
-        return _config(args)
-    except CablekitError as exc:
-        raise with_option_names(exc, OPTION_NAMES) from None
-
-
-def default_combination(args: argparse.Namespace) -> tuple[str, str, str]:
-    """``(method, prior source, thresholds)`` of a run: what the flags name, else the defaults.
-
-    With ``--flow dis`` and neither ``--method`` nor ``--prior`` the combination chosen on
-    validation (:data:`~cablekit.interactive.config.SEGMENT_DEFAULT`); ``thresholds`` is
-    ``"validated-dis"`` (no ``--beta`` with DIS: :meth:`SegmentationConfig.dis_mcor` or
-    :meth:`SegmentationConfig.fused` for a prior method) or ``"table-iii"`` (the ``--beta``
-    row, 0.4 by default).
-    """
-    flow = getattr(args, "flow", "dis")
-    method, prior = getattr(args, "method", None), getattr(args, "prior", None)
-    if _takes_segment_default(args):
-        method, prior = SEGMENT_DEFAULT
-    prior = prior if prior is not None else "none"
-    method = method or ("mcor" if prior == "none" else "mcor_prior")
-    thresholds = "validated-dis" if flow == "dis" and args.beta is None else "table-iii"
-    return method, prior, thresholds
-
-
-def _takes_segment_default(args: argparse.Namespace) -> bool:
-    """DIS flow and neither ``--method`` nor ``--prior``: the run takes ``SEGMENT_DEFAULT``."""
-    chosen = (getattr(args, "method", None), getattr(args, "prior", None))
-    return getattr(args, "flow", "dis") == "dis" and chosen == (None, None)
-
-
-def _base_config(args: argparse.Namespace, **values) -> SegmentationConfig:
-    method, _, thresholds = default_combination(args)
-    if thresholds == "table-iii":
-        return SegmentationConfig.from_beta(0.4 if args.beta is None else args.beta, **values)
-    if method in PRIOR_METHODS:
-        return SegmentationConfig.fused(**values)
-    return SegmentationConfig.dis_mcor(**values)
-
-
-def _grow_values(args: argparse.Namespace) -> dict:
-    """The growing fields that ``--grow``, ``--no-grow``, ``--grow-occluded`` and
-    ``--grow-colour`` set (the others keep the defaults)."""
-    values: dict = {}
-    grow = getattr(args, "grow", None)
-    if grow is not None:
-        values.update(grow_c0_min=grow[0], grow_r2_min=grow[1])
-    for name in ("grow_occluded", "grow_colour"):  # absent unless given; None: off
-        if hasattr(args, name):
-            values[name] = getattr(args, name)
-    if getattr(args, "no_grow", False):
-        values.update(grow_c0_min=None, grow_occluded=None)
-    return values
-
-
-def _config(args: argparse.Namespace) -> SegmentationConfig:
-    grow_values = _grow_values(args)
-    base = _base_config(
-        args,
-        use_arm_masks=ARM_MASK_VALUES[getattr(args, "arm_masks", "auto")],
-        photometric_max=getattr(args, "photometric_max", PHOTOMETRIC_MAX),
-        prior_soft=bool(getattr(args, "prior_soft", False)),
-        fb_max=getattr(args, "fb_max", None),
-        **grow_values,
-    )
-    return base.with_thresholds(
-        arm_margin=getattr(args, "arm_margin", None),
-        c0_min=args.c0_min,
-        r2_min=args.r2_min,
-        tau_s=args.tau_s,
-        std_min=args.std_min,
-        tau_n=args.tau_n,
-        tau_m=args.tau_m,
-        delta_g=args.delta_g,
-        prior_min=getattr(args, "prior_min", None),
-    )
-
-
-def flow_crop_record(estimator) -> dict | None:
-    """The region the flow ran on, for ``result.json``: the crop and its scale factor
-    (the paper's ROI: the task board scaled 1.5x), or None for the whole image."""
-    crop = getattr(estimator, "crop", None)
-    if crop is None:
-        return None
-    return {
-        "origin": [int(v) for v in crop.origin],
-        "size": [int(v) for v in crop.size],
-        "scale_factor": float(crop.scale_factor),
-    }
+def options_from_args(args: argparse.Namespace) -> SegmentOptions:
+    """The :class:`~cablekit.segment.SegmentOptions` of the parsed arguments."""
+    names = ("method", "prior", "prior_min", "prior_soft", "flow", "beta", "depth")
+    names += ("c0_min", "r2_min", "tau_s", "std_min", "tau_n", "tau_m", "delta_g")
+    names += ("gripper_depth", "arm_masks", "arm_margin", "photometric_max", "grow")
+    names += ("grow_bounds", "fb_max", "sequential")
+    values = {name: getattr(args, name) for name in names}
+    values["grow_bounds"] = None if args.grow_bounds is None else tuple(args.grow_bounds)
+    for name in ("grow_occluded", "grow_colour"):  # absent unless given
+        values[name] = getattr(args, name, VALIDATED)
+    return SegmentOptions(crop=not args.no_crop, flow_settings=flow_options(args), **values)
 
 
 def run(args: argparse.Namespace) -> int:
     """Segment one sequence and write its result folder; returns the exit status."""
-    from cablekit.detect.prior import cable_prior, check_prior_source, model_prior_settings
-    from cablekit.interactive.result_folder import check_result_directory, write_segmentation_result
-    from cablekit.io import read_sequence
-    from cablekit.sequence import split_actions, unusable_actions
+    from cablekit.interactive import union
+    from cablekit.interactive.result_folder import check_result_directory
+    from cablekit.segment import segment_folder, write_folder_segmentation
 
     check_result_directory(args.out)
-    config = config_from_args(args)
-    method, prior_source, thresholds = default_combination(args)
-    prior_source = check_prior_source(prior_source)
-    if method in PRIOR_METHODS and prior_source == "none":
-        raise InputError(f"--method {method}: needs --prior model|truth|FILE")
-    sequence = read_sequence(args.sequence)
+    bars: list[tqdm] = []  # opened on the first frame, so that an input error prints one line
     try:
-        metric = metric_depth_for(sequence, args.depth, gripper_depth=args.gripper_depth)
-    except CablekitError as exc:
-        raise with_option_names(exc, OPTION_NAMES) from None
-    estimator = flow_estimator_from_args(args, sequence, args.sequence)
-    plan = split_actions(sequence, config.delta_g)
-    for line in unusable_actions(sequence, plan):
-        print(f"cablekit segment: warning: {line}", file=sys.stderr)
-    total = sum(len(s) for s in plan)
-    # The two stages hand the GIL back and forth; a short switch interval keeps the flow
-    # thread from waiting up to 5 ms behind the correlation thread (process-wide, restored).
-    previous = sys.getswitchinterval()
-    sys.setswitchinterval(min(previous, 0.0005))
-    try:
-        with tqdm(
-            total=total, desc=f"segment {sequence.name}", unit="frame", file=sys.stderr
-        ) as bar:
-            result = segment_sequence(
-                sequence,
-                estimator,
-                config,
-                metric,
-                progress=lambda done: bar.update(done - bar.n),
-                options=SessionOptions(threaded=not args.sequential),
-            )
+        options = options_from_args(args)
+        run = segment_folder(
+            args.sequence,
+            options,
+            progress=lambda done, total: _advance(bars, args.sequence.name, done, total),
+            warn=lambda line: print(f"cablekit segment: warning: {line}", file=sys.stderr),
+        )
     except CablekitError as exc:
         raise with_option_names(exc, OPTION_NAMES) from None
     finally:
-        sys.setswitchinterval(previous)
-    target = sequence.target_frame()
-    result.prior = cable_prior(prior_source, target.rgb, args.sequence, sequence.name)
-    result.prior_source = prior_source
-    fallback = fall_back_to_mcor(args, result)
-    if fallback is not None:
-        method = "mcor"
-    masks = result.masks(method)
-    width, height = result.image_size
-    votes = vote_image(masks, (height, width))
-    overlay, _ = contrasting_vote_overlay(
-        target.rgb, votes, sequence.grasped_segment, len(result.actions)
-    )
-    write_segmentation_result(
-        args.out,
-        result,
-        method,
-        overlay=overlay,
-        extra={
-            "sequence_dir": str(args.sequence),
-            "beta": args.beta,
-            "arm_masks": args.arm_masks,
-            "flow_crop": flow_crop_record(estimator),
-            "combination": {
-                "method": method,
-                "prior": prior_source,
-                "thresholds": thresholds,
-                "fallback": fallback,
-            },
-            "prior_model": model_prior_settings() if prior_source == "model" else None,
-        },
-    )
+        for bar in bars:
+            bar.close()
+    write_folder_segmentation(args.out, run)
+    result, masks = run.result, run.masks
     timings = result.timings
     counts = ", ".join(
         f"action {a.action}: {int(m.sum())} px" for a, m in zip(result.actions, masks, strict=True)
     )
+    config = result.config
     photometric = "off" if config.photometric_max is None else f"{config.photometric_max:g}"
     print(
-        f"segmented {sequence.name} ({method}, prior {prior_source}, {result.flow} flow, arm masks "
-        f"{'on' if getattr(result.config, 'use_arm_masks', False) else 'off'}, photometric check "
-        f"{photometric}, {timings.frames} frames, "
+        f"segmented {run.sequence.name} ({run.method}, prior {run.prior_source}, {result.flow} "
+        f"flow, arm masks {'on' if getattr(config, 'use_arm_masks', False) else 'off'}, "
+        f"photometric check {photometric}, {timings.frames} frames, "
         f"{timings.frames_per_second():.1f} frames/s): {counts or 'no actions'}; "
-        f"union {int(union(votes).sum())} px -> {args.out}"
+        f"union {int(union(run.votes).sum())} px -> {args.out}"
     )
-    if fallback is not None:
+    if run.fallback is not None:
         print(
-            f"warning: the cable prior kept {fallback['prior_kept_share']:.0%} of the "
-            f"{fallback['mcor_pixels']} px that mcor segmented (the model does not see this "
+            f"warning: the cable prior kept {run.fallback['prior_kept_share']:.0%} of the "
+            f"{run.fallback['mcor_pixels']} px that mcor segmented (the model does not see this "
             "cable), so the result is mcor's; --prior model keeps the prior",
             file=sys.stderr,
         )
-    warn_prior_removed_everything(result, method, masks)
+    warn_prior_removed_everything(result, run.method, masks)
     return 0
 
 
-def fall_back_to_mcor(args: argparse.Namespace, result: SegmentationResult) -> dict | None:
-    """The validated default's fallback: with no ``--method``, ``--prior`` or ``--beta`` and
-    DIS flow, a model prior that keeps too little of MCor's union
-    (:func:`~cablekit.detect.prior.prior_keeps_mcor`) gives way to MCor with its validated
-    thresholds (``--c0-min`` / ``--r2-min`` still apply): ``result.config`` is switched and the
-    record for ``result.json`` returned; else None."""
-    from cablekit.detect.prior import prior_keeps_mcor
-
-    if not _takes_segment_default(args) or args.beta is not None:
-        return None
-    mcor = result.config.with_thresholds(
-        **{k: v for k, v in DIS_MCOR_THRESHOLDS.items() if getattr(args, k, None) is None}
-    )
-    keeps, pixels, share = prior_keeps_mcor(result, mcor)
-    if keeps:
-        return None
-    result.config = mcor
-    return {
-        "method": "mcor",
-        "mcor_pixels": pixels,
-        "prior_kept_share": round(share, 4),
-        "below": PRIOR_KEPT_MIN,
-    }
+def _advance(bars: list[tqdm], name: str, done: int, total: int) -> None:
+    """Move the progress bar (``bars[0]``, opened on the first call) to ``done`` of
+    ``total`` frames."""
+    if not bars:
+        bars.append(tqdm(desc=f"segment {name}", total=total, unit="frame", file=sys.stderr))
+    bars[0].update(done - bars[0].n)
 
 
 def warn_prior_removed_everything(result, method: str, masks: list) -> None:

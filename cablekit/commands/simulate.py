@@ -34,7 +34,12 @@ def _add_scene_options(p: argparse.ArgumentParser) -> None:
     from cablekit.sim.textures import BACKGROUNDS, MOUNTS
 
     p.add_argument("--seed", type=int, default=0, help="random seed of the scene (default: 0)")
-    p.add_argument("--background", choices=BACKGROUNDS, default="wood", help="(default: wood)")
+    p.add_argument(
+        "--background",
+        choices=BACKGROUNDS,
+        default="wood",
+        help="board texture, one of the four backgrounds of the paper's Table I (default: wood)",
+    )
     p.add_argument(
         "--mount",
         choices=MOUNTS,
@@ -108,7 +113,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument(
         "--out", type=Path, required=True, metavar="DIR", help="sequence folder (or dataset root)"
     )
-    s.add_argument("--split", choices=("validation", "test"), default=None)
+    s.add_argument(
+        "--split",
+        choices=("validation", "test"),
+        default=None,
+        help="write OUT as a one-sequence dataset, annotated in this split (default: a plain "
+        "sequence folder)",
+    )
     s.add_argument(
         "--name", default="sim_0000", help="sequence name with --split (default: sim_0000)"
     )

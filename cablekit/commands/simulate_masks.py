@@ -7,19 +7,6 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from cablekit.errors import InputError
-
-
-def parse_size(text: str) -> tuple[int, int]:
-    """``WxH`` -> ``(width, height)``."""
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise InputError(f"--size: expected WxH such as 512x512, got {text!r}") from None
-    if w < 16 or h < 16:
-        raise InputError(f"--size: expected at least 16x16, got {text!r}")
-    return w, h
-
 
 def add_masks_parser(sub: argparse._SubParsersAction) -> None:
     """Add the ``masks`` sub-command to ``cablekit simulate``."""
@@ -31,9 +18,14 @@ def add_masks_parser(sub: argparse._SubParsersAction) -> None:
         "textures, lights and shadows, camera, blur, noise, JPEG.",
     )
     m.add_argument("--out", type=Path, required=True, help="dataset folder")
-    m.add_argument("--count", type=int, default=1000, help="number of images (default 1000)")
-    m.add_argument("--size", default="512x512", help="image size WxH (default 512x512)")
-    m.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
+    m.add_argument(
+        "--count", type=int, default=1000, metavar="N", help="number of images (default 1000)"
+    )
+    m.add_argument("--width", type=int, default=512, metavar="PX", help="image width (default 512)")
+    m.add_argument(
+        "--height", type=int, default=512, metavar="PX", help="image height (default 512)"
+    )
+    m.add_argument("--seed", type=int, default=0, metavar="S", help="dataset seed (default 0)")
     m.add_argument(
         "--scenes",
         choices=("random", "board"),
@@ -41,8 +33,12 @@ def add_masks_parser(sub: argparse._SubParsersAction) -> None:
         help="random: domain-randomised scenes (default); board: the interaction simulator's "
         "task-board scenes, cables settled, photo effects on half of them",
     )
-    m.add_argument("--jobs", type=int, default=1, help="parallel processes (default 1)")
-    m.add_argument("--sheet", type=Path, default=None, help="also write a contact sheet PNG")
+    m.add_argument(
+        "--jobs", type=int, default=1, metavar="N", help="parallel processes (default 1)"
+    )
+    m.add_argument(
+        "--sheet", type=Path, default=None, metavar="FILE", help="also write a contact sheet PNG"
+    )
     m.set_defaults(func=run_masks)
 
 
@@ -55,9 +51,8 @@ def run_masks(args: argparse.Namespace) -> int:
         write_mask_dataset,
     )
 
-    width, height = parse_size(args.size)
     config = MaskDatasetConfig(
-        count=args.count, width=width, height=height, seed=args.seed, scenes=args.scenes
+        count=args.count, width=args.width, height=args.height, seed=args.seed, scenes=args.scenes
     )
     with tqdm(total=config.count, unit="img", desc="simulate masks") as bar:
         write_mask_dataset(args.out, config, args.jobs, progress=lambda n: bar.update(n - bar.n))

@@ -27,7 +27,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ".onnx replaced by .json) at every evaluation.",
     )
     m.add_argument("--data", type=Path, nargs="+", required=True, help="mask dataset folders")
-    m.add_argument("--out", type=Path, required=True, help="ONNX model file to write")
+    m.add_argument("--out", type=Path, required=True, metavar="FILE", help="ONNX model file to write")
     defaults = _train_defaults()
     m.add_argument(
         "--steps",

@@ -6,31 +6,35 @@ refined onto the middle of the mask. :class:`BSplineCurve` is the curve type
 of both the 2D and the 3D cable models.
 """
 
-from cablekit.detect.mask import ColorThreshold, MaskCleanup, clean_mask, threshold_mask
-from cablekit.detect.model import CableModel2D, CableModelConfig, cable_model_2d
-from cablekit.detect.spline import BSplineCurve, fit_bspline
-from cablekit.detect.superpixels import (
-    RegionAdjacencyGraph,
-    SuperpixelConfig,
-    mask_superpixels,
-    region_adjacency_graph,
-)
-from cablekit.detect.walk import ordered_walk, terminals
+from cablekit.lazy import lazy_exports
 
-__all__ = [
-    "BSplineCurve",
-    "CableModel2D",
-    "CableModelConfig",
-    "ColorThreshold",
-    "MaskCleanup",
-    "RegionAdjacencyGraph",
-    "SuperpixelConfig",
-    "cable_model_2d",
-    "clean_mask",
-    "fit_bspline",
-    "mask_superpixels",
-    "ordered_walk",
-    "region_adjacency_graph",
-    "terminals",
-    "threshold_mask",
-]
+__getattr__, __dir__, __all__ = lazy_exports(
+    __name__,
+    {
+        "mask": (
+            "ColorThreshold",
+            "MaskCleanup",
+            "clean_mask",
+            "threshold_mask",
+        ),
+        "model": (
+            "CableModel2D",
+            "CableModelConfig",
+            "cable_model_2d",
+        ),
+        "spline": (
+            "BSplineCurve",
+            "fit_bspline",
+        ),
+        "superpixels": (
+            "RegionAdjacencyGraph",
+            "SuperpixelConfig",
+            "mask_superpixels",
+            "region_adjacency_graph",
+        ),
+        "walk": (
+            "ordered_walk",
+            "terminals",
+        ),
+    },
+)

@@ -15,82 +15,63 @@
   (:mod:`~cablekit.evaluate.jobs`), the report files (:mod:`~cablekit.evaluate.outputs`).
 """
 
-from cablekit.evaluate.cache import cache_dir, cache_is_current, evaluation_config
-from cablekit.evaluate.jobs import SegmentTask, local_executor, segment_missing, segment_one
-from cablekit.evaluate.metrics import (
-    PAPER_BETAS,
-    Confusion,
-    SegmentationMetrics,
-    confusion,
-    intersection_mask,
-    mean_metrics,
-    metrics_from_confusion,
-    recall_precision_f_iou,
-    segmentation_metrics,
-    union_mask,
-    vote_threshold_confusions,
-)
-from cablekit.evaluate.options import EvaluationOptions
-from cablekit.evaluate.protocol import (
-    PAPER_TABLE_III,
-    PAPER_TABLE_IV,
-    SequenceEvaluation,
-    StageRuntime,
-    TableIVRow,
-    evaluate_sequence,
-    table_iii,
-    table_iv,
-    table_vi,
-)
-from cablekit.evaluate.runner import EvaluationReport, run_evaluation
-from cablekit.evaluate.scores import METHODS, SequenceScores, method_masks
-from cablekit.evaluate.search import (
-    GridCounts,
-    SearchGrids,
-    ThresholdChoice,
-    grid_counts,
-    search_thresholds,
-    search_with_counts,
-)
+from cablekit.lazy import lazy_exports
 
-__all__ = [
-    "METHODS",
-    "PAPER_BETAS",
-    "PAPER_TABLE_III",
-    "PAPER_TABLE_IV",
-    "Confusion",
-    "EvaluationOptions",
-    "EvaluationReport",
-    "GridCounts",
-    "SearchGrids",
-    "SegmentTask",
-    "SegmentationMetrics",
-    "SequenceEvaluation",
-    "SequenceScores",
-    "StageRuntime",
-    "TableIVRow",
-    "ThresholdChoice",
-    "cache_dir",
-    "cache_is_current",
-    "confusion",
-    "evaluate_sequence",
-    "evaluation_config",
-    "grid_counts",
-    "intersection_mask",
-    "local_executor",
-    "mean_metrics",
-    "method_masks",
-    "metrics_from_confusion",
-    "recall_precision_f_iou",
-    "run_evaluation",
-    "search_thresholds",
-    "search_with_counts",
-    "segment_missing",
-    "segment_one",
-    "segmentation_metrics",
-    "table_iii",
-    "table_iv",
-    "table_vi",
-    "union_mask",
-    "vote_threshold_confusions",
-]
+__getattr__, __dir__, __all__ = lazy_exports(
+    __name__,
+    {
+        "cache": (
+            "cache_dir",
+            "cache_is_current",
+            "evaluation_config",
+        ),
+        "jobs": (
+            "SegmentTask",
+            "local_executor",
+            "segment_missing",
+            "segment_one",
+        ),
+        "metrics": (
+            "PAPER_BETAS",
+            "Confusion",
+            "SegmentationMetrics",
+            "confusion",
+            "intersection_mask",
+            "mean_metrics",
+            "metrics_from_confusion",
+            "recall_precision_f_iou",
+            "segmentation_metrics",
+            "union_mask",
+            "vote_threshold_confusions",
+        ),
+        "options": ("EvaluationOptions",),
+        "protocol": (
+            "PAPER_TABLE_III",
+            "PAPER_TABLE_IV",
+            "SequenceEvaluation",
+            "StageRuntime",
+            "TableIVRow",
+            "evaluate_sequence",
+            "table_iii",
+            "table_iv",
+            "table_vi",
+        ),
+        "runner": (
+            "EvaluationReport",
+            "run_evaluation",
+        ),
+        "scores": (
+            "METHODS",
+            "SequenceScores",
+            "method_masks",
+        ),
+        "search": (
+            "GridCounts",
+            "SearchGrids",
+            "ThresholdChoice",
+            "grid_counts",
+            "search_thresholds",
+            "search_with_counts",
+        ),
+    },
+)

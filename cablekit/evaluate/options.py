@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from cablekit.errors import InputError
 from cablekit.evaluate.metrics import PAPER_BETAS
 from cablekit.evaluate.scores import METHODS
+from cablekit.interactive.config import PHOTOMETRIC_MAX
 
 #: Flow estimators the evaluation accepts (those that need no extra option).
 FLOW_CHOICES = ("dis", "farneback", "oracle", "tvl1", "deepflow", "rlof")
@@ -22,6 +23,25 @@ ARM_MASK_VALUES = {"off": False, "on": True, "auto": None}
 ARM_MASK_CHOICES = tuple(ARM_MASK_VALUES)
 #: Depth of Eq. 3 (``metric_depth_for``).
 DEPTH_CHOICES = ("gripper", "pixel")
+
+
+def protocol_defaults(paper: bool) -> dict:
+    """The defaults of the options that the paper's protocol sets otherwise.
+
+    Parameters
+    ----------
+    paper : bool
+        True: the paper's formulation (no arm masks, no photometric check, no prior).
+        False: ``cablekit segment``'s validated defaults.
+
+    Returns
+    -------
+    dict
+        ``arm_masks``, ``photometric_max`` and ``prior``.
+    """
+    if paper:
+        return {"arm_masks": "off", "photometric_max": None, "prior": "none"}
+    return {"arm_masks": "auto", "photometric_max": PHOTOMETRIC_MAX, "prior": "model"}
 
 
 @dataclass(frozen=True)
@@ -44,13 +64,15 @@ class EvaluationOptions:
     depth : str
         Eq. 3 depth: "gripper" (the paper's experiments) or "pixel".
     arm_masks : str
-        "off" (default: the paper's formulation), "on" (exclude samples where the
-        dilated arm mask covers a pixel; every sequence needs arm masks) or "auto"
-        (on for sequences with arm masks and without ``poor_arm_masks``). Part of
-        the cache key.
+        "auto" (default, as ``cablekit segment``: on for sequences with arm masks
+        and without ``poor_arm_masks``), "on" (exclude samples where the dilated
+        arm mask covers a pixel; every sequence needs arm masks) or "off" (the
+        paper's formulation). Part of the cache key.
     photometric_max : float or None
         Photometric consistency check (``SegmentationConfig.photometric_max``);
-        None (default) is off, the paper's formulation. Part of the cache key.
+        :data:`~cablekit.interactive.config.PHOTOMETRIC_MAX` by default, as
+        ``cablekit segment``; None is off, the paper's formulation. Part of the
+        cache key.
     fb_max : float or None
         Forward-backward consistency check, pixels (``SegmentationConfig.fb_max``);
         None (default) is off. Part of the cache key.
@@ -87,8 +109,8 @@ class EvaluationOptions:
     methods: tuple[str, ...] = METHODS
     betas: tuple[float, ...] = PAPER_BETAS
     depth: str = "gripper"
-    arm_masks: str = "off"
-    photometric_max: float | None = None
+    arm_masks: str = "auto"
+    photometric_max: float | None = PHOTOMETRIC_MAX
     fb_max: float | None = None
     prior: str = "none"
     prior_soft: bool = False

@@ -12,54 +12,45 @@ One job per module:
   (:func:`write_exploration_report`, scored with :mod:`cablekit.evaluate.multigrasp`).
 """
 
-from cablekit.explore.config import (
-    EXPLORATION_DIR,
-    EXPLORE_FLOWS,
-    EXPLORE_SPLIT,
-    ExploreConfig,
-    cable_scene_config,
-    scaled_sampler_config,
-)
-from cablekit.explore.loop import explore_cable, plan_grasp
-from cablekit.explore.reachability import (
-    Reachability,
-    ReachabilityConfig,
-    check_reachability,
-    static_collision,
-)
-from cablekit.explore.records import (
-    CableExploration,
-    GraspRecord,
-    ProposalRecord,
-    load_cable_record,
-    load_exploration,
-)
-from cablekit.explore.report import ReportConfig, multigrasp_picture, write_exploration_report
-from cablekit.explore.runner import explore
-from cablekit.explore.votes import aligned_vote_images, load_multigrasp_cable
+from cablekit.lazy import lazy_exports
 
-__all__ = [
-    "EXPLORATION_DIR",
-    "EXPLORE_FLOWS",
-    "EXPLORE_SPLIT",
-    "CableExploration",
-    "ExploreConfig",
-    "GraspRecord",
-    "ProposalRecord",
-    "Reachability",
-    "ReachabilityConfig",
-    "ReportConfig",
-    "aligned_vote_images",
-    "cable_scene_config",
-    "check_reachability",
-    "explore",
-    "explore_cable",
-    "load_cable_record",
-    "load_exploration",
-    "load_multigrasp_cable",
-    "multigrasp_picture",
-    "plan_grasp",
-    "scaled_sampler_config",
-    "static_collision",
-    "write_exploration_report",
-]
+__getattr__, __dir__, __all__ = lazy_exports(
+    __name__,
+    {
+        "config": (
+            "EXPLORATION_DIR",
+            "EXPLORE_FLOWS",
+            "EXPLORE_SPLIT",
+            "ExploreConfig",
+            "cable_scene_config",
+            "scaled_sampler_config",
+        ),
+        "loop": (
+            "explore_cable",
+            "plan_grasp",
+        ),
+        "reachability": (
+            "Reachability",
+            "ReachabilityConfig",
+            "check_reachability",
+            "static_collision",
+        ),
+        "records": (
+            "CableExploration",
+            "GraspRecord",
+            "ProposalRecord",
+            "load_cable_record",
+            "load_exploration",
+        ),
+        "report": (
+            "ReportConfig",
+            "multigrasp_picture",
+            "write_exploration_report",
+        ),
+        "runner": ("explore",),
+        "votes": (
+            "aligned_vote_images",
+            "load_multigrasp_cable",
+        ),
+    },
+)

@@ -85,8 +85,8 @@ class ExploreConfig:
     width, height : int
         Image size.
     flow : str
-        ``"oracle"`` (ground-truth flow) or ``"dis"`` (OpenCV DIS on the board
-        crop scaled 1.5x, as the paper cropped and scaled its flow input).
+        ``"dis"`` (default: OpenCV DIS on the board crop scaled 1.5x, as the
+        paper cropped and scaled its flow input) or ``"oracle"`` (ground-truth flow).
     method : str or None
         ``"mcor"`` or ``"mcor_prior"`` (:data:`EXPLORE_METHODS`); None: by the flow
         (:func:`default_method`: the fused method with DIS, MCor with the oracle).
@@ -121,7 +121,7 @@ class ExploreConfig:
     seed: int = 0
     width: int = 640
     height: int = 360
-    flow: str = "oracle"
+    flow: str = "dis"
     method: str | None = None
     prior: str = "model"
     cable_counts: tuple[int, ...] = (2, 3, 4)

@@ -7,61 +7,52 @@ with 2 px rejection), the grasp at ``u = 0.5``, and :func:`reconstruct`, which
 runs them all on the 2D cable models of :mod:`cablekit.detect`.
 """
 
-from cablekit.multiview.correspondence import (
-    EpipolarConfig,
-    View,
-    epipolar_correspondences,
-    same_parameter_correspondences,
-)
-from cablekit.multiview.grasp import SplineGrasp, grasp_from_spline
-from cablekit.multiview.metrics import ShapeError, shape_error
-from cablekit.multiview.pipeline import (
-    Reconstruction,
-    ReconstructionConfig,
-    detect_views,
-    reconstruct,
-)
-from cablekit.multiview.reprojection import (
-    ReprojectionSummary,
-    project_points,
-    reprojection_errors,
-    summarize_errors,
-)
-from cablekit.multiview.shape import ShapeConfig, ShapeEstimate, estimate_shape
-from cablekit.multiview.trajectory import (
-    CircularTrajectory,
-    LinearTrajectory,
-    interpolate_poses,
-    look_at,
-    slerp,
-)
-from cablekit.multiview.triangulate import nearest_points, view_rays
+from cablekit.lazy import lazy_exports
 
-__all__ = [
-    "CircularTrajectory",
-    "EpipolarConfig",
-    "LinearTrajectory",
-    "Reconstruction",
-    "ReconstructionConfig",
-    "ReprojectionSummary",
-    "ShapeConfig",
-    "ShapeError",
-    "ShapeEstimate",
-    "SplineGrasp",
-    "View",
-    "detect_views",
-    "epipolar_correspondences",
-    "estimate_shape",
-    "grasp_from_spline",
-    "interpolate_poses",
-    "look_at",
-    "nearest_points",
-    "project_points",
-    "reconstruct",
-    "reprojection_errors",
-    "same_parameter_correspondences",
-    "shape_error",
-    "slerp",
-    "summarize_errors",
-    "view_rays",
-]
+__getattr__, __dir__, __all__ = lazy_exports(
+    __name__,
+    {
+        "correspondence": (
+            "EpipolarConfig",
+            "View",
+            "epipolar_correspondences",
+            "same_parameter_correspondences",
+        ),
+        "grasp": (
+            "SplineGrasp",
+            "grasp_from_spline",
+        ),
+        "metrics": (
+            "ShapeError",
+            "shape_error",
+        ),
+        "pipeline": (
+            "Reconstruction",
+            "ReconstructionConfig",
+            "detect_views",
+            "reconstruct",
+        ),
+        "reprojection": (
+            "ReprojectionSummary",
+            "project_points",
+            "reprojection_errors",
+            "summarize_errors",
+        ),
+        "shape": (
+            "ShapeConfig",
+            "ShapeEstimate",
+            "estimate_shape",
+        ),
+        "trajectory": (
+            "CircularTrajectory",
+            "LinearTrajectory",
+            "interpolate_poses",
+            "look_at",
+            "slerp",
+        ),
+        "triangulate": (
+            "nearest_points",
+            "view_rays",
+        ),
+    },
+)

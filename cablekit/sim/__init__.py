@@ -29,52 +29,34 @@ World frame = robot base frame; ``robot_base_to_camera_transform =
 scene.camera.camera_T_world``.
 """
 
-from importlib import import_module
+from cablekit.lazy import lazy_exports
 
-#: Where each public name lives; imported on first use, so that ``import cablekit.sim.X``
-#: (e.g. the command line's option lists) does not load MuJoCo and SciPy.
-_EXPORTS = {
-    "Grasp": "interaction",
-    "InteractionConfig": "interaction",
-    "Recording": "interaction",
-    "grasp_at_point": "interaction",
-    "make_grasp": "interaction",
-    "record_interaction": "interaction",
-    "OffscreenRenderer": "render",
-    "RenderedImages": "render",
-    "RenderSettings": "render",
-    "SceneConfig": "scene",
-    "TaskBoardScene": "scene",
-    "build_scene": "scene",
-    "GroundTruthConfig": "writer",
-    "recording_sequence": "writer",
-    "sequence_metadata": "writer",
-    "write_recording": "writer",
-}
-
-
-def __getattr__(name: str) -> object:
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'cablekit.sim' has no attribute {name!r}")
-    return getattr(import_module(f"cablekit.sim.{module}"), name)
-
-
-__all__ = [
-    "Grasp",
-    "GroundTruthConfig",
-    "InteractionConfig",
-    "OffscreenRenderer",
-    "Recording",
-    "RenderSettings",
-    "RenderedImages",
-    "SceneConfig",
-    "TaskBoardScene",
-    "build_scene",
-    "grasp_at_point",
-    "make_grasp",
-    "record_interaction",
-    "recording_sequence",
-    "sequence_metadata",
-    "write_recording",
-]
+__getattr__, __dir__, __all__ = lazy_exports(
+    __name__,
+    {
+        "interaction": (
+            "Grasp",
+            "InteractionConfig",
+            "Recording",
+            "grasp_at_point",
+            "make_grasp",
+            "record_interaction",
+        ),
+        "render": (
+            "OffscreenRenderer",
+            "RenderedImages",
+            "RenderSettings",
+        ),
+        "scene": (
+            "SceneConfig",
+            "TaskBoardScene",
+            "build_scene",
+        ),
+        "writer": (
+            "GroundTruthConfig",
+            "recording_sequence",
+            "sequence_metadata",
+            "write_recording",
+        ),
+    },
+)

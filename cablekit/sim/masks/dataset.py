@@ -96,7 +96,7 @@ class MaskDatasetConfig:
         if self.count < 1:
             raise InputError(f"--count: expected >= 1, got {self.count}")
         if self.width < 16 or self.height < 16:
-            raise InputError(f"--size: expected at least 16x16, got {self.width}x{self.height}")
+            raise InputError(f"--width/--height: expected at least 16x16, got {self.width}x{self.height}")
         if self.chunk < 1:
             raise InputError(f"chunk: expected >= 1, got {self.chunk}")
 

@@ -125,7 +125,7 @@ class MaskRenderer(GLResources):
 
     def __init__(self, width: int, height: int, settings: MaskRenderSettings | None = None):
         if width < 16 or height < 16:
-            raise InputError(f"--size: expected at least 16x16 px, got {width}x{height}")
+            raise InputError(f"--width/--height: expected at least 16x16 px, got {width}x{height}")
         self.settings = settings or MaskRenderSettings()
         self.width, self.height = int(width), int(height)
         s = self.settings
