@@ -39,6 +39,10 @@ class BridgeConfig:
         Largest angle between the two ends' directions across the gap.
     min_length_widths : float
         Components with fewer pixels than this many squared cable widths are ignored.
+    max_components : int
+        Only the largest this many components are considered: each costs a 2D
+        model of its own, so a mask of hundreds of stripes or specks would
+        otherwise take minutes per view (a real cable's mask is cut into a few).
     """
 
     enabled: bool = True
@@ -46,6 +50,7 @@ class BridgeConfig:
     max_offset_widths: float = 1.0
     max_turn_deg: float = 70.0
     min_length_widths: float = 2.0
+    max_components: int = 16
 
 
 @dataclass(frozen=True)

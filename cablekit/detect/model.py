@@ -373,6 +373,8 @@ def bridged_mask(
     big = big[big > 0]
     if len(big) <= 1:
         return largest, ()
+    # the largest pieces only, in label order: the work stays bounded for any mask
+    big = np.sort(big[np.argsort(-sizes[big], kind="stable")[: cfg.bridge.max_components]])
     ends = []
     for k in big:
         curve, _, _, _, offset = _cropped_model(labels == k, cfg)
