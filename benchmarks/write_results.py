@@ -37,6 +37,7 @@ AREAS = (
     "evaluation",
     "instances",
     "online latency",
+    "start-up",
 )
 
 #: DESIGN.md's figures that no benchmark measures yet: (figure, target).

@@ -23,7 +23,7 @@ from cablekit.errors import CablekitError
 #: Sub-commands in the order ``--help`` lists them: (name, module under
 #: :mod:`cablekit.commands`, one-line help). Only the module of the command being
 #: run is imported, so ``cablekit --help`` and usage errors start quickly;
-#: ``tests/test_cli_startup.py`` checks that each line equals the module's own help.
+#: ``tests/test_cli_help.py`` checks that each line equals the module's own help.
 COMMANDS = (
     ("info", "info", "describe a CMCor sequence folder"),
     ("flow", "flow", "write colour-coded optical flow images of a sequence"),

@@ -33,24 +33,22 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from cablekit.errors import InputError
-from cablekit.interactive import (
+from cablekit.interactive.config import (
     DIS_MCOR_THRESHOLDS,
     PHOTOMETRIC_MAX,
     PRIOR_METHODS,
     SEGMENT_DEFAULT,
     SegmentationConfig,
-    SegmentationResult,
-    SessionOptions,
-    metric_depth_for,
-    segment_sequence,
-    vote_image,
 )
-from cablekit.sequence import Sequence
+
+if TYPE_CHECKING:
+    from cablekit.interactive import SegmentationResult
+    from cablekit.sequence import Sequence
 
 #: ``arm_masks`` values and the ``use_arm_masks`` they give (None = auto).
 ARM_MASK_VALUES = {"auto": None, "on": True, "off": False}
@@ -307,6 +305,7 @@ def segment_folder(
     """
     from cablekit.detect.prior import cable_prior, check_prior_source
     from cablekit.flow import sequence_flow_estimator
+    from cablekit.interactive import metric_depth_for, vote_image
     from cablekit.io import read_sequence
     from cablekit.sequence import split_actions, unusable_actions
 
@@ -357,6 +356,8 @@ def _run_pipeline(sequence, estimator, config, metric, progress, sequential: boo
     The two stages hand the GIL back and forth; a short switch interval keeps the flow
     thread from waiting up to 5 ms behind the correlation thread (process-wide, restored).
     """
+    from cablekit.interactive import SessionOptions, segment_sequence
+
     previous = sys.getswitchinterval()
     sys.setswitchinterval(min(previous, 0.0005))
     try:

@@ -38,6 +38,8 @@ BENCHMARKS = [
                         "| sato ridge |", "| learned (ONNX) |"]),
     ("bench_mask_photos", [], ["| photo | size | shipped |", "| astronaut: "]),
     ("bench_evaluate", [], ["## Table IV analogue", "MCor threshold search, 1 validation"]),
+    ("bench_startup", [], ["| cablekit --help |", "| cablekit segment --bogus (exit 2) |",
+                           "| eager: import every command, build the whole parser |"]),
 ]  # fmt: skip
 
 #: Tools that are not benchmarks: a quick run, or ``--help`` where they need evaluated data.

@@ -69,3 +69,21 @@ def test_an_unknown_option_names_the_command_it_was_given_to(tmp_path, capsys):
     assert exc.value.code == 2
     assert "(see cablekit simulate sequence --help)" in capsys.readouterr().err
     assert not (tmp_path / "s").exists()
+
+
+#: Libraries that no command's help or argument error may load (each costs 0.1-0.5 s).
+HEAVY = ("scipy", "mujoco", "onnxruntime", "skimage", "matplotlib", "rosbags", "rerun", "torch")
+
+
+@pytest.mark.parametrize("name", [name for name, _, _ in COMMANDS])
+def test_a_commands_help_loads_no_heavy_library(name):
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\nfrom cablekit.cli import build_parser\n"
+        f"build_parser([{name!r}, '--help'])\n"
+        f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert run.stdout.strip() == "[]", f"cablekit {name} --help imports {run.stdout.strip()}"

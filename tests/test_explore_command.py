@@ -93,7 +93,7 @@ def test_cable_outputs_keep_what_cablekit_did_not_write(tmp_path):
     import numpy as np
 
     from cablekit.errors import InputError
-    from cablekit.explore.config import EXPLORE_SPLIT
+    from cablekit.explore.names import EXPLORE_SPLIT
     from cablekit.explore.records import CablePaths, remove_cable_outputs
     from cablekit.io import write_mask
     from cablekit.io.cmcor import ANNOTATIONS_DIR, SEQUENCE_KIND

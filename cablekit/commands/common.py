@@ -6,11 +6,14 @@ import argparse
 import math
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from cablekit.errors import CablekitError, InputError
-from cablekit.flow import DIS_PRESETS, FLOW_METHODS, FlowEstimator, sequence_flow_estimator
-from cablekit.sequence import Sequence
+from cablekit.flow.names import DIS_PRESET_NAMES, FLOW_METHODS
+
+if TYPE_CHECKING:
+    from cablekit.flow import FlowEstimator
+    from cablekit.sequence import Sequence
 
 #: The estimator options each ``--flow`` method accepts from the command line.
 FLOW_OPTIONS = {
@@ -98,7 +101,7 @@ def add_flow_arguments(p: argparse.ArgumentParser) -> None:
     dis = p.add_argument_group("dis options")
     dis.add_argument(
         "--preset",
-        choices=("auto", *DIS_PRESETS),
+        choices=("auto", *DIS_PRESET_NAMES),
         help="DIS preset; auto: fast for flow inputs up to 0.25 MP (the board crop of a 640x360 "
         "image), ultrafast above, chosen on validation (default: auto)",
     )
@@ -161,6 +164,8 @@ def flow_estimator_from_args(
     args: argparse.Namespace, sequence: Sequence, sequence_dir: Path
 ) -> FlowEstimator:
     """The ``--flow`` estimator for a sequence, on its crop unless ``--no-crop``."""
+    from cablekit.flow import sequence_flow_estimator
+
     crop = None if args.no_crop else sequence.metadata.crop
     return sequence_flow_estimator(args.flow, sequence_dir, crop, **flow_options(args))
 

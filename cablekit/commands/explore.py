@@ -21,8 +21,7 @@ from tqdm import tqdm
 
 from cablekit.commands.common import add_executor_arguments, executor_from_args
 from cablekit.errors import InputError
-from cablekit.explore.config import EXPLORATION_KIND, EXPLORE_METHODS, EXPLORE_PRIORS
-from cablekit.explore.runner import is_exploration_output
+from cablekit.explore.names import EXPLORATION_KIND, EXPLORE_METHODS, EXPLORE_PRIORS
 from cablekit.io.outputs import claim_output_folder
 
 
@@ -149,6 +148,7 @@ def run(args: argparse.Namespace) -> int:
     """Explore, write the dataset and the report; returns the exit status."""
     from cablekit.explore import explore, write_exploration_report
     from cablekit.explore.report import check_report_folder
+    from cablekit.explore.runner import is_exploration_output
 
     report_dir = args.out / "report"
     check_report_folder(report_dir)

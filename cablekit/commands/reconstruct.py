@@ -28,17 +28,16 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from cablekit.commands.common import parse_list
 from cablekit.errors import InputError
-from cablekit.evaluate.multiview_study import STUDY_MASKS
-from cablekit.io.multiview import check_output_location, read_multiview
-from cablekit.multiview.masks import MASK_SOURCES, MaskSourceConfig
-from cablekit.multiview.pipeline import ReconstructionConfig
-from cablekit.multiview.shape import CORRESPONDENCES, ShapeConfig
-from cablekit.multiview.study import TUBE_SCENES
+from cablekit.multiview.choices import CORRESPONDENCES, MASK_SOURCES, STUDY_MASKS
+
+if TYPE_CHECKING:
+    from cablekit.multiview.pipeline import ReconstructionConfig
 
 #: ``--masks`` of CAPTURE (views without a mask); the study's are STUDY_MASKS (every view).
 INPUT_MASKS = MASK_SOURCES
@@ -151,6 +150,10 @@ def config_from_args(args: argparse.Namespace, study: bool = False) -> Reconstru
             raise InputError(f"--{name}: expected at least 4, got {getattr(args, name)}")
     if args.reject_px <= 0:
         raise InputError(f"--reject-px: expected a positive number, got {args.reject_px}")
+    from cablekit.multiview.masks import MaskSourceConfig
+    from cablekit.multiview.pipeline import ReconstructionConfig
+    from cablekit.multiview.shape import ShapeConfig
+
     args.masks = mask_choice(args.masks, study)
     shape = ShapeConfig(
         correspondence=args.correspondence,
@@ -174,6 +177,7 @@ def run_reconstruct(input_dir: Path, out: Path, config: ReconstructionConfig, fi
         reconstruct_capture,
         write_reconstruction,
     )
+    from cablekit.io.multiview import check_output_location, read_multiview
 
     check_output_location(out, "reconstruction")
     capture = read_multiview(input_dir)
@@ -260,6 +264,8 @@ def study_trajectories(text: str, known: tuple[str, ...]) -> list[str]:
 
 def study_scenes(text: str) -> list[str]:
     """``--hard-scenes``: tube scene names, or none."""
+    from cablekit.multiview.study import TUBE_SCENES
+
     hard = [] if text == "none" else parse_list(text, "hard-scenes", str)
     for name in hard:
         if name not in TUBE_SCENES:
@@ -280,6 +286,7 @@ def run_study(args: argparse.Namespace, config: ReconstructionConfig) -> int:
         write_study,
     )
     from cablekit.evaluate.multiview_study import run_study as study
+    from cablekit.io.multiview import check_output_location
     from cablekit.sim.rack import TRAJECTORIES
 
     check_output_location(args.out, "study")

@@ -43,16 +43,16 @@ from cablekit.commands.common import (
     with_option_names,
 )
 from cablekit.commands.fusion_options import add_fb_max_argument
-from cablekit.detect.prior import PRIOR_KEPT_MIN
 from cablekit.errors import CablekitError
 from cablekit.interactive.config import (
     FUSED_THRESHOLDS,
+    METHODS,
     PHOTOMETRIC_MAX,
+    PRIOR_KEPT_MIN,
     SEGMENT_DEFAULT,
     TABLE_III,
 )
 from cablekit.interactive.depth import DEPTH_MODES
-from cablekit.interactive.result import METHODS
 from cablekit.segment import ARM_MASK_VALUES, VALIDATED, SegmentOptions
 
 #: Option of each configuration field, for the messages.

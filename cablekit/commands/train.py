@@ -139,22 +139,22 @@ def _extra_blocks(text: str) -> tuple[int, ...]:
 
 
 def _precisions() -> tuple[str, ...]:
-    """``--precision`` choices (:data:`cablekit.train.mask.PRECISIONS`; imports no torch)."""
-    from cablekit.train.mask import PRECISIONS
+    """``--precision`` choices (:data:`cablekit.train.config.PRECISIONS`; imports no torch)."""
+    from cablekit.train.config import PRECISIONS
 
     return PRECISIONS
 
 
 def _default_steps(precision: str) -> int:
-    """:func:`cablekit.train.mask.default_steps` (imports no torch)."""
-    from cablekit.train.mask import default_steps
+    """:func:`cablekit.train.config.default_steps` (imports no torch)."""
+    from cablekit.train.config import default_steps
 
     return default_steps(precision)
 
 
 def _train_defaults():
     """The :class:`TrainConfig` defaults, without importing torch."""
-    from cablekit.train.mask import TrainConfig
+    from cablekit.train.config import TrainConfig
 
     return TrainConfig()
 

@@ -31,7 +31,7 @@ import cv2
 import numpy as np
 
 from cablekit.errors import FormatError, InputError
-from cablekit.interactive.config import SegmentationConfig
+from cablekit.interactive.config import PRIOR_KEPT_MIN, PRIOR_KEPT_MIN_PIXELS, SegmentationConfig
 from cablekit.interactive.result import SegmentationResult, union
 
 #: Named prior sources (anything else is a file or folder path).
@@ -238,14 +238,6 @@ def cable_prior(
     return read_prior_file(path, shape)
 
 
-#: ``cablekit segment``'s fused default falls back to MCor alone when the prior keeps less
-#: than this share of MCor's union (:func:`prior_keeps_mcor`). On 162 simulated sequences
-#: (validation and test of seeds 6161, 8282, 9393, 7171, 6606 and 4545) the share was at
-#: least 0.19 wherever MCor's union had 50 px or more (median 0.62-0.67), so the fallback never
-#: changes a simulated result.
-PRIOR_KEPT_MIN = 0.1
-#: ... and MCor's union has at least this many pixels (fewer say too little either way).
-PRIOR_KEPT_MIN_PIXELS = 50
 
 
 def prior_keeps_mcor(

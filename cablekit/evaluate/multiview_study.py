@@ -36,8 +36,6 @@ from cablekit.multiview.report import other_method, settings_dict
 from cablekit.multiview.study import MaskSource, tube_scene_row
 
 STUDY_MARKER = "study.json"
-#: Where the study takes its cable masks from.
-STUDY_MASKS = ("truth", "colour", "learned")
 #: RGB of the synthetic tubes' target cable (:func:`cablekit.multiview.synthetic.shade_image`).
 TUBE_RGB = (200, 40, 40)
 

@@ -18,12 +18,17 @@ __getattr__, __dir__, __all__ = lazy_exports(
     __name__,
     {
         "config": (
-            "EXPLORATION_DIR",
-            "EXPLORE_FLOWS",
-            "EXPLORE_SPLIT",
             "ExploreConfig",
             "cable_scene_config",
             "scaled_sampler_config",
+        ),
+        "names": (
+            "EXPLORATION_DIR",
+            "EXPLORATION_KIND",
+            "EXPLORE_FLOWS",
+            "EXPLORE_METHODS",
+            "EXPLORE_PRIORS",
+            "EXPLORE_SPLIT",
         ),
         "loop": (
             "explore_cable",

@@ -15,6 +15,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from cablekit.errors import InputError
+from cablekit.explore.names import EXPLORE_FLOWS, EXPLORE_METHODS, EXPLORE_PRIORS
 from cablekit.explore.reachability import ReachabilityConfig
 from cablekit.grasp import GraspSamplerConfig
 from cablekit.interactive import SegmentationConfig
@@ -22,20 +23,6 @@ from cablekit.sim.interaction import InteractionConfig
 from cablekit.sim.scene import SceneConfig
 from cablekit.sim.textures import BACKGROUNDS
 from cablekit.sim.writer import GroundTruthConfig
-
-#: Folder (beside ``motion_correlation_buffers``) holding the exploration records.
-EXPLORATION_DIR = "exploration"
-#: The kind of the output folder an exploration claims (:mod:`cablekit.io.outputs`).
-EXPLORATION_KIND = "exploration"
-#: Split the explored sequences are annotated in.
-EXPLORE_SPLIT = "test"
-#: Flow estimators the loop can run MCor with.
-EXPLORE_FLOWS = ("dis", "oracle")
-#: Methods the loop segments each grasp with: MCor (Table III, beta 0.4) or the fused method
-#: (``mcor_prior`` with a cable prior and seed growing, :meth:`SegmentationConfig.fused`).
-EXPLORE_METHODS = ("mcor", "mcor_prior")
-#: Cable priors of the fused method in the loop (:mod:`cablekit.detect.prior`).
-EXPLORE_PRIORS = ("model", "truth")
 
 
 def default_method(flow: str) -> str:

@@ -46,11 +46,8 @@ import numpy as np
 
 from cablekit.detect.prior import cable_prior
 from cablekit.errors import InputError
-from cablekit.explore.config import (
-    EXPLORE_SPLIT,
-    ExploreConfig,
-    cable_scene_config,
-)
+from cablekit.explore.config import ExploreConfig, cable_scene_config
+from cablekit.explore.names import EXPLORE_SPLIT
 from cablekit.explore.reachability import Reachability, check_reachability
 from cablekit.explore.records import (
     CableExploration,

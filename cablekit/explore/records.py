@@ -17,7 +17,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from cablekit.errors import FormatError, InputError
-from cablekit.explore.config import EXPLORATION_DIR, EXPLORATION_KIND, EXPLORE_SPLIT
+from cablekit.explore.names import EXPLORATION_DIR, EXPLORATION_KIND, EXPLORE_SPLIT
 from cablekit.io import ANNOTATIONS_DIR, BUFFERS_DIR, atomic_path
 from cablekit.io.cmcor import SEQUENCE_KIND
 from cablekit.io.outputs import (

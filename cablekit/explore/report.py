@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from cablekit.errors import FormatError, InputError
-from cablekit.explore.config import EXPLORATION_DIR
+from cablekit.explore.names import EXPLORATION_DIR
 from cablekit.explore.records import CableExploration, load_exploration
 from cablekit.explore.votes import (
     aligned_vote_images,

@@ -14,8 +14,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from cablekit.executor import ExecutorConfig, run_tasks
-from cablekit.explore.config import EXPLORATION_DIR, EXPLORATION_KIND, ExploreConfig
+from cablekit.explore.config import ExploreConfig
 from cablekit.explore.loop import explore_cable
+from cablekit.explore.names import EXPLORATION_DIR, EXPLORATION_KIND
 from cablekit.explore.records import CableExploration, CablePaths, load_cable_record
 from cablekit.io import MULTIGRASP_FILE, write_multigrasp
 from cablekit.io.outputs import claim_output_folder

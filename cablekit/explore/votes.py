@@ -17,7 +17,7 @@ import numpy as np
 
 from cablekit.camera import Camera
 from cablekit.errors import FormatError
-from cablekit.explore.config import EXPLORATION_DIR
+from cablekit.explore.names import EXPLORATION_DIR
 from cablekit.explore.records import CableExploration
 from cablekit.flow.oracle import GROUND_TRUTH_DIR
 from cablekit.io import BUFFERS_DIR, read_annotation, read_mask, read_sequence

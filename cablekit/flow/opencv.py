@@ -23,13 +23,20 @@ from cablekit.flow.base import (
     scaled_size,
     to_gray,
 )
+from cablekit.flow.names import DIS_PRESET_NAMES
 
 #: DIS preset names and their OpenCV constants.
-DIS_PRESETS = {
-    "ultrafast": cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
-    "fast": cv2.DISOPTICAL_FLOW_PRESET_FAST,
-    "medium": cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
-}
+DIS_PRESETS = dict(
+    zip(
+        DIS_PRESET_NAMES,
+        (
+            cv2.DISOPTICAL_FLOW_PRESET_ULTRAFAST,
+            cv2.DISOPTICAL_FLOW_PRESET_FAST,
+            cv2.DISOPTICAL_FLOW_PRESET_MEDIUM,
+        ),
+        strict=True,
+    )
+)
 
 #: ``preset="auto"`` (the default): FAST up to this many pixels of flow input, ULTRAFAST above.
 #: Chosen on simulated validation sequences (``benchmarks/tune_dis.py``): at the 640x360

@@ -26,7 +26,10 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "config": (
             "DIS_MCOR_THRESHOLDS",
             "FUSED_THRESHOLDS",
+            "METHODS",
+            "PAPER_METHODS",
             "PHOTOMETRIC_MAX",
+            "PRIOR_METHODS",
             "SEGMENT_DEFAULT",
             "TABLE_III",
             "SegmentationConfig",
@@ -50,9 +53,6 @@ __getattr__, __dir__, __all__ = lazy_exports(
             "segment_sequence",
         ),
         "result": (
-            "METHODS",
-            "PAPER_METHODS",
-            "PRIOR_METHODS",
             "ActionResult",
             "SegmentationResult",
             "StageTimings",

@@ -26,6 +26,22 @@ import numpy as np
 
 from cablekit.errors import InputError
 
+#: The paper's three interactive segmentation methods.
+PAPER_METHODS = ("mcor", "mseg", "flowstd")
+#: MCor and MSeg gated per pixel by a cable prior (not in the paper).
+PRIOR_METHODS = ("mcor_prior", "mseg_prior")
+#: Every method (``--method`` of ``cablekit segment``).
+METHODS = PAPER_METHODS + PRIOR_METHODS
+
+#: ``cablekit segment``'s fused default falls back to MCor alone when the prior keeps less
+#: than this share of MCor's union (:func:`cablekit.detect.prior.prior_keeps_mcor`). On 162
+#: simulated sequences (validation and test of seeds 6161, 8282, 9393, 7171, 6606 and 4545)
+#: the share was at least 0.19 wherever MCor's union had 50 px or more (median 0.62-0.67), so
+#: the fallback never changes a simulated result.
+PRIOR_KEPT_MIN = 0.1
+#: ... and MCor's union has at least this many pixels (fewer say too little either way).
+PRIOR_KEPT_MIN_PIXELS = 50
+
 #: Table III of the MCor paper: ``beta -> (tau_s, c0_min, R2_min)`` optimising F_beta on validation.
 TABLE_III: dict[float, tuple[float, float, float]] = {
     1.0: (0.31, 0.17, 0.66),

@@ -41,7 +41,6 @@ from dataclasses import dataclass, fields
 
 import cv2
 import numpy as np
-from scipy.spatial import cKDTree
 
 from cablekit.errors import InputError
 
@@ -180,6 +179,8 @@ def seed_palette(lab: np.ndarray, seeds: np.ndarray, colour_max: float, share: f
     colours = colours[:: max(1, int(np.ceil(len(colours) / SEED_COLOURS_MAX)))]
     if not len(colours):
         return colours
+    from scipy.spatial import cKDTree  # SciPy loads on first use, not at import
+
     neighbours = cKDTree(colours).query_ball_point(colours, colour_max, return_length=True)
     return colours[np.asarray(neighbours) >= share * len(colours)]
 
@@ -203,6 +204,8 @@ def colour_matches(
     out = np.zeros(pixels.shape, bool)
     if not len(palette) or not pixels.any():
         return out
+    from scipy.spatial import cKDTree
+
     distance, _ = cKDTree(palette).query(lab[pixels].astype(np.float64), k=1)
     out[pixels] = distance <= colour_max
     return out

@@ -30,15 +30,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from cablekit.errors import InputError
-from cablekit.interactive.config import SegmentationConfig
+from cablekit.interactive.config import (
+    METHODS,
+    PRIOR_METHODS,
+    SegmentationConfig,
+)
 from cablekit.interactive.grow import GrowBounds, grow_masks, growth_from
-
-#: The paper's three interactive segmentation methods.
-PAPER_METHODS = ("mcor", "mseg", "flowstd")
-#: MCor and MSeg gated per pixel by a cable prior (not in the paper).
-PRIOR_METHODS = ("mcor_prior", "mseg_prior")
-#: Every method (``--method`` of ``cablekit segment``).
-METHODS = PAPER_METHODS + PRIOR_METHODS
 
 
 @dataclass

@@ -20,8 +20,7 @@ import numpy as np
 
 from cablekit.detect.mask import ColorThreshold, threshold_mask
 from cablekit.errors import InputError
-
-MASK_SOURCES = ("learned", "colour")
+from cablekit.multiview.choices import MASK_SOURCES
 
 #: Widest cable a view's mask may show, as a fraction of the image's shorter side.
 MAX_WIDTH_FRACTION = 0.25

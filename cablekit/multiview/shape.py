@@ -15,6 +15,7 @@ import numpy as np
 
 from cablekit.detect.spline import BSplineCurve, chord_length_parameters, fit_bspline
 from cablekit.errors import InputError
+from cablekit.multiview.choices import CORRESPONDENCES
 from cablekit.multiview.correspondence import (
     EpipolarConfig,
     View,
@@ -30,8 +31,6 @@ from cablekit.multiview.reprojection import (
     summarize_errors,
 )
 from cablekit.multiview.triangulate import nearest_points, nearest_points_or_nan, view_rays
-
-CORRESPONDENCES = ("epipolar", "same_parameter")
 
 
 @dataclass(frozen=True)

@@ -15,20 +15,7 @@ import numpy as np
 
 from cablekit.errors import InputError
 from cablekit.sim.masks import MaskDataset
-
-
-@dataclass(frozen=True)
-class AugmentConfig:
-    """Crop size (px), zoom range, share of crops centred on a cable pixel, colour jitter."""
-
-    crop: int = 192
-    scale: tuple[float, float] = (0.5, 1.6)
-    cable_centred_probability: float = 0.5
-    brightness: float = 0.25
-    contrast: float = 0.3
-    saturation: float = 0.4
-    channel_shuffle_probability: float = 0.3
-    grey_probability: float = 0.05
+from cablekit.train.config import AugmentConfig
 
 
 @dataclass
