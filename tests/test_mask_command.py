@@ -131,3 +131,39 @@ def test_missing_input_and_bad_threshold(tmp_path, capsys):
     full = ["--working-width", "0"]
     assert main(["mask", str(tmp_path / "a.png"), "--out", str(tmp_path / "o"), *full]) == 0
     assert (tmp_path / "o" / "a.png").is_file()
+
+
+def test_out_naming_a_png_file_writes_that_file(tmp_path, capsys):
+    src = _image(tmp_path / "board.png", 40, 60)
+    out = tmp_path / "board_mask.png"
+    assert main(["mask", str(src), "--out", str(out), "--overlay"]) == 0
+    assert out.is_file() and is_cablekit_png(out)
+    assert cv2.imread(str(out), cv2.IMREAD_UNCHANGED).shape == (40, 60)
+    assert (tmp_path / "board_mask_overlay.png").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "board.png", "board_mask.png", "board_mask_overlay.png"
+    ]  # fmt: skip
+    assert main(["mask", str(src), "--out", str(out)]) == 0  # its own file: replaced
+    capsys.readouterr()
+    user = tmp_path / "user.png"
+    user.write_bytes(src.read_bytes())
+    assert main(["mask", str(src), "--out", str(user)]) == 2
+    assert "was not written by cablekit mask; refusing to overwrite it" in capsys.readouterr().err
+    assert user.read_bytes() == src.read_bytes()
+
+
+@pytest.mark.parametrize(
+    ("name", "message"),
+    [("m.jpg", "masks are PNG files; name a .png file or a folder"),
+     ("many.png", "names one file, but INPUT holds 2 images; name a folder")],
+)  # fmt: skip
+def test_out_file_name_that_cannot_be_written(tmp_path, capsys, name, message):
+    folder = tmp_path / "in"
+    folder.mkdir()
+    _image(folder / "a.png", 20, 20)
+    _image(folder / "b.png", 20, 20)
+    src = folder if name == "many.png" else folder / "a.png"
+    assert main(["mask", str(src), "--out", str(tmp_path / name)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and message in err
+    assert not (tmp_path / name).exists()

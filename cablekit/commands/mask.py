@@ -15,11 +15,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "mask",
         help="cable masks of images with the shipped learned model (CPU, onnxruntime)",
         description="INPUT is a PNG/JPEG image or a folder of them. Writes DIR/<stem>.png, 8-bit, "
-        "255 = cable, 0 = not, at the input's size. Files in DIR that cablekit did not write are "
+        "255 = cable, 0 = not, at the input's size (for one image, --out FILE.png writes that "
+        "file). Files in DIR that cablekit did not write are "
         "never overwritten, and nothing is deleted.",
     )
     p.add_argument("input", type=Path, metavar="INPUT", help="image file or folder of images")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument(
+        "--out", type=Path, required=True, help="output folder (or FILE.png for one image)"
+    )
     p.add_argument("--threshold", type=float, default=0.5, help="probability threshold (0.5)")
     p.add_argument(
         "--probability", action="store_true", help="also write <stem>_probability.png (0-255)"
@@ -42,7 +45,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from cablekit.detect.learned import CableMaskModel, InferenceConfig, mask_overlay
     from cablekit.io import read_image_rgb, write_image_rgb, write_mask
-    from cablekit.io.mask_outputs import MaskOutputFolder, image_files, write_probability_png
+    from cablekit.io.mask_outputs import image_files, mask_targets, write_probability_png
 
     if not 0.0 < args.threshold < 1.0:
         raise InputError(f"--threshold: expected a value in (0, 1), got {args.threshold}")
@@ -51,11 +54,10 @@ def run(args: argparse.Namespace) -> int:
     if args.working_width < 0 or 0 < args.working_width < 32:
         raise InputError(f"--working-width: expected 0 or >= 32, got {args.working_width}")
     files = image_files(args.input)
-    folder = MaskOutputFolder(args.out, files)
     working = args.working_width or None
     model = CableMaskModel(args.model, InferenceConfig(threads=args.threads, working_width=working))
     suffixes = [""] + ["_probability"] * args.probability + ["_overlay"] * args.overlay
-    outputs = [folder.claim_all([f"{p.stem}{s}.png" for s in suffixes]) for p in files]
+    outputs = mask_targets(args.out, files, suffixes)
     for path, targets in tqdm(
         list(zip(files, outputs, strict=True)), unit="img", desc="mask", disable=len(files) == 1
     ):

@@ -188,6 +188,13 @@ def run_reconstruct(input_dir: Path, out: Path, config: ReconstructionConfig, fi
         + (f" ({missing} without a mask: {config.masks.source} masks)" if missing else ""),
         file=sys.stderr,
     )
+    if capture.missing_masks:
+        print(
+            f"reconstruct: warning: {len(capture.missing_masks)} mask files that cameras.json "
+            f"names do not exist (first {capture.missing_masks[0]}); those views get "
+            f"{config.masks.source} masks",
+            file=sys.stderr,
+        )
     found = reconstruct_capture(capture, config, str(input_dir))
     write_reconstruction(out, capture, found, figures)
     print_summary(found.report)

@@ -201,6 +201,23 @@ def per_sequence_markdown(evaluations: list, beta: float, options: EvaluationOpt
     return markdown_table(header, rows)
 
 
+#: Fewer validation or test sequences than this, and the claims' verdicts are flagged as
+#: anecdotal: one sequence more or less can turn a verdict.
+CLAIM_MIN_SEQUENCES = 10
+
+
+def sample_size_caveat(counts: dict[str, int]) -> str | None:
+    """The warning of a verdict on too few sequences (None with enough of both splits)."""
+    few = min(counts["validation"], counts["test"])
+    if few >= CLAIM_MIN_SEQUENCES:
+        return None
+    return (
+        f"warning: {counts['validation']} validation and {counts['test']} test sequences are "
+        f"too few for these verdicts (one sequence can turn them); use {CLAIM_MIN_SEQUENCES} "
+        "or more of each"
+    )
+
+
 def summary_text(tables: dict, counts: dict[str, int], claims, beta: float, flow: str) -> str:
     """The printed summary: Tables III, IV, VI (and VIII) analogues and the paper's claims.
 
@@ -231,7 +248,8 @@ def summary_text(tables: dict, counts: dict[str, int], claims, beta: float, flow
                 else []
             ),
             f"## Claims of the paper (union, β = {beta:g})\n\n"
-            + "\n".join(f"- {c}: {'holds' if h else 'does NOT hold'}" for c, h in claims),
+            + "\n".join(f"- {c}: {'holds' if h else 'does NOT hold'}" for c, h in claims)
+            + (f"\n\n{caveat}" if (caveat := sample_size_caveat(counts)) else ""),
         ]
     )
 

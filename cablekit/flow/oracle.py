@@ -60,10 +60,21 @@ class OracleFlow:
         """Ground-truth ``(flow (H, W, 2) float32, valid (H, W) bool)`` of image ``index``."""
         path = ground_truth_flow_path(self.sequence_dir, index)
         if not path.is_file():
-            raise FormatError(
-                f"{path.with_suffix('.flo')}: ground-truth flow file is missing (nor {path.name})"
-            )
+            raise FormatError(self._missing(index))
         return read_flow_file(path)
+
+    def _missing(self, index: int) -> str:
+        """Why the flow of image ``index`` is missing, and what to run instead."""
+        folder = self.sequence_dir / GROUND_TRUTH_DIR
+        have = sum(1 for p in folder.glob("flow_*") if p.suffix in (".npz", ".flo"))
+        fix = "--flow oracle needs it for every image (cablekit simulate sequence --flow-every 1)"
+        fix += "; --flow dis needs none"
+        if not have:
+            return f"{folder}: no ground-truth flow files; {fix}"
+        return (
+            f"{folder}: no ground-truth flow of image {index}: the sequence has it for "
+            f"{have} images only (simulated with --flow-every above 1); {fix}"
+        )
 
     def __call__(
         self, target: np.ndarray, image: np.ndarray, *, index: int | None = None

@@ -105,6 +105,18 @@ def _check_headers(
     return size
 
 
+def _dataset_message(root: Path, shown: int = 5) -> str:
+    """The error for a dataset root given where one sequence is expected: its sequences."""
+    names = sorted(p.name for p in (root / BUFFERS_DIR).iterdir() if p.is_dir())
+    if not names:
+        return f"{root}: a dataset without sequences ({BUFFERS_DIR}/ is empty), not a sequence"
+    listed = ", ".join(names[:shown]) + (f", ... ({len(names)} in all)" if len(names) > shown else "")
+    return (
+        f"{root}: a dataset, not a sequence; name one of its sequences, e.g. "
+        f"{root / BUFFERS_DIR / names[0]} (sequences: {listed})"
+    )
+
+
 def read_sequence(directory: Path) -> Sequence:
     """Open a CMCor sequence folder, validate it and return a lazily loading :class:`Sequence`.
 
@@ -120,6 +132,8 @@ def read_sequence(directory: Path) -> Sequence:
         raise FormatError(
             f"{directory}: not a sequence folder (does not exist or is not a directory)"
         )
+    if not (directory / ACTIONS_FILE).exists() and (directory / BUFFERS_DIR).is_dir():
+        raise FormatError(_dataset_message(directory))
     parsed = parse_actions_file(directory / ACTIONS_FILE)
     n = len(parsed.actions)
     if n == 0:

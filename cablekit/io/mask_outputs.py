@@ -115,6 +115,46 @@ class MaskOutputFolder:
         return [self.claim(n) for n in names]
 
 
+def mask_targets(out: Path, inputs: list[Path], suffixes: list[str]) -> list[list[Path]]:
+    """The output files of each input image: ``<stem><suffix>.png`` in the folder ``out``,
+    or, where ``out`` names a ``.png`` file and there is one input, ``out`` itself (the
+    other suffixes beside it, ``<out stem><suffix>.png``).
+
+    Parameters
+    ----------
+    out : Path
+        ``--out``: a folder, or one ``.png`` file.
+    inputs : list of Path
+        The input images (:func:`image_files`).
+    suffixes : list of str
+        The outputs of one image, the mask (``""``) first, e.g. ``["", "_overlay"]``.
+
+    Returns
+    -------
+    list of list of Path
+        Per input, its output paths in the order of ``suffixes``, each claimed
+        (:meth:`MaskOutputFolder.claim`) before any work.
+
+    Raises
+    ------
+    InputError
+        For an image file name other than ``.png``, a file name with several
+        inputs, or an output cablekit may not write.
+    """
+    out = Path(out)
+    if out.suffix.lower() not in IMAGE_SUFFIXES or out.is_dir():
+        folder = MaskOutputFolder(out, inputs)
+        return [folder.claim_all([f"{p.stem}{s}.png" for s in suffixes]) for p in inputs]
+    if out.suffix.lower() != ".png":
+        raise InputError(f"--out {out}: masks are PNG files; name a .png file or a folder")
+    if len(inputs) != 1:
+        raise InputError(
+            f"--out {out}: names one file, but INPUT holds {len(inputs)} images; name a folder"
+        )
+    folder = MaskOutputFolder(out.parent, inputs)
+    return [folder.claim_all([out.name] + [f"{out.stem}{s}.png" for s in suffixes[1:]])]
+
+
 def write_probability_png(path: Path, probability: np.ndarray) -> None:
     """Write an ``(H, W)`` probability map in [0, 1] as an 8-bit grey PNG (0-255), atomically."""
     prob = np.asarray(probability, dtype=np.float32)

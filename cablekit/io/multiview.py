@@ -82,6 +82,9 @@ class MultiviewCapture:
     color_tolerance : float
     ground_truth : (M, 3) float array or None
         True centre line, metres.
+    missing_masks : tuple of Path
+        Mask files ``cameras.json`` names that do not exist; those views have no
+        mask (None), as if none were named.
     """
 
     cameras: list[Camera]
@@ -91,6 +94,7 @@ class MultiviewCapture:
     cable_color: tuple[int, int, int] | None = None
     color_tolerance: float = 80.0
     ground_truth: np.ndarray | None = None
+    missing_masks: tuple[Path, ...] = ()
 
 
 def _number(data: dict, key: str, default: float, where: str, integer: bool = False) -> float:
@@ -224,7 +228,7 @@ def read_multiview(directory: Path) -> MultiviewCapture:
     shared = data.get("intrinsics")
     if shared is not None and not isinstance(shared, dict):
         raise FormatError(f"{path} intrinsics: expected an object")
-    cameras, images, masks, held = [], [], [], []
+    cameras, images, masks, held, missing = [], [], [], [], []
     for i, view in enumerate(data["views"]):
         where = f"{path} views[{i}]"
         if not isinstance(view, dict):
@@ -247,8 +251,11 @@ def read_multiview(directory: Path) -> MultiviewCapture:
                 f"views[{i}] is {camera.width}x{camera.height}"
             )
         mask = None
-        if view.get("mask") is not None:
-            mask_path = _file(directory, view["mask"], f"{where} mask")
+        named = view.get("mask")
+        if isinstance(named, str) and named and not (directory / named).exists():
+            missing.append(directory / named)  # masks are optional: the view gets none
+        elif named is not None:
+            mask_path = _file(directory, named, f"{where} mask")
             mask = read_mask(mask_path)
             if mask.shape != image.shape[:2]:
                 raise FormatError(f"{mask_path}: mask size differs from the image's")
@@ -286,6 +293,7 @@ def read_multiview(directory: Path) -> MultiviewCapture:
         cable_color=color,
         color_tolerance=tolerance,
         ground_truth=gt,
+        missing_masks=tuple(missing),
     )
 
 
