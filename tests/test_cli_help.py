@@ -30,6 +30,9 @@ def test_every_option_has_a_description_and_a_readable_value_name():
         automatic += [
             f"{prog} {w}" for w in re.findall(r"\b[A-Z]+_[A-Z_]+\b", parser.format_usage())
         ]
+        automatic += [
+            f"{prog} {w}" for w in re.findall(r"--[a-z-]+ VALUE\b", parser.format_usage())
+        ]
     assert missing == []
     assert automatic == []
     reconstruct = dict(_parsers(build_parser()))["cablekit reconstruct"].format_usage()

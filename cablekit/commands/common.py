@@ -119,7 +119,7 @@ def add_flow_arguments(p: argparse.ArgumentParser) -> None:
     )
     raft = p.add_argument_group("raft options (offline or GPU use)")
     raft.add_argument("--weights", type=Path, metavar="PATH", help="RAFT state-dict file")
-    raft.add_argument("--device", help="torch device for RAFT (default: cpu)")
+    raft.add_argument("--device", metavar="DEVICE", help="torch device for RAFT (default: cpu)")
 
 
 def flow_options(args: argparse.Namespace) -> dict[str, Any]:

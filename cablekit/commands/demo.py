@@ -47,6 +47,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--steps",
         default="segmentation,explore,multiview",
+        metavar="LIST",
         help="comma-separated subset of segmentation,explore,multiview (default: all)",
     )
     p.set_defaults(func=run)

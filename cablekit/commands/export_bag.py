@@ -51,7 +51,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="FILE",
         help="FILE.mcap (one MCAP file), FILE.bag (ROS 1) or another name (a rosbag2 folder)",
     )
-    p.add_argument("--frame", default="base_link", help="frame_id of 3D results (base_link)")
+    p.add_argument(
+        "--frame",
+        default="base_link",
+        metavar="FRAME",
+        help="frame_id of 3D results (default: base_link)",
+    )
     p.add_argument(
         "--stamp",
         type=float,

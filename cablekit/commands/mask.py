@@ -23,7 +23,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--out", type=Path, required=True, help="output folder (or FILE.png for one image)"
     )
-    p.add_argument("--threshold", type=float, default=0.5, help="probability threshold (0.5)")
+    p.add_argument("--threshold", type=float, default=0.5, help="probability threshold (default: 0.5)")
     p.add_argument(
         "--probability", action="store_true", help="also write <stem>_probability.png (0-255)"
     )

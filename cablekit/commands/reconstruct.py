@@ -90,8 +90,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     g.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     s = p.add_argument_group("study")
-    s.add_argument("--views", default="2,5,15,50,100", help="view counts (default 2,5,15,50,100)")
-    s.add_argument("--trajectories", default="linear,circular", help="default linear,circular")
+    views_help = "view counts studied (default: 2,5,15,50,100)"
+    s.add_argument("--views", default="2,5,15,50,100", metavar="LIST", help=views_help)
+    trajectories_help = "camera trajectories studied: linear, circular (default: both)"
+    s.add_argument(
+        "--trajectories", default="linear,circular", metavar="LIST", help=trajectories_help
+    )
     s.add_argument("--seed", type=int, default=0, help="scene seed (default 0)")
     s.add_argument(
         "--pose-noise-mm",
@@ -114,9 +118,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument(
         "--hard-scenes",
         default="s_bend,baseline,loop3d,crossing",
+        metavar="LIST",
         help="synthetic tube scenes also studied, at the same view counts and trajectories: "
         "s_bend, baseline (cable along the linear baseline), loop3d, crossing (a second cable "
-        "occluding the target); 'none' for none (default all four)",
+        "occluding the target); 'none' for none (default: all four)",
     )
     p.set_defaults(func=run)
 

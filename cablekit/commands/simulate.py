@@ -121,7 +121,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "sequence folder)",
     )
     s.add_argument(
-        "--name", default="sim_0000", help="sequence name with --split (default: sim_0000)"
+        "--name", default="sim_0000", metavar="NAME", help="sequence name with --split (default: sim_0000)"
     )
     s.add_argument(
         "--flow-every",

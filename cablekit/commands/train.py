@@ -37,48 +37,51 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         f"{_default_steps('float32')} in float32, each under an hour on two cores)",
     )
     m.add_argument(
-        "--batch", type=int, default=defaults.batch, help=f"crops per step ({defaults.batch})"
+        "--batch", type=int, default=defaults.batch, help=f"crops per step (default: {defaults.batch})"
     )
     m.add_argument(
         "--crop",
         type=int,
         default=defaults.augment.crop,
-        help=f"crop size in px ({defaults.augment.crop})",
+        help=f"crop size in px (default: {defaults.augment.crop})",
     )
     m.add_argument(
         "--cable-centred",
+        metavar="P",
         type=_share,
         default=defaults.augment.cable_centred_probability,
         help="share of crops centred on a cable pixel, the rest anywhere "
-        f"({defaults.augment.cable_centred_probability})",
+        f"(default: {defaults.augment.cable_centred_probability})",
     )
     m.add_argument(
         "--widths",
+        metavar="LIST",
         type=_widths,
         default=defaults.widths,
         help="CableNet channel widths at 1/2 ... 1/32, five integers "
-        f"({','.join(map(str, defaults.widths))})",
+        f"(default: {','.join(map(str, defaults.widths))})",
     )
     m.add_argument(
         "--extra-blocks",
+        metavar="LIST",
         type=_extra_blocks,
         default=defaults.extra_blocks,
         help="extra CableNet encoder blocks at 1/4 ... 1/32, four integers "
-        f"({','.join(map(str, defaults.extra_blocks))})",
+        f"(default: {','.join(map(str, defaults.extra_blocks))})",
     )
     m.add_argument(
         "--boundary-weight",
         type=float,
         default=defaults.boundary_weight,
         help="extra loss weight of pixels within 1 px of a mask boundary "
-        f"({defaults.boundary_weight})",
+        f"(default: {defaults.boundary_weight})",
     )
     m.add_argument("--lr", type=float, default=defaults.learning_rate, help="peak learning rate")
     m.add_argument(
         "--holdout",
         type=float,
         default=defaults.holdout,
-        help=f"held-out fraction ({defaults.holdout})",
+        help=f"held-out fraction (default: {defaults.holdout})",
     )
     m.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     m.add_argument(
@@ -88,7 +91,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="continue from this exported ONNX model (same widths; batch norms frozen)",
     )
     m.add_argument(
-        "--threads", type=int, default=defaults.threads, help=f"torch threads ({defaults.threads})"
+        "--threads", type=int, default=defaults.threads, help=f"torch threads (default: {defaults.threads})"
     )
     m.add_argument(
         "--eval-every", type=int, default=defaults.eval_every, help="steps per evaluation"
