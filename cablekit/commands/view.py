@@ -31,7 +31,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         epilog="Needs the viz extra: pip install 'cablekit[viz]'. Open a saved file with "
         "'rerun FILE.rrd'.",
     )
-    p.add_argument("path", type=Path, help="the folder to show")
+    p.add_argument(
+        "path", type=Path, metavar="FOLDER", help="a sequence, segmentation, exploration or "
+        "reconstruction folder"
+    )
     p.add_argument(
         "--save",
         type=Path,
@@ -74,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
             view_path(args.path, None, args.sequence, lambda n: bar.update(n - bar.n))
             print(f"view: {kind} {args.path} sent to a Rerun viewer")
             return 0
-        with atomic_path(save) as tmp:
+        with atomic_path(save, marked=True) as tmp:
             view_path(args.path, tmp, args.sequence, lambda n: bar.update(n - bar.n))
     finally:
         bar.close()
