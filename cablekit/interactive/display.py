@@ -232,13 +232,7 @@ def votes_picture(votes: np.ndarray, n_actions: int, method: str = "") -> np.nda
     colourbar.set_label("votes V(p): actions whose mask holds p", fontsize=8)
     colourbar.ax.tick_params(labelsize=8)
     what = f"{method} votes" if method else "Votes"
-    layout.fig.text(
-        8 / layout.size[0],
-        1 - 8 / layout.size[1],
-        f"{what} V(p) per pixel (0 = black)\n{_count_text(votes, int(n_actions))}",
-        fontsize=9,
-        va="top",
-    )
+    _title(layout, f"{what} V(p) per pixel (0 = black)\n{_count_text(votes, int(n_actions))}")
     return layout.rgb()
 
 
@@ -313,14 +307,13 @@ def vote_overlay_picture(
     )
     name = f"{sequence}: " if sequence else ""
     what = f"{method} votes" if method else "votes"
-    layout.fig.text(
-        8 / layout.size[0],
-        1 - 8 / layout.size[1],
-        f"{name}{what} over the target image\n{_count_text(votes, n_actions or top)}",
-        fontsize=9,
-        va="top",
-    )
+    _title(layout, f"{name}{what} over the target image\n{_count_text(votes, n_actions or top)}")
     return layout.rgb()
+
+
+def _title(layout, text: str) -> None:
+    """Two title lines in the picture's top-left corner, 8 px in."""
+    layout.fig.text(8 / layout.size[0], 1 - 8 / layout.size[1], text, fontsize=9, va="top")
 
 
 def picture_image(picture: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
