@@ -182,7 +182,7 @@ def run_reconstruct(input_dir: Path, out: Path, config: ReconstructionConfig, fi
         reconstruct_capture,
         write_reconstruction,
     )
-    from cablekit.io.multiview import check_output_location, read_multiview
+    from cablekit.io.multiview import MAX_VIEW_PIXELS, check_output_location, read_multiview
 
     check_output_location(out, "reconstruction")
     capture = read_multiview(input_dir)
@@ -198,6 +198,15 @@ def run_reconstruct(input_dir: Path, out: Path, config: ReconstructionConfig, fi
             f"reconstruct: warning: {len(capture.missing_masks)} mask files that cameras.json "
             f"names do not exist (first {capture.missing_masks[0]}); those views get "
             f"{config.masks.source} masks",
+            file=sys.stderr,
+        )
+    if capture.reduced:
+        first = min(capture.reduced)
+        (w, h), cam = capture.reduced[first], capture.cameras[first]
+        print(
+            f"reconstruct: warning: {len(capture.reduced)} views above "
+            f"{MAX_VIEW_PIXELS / 1e6:.1f} megapixels reduced for the reconstruction (view "
+            f"{first}: {w}x{h} to {cam.width}x{cam.height}); pixel figures are of the reduced views",
             file=sys.stderr,
         )
     found = reconstruct_capture(capture, config, str(input_dir))

@@ -10,13 +10,19 @@ which brings the centre line to a fraction of a pixel.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy import ndimage
 
 from cablekit.camera import principal_axis
-from cablekit.detect.bridge import BridgeConfig, chain_components, curve_ends, paint_bridges
+from cablekit.detect.bridge import (
+    Bridge,
+    BridgeConfig,
+    chain_components,
+    curve_ends,
+    paint_bridges,
+)
 from cablekit.detect.mask import MaskCleanup, fill_small_holes, largest_component
 from cablekit.detect.silhouette import OutlineFitConfig, fit_to_outline
 from cablekit.detect.skeleton import skeleton_walk, uncovered_area
@@ -78,6 +84,12 @@ class CableModelConfig:
         The last step: the centre line fitted to the mask's outline where the
         midpoint spline leaves it unexplained (bends tighter than the half width,
         :mod:`cablekit.detect.silhouette`).
+    max_width_px, working_width_px : float
+        A cable wider than ``max_width_px`` pixels (a close-up, a 12-megapixel
+        view) is modelled on the mask resized so that it is ``working_width_px``
+        wide, and the model scaled back: the steps' pixel settings are made for
+        cables of a few to a few tens of pixels, and their work grows with the
+        width (``inf``: never resized).
     """
 
     cleanup: MaskCleanup = field(default_factory=MaskCleanup)
@@ -92,6 +104,8 @@ class CableModelConfig:
     lobe_area_widths2: float = 1.0
     fold_smoothing_px: float = 0.3
     outline: OutlineFitConfig = field(default_factory=OutlineFitConfig)
+    max_width_px: float = 40.0
+    working_width_px: float = 24.0
 
 
 @dataclass(frozen=True)
@@ -315,6 +329,10 @@ def cable_model_2d(mask: np.ndarray, config: CableModelConfig | None = None) -> 
     m = largest_component(filled)
     if not m.any():
         raise InputError("mask: no cable pixel in the mask")
+    if np.isfinite(cfg.max_width_px):
+        width = cable_width(m)
+        if width > cfg.max_width_px:
+            return _resized_model(filled, cfg.working_width_px / width, cfg)
     gaps: tuple[np.ndarray, ...] = ()
     if cfg.bridge.enabled:
         m, gaps = bridged_mask(filled, m, cfg)
@@ -326,6 +344,38 @@ def cable_model_2d(mask: np.ndarray, config: CableModelConfig | None = None) -> 
     curve = BSplineCurve(curve.knots, curve.control_points + offset, curve.degree)
     curve = fit_to_outline(curve, m, width, gaps, cfg.outline)
     return CableModel2D(curve, graph, walk, width, m, gaps)
+
+
+def _resized_model(filled: np.ndarray, scale: float, cfg: CableModelConfig) -> CableModel2D:
+    """:func:`cable_model_2d` of ``filled`` resized by about ``scale`` (< 1), in full-size pixels.
+
+    The curve, superpixel centroids and bridged gaps are mapped back with the
+    pixel centres kept (``u = (u_small + 0.5) / s - 0.5``); the labels and the
+    model's mask are the small ones enlarged (nearest) and, for the mask, cut
+    to the full-size mask (bridged gaps kept).
+    """
+    import cv2
+
+    h, w = filled.shape
+    ws, hs = max(1, round(w * scale)), max(1, round(h * scale))
+    small = cv2.resize(filled.astype(np.float32), (ws, hs), interpolation=cv2.INTER_AREA) >= 0.5
+    model = cable_model_2d(small, replace(cfg, max_width_px=np.inf))
+    factor = np.array([ws / w, hs / h])
+
+    def up(points: np.ndarray) -> np.ndarray:
+        return (np.asarray(points, dtype=np.float64) + 0.5) / factor - 0.5
+
+    rows = np.minimum(((np.arange(h) + 0.5) * factor[1]).astype(np.intp), hs - 1)
+    cols = np.minimum(((np.arange(w) + 0.5) * factor[0]).astype(np.intp), ws - 1)
+    labels = model.graph.labels[np.ix_(rows, cols)]
+    areas = np.bincount(labels.ravel(), minlength=model.graph.n_nodes + 1)[1:]
+    graph = RegionAdjacencyGraph(labels, up(model.graph.centroids), areas, model.graph.edges)
+    width = model.width / float(factor.mean())
+    gaps = tuple(up(g) for g in model.gaps)
+    seen = filled | paint_bridges(filled.shape, [Bridge((0, 0), g) for g in gaps], width)
+    curve = BSplineCurve(model.curve.knots, up(model.curve.control_points), model.curve.degree)
+    mask = model.mask[np.ix_(rows, cols)] & seen
+    return CableModel2D(curve, graph, model.walk, width, mask, gaps)
 
 
 def _cropped_model(

@@ -256,6 +256,10 @@ def fit_to_outline(
     return fitted
 
 
+#: Most curve samples :func:`closest_parameters` takes (a 50000 px curve at 0.25 px).
+MAX_CLOSEST_SAMPLES = 200_000
+
+
 def closest_parameters(
     curve: BSplineCurve, points: np.ndarray, spacing_px: float = 0.25
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -265,7 +269,8 @@ def closest_parameters(
     stands for the closest point (to within ``spacing_px / 2`` along the curve).
     Returns three ``(N,)`` arrays.
     """
-    fractions = np.linspace(0.0, 1.0, max(16, int(curve.length() / spacing_px)))
+    samples = int(min(curve.length() / spacing_px, MAX_CLOSEST_SAMPLES))  # bounded for any curve
+    fractions = np.linspace(0.0, 1.0, max(16, samples))
     u = curve.arclength_parameters(fractions)
     dist, idx = cKDTree(curve(u)).query(points)
     return u[idx], fractions[idx], dist

@@ -86,6 +86,7 @@ def reconstruct_capture(
         "input": source,
         "settings": settings_dict(config),
         "masks_computed": [int(i) for i, m in enumerate(capture.masks) if m is None],
+        "views_reduced_from": {str(i): list(size) for i, size in capture.reduced.items()},
         **reconstruction_report(result, capture.ground_truth),
         "alternative": alt,
     }

@@ -12,6 +12,7 @@ import os
 import shutil
 import struct
 import tempfile
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,8 +69,111 @@ def read_png_header(path: Path) -> PngHeader:
     return PngHeader(width, height, bit_depth, channels)
 
 
+#: Most pixels an image file may have to be read (50 megapixels, e.g. 8660x5773): the
+#: header is checked before decoding, so a huge image (or a forged header) is refused
+#: in a line instead of taking gigabytes (``cablekit mask`` needs ~28 bytes a pixel).
+MAX_IMAGE_PIXELS = 50_000_000
+#: Largest ratio of raw to compressed size deflate reaches (1032:1, with a margin).
+_MAX_DEFLATE_RATIO = 1100
+_JPEG_SOF = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
+
+
+def image_size(data: bytes) -> tuple[int, int] | None:
+    """``(width, height)`` from a PNG's IHDR or a JPEG's frame header, or None when not found."""
+    if data.startswith(PNG_SIGNATURE) and len(data) >= 24 and data[12:16] == b"IHDR":
+        return struct.unpack(">II", data[16:24])
+    if not data.startswith(b"\xff\xd8"):
+        return None
+    pos = 2
+    while pos + 4 <= len(data):
+        if data[pos] != 0xFF:
+            return None
+        marker = data[pos + 1]
+        if marker == 0xFF:  # fill byte
+            pos += 1
+            continue
+        if marker in (0x01, *range(0xD0, 0xD9)):  # markers without a length
+            pos += 2
+            continue
+        (length,) = struct.unpack(">H", data[pos + 2 : pos + 4])
+        if marker in _JPEG_SOF:
+            if pos + 9 > len(data):
+                return None
+            height, width = struct.unpack(">HH", data[pos + 5 : pos + 9])
+            return width, height
+        pos += 2 + length
+    return None
+
+
+def check_image_size(path: Path, data: bytes, max_pixels: int = MAX_IMAGE_PIXELS) -> None:
+    """Refuse an image whose header gives more than ``max_pixels`` pixels (or none at all).
+
+    Raises
+    ------
+    FormatError
+        Naming the file, its size and the limit.
+    """
+    size = image_size(data)
+    if size is None:
+        return
+    width, height = size
+    if width == 0 or height == 0:
+        raise FormatError(f"{path}: the header gives an empty image ({width}x{height})")
+    if width * height > max_pixels:
+        raise FormatError(
+            f"{path}: {width}x{height} pixels, more than cablekit reads "
+            f"(at most {max_pixels / 1e6:g} megapixels): reduce the image first"
+        )
+
+
+def png_problem(data: bytes) -> str | None:
+    """Why ``data`` (a whole file starting with the PNG signature) is a broken PNG, or None.
+
+    Walks the chunks: the first must be ``IHDR``, each must fit in the file and
+    match its CRC, and ``IEND`` must come. A truncated or damaged PNG is caught
+    here, so libpng (inside OpenCV) never prints its own ``libpng error: ...``
+    line on stderr above cablekit's one-line error.
+    """
+    pos, first, compressed = len(PNG_SIGNATURE), True, 0
+    while True:
+        if pos + 8 > len(data):
+            return "truncated (it ends before the PNG's IEND chunk)"
+        length, kind = struct.unpack(">I4s", data[pos : pos + 8])
+        end = pos + 12 + length
+        name = kind.decode("latin-1") if kind.isalpha() else repr(kind)
+        if first and kind != b"IHDR":
+            return "damaged (the first PNG chunk is not IHDR)"
+        if end > len(data):
+            return f"truncated (it ends inside the PNG's {name} chunk)"
+        (crc,) = struct.unpack(">I", data[end - 4 : end])
+        if zlib.crc32(data[pos + 4 : end - 4]) != crc:
+            return f"damaged (the PNG's {name} chunk fails its CRC check)"
+        if kind == b"IDAT":
+            compressed += length
+        if kind == b"IEND":
+            break
+        pos, first = end, False
+    width, height = struct.unpack(">II", data[16:24])
+    bits = data[24] * {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}.get(data[25], 1)
+    raw = height * (1 + (width * bits + 7) // 8)  # filtered rows, before deflate
+    if compressed * _MAX_DEFLATE_RATIO < raw:
+        return f"damaged ({compressed} bytes of image data cannot hold {width}x{height} pixels)"
+    return None
+
+
 def _imread(path: Path, flags: int) -> np.ndarray:
-    image = cv2.imread(str(path), flags)
+    try:
+        data = Path(path).read_bytes()
+    except IsADirectoryError:
+        raise FormatError(f"{path}: is a folder, not an image") from None
+    except OSError as exc:
+        raise FormatError(f"{path}: cannot read ({exc.strerror or type(exc).__name__})") from None
+    check_image_size(path, data)
+    if data.startswith(PNG_SIGNATURE):
+        problem = png_problem(data)
+        if problem is not None:
+            raise FormatError(f"{path}: unreadable or corrupt image: {problem}")
+    image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), flags) if data else None
     if image is None:
         raise FormatError(f"{path}: unreadable or corrupt image")
     return image
@@ -235,16 +339,24 @@ def remove_abandoned_temporaries(path: Path) -> list[Path]:
 
 
 @contextlib.contextmanager
-def atomic_path(path: Path) -> Iterator[Path]:
+def atomic_path(path: Path, marked: bool = False) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; rename it onto ``path`` on success.
 
     The caller creates a file (or a folder) at the yielded path. On an
     exception it is removed and ``path`` is left as it was, so an interrupted
     write never leaves a half-written result; an existing folder at ``path`` is
     replaced only once the new one is complete.
+
+    ``marked`` (for writes that take long enough to be killed, such as a Rerun
+    recording): the temporary path is ``<name>`` inside a marked temporary
+    folder (:func:`temporary_folder`), so that what a SIGKILL leaves behind is
+    recognised as cablekit's and removed by the next write onto ``path``.
+    Unmarked, it is a hidden ``.<name>.XXXX.tmp`` beside ``path`` (cheap: for
+    the many small files a command writes).
     """
     path = Path(path)
-    tmp = _temporary_name(path)
+    stage = temporary_folder(path) if marked else None
+    tmp = stage / path.name if stage is not None else _temporary_name(path)
     try:
         yield tmp
         move_into_place(tmp, path)
@@ -253,6 +365,8 @@ def atomic_path(path: Path) -> Iterator[Path]:
             shutil.rmtree(tmp, ignore_errors=True)
         elif tmp.exists():
             tmp.unlink()
+        if stage is not None:
+            shutil.rmtree(stage, ignore_errors=True)
 
 
 @contextlib.contextmanager

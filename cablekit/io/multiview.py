@@ -34,6 +34,12 @@ Input folder of ``cablekit reconstruct INPUT_DIR``::
       "ground_truth_centerline": [[x, y, z], ...]  # optional, metres, ordered
     }
 
+Views larger than :data:`MAX_VIEW_PIXELS` (4.2 megapixels, 2048x2048) are
+reduced to that size on reading, cameras with them (``MultiviewCapture.reduced``
+lists them; ``cablekit reconstruct`` warns): the reconstruction's time and
+memory grow with the pixels, and a 15-view capture of 12-megapixel views would
+otherwise take minutes and several GB.
+
 Every problem is reported as a :class:`~cablekit.errors.FormatError` naming the
 file and the key. Output folders are written under a temporary name and
 renamed when complete (:func:`cablekit.io.images.output_folder`).
@@ -42,7 +48,7 @@ renamed when complete (:func:`cablekit.io.images.output_folder`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -85,6 +91,9 @@ class MultiviewCapture:
     missing_masks : tuple of Path
         Mask files ``cameras.json`` names that do not exist; those views have no
         mask (None), as if none were named.
+    reduced : dict of int to (int, int)
+        Views reduced on reading (above :data:`MAX_VIEW_PIXELS`): their size
+        ``(width, height)`` in the files; ``cameras`` and ``images`` hold the reduced ones.
     """
 
     cameras: list[Camera]
@@ -95,6 +104,32 @@ class MultiviewCapture:
     color_tolerance: float = 80.0
     ground_truth: np.ndarray | None = None
     missing_masks: tuple[Path, ...] = ()
+    reduced: dict[int, tuple[int, int]] = field(default_factory=dict)
+
+
+#: Most pixels a view keeps on reading (:func:`read_multiview`); larger ones are reduced.
+MAX_VIEW_PIXELS = 2048 * 2048
+
+
+def reduce_view(
+    camera: Camera, image: np.ndarray, mask: np.ndarray | None, max_pixels: int
+) -> tuple[Camera, np.ndarray, np.ndarray | None]:
+    """The view resized (area averaging) to at most ``max_pixels``; unchanged when it fits.
+
+    The camera is resized with it (:meth:`~cablekit.camera.Camera.resized`, pixel
+    centres kept); a mask pixel stays cable where most of its area was.
+    """
+    import cv2
+
+    w, h = camera.width, camera.height
+    if w * h <= max_pixels:
+        return camera, image, mask
+    scale = math.sqrt(max_pixels / (w * h))
+    size = (max(1, int(w * scale)), max(1, int(h * scale)))
+    image = cv2.resize(image, size, interpolation=cv2.INTER_AREA)
+    if mask is not None:
+        mask = cv2.resize(mask.astype(np.float32), size, interpolation=cv2.INTER_AREA) >= 0.5
+    return camera.resized(*size), image, mask
 
 
 def _number(data: dict, key: str, default: float, where: str, integer: bool = False) -> float:
@@ -213,8 +248,11 @@ def _load_cameras_json(directory: Path) -> dict:
     return data
 
 
-def read_multiview(directory: Path) -> MultiviewCapture:
+def read_multiview(directory: Path, max_view_pixels: int = MAX_VIEW_PIXELS) -> MultiviewCapture:
     """Read and validate a multi-view input folder (format in the module docstring).
+
+    Views of more than ``max_view_pixels`` pixels are reduced to that size as
+    they are read (:func:`reduce_view`, listed in ``MultiviewCapture.reduced``).
 
     Raises
     ------
@@ -229,6 +267,7 @@ def read_multiview(directory: Path) -> MultiviewCapture:
     if shared is not None and not isinstance(shared, dict):
         raise FormatError(f"{path} intrinsics: expected an object")
     cameras, images, masks, held, missing = [], [], [], [], []
+    reduced: dict[int, tuple[int, int]] = {}
     for i, view in enumerate(data["views"]):
         where = f"{path} views[{i}]"
         if not isinstance(view, dict):
@@ -259,6 +298,9 @@ def read_multiview(directory: Path) -> MultiviewCapture:
             mask = read_mask(mask_path)
             if mask.shape != image.shape[:2]:
                 raise FormatError(f"{mask_path}: mask size differs from the image's")
+        if camera.width * camera.height > max_view_pixels:
+            reduced[i] = (camera.width, camera.height)
+            camera, image, mask = reduce_view(camera, image, mask, max_view_pixels)
         cameras.append(camera)
         images.append(image)
         masks.append(mask)
@@ -294,6 +336,7 @@ def read_multiview(directory: Path) -> MultiviewCapture:
         color_tolerance=tolerance,
         ground_truth=gt,
         missing_masks=tuple(missing),
+        reduced=reduced,
     )
 
 
