@@ -26,6 +26,10 @@ import numpy as np
 
 from cablekit.errors import InputError
 
+#: Fastest gripper speed (m/s) ``rest_speed`` may be: a robot arm moves at most a few
+#: metres a second, so a rest threshold above it would call every motion a rest.
+MAX_REST_SPEED = 10.0
+
 
 @dataclass(frozen=True)
 class ActionDetectionConfig:
@@ -55,8 +59,17 @@ class ActionDetectionConfig:
     max_net: float = 0.3
 
     def __post_init__(self) -> None:
-        if not self.rest_speed > 0 or self.max_pause < 0 or self.min_reversals < 1:
+        if not 0 < self.rest_speed <= MAX_REST_SPEED:
+            raise InputError(
+                f"--rest-speed: expected a gripper speed in (0, {MAX_REST_SPEED:g}] m/s, "
+                f"got {self.rest_speed}"
+            )
+        if not 0 <= self.max_pause <= 3600 or self.min_reversals < 1:
             raise InputError(f"action detection: invalid thresholds {self}")
+        for name in ("parallel_cos", "max_off_axis", "max_net"):
+            if not 0 <= getattr(self, name) <= 1:
+                value = getattr(self, name)
+                raise InputError(f"action detection: {name}: expected 0..1, got {value}")
 
 
 def moving_steps(positions: np.ndarray, times_s: np.ndarray, rest_speed: float) -> np.ndarray:

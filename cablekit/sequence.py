@@ -47,6 +47,12 @@ class Frame:
     action: int = -1
 
 
+#: Largest flow-input ``scale_factor`` (the paper used 1.5); more would exhaust memory.
+MAX_SCALE_FACTOR = 8.0
+#: Largest image side or crop coordinate, pixels.
+MAX_IMAGE_SIDE = 65535
+
+
 @dataclass(frozen=True)
 class ImageCrop:
     """The crop and scale applied to images before optical flow (CMCor ``crop_*`` keys).
@@ -68,9 +74,12 @@ class ImageCrop:
     def __post_init__(self) -> None:
         if self.size[0] <= 0 or self.size[1] <= 0 or min(self.origin) < 0:
             raise InputError(f"crop: expected non-negative origin and positive size, got {self}")
-        if not np.isfinite(self.scale_factor) or self.scale_factor <= 0:
+        if max(*self.origin, *self.size) > MAX_IMAGE_SIDE:
+            raise InputError(f"crop: expected coordinates of at most {MAX_IMAGE_SIDE}, got {self}")
+        if not (np.isfinite(self.scale_factor) and 0 < self.scale_factor <= MAX_SCALE_FACTOR):
             raise InputError(
-                f"crop scale_factor: expected a positive number, got {self.scale_factor}"
+                f"crop scale_factor: expected a positive number of at most {MAX_SCALE_FACTOR:g}, "
+                f"got {self.scale_factor}"
             )
 
     def slices(self) -> tuple[slice, slice]:

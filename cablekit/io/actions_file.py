@@ -14,14 +14,16 @@ import numpy as np
 
 from cablekit.errors import FormatError, InputError
 from cablekit.io.jsonio import finite_array, json_bool, json_int, read_json
-from cablekit.sequence import ImageCrop, SequenceMetadata, check_gripper_depth
+from cablekit.sequence import (
+    MAX_IMAGE_SIDE,
+    MAX_SCALE_FACTOR,
+    ImageCrop,
+    SequenceMetadata,
+    check_gripper_depth,
+)
 
 #: Largest plausible gripper or camera coordinate, metres (beyond it: a unit or file error).
 MAX_COORDINATE_M = 1000.0
-#: Largest flow-input ``scale_factor`` (the paper used 1.5); more would exhaust memory.
-MAX_SCALE_FACTOR = 8.0
-#: Largest image side or crop coordinate, pixels.
-MAX_IMAGE_SIDE = 65535
 #: Largest action id.
 MAX_ACTION_ID = 2**31 - 1
 #: Tolerance on R^T R = I for a rigid transform.

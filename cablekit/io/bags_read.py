@@ -37,6 +37,7 @@ from cablekit.io.bags import (
     msg_field,
 )
 from cablekit.io.bags_sync import PoseTrack, TfTree
+from cablekit.limits import check_threads
 from cablekit.sequence import ImageCrop
 
 if TYPE_CHECKING:
@@ -141,8 +142,7 @@ class ImportConfig:
     export: ExportInfo | None = None
 
     def __post_init__(self) -> None:
-        if self.threads < 1:
-            raise InputError(f"--threads: expected >= 1, got {self.threads}")
+        check_threads(self.threads)
         if not self.depth_aligned and (self.topics.depth is None or self.topics.depth_info is None):
             raise InputError("--depth-unaligned: needs --depth and --depth-info (its CameraInfo)")
         if not np.isfinite(self.tolerance) or not 0 <= self.tolerance <= 3600:

@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from cablekit.errors import InputError
+from cablekit.limits import check_threads
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,8 @@ class TrainConfig:
                 raise InputError(
                     f"--{name.replace('_', '-')}: expected >= 1, got {getattr(self, name)}"
                 )
+        if self.threads is not None:
+            check_threads(self.threads)
         if self.precision not in PRECISIONS:
             raise InputError(
                 f"--precision: expected one of {', '.join(PRECISIONS)}, got {self.precision!r}"

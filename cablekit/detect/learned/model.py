@@ -74,6 +74,11 @@ class InferenceConfig:
     max_enlarge: float = 1.0
     mirrors: tuple[str, ...] = ()
 
+    def __post_init__(self) -> None:
+        from cablekit.limits import check_threads
+
+        check_threads(self.threads)
+
 
 def expected_sha256(model_path: Path) -> str:
     """The hash recorded in ``<model>.sha256`` (first word)."""
