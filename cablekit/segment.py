@@ -103,6 +103,10 @@ class SegmentOptions:
         Forward-backward check bound, pixels; None is off.
     sequential : bool
         Flow and correlation in one thread.
+    online : bool
+        Flow each kept frame as it arrives against its action's first kept image
+        and map into the target frame once the target arrives
+        (:mod:`cablekit.interactive.online`).
     """
 
     method: str | None = None
@@ -131,6 +135,7 @@ class SegmentOptions:
     grow_colour: float | str | None = VALIDATED
     fb_max: float | None = None
     sequential: bool = False
+    online: bool = False
 
 
 @dataclass
@@ -326,7 +331,7 @@ def segment_folder(
         warn(line)
     total = sum(len(s) for s in plan)
     report = None if progress is None else (lambda done: progress(done, total))
-    result = _run_pipeline(sequence, estimator, config, metric, report, options.sequential)
+    result = _run_pipeline(sequence, estimator, config, metric, report, options)
     result.prior = cable_prior(
         prior_source, sequence.target_frame().rgb, sequence_dir, sequence.name
     )
@@ -350,7 +355,7 @@ def segment_folder(
     )
 
 
-def _run_pipeline(sequence, estimator, config, metric, progress, sequential: bool):
+def _run_pipeline(sequence, estimator, config, metric, progress, options: SegmentOptions):
     """:func:`segment_sequence` with the interpreter's switch interval shortened.
 
     The two stages hand the GIL back and forth; a short switch interval keeps the flow
@@ -367,7 +372,8 @@ def _run_pipeline(sequence, estimator, config, metric, progress, sequential: boo
             config,
             metric,
             progress=progress,
-            options=SessionOptions(threaded=not sequential),
+            options=SessionOptions(threaded=not options.sequential),
+            online=options.online,
         )
     finally:
         sys.setswitchinterval(previous)
@@ -407,5 +413,6 @@ def write_folder_segmentation(out: str | Path, run: FolderSegmentation) -> Path:
             "fallback": run.fallback,
         },
         "prior_model": model_prior_settings() if run.prior_source == "model" else None,
+        "online": {"enabled": run.options.online, **(result.online or {})},
     }
     return write_segmentation_result(out, result, run.method, overlay=overlay, extra=extra)

@@ -200,6 +200,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--sequential", action="store_true", help="run flow and correlation in one thread"
     )
+    p.add_argument(
+        "--online",
+        action="store_true",
+        help="online order, as a robot delivers it: flow each kept frame as it is read "
+        "against its action's first kept image, and the target (last) against those, one "
+        "flow per action; prints the latency after the target image (default: offline, "
+        "every frame flowed from the target)",
+    )
     p.set_defaults(func=run)
 
 
@@ -212,7 +220,7 @@ def options_from_args(args: argparse.Namespace) -> SegmentOptions:
     names = ("method", "prior", "prior_min", "prior_soft", "flow", "beta", "depth")
     names += ("c0_min", "r2_min", "tau_s", "std_min", "tau_n", "tau_m", "delta_g")
     names += ("gripper_depth", "arm_masks", "arm_margin", "photometric_max", "grow")
-    names += ("grow_bounds", "fb_max", "sequential")
+    names += ("grow_bounds", "fb_max", "sequential", "online")
     values = {name: getattr(args, name) for name in names}
     values["grow_bounds"] = None if args.grow_bounds is None else tuple(args.grow_bounds)
     for name in ("grow_occluded", "grow_colour"):  # absent unless given
@@ -263,8 +271,21 @@ def run(args: argparse.Namespace) -> int:
             "cable), so the result is mcor's; --prior model keeps the prior",
             file=sys.stderr,
         )
+    if result.online is not None:
+        print(online_line(result))
     warn_prior_removed_everything(result, run.method, masks)
     return 0
+
+
+def online_line(result) -> str:
+    """The latency after the target image of an online run, and what it was spent on."""
+    online, timings = result.online, result.timings
+    return (
+        f"online: result {timings.latency:.3f} s after the target image "
+        f"({online['target_flows']} target->reference flows {online['target_flow_s']:.3f} s, "
+        f"mapping {online['mapping_s']:.3f} s); stage 1 "
+        f"{1e3 * timings.flow / max(timings.frames, 1):.1f} ms/frame during the motion"
+    )
 
 
 def _advance(bars: list[tqdm], name: str, done: int, total: int) -> None:

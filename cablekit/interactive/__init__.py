@@ -10,7 +10,9 @@ The MCor paper (Holesovsky et al., RA-L 2025), Sec. III-A/B, Tables II, III, VI:
   :func:`mcor_mask`, :func:`mseg_mask`, :func:`flowstd_mask` threshold them cheaply;
 * :func:`vote_image`, :func:`union`, :func:`intersection`, :class:`VoteAccumulator`;
 * :class:`SegmentationSession` - the two-stage streaming pipeline (flow || correlation);
-  :func:`segment_sequence` runs it on a whole :class:`~cablekit.sequence.Sequence`.
+  :func:`segment_sequence` runs it on a whole :class:`~cablekit.sequence.Sequence`;
+* :class:`OnlineSegmentationSession` - the same, each frame flowed as it arrives against its
+  action's first image, the target mapped in afterwards (:mod:`~cablekit.interactive.online`).
 """
 
 from cablekit.lazy import lazy_exports
@@ -46,6 +48,11 @@ __getattr__, __dir__, __all__ = lazy_exports(
             "linear_fit",
             "principal_flow_direction",
             "project_moments",
+        ),
+        "online": (
+            "OnlineSegmentationSession",
+            "OnlineTimings",
+            "segment_sequence_online",
         ),
         "pipeline": (
             "SegmentationSession",

@@ -24,7 +24,11 @@ Two ways to feed a :class:`SegmentationSession`:
     delta_g = 1 mm and a +-2 cm action repeated 3 times, ~240 frames per
     action, ~660 MB at 1280 x 720 (use a crop or a smaller image to reduce
     it). With the target known (a), memory is independent of the sequence
-    length: the queues hold at most ``queue_size`` frames and flows each.
+    length: the queues hold at most ``queue_size`` frames and flows each;
+(c) online against a reference (:class:`~cablekit.interactive.online.OnlineSegmentationSession`,
+    ``segment_sequence(..., online=True)``): each kept frame is flowed as it
+    arrives against its action's first kept image, and the target only adds one
+    flow per action (:mod:`cablekit.interactive.online`).
 
 Arm masks: with ``config.use_arm_masks`` True (or None, "auto", in a session:
 whenever a frame carries ``arm_mask``), stage 1 also dilates the frame's arm
@@ -216,6 +220,7 @@ class SegmentationSession:
         self._closed = False
         self._done_sent = False
         self._started_at: float | None = None
+        self._target_at: float | None = None
         if target is not None:
             self.set_target(target)
 
@@ -232,6 +237,7 @@ class SegmentationSession:
         rgb = np.asarray(frame.rgb)
         if rgb.ndim != 3 or rgb.shape[2] != 3:
             raise InputError(f"target image: expected (H, W, 3) RGB, got shape {rgb.shape}")
+        self._target_at = time.perf_counter()
         self._target = frame
         if self.options.threaded:
             self._start_workers()
@@ -282,6 +288,7 @@ class SegmentationSession:
         self._raise_if_failed()
         if self._started_at is not None:
             self.timings.wall = time.perf_counter() - self._started_at
+        self.timings.latency = time.perf_counter() - self._target_at  # type: ignore[operator]
         h, w = np.asarray(self._target.rgb).shape[:2]
         return SegmentationResult(
             sequence=name,
@@ -406,12 +413,7 @@ class SegmentationSession:
             if action in {r.action for r in self._results}:
                 raise InputError(f"action {action}: its frames must arrive contiguously")
             self._finish_action()
-            acc = self._accumulator = ActionAccumulator(
-                action,
-                item.flow.shape[:2],
-                self.config,
-                self._target.rgb,  # type: ignore[union-attr]
-            )
+            acc = self._accumulator = self._new_accumulator(item)
         acc.add(
             item.flow,
             item.d_g,
@@ -423,6 +425,11 @@ class SegmentationSession:
         )
         self.timings.correlation += time.perf_counter() - t0
         self.timings.frames += 1
+
+    def _new_accumulator(self, item: _FlowSample) -> ActionAccumulator:
+        """The moments of a new action, whose first sample is ``item`` (target frame)."""
+        target = self._target.rgb  # type: ignore[union-attr]
+        return ActionAccumulator(item.action, item.flow.shape[:2], self.config, target)
 
     def _finish_action(self) -> None:
         if self._accumulator is not None:
@@ -513,11 +520,14 @@ def segment_sequence(
     metric: MetricDepth | None = None,
     progress: Callable[[int], None] | None = None,
     options: SessionOptions | None = None,
+    online: bool = False,
 ) -> SegmentationResult:
     """Run MSeg, MCor and the no-gripper ablation on a whole sequence (offline mode a).
 
     The target (last) image is read first; then only the frames the delta_g
-    plan keeps are read and streamed through the two-stage pipeline.
+    plan keeps are read and streamed through the two-stage pipeline. With
+    ``online`` the frames come in the robot's order instead, the target last
+    (:func:`~cablekit.interactive.online.segment_sequence_online`).
 
     Parameters
     ----------
@@ -529,6 +539,8 @@ def segment_sequence(
     progress : callable, optional
         Called with the number of frames read so far after each frame.
     options : SessionOptions, optional
+    online : bool
+        Flow against each action's first kept image as frames arrive (mode c).
 
     Returns
     -------
@@ -540,6 +552,10 @@ def segment_sequence(
     InputError
         ``config.use_arm_masks`` is True but the sequence has no arm masks.
     """
+    if online:
+        from cablekit.interactive.online import segment_sequence_online
+
+        return segment_sequence_online(sequence, flow, config, metric, progress, options)
     cfg = config if config is not None else SegmentationConfig()
     metric = metric if metric is not None else metric_depth_for(sequence)
     plan = split_actions(sequence, cfg.delta_g)

@@ -95,7 +95,10 @@ class StageTimings:
     """Seconds spent per stage of a run (Table VI), summed over frames.
 
     ``read`` (loading frames), ``flow`` (stage 1), ``correlation`` (stage 2),
-    ``wall`` (first frame to result), ``frames`` (samples processed).
+    ``wall`` (first frame to result), ``frames`` (samples processed),
+    ``latency`` (from the target image to the result: ``set_target`` to the
+    end of ``result()``; offline every flow follows the target, online only one
+    per action, :mod:`cablekit.interactive.online`).
     """
 
     read: float = 0.0
@@ -103,6 +106,7 @@ class StageTimings:
     correlation: float = 0.0
     wall: float = 0.0
     frames: int = 0
+    latency: float = 0.0
 
     def frames_per_second(self) -> float:
         return self.frames / self.wall if self.wall > 0 else 0.0
@@ -114,6 +118,7 @@ class StageTimings:
             "flow_s": self.flow,
             "correlation_s": self.correlation,
             "wall_s": self.wall,
+            "latency_s": self.latency,
             "frames": self.frames,
             "flow_ms_per_frame": 1e3 * self.flow / per,
             "correlation_ms_per_frame": 1e3 * self.correlation / per,
@@ -148,6 +153,9 @@ class SegmentationResult:
     target_image : (H, W, 3) uint8 or None
         The target image (RGB), for the colour check of seed growing
         (``grow_colour``); the pipeline keeps it, None: not kept.
+    online : dict or None
+        Online mode (:mod:`cablekit.interactive.online`): what the target image
+        cost (``OnlineTimings.to_dict()``); None offline.
     """
 
     sequence: str
@@ -161,6 +169,7 @@ class SegmentationResult:
     prior: np.ndarray | None = None
     prior_source: str = "none"
     target_image: np.ndarray | None = None
+    online: dict | None = None
 
     def masks(self, method: str, config: SegmentationConfig | None = None) -> list[np.ndarray]:
         """Per-action masks ``M_a`` of one method (thresholds from ``config`` or the stored one)."""

@@ -314,6 +314,7 @@ def read_segmentation_result(directory: Path) -> SegmentationResult:
             correlation=float(timings.get("correlation_s") or 0.0),
             wall=float(timings.get("wall_s") or 0.0),
             frames=int(timings.get("frames") or 0),
+            latency=float(timings.get("latency_s") or 0.0),
         ),
         prior=prior,
         prior_source=prior_source,
