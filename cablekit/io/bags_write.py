@@ -194,6 +194,13 @@ def open_bag_writer(path: Path, storage: str) -> Iterator[BagWriter]:
     store = get_typestore("ros1_noetic" if ros1 else "ros2_humble")
     path = Path(path)
     check_bag_target(path)
+    if ros1 and path.suffix != ".bag":
+        raise InputError(f"{path}: --storage ros1 writes a ROS 1 bag file: name it FILE.bag")
+    if not ros1 and path.suffix == ".bag":
+        raise InputError(
+            f"{path}: a .bag name is read as a ROS 1 bag, but this writes a rosbag2 recording "
+            f"({storage}): name it FILE.mcap or a folder (a ROS 1 bag of a sequence: --storage ros1)"
+        )
     single_mcap = storage == "mcap" and path.suffix == ".mcap"
     stage = temporary_folder(path)
     try:

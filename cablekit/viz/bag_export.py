@@ -231,6 +231,8 @@ def export_results_bag(
 
     if sources.segmentation is None and sources.reconstruction is None:
         raise InputError("export-bag: nothing to export (a segmentation or reconstruction result)")
+    if not frame or frame != frame.strip() or any(c.isspace() for c in frame):
+        raise InputError(f"--frame: expected a TF frame name without spaces, got {frame!r}")
     check_bag_target(out)
     sequence = read_sequence(sources.sequence) if sources.sequence is not None else None
     topics = [INFO_TOPIC]
