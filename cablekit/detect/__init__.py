@@ -11,6 +11,14 @@ from cablekit.lazy import lazy_exports
 __getattr__, __dir__, __all__ = lazy_exports(
     __name__,
     {
+        "instances": (
+            "Cable",
+            "CableInstances",
+            "Crossing",
+            "InstancesConfig",
+            "RejectedPiece",
+            "instances",
+        ),
         "mask": (
             "ColorThreshold",
             "MaskCleanup",
