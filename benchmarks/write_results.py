@@ -46,10 +46,6 @@ PENDING = {
         "per-cable instances from a mask, 896x672, one core",
         "<= 50 ms where mBEST takes 58-95 ms; IoU >= 0.98 clean, >= 0.90 imperfect",
     ),
-    "online latency": (
-        "latency from the target image to the result, paper's ROI, 2 cores",
-        "<= 0.5 s where the offline order takes ~10 s; F within 0.02 of offline",
-    ),
 }
 
 

@@ -28,6 +28,8 @@ BENCHMARKS = [
     ("bench_grasp", [], ["vote image 320x180", "default (retry_spacing_px=2):",
                          "distance ordering of"]),
     ("bench_triangulate", [], ["triangulation, 100 samples x 20 views", "batched solve:"]),
+    ("bench_online", [], ["== paper's ROI (320x180 images", "| online (against each action's "
+                          "first image) |", "MCor mask IoU online vs offline per action:"]),
     ("bench_multiview", [], ["5 views 640x480, 20 samples", "joint refinement + check:"]),
     ("bench_prior", [], ["ms per 2-action result | MCor mask", "320x180 "]),
     ("bench_bags", [], ["wrote 12 frames 320x180 as mcap", "import-bag, whole"]),
