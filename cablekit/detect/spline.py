@@ -200,13 +200,22 @@ def distinct_points(points: np.ndarray, min_step: float = 1e-9) -> np.ndarray:
     return pts[keep]
 
 
+#: Most points :func:`resample_polyline` returns: the spacing grows past it, so a
+#: polyline projected millions of pixels long (a point near a camera's plane) stays cheap.
+MAX_RESAMPLED_POINTS = 1_000_000
+
+
 def resample_polyline(points: np.ndarray, spacing: float) -> np.ndarray:
-    """Points ``spacing`` apart (same unit) along an ordered polyline, ``(M, D)``."""
+    """Points ``spacing`` apart (same unit) along an ordered polyline, ``(M, D)``.
+
+    At most :data:`MAX_RESAMPLED_POINTS` points (farther apart on a longer polyline).
+    """
     p = np.asarray(points, dtype=np.float64)
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
-    if s[-1] <= 0:
+    if not s[-1] > 0:  # a point, or a length that overflowed
         return p[:1]
-    t = np.linspace(0.0, s[-1], max(2, int(np.ceil(s[-1] / spacing)) + 1))
+    count = min(float(np.ceil(s[-1] / spacing)) + 1, MAX_RESAMPLED_POINTS)
+    t = np.linspace(0.0, s[-1], max(2, int(count)))
     return np.column_stack([np.interp(t, s, p[:, k]) for k in range(p.shape[1])])
 
 

@@ -162,6 +162,11 @@ def _pose(value: object, where: str) -> np.ndarray:
         raise FormatError(f"{where}: the rotation part is not a rotation (orthonormal, det +1)")
     if not np.allclose(T[3], [0, 0, 0, 1]):
         raise FormatError(f"{where}: the last row must be [0, 0, 0, 1]")
+    if np.abs(T[:3, 3]).max() > MAX_COORDINATE_M:
+        raise FormatError(
+            f"{where}: position {T[:3, 3].tolist()} is more than {MAX_COORDINATE_M:g} m out "
+            "(expected metres)"
+        )
     return T
 
 
@@ -170,12 +175,53 @@ def _camera(intr: dict, pose: np.ndarray, where: str) -> Camera:
         camera = Camera.from_dict({**intr, "world_T_camera": pose})
     except CablekitError as exc:
         raise FormatError(f"{where}: {exc}") from None
+    problem = intrinsics_problem(camera)
+    if problem is not None:
+        raise FormatError(f"{where} camera_matrix: not a real camera: {problem}")
     problem = distortion_problem(camera)
     if problem is not None:
         raise FormatError(
             f"{where} distortion {camera.distortion.tolist()}: no real lens: {problem}"
         )
     return camera
+
+
+#: Most views a capture may have (the study goes up to 100).
+MAX_VIEWS = 200
+#: Largest image side, pixels (as in a sequence's actions file).
+MAX_SIDE = 65535
+#: Largest camera position or ground-truth coordinate, metres (beyond it: a unit error).
+MAX_COORDINATE_M = 1000.0
+#: Focal lengths in this range of the image's longer side: fields of view from about
+#: 160 degrees down to half a degree.
+FOCAL_RANGE = (0.1, 100.0)
+#: Largest ratio of the two focal lengths (pixel aspect), and largest skew over fx.
+MAX_ASPECT, MAX_SKEW = 3.0, 0.1
+#: Largest colour distance of the threshold (the diagonal of the RGB cube).
+MAX_COLOR_TOLERANCE = 255.0 * math.sqrt(3.0)
+
+
+def intrinsics_problem(camera: Camera) -> str | None:
+    """Why the camera matrix cannot be a real camera's for its image size, or None.
+
+    Focal lengths in :data:`FOCAL_RANGE` times the longer image side, their
+    ratio at most :data:`MAX_ASPECT`, skew at most :data:`MAX_SKEW` of ``fx``,
+    the principal point inside the image and the last row ``[0, 0, 1]``.
+    """
+    K, side = camera.K, max(camera.width, camera.height)
+    low, high = FOCAL_RANGE
+    if not (low * side <= camera.fx <= high * side and low * side <= camera.fy <= high * side):
+        return (
+            f"focal lengths {camera.fx:g}, {camera.fy:g} px are outside {low:g}..{high:g} times "
+            f"the image's {side} px"
+        )
+    if max(camera.fx, camera.fy) > MAX_ASPECT * min(camera.fx, camera.fy):
+        return f"the focal lengths differ more than {MAX_ASPECT:g} times"
+    if abs(K[0, 1]) > MAX_SKEW * camera.fx or K[1, 0] != 0 or not np.allclose(K[2], [0, 0, 1]):
+        return "expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]] with a small skew s"
+    if not (-0.5 <= K[0, 2] <= camera.width - 0.5 and -0.5 <= K[1, 2] <= camera.height - 0.5):
+        return f"the principal point ({K[0, 2]:g}, {K[1, 2]:g}) is outside the image"
+    return None
 
 
 #: Largest radial magnification (or its inverse) a lens may have over the image.
@@ -241,10 +287,20 @@ def _load_cameras_json(directory: Path) -> dict:
         raise FormatError(f"{path}: expected a JSON object at the top level")
     if data.get("format", FORMAT_NAME) != FORMAT_NAME:
         raise FormatError(f"{path}: format is {data.get('format')!r}, expected {FORMAT_NAME!r}")
-    if _number(data, "version", FORMAT_VERSION, str(path), integer=True) > FORMAT_VERSION:
+    version = _number(data, "version", FORMAT_VERSION, str(path), integer=True)
+    if version > FORMAT_VERSION:
         raise FormatError(f"{path}: version {data.get('version')} is newer than {FORMAT_VERSION}")
+    if version < 1:
+        raise FormatError(
+            f"{path} version: expected 1..{FORMAT_VERSION}, got {data.get('version')}"
+        )
     if not isinstance(data.get("views"), list) or not data["views"]:
         raise FormatError(f"{path}: 'views' must be a non-empty list")
+    if len(data["views"]) > MAX_VIEWS:
+        raise FormatError(
+            f"{path}: {len(data['views'])} views, more than reconstruct takes ({MAX_VIEWS}; about "
+            "a third of a second each): choose a subset"
+        )
     return data
 
 
@@ -280,7 +336,11 @@ def read_multiview(directory: Path, max_view_pixels: int = MAX_VIEW_PIXELS) -> M
         )
         for key in ("width", "height"):
             if key in intr:
-                _number(intr, key, 0, f"{where} (or intrinsics)", integer=True)
+                side = _number(intr, key, 0, f"{where} (or intrinsics)", integer=True)
+                if not 1 <= side <= MAX_SIDE:
+                    raise FormatError(
+                        f"{where} (or intrinsics) {key}: expected 1..{MAX_SIDE} px, got {intr[key]}"
+                    )
         camera = _camera(intr, _pose(view["world_T_camera"], f"{where} world_T_camera"), where)
         image_path = _file(directory, view.get("image"), f"{where} image")
         image = read_image_rgb(image_path)
@@ -324,9 +384,17 @@ def read_multiview(directory: Path, max_view_pixels: int = MAX_VIEW_PIXELS) -> M
             gt = np.zeros((0,))
         if gt.ndim != 2 or gt.shape[1] != 3 or len(gt) < 2 or not np.all(np.isfinite(gt)):
             raise FormatError(f"{path} ground_truth_centerline: expected (M >= 2, 3) finite points")
+        if np.abs(gt).max() > MAX_COORDINATE_M:
+            raise FormatError(
+                f"{path} ground_truth_centerline: points more than {MAX_COORDINATE_M:g} m out "
+                "(expected metres)"
+            )
     tolerance = _number(data, "color_tolerance", 80.0, str(path))
-    if tolerance <= 0:
-        raise FormatError(f"{path} color_tolerance: expected a positive number, got {tolerance}")
+    if not 0 < tolerance <= MAX_COLOR_TOLERANCE:
+        raise FormatError(
+            f"{path} color_tolerance: expected a colour distance in (0, {MAX_COLOR_TOLERANCE:.0f}], "
+            f"got {tolerance}"
+        )
     return MultiviewCapture(
         cameras=cameras,
         images=images,
