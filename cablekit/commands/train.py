@@ -168,7 +168,6 @@ def run_mask(args: argparse.Namespace) -> int:
     from cablekit.train.export import check_model_target
     from cablekit.train.mask import TrainConfig, train_mask_model
 
-    require_torch()
     if args.out.suffix != ".onnx":
         raise InputError(f"--out {args.out}: expected a .onnx file name")
     if args.out.is_dir():
@@ -195,8 +194,7 @@ def run_mask(args: argparse.Namespace) -> int:
             base.augment, crop=args.crop, cable_centred_probability=args.cable_centred
         ),
     )
-    if config.augment.crop < 32 or config.augment.crop % 32:
-        raise InputError(f"--crop: expected a multiple of 32, got {config.augment.crop}")
+    require_torch()  # after the settings: a wrong value is named first
     total = sum(d.count for d in datasets)
     with tqdm(total=total, unit="img", desc="load") as bar:
         load = bar.update

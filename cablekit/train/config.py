@@ -23,6 +23,10 @@ class AugmentConfig:
     grey_probability: float = 0.05
 
 
+#: Upper bounds of the settings (beyond them a step would not fit in memory, or the
+#: value is a typo): crops per step, crop side, channel width, extra blocks, loss weight.
+MAX_BATCH, MAX_CROP, MAX_WIDTH, MAX_EXTRA_BLOCKS, MAX_LOSS_WEIGHT = 256, 1024, 512, 8, 100.0
+
 #: ``TrainConfig.precision`` values ("auto": bfloat16 where the CPU has bfloat16 units).
 PRECISIONS = ("auto", "float32", "bfloat16")
 
@@ -100,8 +104,26 @@ class TrainConfig:
             raise InputError(
                 f"--precision: expected one of {', '.join(PRECISIONS)}, got {self.precision!r}"
             )
-        if not self.boundary_weight >= 0:
-            raise InputError(f"--boundary-weight: expected >= 0, got {self.boundary_weight}")
+        if not 0 <= self.boundary_weight <= MAX_LOSS_WEIGHT:
+            raise InputError(
+                f"--boundary-weight: expected 0..{MAX_LOSS_WEIGHT:g}, got {self.boundary_weight}"
+            )
+        if not 0 < self.learning_rate <= 1:
+            raise InputError(f"--lr: expected a learning rate in (0, 1], got {self.learning_rate}")
+        if not 0 <= self.holdout < 1:
+            raise InputError(f"--holdout: expected a fraction in [0, 1), got {self.holdout}")
+        if not 0 <= self.seed < 2**32:
+            raise InputError(f"--seed: expected 0..{2**32 - 1}, got {self.seed}")
+        if self.batch > MAX_BATCH:
+            raise InputError(f"--batch: expected at most {MAX_BATCH} crops, got {self.batch}")
+        if max(self.widths) > MAX_WIDTH:
+            raise InputError(f"--widths: expected channel widths of at most {MAX_WIDTH}")
+        if max(self.extra_blocks) > MAX_EXTRA_BLOCKS:
+            raise InputError(f"--extra-blocks: expected at most {MAX_EXTRA_BLOCKS} per scale")
+        if not 32 <= self.augment.crop <= MAX_CROP or self.augment.crop % 32:
+            raise InputError(
+                f"--crop: expected a multiple of 32 up to {MAX_CROP}, got {self.augment.crop}"
+            )
 
 
 def default_steps(precision: str) -> int:
