@@ -50,7 +50,23 @@ def random_curve(rng: np.random.Generator, shape: tuple[int, int], width: int) -
     pts = np.column_stack([np.cos(heading), np.sin(heading)]).cumsum(axis=0)
     pts -= pts.mean(axis=0)
     pts += [rng.uniform(0.25, 0.75) * w, rng.uniform(0.25, 0.75) * h]
-    return pts
+    return _first_visible_run(pts, shape)
+
+
+def _first_visible_run(pts: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """The points from just before the curve first enters the image to just after it leaves.
+
+    A curve leaving the image and coming back would be one true cable seen as
+    two pieces no method can join.
+    """
+    h, w = shape
+    inside = (pts[:, 0] >= 0) & (pts[:, 0] <= w - 1) & (pts[:, 1] >= 0) & (pts[:, 1] <= h - 1)
+    if not inside.any():
+        return pts
+    first = int(np.argmax(inside))
+    out = np.flatnonzero(~inside[first:])
+    last = first + int(out[0]) if out.size else len(pts) - 1
+    return pts[max(first - 1, 0) : last + 1]
 
 
 def random_scene(
@@ -72,7 +88,9 @@ def crossing_zone(labels: np.ndarray, reach: int = 2) -> np.ndarray:
     """Cable pixels within ``reach`` px of another cable, ``(H, W)`` bool."""
     size = 2 * reach + 1
     top = ndimage.maximum_filter(labels, size=size)
-    low = ndimage.minimum_filter(np.where(labels > 0, labels, np.iinfo(labels.dtype).max), size=size)
+    low = ndimage.minimum_filter(
+        np.where(labels > 0, labels, np.iinfo(labels.dtype).max), size=size
+    )
     return (labels > 0) & (top != low)
 
 

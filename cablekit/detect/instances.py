@@ -53,11 +53,26 @@ Design, and why
    fitted with :func:`~cablekit.detect.spline.fit_bspline` (one control
    point per ``control_spacing_px``).
 7. **Label pixels** by the nearest centre line (one distance transform with
-   labels over the crop). At a crossing the pixels covered by both cables go
-   to whichever centre line is nearer, so the overlap is split between the
-   two along the bisectors: from the mask alone there is no telling which
-   cable lies on top, and the split costs each cable about half the overlap
-   instead of all of it for one.
+   labels over the crop); a pixel whose nearest line does not run over its
+   own mask piece goes to the cable that covers that piece. At a crossing the
+   pixels both cables cover show the upper one. From the mask alone there is
+   no telling which that is, so they are split between the two along the
+   bisectors (each cable loses about half the overlap rather than one all of
+   it). With an image, the shared pixels' mean CIELAB colour is compared with
+   each cable's colour along its line and, when one matches better by
+   ``top_colour_difference``, that cable gets them all.
+
+Side by side. Two cables touching along a stretch thin to one branch about
+twice as wide as either, between the junctions where they meet and part.
+Such a branch (``side_by_side_ratio`` times as wide as the two branches at
+each of its junctions, which enter it from opposite sides) is split into two
+copies a quarter width to either side, each paired with the branch on its
+side, so each cable keeps its own centre line through the stretch.
+
+Limits. Where two cables lie on top of each other for a long stretch, or
+touch along their whole visible length, the mask shows one cable. A cable
+leaving the image and coming back is two instances. A tight loop whose hole
+has closed is a dead end the chain does not walk back along.
 
 Everything per pixel is vectorised (NumPy, SciPy, OpenCV); Python loops run
 over branches and nodes, of which a scene has tens. Coordinates are ``(x, y)``
@@ -81,7 +96,7 @@ from cablekit.detect.instances_graph import (
     skeleton_graph,
     thin,
 )
-from cablekit.detect.instances_lines import build_cables, label_pixels
+from cablekit.detect.instances_lines import build_cables, label_pixels, overlaps_to_top
 from cablekit.detect.spline import BSplineCurve
 from cablekit.errors import InputError
 
@@ -111,10 +126,18 @@ class InstancesConfig:
         Margin of a junction's distorted middle, in widths.
     reach_widths, min_reach_px : float
         An end's direction is measured over ``max(min_reach_px, reach_widths * width)``.
+    side_by_side_ratio, side_by_side_turn_deg : float
+        A branch this many times as wide as the two others at its junctions,
+        which turn into it by at most this angle from either side, is two
+        cables side by side (split in two).
     max_gap_px, max_gap_widths : float
         Free ends at most ``max(max_gap_px, max_gap_widths * width)`` apart may be joined.
     border_px : float
         A tip this close to the image border leaves the image.
+    top_colour_difference : float
+        With an image: the pixels two crossing cables share go to the cable
+        whose colour they match better by at least this much (CIELAB Delta E;
+        0 = split them by the nearest centre line, as without an image).
     spacing_px : float
         Spacing of the centre-line points.
     control_spacing_px : float
@@ -132,11 +155,14 @@ class InstancesConfig:
     max_link_widths: float = 10.0
     max_x_cost: float = 0.5
     trim_widths: float = 0.6
-    reach_widths: float = 2.0
+    reach_widths: float = 3.0
     min_reach_px: float = 8.0
+    side_by_side_ratio: float = 1.45
+    side_by_side_turn_deg: float = 40.0
     max_gap_px: float = 8.0
     max_gap_widths: float = 2.5
     border_px: float = 2.0
+    top_colour_difference: float = 8.0
     spacing_px: float = 2.0
     control_spacing_px: float = 20.0
     max_control: int = 64
@@ -254,7 +280,7 @@ def _as_mask(mask: np.ndarray) -> np.ndarray:
 
 def clean_mask(
     mask: np.ndarray, config: InstancesConfig, offset: tuple[int, int] = (0, 0)
-) -> tuple[np.ndarray, np.ndarray, list[RejectedPiece]]:
+) -> tuple[np.ndarray, np.ndarray, list[RejectedPiece], tuple[np.ndarray, np.ndarray]]:
     """Fill small holes and remove specks.
 
     Parameters
@@ -271,6 +297,8 @@ def clean_mask(
         8-connected piece of each clean pixel (0 = none).
     rejected : list of RejectedPiece
         The specks.
+    stats : tuple
+        ``(stats (n, 5), centroids (n, 2))`` of the pieces, as OpenCV gives them.
     """
     m8 = mask.astype(np.uint8)
     n, lab = cv2.connectedComponents(1 - m8, connectivity=4)
@@ -285,9 +313,10 @@ def clean_mask(
     speck[0] = False
     rejected = [_piece("speck", stats[k], cents[k], offset) for k in np.flatnonzero(speck)]
     if speck.any():
-        m8[speck[pieces]] = 0
-        pieces[speck[pieces]] = 0
-    return m8 > 0, pieces, rejected
+        gone = speck[pieces]
+        m8[gone] = 0
+        pieces[gone] = 0
+    return m8 > 0, pieces, rejected, (stats, cents)
 
 
 def _piece(reason: str, stat: np.ndarray, centroid: np.ndarray, offset) -> RejectedPiece:
@@ -332,13 +361,15 @@ def instances(
     if image is not None:
         rgb = np.asarray(image)
         if rgb.shape != (*shape, 3):
-            raise InputError(f"image: expected shape {(*shape, 3)} to match the mask, got {rgb.shape}")
+            raise InputError(
+                f"image: expected shape {(*shape, 3)} to match the mask, got {rgb.shape}"
+            )
     labels = np.zeros(shape, dtype=np.uint16)
     if not full.any():
         return CableInstances(labels, [], [], [])
     x0, y0, x1, y1 = _crop(full)
     sub = full[y0:y1, x0:x1]
-    clean, pieces, rejected = clean_mask(sub, cfg, (x0, y0))
+    clean, pieces, rejected, stats = clean_mask(sub, cfg, (x0, y0))
     radius = _radius(clean)
     graph = skeleton_graph(thin(clean), radius)
     prune_spurs(graph, cfg.spur_widths, cfg.min_spur_px)
@@ -352,10 +383,15 @@ def instances(
         cfg.max_x_cost,
         cfg.weights,
     )
-    rejected += _reject_blobs(graph, clean, pieces, cfg, (x0, y0))
+    rejected += _reject_blobs(graph, clean, pieces, stats, cfg, (x0, y0))
     crop_rgb = None if rgb is None else rgb[y0:y1, x0:x1]
     cables, crossings = build_cables(graph, clean, crop_rgb, cfg, (x0, y0), shape)
-    labels[y0:y1, x0:x1] = label_pixels(clean, pieces, cables, (x0, y0))
+    crop_labels = label_pixels(clean, pieces, cables, (x0, y0))
+    if crop_rgb is not None and cfg.top_colour_difference > 0:
+        overlaps_to_top(
+            crop_labels, clean, cables, crossings, crop_rgb, (x0, y0), cfg.top_colour_difference
+        )
+    labels[y0:y1, x0:x1] = crop_labels
     return CableInstances(labels, cables, rejected, crossings)
 
 
@@ -369,11 +405,13 @@ def _reject_blobs(
     graph: SkeletonGraph,
     clean: np.ndarray,
     pieces: np.ndarray,
+    stats: tuple[np.ndarray, np.ndarray],
     cfg: InstancesConfig,
     offset: tuple[int, int],
 ) -> list[RejectedPiece]:
-    """Remove pieces whose skeleton is short for their width; report them."""
-    n = int(pieces.max()) + 1
+    """Remove pieces whose skeleton is short for their width (in place); report them."""
+    table, centroids = stats
+    n = len(table)
     length = np.zeros(n)
     width_sum = np.zeros(n)
     piece_of = []
@@ -383,23 +421,18 @@ def _reject_blobs(
         piece_of.append(p)
         length[p] += b.length
         width_sum[p] += b.width * max(b.length, 1.0)
-    width = width_sum / np.maximum(length, 1.0)
-    areas = np.bincount(pieces.ravel(), minlength=n)
-    present = areas > 0
+    width = np.maximum(width_sum / np.maximum(length, 1.0), 1.0)
+    present = table[:, cv2.CC_STAT_AREA] >= cfg.speck_area_px
     present[0] = False
-    bad = present & (length + width < cfg.min_elongation * np.maximum(width, 1.0))
-    bad |= present & (length == 0)
+    bad = present & ((length + width < cfg.min_elongation * width) | (length == 0))
     if not bad.any():
         return []
-    out = []
-    for p in np.flatnonzero(bad):
-        ys, xs = np.nonzero(pieces == p)
-        stats = np.array([xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1, xs.size])
-        out.append(_piece("not elongated", stats, np.array([xs.mean(), ys.mean()]), offset))
-        clean[pieces == p] = False
-        pieces[pieces == p] = 0
-    keep_b = [not bad[p] for p in piece_of[: len(graph.branches)]]
-    graph.branches = [b for b, k in zip(graph.branches, keep_b, strict=True) if k]
+    out = [_piece("not elongated", table[p], centroids[p], offset) for p in np.flatnonzero(bad)]
+    gone = bad[pieces]
+    clean[gone] = False
+    pieces[gone] = 0
+    keep = [not bad[p] for p in piece_of[: len(graph.branches)]]
+    graph.branches = [b for b, k in zip(graph.branches, keep, strict=True) if k]
     return out
 
 
@@ -412,7 +445,10 @@ class _CallableModule(types.ModuleType):
     """
 
     def __call__(
-        self, mask: np.ndarray, image: np.ndarray | None = None, config: InstancesConfig | None = None
+        self,
+        mask: np.ndarray,
+        image: np.ndarray | None = None,
+        config: InstancesConfig | None = None,
     ) -> CableInstances:
         return instances(mask, image, config)
 

@@ -32,11 +32,17 @@ class PairingWeights:
     colour : float
         Cost per CIELAB unit (Delta E 76) between the two ends' mean colours.
     curvature : float
-        Cost per pixel of width times the curvature mismatch (radians per pixel).
+        Cost per radian of heading that the curvature mismatch (radians per pixel)
+        accumulates over half the chord between the anchors.
     unpaired : float
         Cost of leaving an end unpaired (the cable ends at the junction).
     max_turn_deg : float
         Ends turning more than this are never paired.
+    side_tolerance : float
+        Sideways offset between the anchors (in widths) that costs nothing: a
+        cut end's skeleton may end off the cable's axis.
+    max_bend : float
+        Largest turn (radians) an end's curvature may add on the way to the chord's middle.
     """
 
     width: float = 1.0
@@ -44,6 +50,8 @@ class PairingWeights:
     curvature: float = 0.5
     unpaired: float = 1.0
     max_turn_deg: float = 75.0
+    max_bend: float = 0.6
+    side_tolerance: float = 0.35
 
 
 @dataclass
@@ -88,39 +96,68 @@ def describe_end(
     trim: float,
     reach_widths: float,
     min_reach_px: float,
-    lab: np.ndarray | None,
+    rgb: np.ndarray | None,
 ) -> EndDescriptor:
-    """The :class:`EndDescriptor` of ``port`` for a node of radius ``trim``."""
+    """The :class:`EndDescriptor` of ``port`` for a node of radius ``trim``.
+
+    At a free end the first half width is left out of the fit (a thinned cut
+    end hooks to a corner) and the anchor is the end projected onto the
+    fitted axis. ``rgb`` gives the colour as a mean RGB (converted later).
+    """
     k, side = port
     branch = graph.branches[k]
     px, rad = branch.oriented(side)
+    free = not graph.junction[branch.ends[side]]
     node = graph.nodes[branch.ends[side]]
     outside = np.flatnonzero(np.linalg.norm(px - node, axis=1) > trim)
     a = int(outside[0]) if outside.size else len(px) - 1
+    step = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(px, axis=0), axis=1))])
+    lo = int(np.searchsorted(step, step[a] + (0.5 * branch.width if free else 0.0)))
+    lo = min(lo, len(px) - 1)
     reach = max(min_reach_px, reach_widths * branch.width)
-    step = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(px[a:], axis=0), axis=1))])
-    b = a + int(np.searchsorted(step, reach))
-    b = min(b, len(px) - 1)
-    lo = a
-    if b - a < 2:  # too short beyond the junction: use all of the branch
+    b = min(int(np.searchsorted(step, step[lo] + reach)), len(px) - 1)
+    if b - lo < 4:  # too short beyond the junction: use all of the branch
         lo, b = 0, len(px) - 1
     seg = px[lo : b + 1]
-    d = seg[-1] - seg[0]
-    norm = float(np.linalg.norm(d))
-    d = d / norm if norm > 1e-9 else np.array([1.0, 0.0])
-    m = len(seg) // 2
-    d1, d2 = seg[m] - seg[0], seg[-1] - seg[m]
-    n1, n2 = np.linalg.norm(d1), np.linalg.norm(d2)
-    curv = 0.0
-    if n1 > 1e-9 and n2 > 1e-9:
-        turn = np.arctan2(d1[0] * d2[1] - d1[1] * d2[0], d1 @ d2)
-        curv = float(turn / max(0.5 * (n1 + n2), 1.0))
+    d, curv = _heading_and_curvature(seg)
     width = float(max(1.0, 2.0 * np.median(rad[lo : b + 1]) - 1.0))
+    anchor = px[a].copy()
+    if free and len(seg) >= 3:
+        centre = seg.mean(axis=0)
+        anchor = centre + ((anchor - centre) @ d) * d
     colour = None
-    if lab is not None:
+    if rgb is not None:
         ij = np.round(seg).astype(int)
-        colour = lab[ij[:, 1], ij[:, 0]].mean(axis=0)
-    return EndDescriptor(px[a].copy(), a, d, width, curv, colour)
+        colour = rgb[ij[:, 1], ij[:, 0]].astype(np.float64).mean(axis=0)
+    return EndDescriptor(anchor, a, d, width, curv, colour)
+
+
+def _heading_and_curvature(seg: np.ndarray) -> tuple[np.ndarray, float]:
+    """Unit direction at ``seg[0]`` and signed curvature (rad/px) of a quadratic through ``seg``.
+
+    In the frame of the chord ``seg[0] -> seg[-1]`` (``x`` along it, ``y`` to
+    its left in image axes), ``y = a + b x + c x^2`` is fitted by least squares;
+    the direction is ``(1, b)`` and the curvature ``2 c / (1 + b^2)^1.5``.
+    """
+    chord = seg[-1] - seg[0]
+    norm = float(np.linalg.norm(chord))
+    if norm < 1e-9:
+        return np.array([1.0, 0.0]), 0.0
+    u = chord / norm
+    v = np.array([-u[1], u[0]])
+    rel = seg - seg[0]
+    x, y = rel @ u, rel @ v
+    if len(seg) < 5:
+        return u, 0.0
+    coef = np.polyfit(x, y, 2)
+    c, b = float(coef[0]), float(coef[1])
+    d = u + b * v
+    return d / np.linalg.norm(d), 2.0 * c / (1.0 + b * b) ** 1.5
+
+
+def _wrap(angle: float) -> float:
+    """Angle in ``(-pi, pi]``."""
+    return float((angle + np.pi) % (2 * np.pi) - np.pi)
 
 
 def _angle(u: np.ndarray, v: np.ndarray) -> float:
@@ -131,21 +168,35 @@ def _angle(u: np.ndarray, v: np.ndarray) -> float:
 def pair_cost(e: EndDescriptor, f: EndDescriptor, weights: PairingWeights) -> float:
     """Cost of one cable passing from end ``e`` through the node into end ``f`` (inf: never).
 
-    Direction continuity (the turn from ``-d_e`` to ``d_f``, and the chord
-    between the anchors against both, so offset parallel ends pay), curvature
-    continuity, matching width and, with an image, matching colour.
+    Each end's heading is carried with its own curvature (at most
+    ``weights.max_bend`` radians) to the middle of the chord between the
+    anchors: the two predicted headings must agree (direction and curvature
+    continuity: a tangential touch curves back, a crossing goes on) and match
+    the chord's direction (so offset parallel ends pay; the chord is seen
+    from the middle heading, ``side_tolerance`` widths of sideways offset
+    free, and a chord running backwards costs a right angle). Then matching width
+    and, with an image, matching colour.
     """
-    turn = _angle(-e.direction, f.direction)
-    if turn > np.radians(weights.max_turn_deg):
-        return np.inf
     chord = f.anchor - e.anchor
     length = float(np.linalg.norm(chord))
+    bend_e = float(np.clip(e.curvature * length / 2, -weights.max_bend, weights.max_bend))
+    bend_f = float(np.clip(f.curvature * length / 2, -weights.max_bend, weights.max_bend))
+    head_e = np.arctan2(e.direction[1], e.direction[0]) + np.pi - bend_e
+    head_f = np.arctan2(f.direction[1], f.direction[0]) - bend_f
+    turn = abs(_wrap(head_f - head_e))
+    if turn > np.radians(weights.max_turn_deg):
+        return np.inf
     geo = turn
     if length > 0.5 * max(e.width, f.width):
-        c = chord / length
-        geo = max(turn, 2.0 * max(_angle(-e.direction, c), _angle(f.direction, c)))
+        mid = head_e + 0.5 * _wrap(head_f - head_e)
+        along = chord[0] * np.cos(mid) + chord[1] * np.sin(mid)
+        side = abs(chord[1] * np.cos(mid) - chord[0] * np.sin(mid))
+        side = max(0.0, side - weights.side_tolerance * max(e.width, f.width))
+        geo = max(turn, 2.0 * float(np.arctan2(side, max(along, 0.0))))
     cost = geo + weights.width * abs(e.width - f.width) / max(e.width, f.width)
-    cost += weights.curvature * abs(e.curvature + f.curvature) * max(e.width, f.width)
+    # the heading a curvature jump at the node would cost over half the chord
+    reach = max(0.5 * length, e.width, f.width)
+    cost += weights.curvature * min(abs(e.curvature + f.curvature) * reach, 2 * weights.max_bend)
     if e.colour is not None and f.colour is not None:
         cost += weights.colour * float(np.linalg.norm(e.colour - f.colour))
     return cost
@@ -200,9 +251,12 @@ def _greedy_matching(costs: np.ndarray, unpaired: float) -> list[tuple[int, int]
 
 
 def pair_junctions(
-    graph: SkeletonGraph, descriptors: dict[Port, EndDescriptor], weights: PairingWeights
+    graph: SkeletonGraph,
+    descriptors: dict[Port, EndDescriptor],
+    weights: PairingWeights,
+    forced: dict[Port, Port] | None = None,
 ) -> dict[Port, tuple[Port, int]]:
-    """Pair the branch ends at every junction.
+    """Pair the branch ends at every junction (``forced`` pairs first, as given).
 
     Returns
     -------
@@ -212,6 +266,12 @@ def pair_junctions(
     partner: dict[Port, tuple[Port, int]] = {}
     for node, ends in enumerate(graph.incident()):
         if not graph.junction[node] or len(ends) < 2:
+            continue
+        for p in ends:
+            if forced and p in forced:
+                partner[p] = (forced[p], node)
+        ends = [p for p in ends if p not in partner]
+        if len(ends) < 2:
             continue
         n = len(ends)
         costs = np.full((n, n), np.inf)
@@ -255,18 +315,13 @@ def join_gaps(
                 continue
             e2 = EndDescriptor(tips[p][0], 0, e.direction, e.width, e.curvature, e.colour)
             f2 = EndDescriptor(tips[q][0], 0, f.direction, f.width, f.curvature, f.colour)
-            # seen from the gap, a free end's branch runs away from it: flip both
-            c = pair_cost(_flipped(e2), _flipped(f2), weights)
+            c = pair_cost(e2, f2, weights)  # the gap is the node; each branch leaves it
             if np.isfinite(c) and c < 2.0 * weights.unpaired:
                 cand.append((c, p, q))
     for _, p, q in sorted(cand):
         if p not in partner and q not in partner:
             partner[p] = (q, -1)
             partner[q] = (p, -1)
-
-
-def _flipped(e: EndDescriptor) -> EndDescriptor:
-    return EndDescriptor(e.anchor, e.index, -e.direction, e.width, -e.curvature, e.colour)
 
 
 def chain_cables(
@@ -360,3 +415,100 @@ def merge_shallow_crossings(
         graph.junction[c] = False
         graph.members[c] = graph.nodes[c].reshape(1, 2)
     graph.branches = [b for k, b in enumerate(graph.branches) if k not in absorbed]
+
+
+def _side(t: np.ndarray, origin: np.ndarray, q: np.ndarray) -> float:
+    """Sign of ``q`` relative to the directed line through ``origin`` along ``t``."""
+    r = q - origin
+    return float(np.sign(t[0] * r[1] - t[1] * r[0]))
+
+
+def _tangents(px: np.ndarray, span: int) -> np.ndarray:
+    """Unit tangents along an ordered polyline, by differences ``span`` points apart, ``(K, 2)``."""
+    idx = np.arange(len(px))
+    d = px[np.minimum(idx + span, len(px) - 1)] - px[np.maximum(idx - span, 0)]
+    return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+
+
+def split_side_by_side(
+    graph: SkeletonGraph,
+    trim_widths: float,
+    reach_widths: float,
+    min_reach_px: float,
+    min_ratio: float,
+    max_turn_deg: float,
+) -> dict[Port, Port]:
+    """Split branches where two cables lie side by side into one branch per cable.
+
+    Two touching cables thin to one branch about twice as wide as either,
+    between two three-way junctions (where they meet and part) or a junction
+    and a shared end. A branch at least ``min_ratio`` times as wide as the two
+    other branches at each of its junctions (and at most 1.25 times their sum),
+    both turning by at most ``max_turn_deg`` into it from opposite sides, is
+    replaced by two copies offset a quarter of its width to either side, each
+    half as wide. Each copy is paired with the branch on its side.
+
+    Returns
+    -------
+    dict
+        The forced pairs ``port -> partner port`` (both directions).
+    """
+    forced: dict[Port, Port] = {}
+    inc = graph.incident()
+    for k in range(len(graph.branches)):
+        b = graph.branches[k]
+        if b.ends[0] == b.ends[1]:
+            continue
+        plan = _split_plan(
+            graph, inc, k, trim_widths, reach_widths, min_reach_px, min_ratio, max_turn_deg
+        )
+        if plan is None:
+            continue
+        t = _tangents(b.pixels, max(2, int(b.width)))
+        normal = np.column_stack([-t[:, 1], t[:, 0]])
+        copies = []
+        for sign in (1.0, -1.0):
+            px = b.pixels + sign * 0.25 * b.width * normal
+            ends = list(b.ends)
+            for side in (0, 1):
+                if not graph.junction[ends[side]]:
+                    ends[side] = graph.add_node(px[0] if side == 0 else px[-1], False)
+            copies.append(type(b)(ends, px, 0.5 * b.radius + 0.25))
+        graph.branches[k] = copies[0]
+        graph.branches.append(copies[1])
+        index = {1.0: k, -1.0: len(graph.branches) - 1}
+        for side, pairs in plan.items():
+            for port, sign in pairs:
+                forced[port] = (index[sign], side)
+                forced[(index[sign], side)] = port
+    return forced
+
+
+def _split_plan(graph, inc, k, trim_widths, reach_widths, min_reach_px, min_ratio, max_turn_deg):
+    """For :func:`split_side_by_side`: ``{side: [(other port, copy sign), ...]}`` or None."""
+    b = graph.branches[k]
+    plan = {}
+    t = _tangents(b.pixels, max(2, int(b.width)))
+    for side in (0, 1):
+        node = b.ends[side]
+        if not graph.junction[node]:
+            continue
+        others = [p for p in inc[node] if p[0] != k]
+        if len(inc[node]) != 3 or len(others) != 2 or others[0][0] == others[1][0]:
+            return None
+        trim = node_radius(graph, node, inc[node], trim_widths)
+        widths = [graph.branches[p[0]].width for p in others]
+        if b.width < min_ratio * max(widths) or b.width > 1.25 * sum(widths):
+            return None
+        mine = describe_end(graph, (k, side), trim, reach_widths, min_reach_px, None)
+        signs = []
+        for p in others:
+            d = describe_end(graph, p, trim, reach_widths, min_reach_px, None)
+            if _angle(-d.direction, mine.direction) > np.radians(max_turn_deg):
+                return None
+            origin = b.pixels[0] if side == 0 else b.pixels[-1]
+            signs.append(_side(t[0] if side == 0 else t[-1], origin, d.anchor))
+        if signs[0] * signs[1] >= 0:
+            return None
+        plan[side] = [(p, s) for p, s in zip(others, signs, strict=True)]
+    return plan or None

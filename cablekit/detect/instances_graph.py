@@ -66,8 +66,9 @@ def thin(mask: np.ndarray) -> np.ndarray:
     pad[1:-1, 1:-1] = skeletonize(mask)
     flat = pad.ravel()
     off = np.array([dr * (w + 2) + dc for dr, dc in _RING], dtype=np.int64)
+    on = np.flatnonzero(flat)
     for table in _CORNER:
-        on = np.flatnonzero(flat)
+        on = on[flat[on] > 0]
         flat[on[table[_codes(flat, on, off)]]] = 0
     return pad[1:-1, 1:-1].astype(bool)
 

@@ -18,9 +18,16 @@ from cablekit.detect.instances_crossings import (
     join_gaps,
     node_radius,
     pair_junctions,
+    split_side_by_side,
 )
 from cablekit.detect.instances_graph import SkeletonGraph
-from cablekit.detect.spline import fit_bspline, resample_polyline
+from cablekit.detect.spline import (
+    BSplineCurve,
+    basis_matrix,
+    chord_length_parameters,
+    clamped_uniform_knots,
+    resample_polyline,
+)
 
 if TYPE_CHECKING:
     from cablekit.detect.instances import Cable, Crossing, InstancesConfig
@@ -60,11 +67,14 @@ def free_tips(
     ``border_px`` of the image border (``shape`` = (H, W) of the image).
     """
     ports = [
-        (k, s) for k, b in enumerate(graph.branches) for s in (0, 1) if not graph.junction[b.ends[s]]
+        (k, s)
+        for k, b in enumerate(graph.branches)
+        for s in (0, 1)
+        if not graph.junction[b.ends[s]]
     ]
     if not ports:
         return {}
-    start = np.array([graph.nodes[graph.branches[k].ends[s]] for k, s in ports])
+    start = np.array([desc[p].anchor for p in ports])
     out_dir = -np.array([desc[p].direction for p in ports])
     rad = np.array([graph.branches[k].oriented(s)[1][0] for k, s in ports])
     steps = np.arange(1, int(np.ceil(2 * rad.max() + 4)) + 1) * 0.5
@@ -116,7 +126,13 @@ class _ChainBuilder:
     """Turns chains of branches into centre lines (crop coordinates)."""
 
     def __init__(self, graph, desc, trims, tips, partner):
-        self.graph, self.desc, self.trims, self.tips, self.partner = graph, desc, trims, tips, partner
+        self.graph, self.desc, self.trims, self.tips, self.partner = (
+            graph,
+            desc,
+            trims,
+            tips,
+            partner,
+        )
         self.inc = graph.incident()
 
     def _cross_width(self, node: int, port: Port) -> float:
@@ -194,8 +210,16 @@ def build_cables(
     """Pair, join, chain and fit: the cables (image coordinates) and the crossings."""
     from cablekit.detect.instances import Cable
 
+    forced = split_side_by_side(
+        graph,
+        cfg.trim_widths,
+        cfg.reach_widths,
+        cfg.min_reach_px,
+        cfg.side_by_side_ratio,
+        cfg.side_by_side_turn_deg,
+    )
     desc, trims = describe_all(graph, cfg, rgb)
-    partner = pair_junctions(graph, desc, cfg.weights)
+    partner = pair_junctions(graph, desc, cfg.weights, forced)
     tips = free_tips(graph, desc, clean, offset, shape, cfg.border_px)
     join_gaps(graph, tips, desc, cfg.weights, cfg.max_gap_px, cfg.max_gap_widths, partner)
     chains = chain_cables(len(graph.branches), partner)
@@ -209,7 +233,9 @@ def build_cables(
             pts = np.vstack([pts[:1], pts[:1] + np.array([[1.0, 0.0]])])
         line = resample_polyline(pts, cfg.spacing_px)
         if len(line) < 4:
-            line = resample_polyline(pts, max(0.25, np.linalg.norm(np.diff(pts, axis=0), axis=1).sum() / 4))
+            line = resample_polyline(
+                pts, max(0.25, np.linalg.norm(np.diff(pts, axis=0), axis=1).sum() / 4)
+            )
         length = float(np.linalg.norm(np.diff(line, axis=0), axis=1).sum())
         n_ctrl = int(np.clip(round(length / cfg.control_spacing_px) + 3, 4, cfg.max_control))
         line = line + shift
@@ -218,13 +244,34 @@ def build_cables(
     made.sort(key=lambda m: -m[0])
     cables, label_of = [], {}
     for i, (_, line, width, leaves, closed, chain, n_ctrl) in enumerate(made):
-        spline = fit_bspline(line, n_control=min(n_ctrl, len(line)))
+        spline = fit_spline(line, min(n_ctrl, len(line)))
         ends = np.vstack([line[0], line[-1]])
         cables.append(Cable(i + 1, line, spline, width, ends, (leaves[0], leaves[1]), closed))
         for k, _ in chain:
             label_of[k] = i + 1
     crossings = _crossings(graph, partner, label_of, shift)
     return cables, crossings
+
+
+def fit_spline(points: np.ndarray, n_control: int) -> BSplineCurve:
+    """The least-squares cubic B-spline of :func:`~cablekit.detect.spline.fit_bspline` (Eq. 6).
+
+    Chord-length parameters and clamped uniform knots, as there; the normal
+    equations ``B^T B q = B^T x`` are solved directly (a few ms less per
+    cable than the pseudo-inverse, for the same curve).
+
+    Parameters
+    ----------
+    points : (n_s, 2) float array
+        Ordered centre-line points, pixels, at least 4 distinct.
+    n_control : int
+        Control points, at least 4 and at most ``n_s``.
+    """
+    u = chord_length_parameters(points)
+    knots = clamped_uniform_knots(n_control, 3)
+    basis = basis_matrix(u, knots, 3)
+    gram = basis.T @ basis + 1e-9 * np.eye(n_control)
+    return BSplineCurve(knots, np.linalg.solve(gram, basis.T @ points), 3)
 
 
 def _dedupe(points: np.ndarray) -> np.ndarray:
@@ -255,8 +302,8 @@ def label_pixels(
 
     The centre lines are drawn into a label image and one distance transform
     with labels gives each pixel its nearest drawn pixel. A pixel whose
-    nearest line belongs to another mask piece goes to its own piece's
-    longest cable (cables of different pieces never share pixels).
+    nearest line does not run over its mask piece goes to the cable whose line
+    covers most of that piece (0 when none does).
     """
     h, w = clean.shape
     out = np.zeros((h, w), dtype=np.uint16)
@@ -270,21 +317,95 @@ def label_pixels(
     drawn = canvas > 0
     if not drawn.any():
         return out
+    on_line = canvas[drawn].astype(np.int64)
     _, nearest = cv2.distanceTransformWithLabels(
         (~drawn).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5, labelType=cv2.DIST_LABEL_PIXEL
     )
-    table = np.r_[0, canvas[drawn]].astype(np.uint16)
+    table = np.r_[0, on_line].astype(np.uint16)
     out = np.where(clean, table[nearest], 0).astype(np.uint16)
-    # a line's piece: the piece under most of its drawn pixels
+    # a cable may only label the pieces its line runs over (a joined gap: several)
     n = int(pieces.max()) + 1
-    votes = np.zeros((len(cables) + 1, n), dtype=np.int64)
-    np.add.at(votes, (canvas[drawn], pieces[drawn]), 1)
-    own = votes.argmax(axis=1)
-    own[0] = 0
-    wrong = clean & (own[out] != pieces)
+    votes = np.bincount(on_line * n + pieces[drawn], minlength=(len(cables) + 1) * n)
+    votes = votes.reshape(len(cables) + 1, n)
+    votes[0] = 0
+    wrong = clean & (votes[out, pieces] == 0)
     if wrong.any():
-        best = np.zeros(n, dtype=np.uint16)
-        for lab in range(len(cables), 0, -1):  # longest (lowest label) wins
-            best[own[lab]] = lab
-        out[wrong] = best[pieces[wrong]]
+        out[wrong] = votes.argmax(axis=0).astype(np.uint16)[pieces[wrong]]
     return out
+
+
+def _cable_colours(cables: list[Cable], lab: np.ndarray, offset: tuple[int, int]) -> np.ndarray:
+    """Median CIELAB colour along each cable's centre line, ``(n + 1, 3)`` (row 0 unused)."""
+    h, w = lab.shape[:2]
+    out = np.zeros((len(cables) + 1, 3))
+    for c in cables:
+        ij = np.round(c.centre_line - np.asarray(offset)).astype(int)
+        ok = (ij[:, 0] >= 0) & (ij[:, 0] < w) & (ij[:, 1] >= 0) & (ij[:, 1] < h)
+        if ok.any():
+            out[c.label] = np.median(lab[ij[ok, 1], ij[ok, 0]], axis=0)
+    return out
+
+
+def _window_distance(line: np.ndarray, box: tuple[int, int, int, int]) -> np.ndarray:
+    """Distance of each pixel of ``box`` (x0, y0, x1, y1) to a polyline (crop coordinates)."""
+    x0, y0, x1, y1 = box
+    canvas = np.ones((y1 - y0, x1 - x0), dtype=np.uint8)
+    pts = np.round((line - [x0, y0]) * 16).astype(np.int32)
+    cv2.polylines(canvas, [pts], False, 0, 1, cv2.LINE_8, shift=4)
+    return cv2.distanceTransform(canvas, cv2.DIST_L2, cv2.DIST_MASK_5)
+
+
+def overlaps_to_top(
+    labels: np.ndarray,
+    clean: np.ndarray,
+    cables: list[Cable],
+    crossings: list[Crossing],
+    rgb: np.ndarray,
+    offset: tuple[int, int],
+    min_difference: float,
+) -> None:
+    """Give the pixels two crossing cables share to the one on top, by colour (in place).
+
+    At each crossing of two cables, the mask pixels within half a width (plus
+    half a pixel) of both centre lines show the upper cable. Their mean CIELAB
+    colour is compared with each cable's median colour along its line; when
+    one is nearer by more than ``min_difference`` (Delta E), it gets them all.
+
+    Parameters
+    ----------
+    labels : (h, w) uint16 array
+        Nearest-line labels of the crop, changed in place.
+    clean : (h, w) bool array
+    rgb : (h, w, 3) uint8 array
+        The crop of the image.
+    """
+    lab = cv2.cvtColor(rgb.astype(np.float32) / 255.0, cv2.COLOR_RGB2Lab)
+    colour = _cable_colours(cables, lab, offset)
+    by_label = {c.label: c for c in cables}
+    h, w = clean.shape
+    shift = np.asarray(offset, dtype=np.float64)
+    for cross in crossings:
+        if len(cross.labels) != 2:
+            continue
+        a, b = (by_label[k] for k in cross.labels)
+        reach = 4.0 * max(a.width, b.width) + 8.0
+        cx, cy = np.asarray(cross.position) - shift
+        box = (
+            max(0, int(cx - reach)),
+            max(0, int(cy - reach)),
+            min(w, int(cx + reach) + 1),
+            min(h, int(cy + reach) + 1),
+        )
+        if box[2] <= box[0] or box[3] <= box[1]:
+            continue
+        near_a = _window_distance(a.centre_line - shift, box) <= 0.5 * a.width + 0.5
+        near_b = _window_distance(b.centre_line - shift, box) <= 0.5 * b.width + 0.5
+        x0, y0, x1, y1 = box
+        zone = near_a & near_b & clean[y0:y1, x0:x1]
+        if zone.sum() < 4:
+            continue
+        seen = lab[y0:y1, x0:x1][zone].mean(axis=0)
+        da = float(np.linalg.norm(seen - colour[a.label]))
+        db = float(np.linalg.norm(seen - colour[b.label]))
+        if abs(da - db) >= min_difference:
+            labels[y0:y1, x0:x1][zone] = a.label if da < db else b.label
