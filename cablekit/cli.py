@@ -41,6 +41,7 @@ COMMANDS = (
     ("explore", "explore", "explore simulated cables with multiple automatically proposed grasps"),
     ("reconstruct", "reconstruct", "3D cable shape and grasp from wrist-camera views (or 'study')"),
     ("mask", "mask", "cable masks of images with the shipped learned model (CPU, onnxruntime)"),
+    ("instances", "instances", "per-cable instances and 2D splines of cable masks"),
     ("train", "train", "train a learned model on simulated data (needs the [train] extra)"),
     (
         "import-bag",

@@ -140,7 +140,7 @@ def perturb(
         win = labels[max(0, y - 8) : y + 9, max(0, x - 8) : x + 9] == labels[y, x]
         ys, xs = np.nonzero(win)
         cov = np.cov(np.vstack([xs, ys]))
-        evals, evecs = np.linalg.eigh(cov)
+        _, evecs = np.linalg.eigh(cov)
         normal = evecs[:, 0]
         half = 2.0 * dist[y, x] + 2
         a = np.array([x, y]) - half * normal
