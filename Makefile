@@ -35,7 +35,7 @@ lint: setup
 # The paper-scale accuracy benchmark takes hours and is left out:
 #   .venv/bin/python benchmarks/bench_evaluate.py --out bench_out/evaluate
 BENCH_OUT := bench_out/performance
-BENCHMARKS := startup mcor flow triangulate multiview grasp prior bags sim mask_render mask_photos online
+BENCHMARKS := startup mcor flow triangulate instances multiview grasp prior bags sim mask_render mask_photos online
 bench: setup
 	rm -rf $(BENCH_OUT) && mkdir -p $(BENCH_OUT)
 	for b in $(BENCHMARKS); do MUJOCO_GL=egl $(BIN)/python benchmarks/bench_$$b.py --json $(BENCH_OUT)/$$b.json || exit 1; done

@@ -42,10 +42,6 @@ AREAS = (
 
 #: DESIGN.md's figures that no benchmark measures yet: (figure, target).
 PENDING = {
-    "instances": (
-        "per-cable instances from a mask, 896x672, one core",
-        "<= 50 ms where mBEST takes 58-95 ms; IoU >= 0.98 clean, >= 0.90 imperfect",
-    ),
 }
 
 

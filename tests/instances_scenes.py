@@ -203,3 +203,23 @@ def score(
         r, c = linear_sum_assignment(-iou)
         per[r] = iou[r, c]
     return Score(per, n_t, n_pred)
+
+
+def colour_image(labels: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """An RGB photo of a drawn scene, ``(H, W, 3)`` uint8: each cable its own colour.
+
+    A noisy grey background; each cable a random saturated colour with
+    per-pixel noise (the label image already shows the upper cable at a
+    crossing, so the photo does too).
+    """
+    h, w = labels.shape
+    img = np.clip(rng.normal(rng.uniform(60, 180), 12, (h, w, 3)), 0, 255)
+    n = int(labels.max())
+    hsv = np.column_stack(
+        [rng.permutation(np.linspace(0, 179, max(n, 1), endpoint=False)).astype(int) % 180,
+         rng.integers(150, 256, max(n, 1)), rng.integers(120, 256, max(n, 1))]
+    ).astype(np.uint8)  # fmt: skip
+    colours = cv2.cvtColor(hsv.reshape(-1, 1, 3), cv2.COLOR_HSV2RGB).reshape(-1, 3)
+    on = labels > 0
+    img[on] = colours[labels[on].astype(int) - 1] + rng.normal(0, 8, (int(on.sum()), 3))
+    return np.clip(img, 0, 255).astype(np.uint8)

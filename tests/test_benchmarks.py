@@ -28,6 +28,7 @@ BENCHMARKS = [
     ("bench_grasp", [], ["vote image 320x180", "default (retry_spacing_px=2):",
                          "distance ordering of"]),
     ("bench_triangulate", [], ["triangulation, 100 samples x 20 views", "batched solve:"]),
+    ("bench_instances", [], ["| set | input | clean | count |", "| 896x672 | 4 |"]),
     ("bench_online", [], ["== paper's ROI (320x180 images", "| online (against each action's "
                           "first image) |", "MCor mask IoU online vs offline per action:"]),
     ("bench_multiview", [], ["5 views 640x480, 20 samples", "joint refinement + check:"]),
@@ -133,7 +134,7 @@ def test_write_results_replaces_only_the_performance_section(tmp_path):
         "| multi-view | triangulation (Eq. 4-5), 100 samples x 20 views, one core (quick) |"
         in table
     )
-    assert "| instances | per-cable instances from a mask" in table
+    assert "| instances | (not measured in this run) |" in table  # no instances JSON given
     assert "`MUJOCO_GL=egl " in table and "benchmarks/bench_triangulate.py --quick`" in table
 
 
