@@ -86,9 +86,9 @@ def read_prior_file(path: Path, shape: tuple[int, int]) -> np.ndarray:
         except (OSError, ValueError, EOFError) as exc:
             raise FormatError(f"{path}: not a readable .npy array ({exc})") from None
     elif suffix == ".png":
-        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if image is None:
-            raise FormatError(f"{path}: unreadable or corrupt image")
+        from cablekit.io.images import read_image
+
+        image = read_image(path, cv2.IMREAD_UNCHANGED)
         if image.ndim == 3:
             image = image[..., :3].max(axis=2)
         scale = 65535.0 if image.dtype == np.uint16 else 255.0
@@ -113,10 +113,10 @@ def truth_prior(sequence_dir: Path, shape: tuple[int, int]) -> np.ndarray:
             f"--prior truth: {folder} has no {TRUTH_GLOB} (only simulated sequences have it)"
         )
     prior = np.zeros(shape, np.float32)
+    from cablekit.io.images import read_image
+
     for f in files:
-        image = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
-        if image is None:
-            raise FormatError(f"{f}: unreadable or corrupt image")
+        image = read_image(f, cv2.IMREAD_GRAYSCALE)
         if image.shape != tuple(shape):
             raise InputError(f"{f}: expected size {shape[1]}x{shape[0]}, got {image.shape[::-1]}")
         prior[image > 0] = 1.0

@@ -64,10 +64,10 @@ def instance_union(sequence_dir: Path, shape: tuple[int, int]) -> np.ndarray | N
     if not files:
         return None
     union = np.zeros(shape, bool)
+    from cablekit.io.images import read_image
+
     for f in files:
-        image = cv2.imread(str(f), cv2.IMREAD_GRAYSCALE)
-        if image is None:
-            raise FormatError(f"{f}: unreadable or corrupt instance mask")
+        image = read_image(f, cv2.IMREAD_GRAYSCALE)
         if image.shape != tuple(shape):
             raise FormatError(
                 f"{f}: expected the target image's size {shape[1]}x{shape[0]}, "

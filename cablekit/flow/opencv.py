@@ -24,6 +24,7 @@ from cablekit.flow.base import (
     to_gray,
 )
 from cablekit.flow.names import DIS_PRESET_NAMES
+from cablekit.limits import check_threads
 
 #: DIS preset names and their OpenCV constants.
 DIS_PRESETS = dict(
@@ -60,6 +61,10 @@ def dis_preset_for(width: int, height: int) -> str:
 
 #: OpenCV-contrib dense flow methods (``cv2.optflow``) and whether they take colour input.
 CONTRIB_METHODS = {"tvl1": False, "deepflow": False, "rlof": True}
+
+
+#: Largest ``DISConfig.upscale``: the flow's time and memory grow with its square.
+MAX_UPSCALE = 4.0
 
 
 @dataclass(frozen=True)
@@ -102,14 +107,16 @@ class DISConfig:
             raise InputError(
                 f"finest_scale: expected a pyramid level 0..10 or None, got {self.finest_scale}"
             )
-        if not np.isfinite(self.upscale) or self.upscale <= 0:
-            raise InputError(f"upscale: expected a positive factor, got {self.upscale}")
+        if not (np.isfinite(self.upscale) and 0 < self.upscale <= MAX_UPSCALE):
+            raise InputError(
+                f"upscale: expected a positive factor of at most {MAX_UPSCALE:g}, got {self.upscale}"
+            )
         if self.patch_stride is not None and not 1 <= int(self.patch_stride) <= 8:
             raise InputError(
                 f"patch_stride: expected 1..8 pixels (the patch is 8) or None, got {self.patch_stride}"
             )
-        if self.threads is not None and int(self.threads) < 1:
-            raise InputError(f"threads: expected a positive number or None, got {self.threads}")
+        if self.threads is not None:
+            check_threads(self.threads)
 
 
 class DISFlow:
@@ -211,6 +218,8 @@ class FarnebackConfig:
             )
         if self.poly_n not in (5, 7):
             raise InputError(f"poly_n: expected 5 or 7, got {self.poly_n}")
+        if self.threads is not None:
+            check_threads(self.threads)
 
 
 class FarnebackFlow:
@@ -294,7 +303,7 @@ class ContribFlow:
         if method not in CONTRIB_METHODS:
             raise InputError(f"flow: expected one of {', '.join(CONTRIB_METHODS)}, got {method!r}")
         self.name = method
-        self.threads = threads
+        self.threads = None if threads is None else check_threads(threads)
         self._colour = CONTRIB_METHODS[method]
         self._flow = create_contrib_flow(method)
 

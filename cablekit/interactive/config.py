@@ -88,6 +88,15 @@ DIS_MCOR_THRESHOLDS: dict[str, float] = {"c0_min": 0.155, "r2_min": 0.89}
 SEGMENT_DEFAULT: tuple[str, str] = ("mcor_prior", "model")
 
 
+#: Upper bounds of :class:`SegmentationConfig` (beyond them the value is a typo, and the
+#: arm mask's dilation or float32 flow thresholds would overflow or take minutes): the
+#: gripper sub-sampling distance, the arm margin and the flow thresholds in pixels.
+MAX_DELTA_G_M = 1.0
+MAX_ARM_MARGIN_PX = 100.0
+MAX_FLOW_PX = 10000.0
+_PX = ("tau_m", "tau_n", "fb_max")
+
+
 @dataclass(frozen=True)
 class SegmentationConfig:
     """Every threshold of MSeg, MCor and the no-gripper ablation.
@@ -212,8 +221,18 @@ class SegmentationConfig:
                 or value < 0
             ):
                 raise InputError(f"{f.name}: expected a finite non-negative number, got {value!r}")
-        if self.delta_g <= 0:
-            raise InputError(f"delta_g: expected a positive number of metres, got {self.delta_g}")
+        if not 0 < self.delta_g <= MAX_DELTA_G_M:
+            raise InputError(
+                f"delta_g: expected a positive number of metres up to {MAX_DELTA_G_M:g}, "
+                f"got {self.delta_g}"
+            )
+        for name in ("r2_min", "grow_r2_min"):
+            if getattr(self, name) > 1:
+                raise InputError(f"{name}: expected a value in [0, 1], got {getattr(self, name)}")
+        for name, most in (("arm_margin", MAX_ARM_MARGIN_PX), *((n, MAX_FLOW_PX) for n in _PX)):
+            value = getattr(self, name)
+            if value is not None and value > most:
+                raise InputError(f"{name}: expected at most {most:g} pixels, got {value}")
         if self.tau_s > 1:
             raise InputError(f"tau_s: expected a value in [0, 1], got {self.tau_s}")
         for name in ("prior_min", "grow_occluded", "grow_colour_share"):

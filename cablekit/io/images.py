@@ -188,6 +188,20 @@ def _imwrite(path: Path, image: np.ndarray) -> None:
         tmp.write_bytes(mark_png(data) if data[:4] == b"\x89PNG" else data)
 
 
+def read_image(path: Path, flags: int = cv2.IMREAD_UNCHANGED) -> np.ndarray:
+    """An image file as OpenCV decodes it with ``flags`` (BGR order for colour).
+
+    The header is checked first: more than :data:`MAX_IMAGE_PIXELS` pixels, a
+    truncated or damaged PNG are refused in one line, before any decoding.
+
+    Raises
+    ------
+    FormatError
+        Naming the file.
+    """
+    return _imread(Path(path), flags)
+
+
 def read_image_rgb(path: Path) -> np.ndarray:
     """Read a colour image as ``(H, W, 3)`` uint8 RGB (grey images are expanded)."""
     return cv2.cvtColor(_imread(path, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
