@@ -41,10 +41,11 @@ def random_curve(rng: np.random.Generator, shape: tuple[int, int], width: int) -
     wave = rng.uniform(80, 300)
     curv = rng.uniform(-1, 1) / wave * np.sin(s / wave + rng.uniform(0, 2 * np.pi))
     curv += rng.uniform(-1, 1) / (3 * wave)
-    if rng.random() < 0.35:  # a loop: one full turn of radius >= 2 widths
+    if rng.random() < 0.35:  # a loop: a turn past a full one, so it crosses itself
         radius = rng.uniform(max(2.5 * width, 20), max(4 * width, 45))
         start = rng.uniform(0.2, 0.6) * length
-        inside = (s >= start) & (s < start + 2 * np.pi * radius)
+        turn = 2 * np.pi + rng.uniform(0.5, 1.3)
+        inside = (s >= start) & (s < start + turn * radius)
         curv[inside] = rng.choice([-1, 1]) / radius
     heading = rng.uniform(0, 2 * np.pi) + np.cumsum(curv)
     pts = np.column_stack([np.cos(heading), np.sin(heading)]).cumsum(axis=0)

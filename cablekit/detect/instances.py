@@ -52,15 +52,15 @@ Design, and why
    continued to the tips; then smoothed, resampled every ``spacing_px`` and
    fitted with :func:`~cablekit.detect.spline.fit_bspline` (one control
    point per ``control_spacing_px``).
-7. **Label pixels** by the nearest centre line (one distance transform with
-   labels over the crop); a pixel whose nearest line does not run over its
-   own mask piece goes to the cable that covers that piece. At a crossing the
-   pixels both cables cover show the upper one. From the mask alone there is
-   no telling which that is, so they are split between the two along the
-   bisectors (each cable loses about half the overlap rather than one all of
-   it). With an image, the shared pixels' mean CIELAB colour is compared with
-   each cable's colour along its line and, when one matches better by
-   ``top_colour_difference``, that cable gets them all.
+7. **Label pixels** by the nearest centre line, distance measured inside the
+   mask: the lines seed a breadth-first growth through the mask (so a line
+   never labels a neighbouring piece across the background). At a crossing
+   the pixels both cables cover show the upper one. From the mask alone
+   there is no telling which that is, so they are split between the two
+   along the bisectors (each cable loses about half the overlap rather than
+   one all of it). With an image, the shared pixels' mean CIELAB colour is
+   compared with each cable's colour along its line and, when one matches
+   better by ``top_colour_difference``, that cable gets them all.
 
 Side by side. Two cables touching along a stretch thin to one branch about
 twice as wide as either, between the junctions where they meet and part.
@@ -153,7 +153,7 @@ class InstancesConfig:
     min_spur_px: float = 3.0
     link_widths: float = 1.5
     max_link_widths: float = 10.0
-    max_x_cost: float = 0.5
+    max_x_cost: float = 0.8
     trim_widths: float = 0.6
     reach_widths: float = 3.0
     min_reach_px: float = 8.0
@@ -386,7 +386,7 @@ def instances(
     rejected += _reject_blobs(graph, clean, pieces, stats, cfg, (x0, y0))
     crop_rgb = None if rgb is None else rgb[y0:y1, x0:x1]
     cables, crossings = build_cables(graph, clean, crop_rgb, cfg, (x0, y0), shape)
-    crop_labels = label_pixels(clean, pieces, cables, (x0, y0))
+    crop_labels = label_pixels(clean, cables, (x0, y0))
     if crop_rgb is not None and cfg.top_colour_difference > 0:
         overlaps_to_top(
             crop_labels, clean, cables, crossings, crop_rgb, (x0, y0), cfg.top_colour_difference

@@ -38,6 +38,10 @@ class PairingWeights:
         Cost of leaving an end unpaired (the cable ends at the junction).
     max_turn_deg : float
         Ends turning more than this are never paired.
+    closed_loop : float
+        Extra cost of pairing a branch's two ends with each other where other
+        ends meet too (the cable would be a closed ring, rarer than a loop it
+        passes through).
     side_tolerance : float
         Sideways offset between the anchors (in widths) that costs nothing: a
         cut end's skeleton may end off the cable's axis.
@@ -52,6 +56,7 @@ class PairingWeights:
     max_turn_deg: float = 75.0
     max_bend: float = 0.6
     side_tolerance: float = 0.35
+    closed_loop: float = 0.6
 
 
 @dataclass
@@ -278,6 +283,8 @@ def pair_junctions(
         for i in range(n):
             for j in range(i + 1, n):
                 c = pair_cost(descriptors[ends[i]], descriptors[ends[j]], weights)
+                if ends[i][0] == ends[j][0]:  # closing a loop on itself: a ring, rare
+                    c += weights.closed_loop
                 costs[i, j] = costs[j, i] = c
         if n == 2 and not np.isfinite(costs[0, 1]):
             costs[0, 1] = costs[1, 0] = 0.0  # a bend left by pruning: always go on
@@ -388,8 +395,8 @@ def merge_shallow_crossings(
         if b.length > max_link_widths * wide:
             continue
         outer = [p for p in inc[a] if p[0] != k] + [p for p in inc[c] if p[0] != k]
-        if len(outer) != 4 or len({p[0] for p in outer}) != 4:
-            continue
+        if len(outer) != 4 or outer[0][0] == outer[1][0] or outer[2][0] == outer[3][0]:
+            continue  # (one branch may join the two: the loop of a cable crossing itself)
         centre = 0.5 * (graph.nodes[a] + graph.nodes[c])
         trim = 0.5 * float(np.linalg.norm(graph.nodes[a] - graph.nodes[c])) + trim_widths * wide
         saved = graph.nodes[a], graph.nodes[c]

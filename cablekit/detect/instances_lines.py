@@ -295,43 +295,59 @@ def _crossings(graph, partner, label_of, shift) -> list[Crossing]:
     return out
 
 
-def label_pixels(
-    clean: np.ndarray, pieces: np.ndarray, cables: list[Cable], offset: tuple[int, int]
-) -> np.ndarray:
-    """Label of the nearest cable centre line at every clean mask pixel, ``(h, w)`` uint16.
+def label_pixels(clean: np.ndarray, cables: list[Cable], offset: tuple[int, int]) -> np.ndarray:
+    """Label of the nearest centre line, measured inside the mask, at each mask pixel, ``(h, w)``.
 
-    The centre lines are drawn into a label image and one distance transform
-    with labels gives each pixel its nearest drawn pixel. A pixel whose
-    nearest line does not run over its mask piece goes to the cable whose line
-    covers most of that piece (0 when none does).
+    The centre lines are drawn into a label image; their pixels on the mask
+    seed a breadth-first growth through the mask, 4- and 8-neighbour steps
+    alternating (an octagonal distance within 8 % of the Euclidean one), so
+    each pixel takes the label of the line it reaches first without leaving
+    the mask: a line never labels another piece across the background. A
+    pixel two lines reach in the same step takes either. Each step touches
+    only the growth's front, so the cost grows with the mask's area.
+
+    Returns
+    -------
+    (h, w) uint16 array
+        0 off the mask (and on a piece no line runs over).
     """
     h, w = clean.shape
-    out = np.zeros((h, w), dtype=np.uint16)
     if not cables or not clean.any():
-        return out
-    canvas = np.zeros((h, w), dtype=np.uint16)
-    shift = np.asarray(offset, dtype=np.float64)
+        return np.zeros((h, w), dtype=np.uint16)
+    canvas = np.zeros((h + 2, w + 2), dtype=np.uint16)
+    shift = np.asarray(offset, dtype=np.float64) - 1.0  # the canvas has a 1-px margin
     for c in cables:
         pts = np.round((c.centre_line - shift) * 16).astype(np.int32)
         cv2.polylines(canvas, [pts], False, int(c.label), 1, cv2.LINE_8, shift=4)
-    drawn = canvas > 0
-    if not drawn.any():
-        return out
-    on_line = canvas[drawn].astype(np.int64)
-    _, nearest = cv2.distanceTransformWithLabels(
-        (~drawn).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_5, labelType=cv2.DIST_LABEL_PIXEL
+    inside = np.zeros((h + 2, w + 2), dtype=bool)
+    inside[1:-1, 1:-1] = clean
+    labels = np.where(inside, canvas, 0).ravel()
+    inside = inside.ravel()
+    stride = w + 2
+    steps = (
+        np.array([-stride, -1, 1, stride]),
+        np.array([-stride - 1, -stride, -stride + 1, -1, 1, stride - 1, stride, stride + 1]),
     )
-    table = np.r_[0, on_line].astype(np.uint16)
-    out = np.where(clean, table[nearest], 0).astype(np.uint16)
-    # a cable may only label the pieces its line runs over (a joined gap: several)
-    n = int(pieces.max()) + 1
-    votes = np.bincount(on_line * n + pieces[drawn], minlength=(len(cables) + 1) * n)
-    votes = votes.reshape(len(cables) + 1, n)
-    votes[0] = 0
-    wrong = clean & (votes[out, pieces] == 0)
-    if wrong.any():
-        out[wrong] = votes.argmax(axis=0).astype(np.uint16)[pieces[wrong]]
-    return out
+    stamp = np.empty(labels.size, dtype=np.int32)
+    front = np.flatnonzero(labels)
+    for step in range(labels.size):
+        if front.size == 0:
+            break
+        offsets = steps[step % 2]
+        reached = (front[:, None] + offsets[None, :]).ravel()
+        source = np.repeat(front, offsets.size)
+        new = inside[reached] & (labels[reached] == 0)
+        reached, source = reached[new], source[new]
+        labels[reached] = labels[source]
+        front = _first_each(reached, stamp)
+    return labels.reshape(h + 2, w + 2)[1:-1, 1:-1].copy()
+
+
+def _first_each(idx: np.ndarray, stamp: np.ndarray) -> np.ndarray:
+    """``idx`` without repeats, O(n) (``stamp``: scratch as large as the flat image)."""
+    pos = np.arange(idx.size, dtype=np.int32)
+    stamp[idx] = pos
+    return idx[stamp[idx] == pos]
 
 
 def _cable_colours(cables: list[Cable], lab: np.ndarray, offset: tuple[int, int]) -> np.ndarray:
