@@ -20,10 +20,11 @@ against its full true pixels and, for the defective masks, also within the
 defective mask (what an instance method can assign). Count accuracy: the
 share of images with as many cables as the truth.
 
-Speed: ``instances(mask)`` on the drawn masks at 896x672 and 1280x720, one
-core (OpenCV and BLAS single-threaded), best of 3 per image; the verdict is
-the 50 ms budget over the mean (an absolute budget: ratio >= 1x). For scale,
-scikit-image's skeletonisation of the whole image alone is timed too.
+Speed: ``instances(mask)`` on every 896x672 mask above and on drawn masks at
+1280x720, one core (OpenCV and BLAS single-threaded), best CPU time of 3 per image;
+the verdict is the 50 ms budget over the mean at 896x672 (an absolute budget:
+ratio >= 1x). For scale, scikit-image's skeletonisation of the whole image
+alone is timed too.
 
 Run: ``MUJOCO_GL=egl .venv/bin/python benchmarks/bench_instances.py [--quick] [--json FILE]``
 """
@@ -108,12 +109,17 @@ def evaluate(scenes: list[tuple], use_image: bool) -> dict:
 
 
 def best_ms(mask: np.ndarray, fn, repeats: int = 3) -> float:
-    """Best wall time of ``fn(mask)`` over ``repeats`` calls, ms."""
+    """Best CPU time of ``fn(mask)`` over ``repeats`` calls, ms.
+
+    The process's CPU time, with every library single-threaded: one core's
+    work, which the other jobs of a shared machine do not stretch as they
+    stretch the wall time.
+    """
     best = np.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         fn(mask)
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     return best * 1e3
 
 
@@ -166,14 +172,17 @@ def main() -> None:
 
     big = drawn_scenes(2 if quick else 10, (1280, 720), seed=3)
     repeats = 1 if quick else 3
-    ours, skel = timing(sets["drawn"], repeats)
+    times = {name: timing(scenes, repeats) for name, scenes in sets.items()}
+    ours = np.concatenate([t[0] for t in times.values()])
+    skel = np.concatenate([t[1] for t in times.values()])
     ours_big, skel_big = timing(big, repeats)
-    print("\n== ms per image, from the mask, one core (best of", repeats, "per image)")
-    print("| size | images | instances mean | max | skeletonise whole mask alone, mean |")
-    print("|---|---|---|---|---|")
-    print(f"| 896x672 | {len(ours)} | {ours.mean():.1f} | {ours.max():.1f} | {skel.mean():.1f} |")
+    print(f"\n== CPU ms per image, from the mask, one core (best of {repeats} per image)")
+    print("| size | set | images | instances mean | max | skeletonise whole mask alone, mean |")
+    print("|---|---|---|---|---|---|")
+    for name, (o, k) in [*times.items(), ("all", (ours, skel))]:
+        print(f"| 896x672 | {name} | {len(o)} | {o.mean():.1f} | {o.max():.1f} | {k.mean():.1f} |")
     print(
-        f"| 1280x720 | {len(ours_big)} | {ours_big.mean():.1f} | {ours_big.max():.1f} | "
+        f"| 1280x720 | drawn | {len(ours_big)} | {ours_big.mean():.1f} | {ours_big.max():.1f} | "
         f"{skel_big.mean():.1f} |"
     )
 

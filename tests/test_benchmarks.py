@@ -28,7 +28,7 @@ BENCHMARKS = [
     ("bench_grasp", [], ["vote image 320x180", "default (retry_spacing_px=2):",
                          "distance ordering of"]),
     ("bench_triangulate", [], ["triangulation, 100 samples x 20 views", "batched solve:"]),
-    ("bench_instances", [], ["| set | input | clean | count |", "| 896x672 | 4 |"]),
+    ("bench_instances", [], ["| set | input | clean | count |", "| 896x672 | drawn | 4 |"]),
     ("bench_online", [], ["== paper's ROI (320x180 images", "| online (against each action's "
                           "first image) |", "MCor mask IoU online vs offline per action:"]),
     ("bench_multiview", [], ["5 views 640x480, 20 samples", "joint refinement + check:"]),

@@ -11,6 +11,7 @@ Following pairs from branch to branch gives each cable's chain of branches.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,7 +92,8 @@ def node_radius(graph: SkeletonGraph, node: int, incident: list[Port], trim_widt
     """Radius of a junction's distorted middle around its position, pixels (0 for a free end)."""
     if not graph.junction[node]:
         return 0.0
-    spread = float(np.linalg.norm(graph.members[node] - graph.nodes[node], axis=1).max())
+    rel = graph.members[node] - graph.nodes[node]
+    spread = float(np.hypot(rel[:, 0], rel[:, 1]).max())
     return spread + trim_widths * end_width(graph, node, incident)
 
 
@@ -114,9 +116,10 @@ def describe_end(
     px, rad = branch.oriented(side)
     free = not graph.junction[branch.ends[side]]
     node = graph.nodes[branch.ends[side]]
-    outside = np.flatnonzero(np.linalg.norm(px - node, axis=1) > trim)
+    outside = np.flatnonzero(np.hypot(px[:, 0] - node[0], px[:, 1] - node[1]) > trim)
     a = int(outside[0]) if outside.size else len(px) - 1
-    step = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(px, axis=0), axis=1))])
+    gaps = np.diff(px, axis=0)
+    step = np.concatenate([[0.0], np.cumsum(np.hypot(gaps[:, 0], gaps[:, 1]))])
     lo = int(np.searchsorted(step, step[a] + (0.5 * branch.width if free else 0.0)))
     lo = min(lo, len(px) - 1)
     reach = max(min_reach_px, reach_widths * branch.width)
@@ -145,7 +148,7 @@ def _heading_and_curvature(seg: np.ndarray) -> tuple[np.ndarray, float]:
     the direction is ``(1, b)`` and the curvature ``2 c / (1 + b^2)^1.5``.
     """
     chord = seg[-1] - seg[0]
-    norm = float(np.linalg.norm(chord))
+    norm = math.hypot(chord[0], chord[1])
     if norm < 1e-9:
         return np.array([1.0, 0.0]), 0.0
     u = chord / norm
@@ -154,10 +157,18 @@ def _heading_and_curvature(seg: np.ndarray) -> tuple[np.ndarray, float]:
     x, y = rel @ u, rel @ v
     if len(seg) < 5:
         return u, 0.0
-    coef = np.polyfit(x, y, 2)
-    c, b = float(coef[0]), float(coef[1])
+    scale = max(float(np.abs(x).max()), 1e-9)
+    t = x / scale  # conditioned: the normal equations of y = a + b' t + c' t^2
+    p = [float(len(t)), *(float((t**k).sum()) for k in range(1, 5))]
+    gram = np.array([[p[0], p[1], p[2]], [p[1], p[2], p[3]], [p[2], p[3], p[4]]])
+    rhs = np.array([y.sum(), (t * y).sum(), (t * t * y).sum()])
+    try:
+        _, b, c = np.linalg.solve(gram, rhs)
+    except np.linalg.LinAlgError:
+        return u, 0.0
+    b, c = float(b) / scale, float(c) / scale**2
     d = u + b * v
-    return d / np.linalg.norm(d), 2.0 * c / (1.0 + b * b) ** 1.5
+    return d / math.hypot(d[0], d[1]), 2.0 * c / (1.0 + b * b) ** 1.5
 
 
 def _wrap(angle: float) -> float:
@@ -183,7 +194,7 @@ def pair_cost(e: EndDescriptor, f: EndDescriptor, weights: PairingWeights) -> fl
     and, with an image, matching colour.
     """
     chord = f.anchor - e.anchor
-    length = float(np.linalg.norm(chord))
+    length = math.hypot(chord[0], chord[1])
     bend_e = float(np.clip(e.curvature * length / 2, -weights.max_bend, weights.max_bend))
     bend_f = float(np.clip(f.curvature * length / 2, -weights.max_bend, weights.max_bend))
     head_e = np.arctan2(e.direction[1], e.direction[0]) + np.pi - bend_e

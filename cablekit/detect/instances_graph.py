@@ -92,10 +92,11 @@ class Branch:
     pixels: np.ndarray
     radius: np.ndarray
 
-    @property
+    @cached_property
     def length(self) -> float:
         """Polyline length, pixels."""
-        return float(np.linalg.norm(np.diff(self.pixels, axis=0), axis=1).sum())
+        d = np.diff(self.pixels, axis=0)
+        return float(np.hypot(d[:, 0], d[:, 1]).sum())
 
     @cached_property
     def width(self) -> float:
