@@ -74,6 +74,12 @@ touch along their whole visible length, the mask shows one cable. A cable
 leaving the image and coming back is two instances. A tight loop whose hole
 has closed is a dead end the chain does not walk back along.
 
+Modules: :mod:`.instances_graph` (thinning, branches, spurs, merging),
+:mod:`.instances_crossings` (end descriptors, pairing, gaps, chains),
+:mod:`.instances_shapes` (shallow crossings, loops crossing themselves,
+side by side), :mod:`.instances_lines` (centre lines, splines, pixel labels,
+colour at crossings) and :mod:`.instances_overlay` (a picture to check by eye).
+
 Everything per pixel is vectorised (NumPy, SciPy, OpenCV); Python loops run
 over branches and nodes, of which a scene has tens. Coordinates are ``(x, y)``
 = (column, row) pixels of the input image.
@@ -88,7 +94,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from cablekit.detect.instances_crossings import PairingWeights, merge_shallow_crossings
+from cablekit.detect.instances_crossings import PairingWeights
 from cablekit.detect.instances_graph import (
     SkeletonGraph,
     merge_close_junctions,
@@ -97,6 +103,7 @@ from cablekit.detect.instances_graph import (
     thin,
 )
 from cablekit.detect.instances_lines import build_cables, label_pixels, overlaps_to_top
+from cablekit.detect.instances_shapes import merge_shallow_crossings
 from cablekit.detect.spline import BSplineCurve
 from cablekit.errors import InputError
 

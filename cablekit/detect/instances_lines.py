@@ -18,9 +18,9 @@ from cablekit.detect.instances_crossings import (
     join_gaps,
     node_radius,
     pair_junctions,
-    split_side_by_side,
 )
 from cablekit.detect.instances_graph import SkeletonGraph
+from cablekit.detect.instances_shapes import split_side_by_side
 from cablekit.detect.spline import (
     BSplineCurve,
     basis_matrix,
