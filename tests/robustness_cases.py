@@ -11,7 +11,10 @@ well-formed input), at most 2 lines on stderr, no traceback, no abort and no
 lost user file.
 
 Most cases run in-process (``cablekit.cli.main``); those about aborts,
-signals and pipes run the real ``cablekit`` command in a subprocess.
+signals, pipes and C libraries' own stderr lines (libpng) run the real
+``cablekit`` command in a subprocess. Cases marked ``slow`` (signals to
+``simulate dataset``, SIGKILL and a rerun) are run by the report and skipped
+by ``tests/test_robustness.py`` unless ``CABLEKIT_SLOW_CASES=1``.
 """
 
 from __future__ import annotations
@@ -23,11 +26,14 @@ import json
 import os
 import shutil
 import signal
+import socket
+import struct
 import subprocess
 import sys
 import threading
 import time
 import traceback
+import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -50,23 +56,34 @@ class Bases:
     dataset: Path = field(init=False)
     multiview: Path = field(init=False)
     long_sequence: Path = field(init=False)
+    bag: Path = field(init=False)
+    result: Path = field(init=False)
+    mask_data: Path = field(init=False)
 
     def __post_init__(self) -> None:
         self.sequence = self.root / "seq"
         self.dataset = self.root / "dataset"
         self.multiview = self.root / "mv"
         self.long_sequence = self.root / "long_seq"
+        self.bag = self.root / "seq.mcap"
+        self.result = self.root / "result"
+        self.mask_data = self.root / "mask_data"
 
 
 def make_bases(root: Path) -> Bases:
-    """Simulate the base sequence and derive the dataset and multi-view inputs (~15 s)."""
+    """Simulate the base sequence and derive the dataset, multi-view, bag, result and
+    mask-dataset inputs (~20 s)."""
     from cablekit.cli import main
 
     bases = Bases(Path(root))
     bases.root.mkdir(parents=True, exist_ok=True)
     tiny = ["--width", "64", "--height", "36", "--frames-per-period", "4", "--seed", "3"]
+    masks = ["--count", "2", "--width", "64", "--height", "64"]
     with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
         assert main(["simulate", "sequence", "--out", str(bases.sequence), *tiny]) == 0
+        assert main(["export-bag", str(bases.sequence), "--out", str(bases.bag)]) == 0
+        assert main(["segment", str(bases.sequence), "--out", str(bases.result)]) == 0
+        assert main(["simulate", "masks", "--out", str(bases.mask_data), *masks]) == 0
     _write_dataset(bases.sequence, bases.dataset)
     _write_multiview(bases.multiview)
     _write_long_sequence(bases.long_sequence)
@@ -212,7 +229,13 @@ class Case:
     silent); ``keep`` files (relative to ``work``) that must survive with their
     content; ``mode`` "inprocess", "subprocess", "sigint" or "pipe"; ``risky`` cases may
     exhaust memory or hang on an unfixed cablekit, so the report runs them as
-    subprocesses with a time limit.
+    subprocesses with a time limit. Modes ``signal`` (send ``signal``, a
+    ``(name, "parent" | "group")`` pair, once a temporary folder exists) and
+    ``kill-rerun`` (SIGKILL once a temporary folder exists, then the same command
+    again, judged together) test the temporaries a stopped run leaves; ``gone``
+    are paths (relative to ``work``) that must not exist afterwards, and
+    ``no_temporaries`` checks for ``.*.tmp`` left-overs even when ``expect`` is 0.
+    ``slow`` cases are skipped by the default pytest run.
     """
 
     name: str
@@ -223,6 +246,10 @@ class Case:
     mode: str = "inprocess"
     nonroot: bool = False
     risky: bool = False
+    gone: tuple[str, ...] = ()
+    no_temporaries: bool = False
+    signal: tuple[str, str] | None = None
+    slow: bool = False
 
 
 def _seq_case(name: str, command: str, edit: Callable[[Path], None], **kw) -> Case:
@@ -692,6 +719,463 @@ def _dataset_cases() -> list[Case]:
     return cases + [Case(name, build) for name, build in rows]
 
 
+# --- newer commands: bags, view, mask, train mask, bounded work, left-overs ----------------
+
+#: The colour topic of the bags ``export-bag`` writes.
+COLOUR_TOPIC = "/camera/color/image_raw"
+
+
+def _png_header_only(path: Path, width: int, height: int) -> Path:
+    """A PNG whose chunks are valid but whose image data is a few bytes (a forged size)."""
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (
+            struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+        )
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    data = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\0" * 64))
+    path.write_bytes(data + chunk(b"IEND", b""))
+    return path
+
+
+def cut_end(path: Path, drop: int = 12) -> None:
+    """Drop the last ``drop`` bytes (a PNG's IEND chunk: libpng then prints its own line)."""
+    data = path.read_bytes()
+    path.write_bytes(data[:-drop])
+
+
+def _last_rgb(seq: Path) -> Path:
+    return sorted(seq.glob("rgb_*.png"))[-1]
+
+
+def _dead_pid() -> int:
+    """The id of a process that has ended."""
+    proc = subprocess.Popen(["true"])
+    proc.wait()
+    return proc.pid
+
+
+def abandoned_temporary(target: Path) -> Path:
+    """What a SIGKILL leaves beside ``target``: ``.<name>.XXXX.tmp`` marked by a dead cablekit."""
+    from cablekit.io.outputs import TEMPORARY_KIND, TEMPORARY_OWNER_FILE
+
+    folder = target.parent / f".{target.name}.k1ll3d.tmp"
+    folder.mkdir(parents=True)
+    mark = {"kind": TEMPORARY_KIND, "pid": _dead_pid(), "host": socket.gethostname()}
+    (folder / TEMPORARY_OWNER_FILE).write_text(json.dumps(mark))
+    (folder / "rgb_00000000.png").write_bytes(b"half written")
+    return folder
+
+
+def foreign_temporary(target: Path) -> Path:
+    """A folder of the same name pattern that cablekit did not make (no mark): kept."""
+    folder = target.parent / f".{target.name}.user.tmp"
+    folder.mkdir(parents=True)
+    (folder / "notes.txt").write_text("user data")
+    return folder
+
+
+def _import_bag_cases() -> list[Case]:
+    def bag(*extra: str, out: bool = True) -> Callable[[Bases, Path], list[str]]:
+        def build(bases: Bases, work: Path) -> list[str]:
+            target = ["--out", str(work / "imported"), "--color", COLOUR_TOPIC] if out else []
+            return ["import-bag", str(bases.bag), *target, *extra]
+
+        return build
+
+    def folder(content: str | None, listing: bool) -> Callable[[Bases, Path], list[str]]:
+        def build(bases: Bases, work: Path) -> list[str]:
+            (work / "bagdir").mkdir()
+            if content is not None:
+                (work / "bagdir" / "readme.txt").write_text(content)
+            tail = ["--list"] if listing else ["--out", str(work / "o"), "--color", COLOUR_TOPIC]
+            return ["import-bag", str(work / "bagdir"), *tail]
+
+        return build
+
+    def damaged(write: Callable[[Bases, Path], None]) -> Callable[[Bases, Path], list[str]]:
+        def build(bases: Bases, work: Path) -> list[str]:
+            write(bases, work / "broken.mcap")
+            return ["import-bag", str(work / "broken.mcap"), "--out", str(work / "o"),
+                    "--color", COLOUR_TOPIC]  # fmt: skip
+
+        return build
+
+    def abandoned(bases: Bases, work: Path) -> list[str]:
+        abandoned_temporary(work / "imported")
+        foreign_temporary(work / "imported")
+        return bag()(bases, work)
+
+    rows = [
+        ("empty-folder-list", folder(None, True)),
+        ("text-folder-list", folder("notes", True)),
+        ("empty-folder-out", folder(None, False)),
+        ("text-folder-out", folder("notes", False)),
+        ("target-time-1e12", bag("--target-time", "1e12")),
+        ("target-time-before-first", bag("--target-time=-5")),
+        ("target-time-nan", bag("--target-time", "nan")),
+        ("target-time-inf", bag("--target-time", "inf")),
+        ("rest-speed-1e308", bag("--rest-speed", "1e308")),
+        ("scale-factor-1e308", bag("--scale-factor", "1e308")),
+        ("threads-million", bag("--threads", "1000000")),
+        ("tolerance-nan", bag("--tolerance", "nan")),
+        ("crop-outside-image", bag("--crop", "60,30,100,100")),
+        ("color-topic-missing", bag("--color", "/nope")),
+        ("truncated", damaged(lambda b, p: p.write_bytes(b.bag.read_bytes()[:1000]))),
+        ("garbage", damaged(lambda b, p: p.write_bytes(b"not a bag at all"))),
+        ("empty-file", damaged(lambda b, p: p.write_bytes(b""))),
+    ]
+    cases = [Case(f"import-bag-{name}", build) for name, build in rows]
+    cases.append(Case("import-bag-abandoned-temporary", abandoned, expect=0,
+                      gone=(".imported.k1ll3d.tmp",), keep=(".imported.user.tmp/notes.txt",),
+                      no_temporaries=True))  # fmt: skip
+    return cases
+
+
+def _export_bag_cases() -> list[Case]:
+    def export(source: str, *extra: str, out: str = "x.mcap") -> Callable[[Bases, Path], list[str]]:
+        def build(bases: Bases, work: Path) -> list[str]:
+            src = bases.result if source == "result" else bases.sequence
+            return ["export-bag", str(src), "--out", str(work / out), *extra]
+
+        return build
+
+    def abandoned(bases: Bases, work: Path) -> list[str]:
+        abandoned_temporary(work / "x.mcap")
+        foreign_temporary(work / "x.mcap")
+        return export("sequence")(bases, work)
+
+    def cut_image(bases: Bases, work: Path) -> list[str]:
+        seq = copy_sequence(bases, work)
+        cut_end(seq / "rgb_00000000.png")
+        return ["export-bag", str(seq), "--out", str(work / "x.mcap")]
+
+    rows = [
+        *((f"result-stamp-{v}", export("result", f"--stamp={v}")) for v in ("nan", "inf", "-1", "1e20")),
+        ("sequence-stamp-1e20", export("sequence", "--stamp=1e20")),
+        ("sequence-stamp-negative", export("sequence", "--stamp=-1")),
+        ("bag-name-mcap-storage", export("sequence", "--storage", "mcap", out="x.bag")),
+        ("ros1-storage-mcap-name", export("sequence", "--storage", "ros1", out="x.mcap")),
+        ("result-bag-name", export("result", out="x.bag")),
+        ("result-frame-empty", export("result", "--frame=")),
+        ("result-frame-spaces", export("result", "--frame", "base link")),
+    ]  # fmt: skip
+    cases = [Case(f"export-bag-{name}", build) for name, build in rows]
+    cases.append(Case("export-bag-rgb-cut-end", cut_image, mode="subprocess"))
+    cases.append(Case("export-bag-abandoned-temporary", abandoned, expect=0,
+                      gone=(".x.mcap.k1ll3d.tmp",), keep=(".x.mcap.user.tmp/notes.txt",),
+                      no_temporaries=True))  # fmt: skip
+    return cases
+
+
+def _view_cases() -> list[Case]:
+    def save(content: bytes | None, name: str = "user.rrd") -> Callable[[Bases, Path], list[str]]:
+        def build(bases: Bases, work: Path) -> list[str]:
+            if content is not None:
+                (work / name).write_bytes(content)
+            return ["view", str(bases.sequence), "--save", str(work / name)]
+
+        return build
+
+    def abandoned(bases: Bases, work: Path) -> list[str]:
+        abandoned_temporary(work / "v.rrd")
+        foreign_temporary(work / "v.rrd")
+        return save(None, "v.rrd")(bases, work)
+
+    def cut_image(bases: Bases, work: Path) -> list[str]:
+        seq = copy_sequence(bases, work)
+        cut_end(seq / "rgb_00000000.png")
+        return ["view", str(seq), "--save", str(work / "v.rrd")]
+
+    def save_folder(bases: Bases, work: Path) -> list[str]:
+        (work / "d.rrd").mkdir()
+        return ["view", str(bases.sequence), "--save", str(work / "d.rrd")]
+
+    return [
+        Case("view-save-user-rrd", save(b"my notes, not a recording"), keep=("user.rrd",)),
+        # a Rerun recording of another application (the magic, not cablekit's store info)
+        Case("view-save-foreign-recording", save(b"RRF2" + bytes(200)), keep=("user.rrd",)),
+        Case("view-save-rrd-folder", save_folder),
+        Case("view-rgb-cut-end", cut_image, mode="subprocess"),
+        Case(
+            "view-abandoned-temporary",
+            abandoned,
+            expect=0,
+            gone=(".v.rrd.k1ll3d.tmp",),
+            keep=(".v.rrd.user.tmp/notes.txt",),
+            no_temporaries=True,
+        ),
+    ]
+
+
+def _mask_cases() -> list[Case]:
+    def image(
+        make: Callable[[Bases, Path], Path], *extra: str
+    ) -> Callable[[Bases, Path], list[str]]:
+        def build(bases: Bases, work: Path) -> list[str]:
+            return ["mask", str(make(bases, work)), "--out", str(work / "masks"), *extra]
+
+        return build
+
+    def base_image(bases: Bases, work: Path) -> Path:
+        return bases.sequence / "rgb_00000000.png"
+
+    def cut_png(bases: Bases, work: Path) -> Path:
+        shutil.copy(bases.sequence / "rgb_00000000.png", work / "cut.png")
+        cut_end(work / "cut.png")
+        return work / "cut.png"
+
+    def cut_jpeg(bases: Bases, work: Path) -> Path:
+        import cv2
+
+        cv2.imwrite(str(work / "photo.jpg"), cv2.imread(str(bases.sequence / "rgb_00000000.png")))
+        data = (work / "photo.jpg").read_bytes()
+        (work / "photo.jpg").write_bytes(data[: len(data) // 2])
+        return work / "photo.jpg"
+
+    def folder_with_huge(bases: Bases, work: Path) -> Path:
+        (work / "photos").mkdir()
+        shutil.copy(bases.sequence / "rgb_00000000.png", work / "photos" / "a.png")
+        _png_header_only(work / "photos" / "b.png", 30000, 30000)
+        return work / "photos"
+
+    rows = [
+        ("png-header-30000x30000", image(lambda b, w: _png_header_only(w / "big.png", 30000, 30000))),
+        ("png-over-size-limit", image(lambda b, w: _png_header_only(w / "big.png", 7100, 7100))),
+        ("png-forged-size", image(lambda b, w: _png_header_only(w / "big.png", 4000, 3000))),
+        ("png-zero-width", image(lambda b, w: _png_header_only(w / "empty.png", 0, 10))),
+        ("folder-with-huge-image", image(folder_with_huge)),
+        ("threads-100000", image(base_image, "--threads", "100000")),
+        ("threads-1e20", image(base_image, "--threads", "99999999999999999999")),
+    ]  # fmt: skip
+    cases = [Case(f"mask-{name}", build) for name, build in rows]
+    cases.append(Case("mask-png-cut-end", image(cut_png), mode="subprocess"))
+    cases.append(Case("mask-jpeg-truncated", image(cut_jpeg), mode="subprocess"))
+    return cases
+
+
+def _train_cases() -> list[Case]:
+    def train(*extra: str) -> Callable[[Bases, Path], list[str]]:
+        def build(bases: Bases, work: Path) -> list[str]:
+            return ["train", "mask", "--data", str(bases.mask_data), "--out",
+                    str(work / "m.onnx"), "--steps", "2", *extra]  # fmt: skip
+
+        return build
+
+    rows = [
+        ("lr-nan", train("--lr", "nan")),
+        ("lr-1e308", train("--lr", "1e308")),
+        ("batch-100000", train("--batch", "100000")),
+        ("crop-100000", train("--crop", "100000")),
+        ("crop-not-multiple", train("--crop", "65")),
+        ("seed-negative", train("--seed=-1")),
+        ("seed-huge", train("--seed", "99999999999999999999")),
+        ("holdout-1", train("--holdout", "1")),
+        ("threads-100000", train("--threads", "100000")),
+        ("widths-huge", train("--widths", "100000,1,1,1,1")),
+        ("boundary-weight-inf", train("--boundary-weight", "inf")),
+        ("out-not-onnx", lambda b, w: ["train", "mask", "--data", str(b.mask_data), "--out",
+                                       str(w / "m.txt")]),
+        ("data-not-a-dataset", lambda b, w: ["train", "mask", "--data", str(b.sequence),
+                                             "--out", str(w / "m.onnx")]),
+    ]  # fmt: skip
+    return [Case(f"train-mask-{name}", build) for name, build in rows]
+
+
+def _segment_option_cases() -> list[Case]:
+    def seg(*extra: str) -> Callable[[Bases, Path], list[str]]:
+        return lambda b, w: ["segment", str(b.sequence), "--out", str(w / "result"), *extra]
+
+    def huge_prior(bases: Bases, work: Path) -> list[str]:
+        prior = _png_header_only(work / "prior.png", 30000, 30000)
+        return seg("--prior", str(prior))(bases, work)
+
+    rows = [
+        ("gripper-depth-1e9", seg("--gripper-depth", "1e9")),
+        ("gripper-depth-inf", seg("--gripper-depth", "inf")),
+        ("threads-100000", seg("--threads", "100000")),
+        ("threads-1e20", seg("--threads", "99999999999999999999")),
+        ("arm-margin-1e9", seg("--arm-margin", "1e9")),
+        ("upscale-100", seg("--upscale", "100")),
+        ("upscale-1e308", seg("--upscale", "1e308")),
+        ("r2-min-2", seg("--r2-min", "2")),
+        ("tau-n-1e308", seg("--tau-n", "1e308")),
+        ("delta-g-1e308", seg("--delta-g", "1e308")),
+        ("fb-max-1e308", seg("--fb-max", "1e308")),
+        ("prior-header-30000x30000", huge_prior),
+    ]
+    return [Case(f"segment-option-{name}", build) for name, build in rows]
+
+
+def _cut_png_cases() -> list[Case]:
+    """A PNG without its end: libpng's own ``libpng error`` line must not reach stderr."""
+
+    def cut_target(command: str) -> Callable[[Bases, Path], list[str]]:
+        def build(bases: Bases, work: Path) -> list[str]:
+            seq = copy_sequence(bases, work)
+            cut_end(_last_rgb(seq))
+            if command == "simulate-preview":
+                return ["simulate", "preview", "--out", str(work / "p.png"), "--sequence", str(seq)]
+            return _command_line(command, seq, work)
+
+        return build
+
+    def cut_view(bases: Bases, work: Path) -> list[str]:
+        dst = work / "mv"
+        shutil.copytree(bases.multiview, dst)
+        cut_end(dst / "images" / "view_001.png")
+        return ["reconstruct", str(dst), "--out", str(work / "rec"), "--no-figures"]
+
+    cases = [
+        Case(f"{c}-rgb-target-cut-end", cut_target(c), mode="subprocess")
+        for c in ("segment", "flow", "simulate-preview")
+    ]
+    return [*cases, Case("reconstruct-image-cut-end", cut_view, mode="subprocess")]
+
+
+def _mv_case(name: str, edit: Callable[[dict], None] | None = None,
+             folder: Callable[[Path], None] | None = None, **kw) -> Case:  # fmt: skip
+    """``reconstruct`` on a copy of the base capture, its cameras.json and files edited."""
+
+    def build(bases: Bases, work: Path) -> list[str]:
+        from cablekit.io.multiview import CAMERAS_FILE
+
+        dst = work / "mv"
+        shutil.copytree(bases.multiview, dst)
+        if edit is not None:
+            data = json.loads((dst / CAMERAS_FILE).read_text())
+            edit(data)
+            (dst / CAMERAS_FILE).write_text(json.dumps(data))
+        if folder is not None:
+            folder(dst)
+        return ["reconstruct", str(dst), "--out", str(work / "rec"), "--no-figures"]
+
+    return Case(f"reconstruct-{name}", build, **kw)
+
+
+def _edit_masks(make: Callable[[np.ndarray], np.ndarray]) -> Callable[[Path], None]:
+    def edit(folder: Path) -> None:
+        import cv2
+
+        for path in sorted((folder / "masks").glob("*.png")):
+            mask = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+            cv2.imwrite(str(path), make(mask).astype(np.uint8))
+
+    return edit
+
+
+def _set(*keys: object, value: object) -> Callable[[dict], None]:
+    """An edit setting ``d[k0][k1]...`` to ``value`` (integer keys index lists)."""
+
+    def edit(d: dict) -> None:
+        node = d
+        for k in keys[:-1]:
+            node = node[k]  # type: ignore[index]
+        node[keys[-1]] = value  # type: ignore[index]
+
+    return edit
+
+
+def _reconstruct_cases() -> list[Case]:
+    """Values out of range in cameras.json, and masks or lenses that made the work explode."""
+    big = 10**30
+    rows = [
+        ("version-1e30", _set("version", value=big)),
+        ("version-minus-1e30", _set("version", value=-big)),
+        ("width-1e30", _set("intrinsics", "width", value=big)),
+        ("width-1e12", _set("intrinsics", "width", value=10**12)),
+        ("focal-1e30", _set("intrinsics", "camera_matrix", 0, 0, value=big)),
+        ("focal-1e-30", _set("intrinsics", "camera_matrix", 0, 0, value=1e-30)),
+        ("principal-point-1e9", _set("intrinsics", "camera_matrix", 0, 2, value=1e9)),
+        ("skew-1e6", _set("intrinsics", "camera_matrix", 0, 1, value=1e6)),
+        ("distortion-k1-1e6", _set("intrinsics", "distortion", value=[1e6, 0, 0, 0, 0])),
+        ("distortion-k2-1e6", _set("intrinsics", "distortion", value=[0, 1e6, 0, 0, 0])),
+        ("distortion-k3-minus-1e6", _set("intrinsics", "distortion", value=[0, 0, 0, 0, -1e6])),
+        ("distortion-k3-1e30", _set("intrinsics", "distortion", value=[0, 0, 0, 0, big])),
+        ("distortion-tangential-1", _set("intrinsics", "distortion", value=[0, 0, 1, 0, 0])),
+        ("position-1e30", _set("views", 0, "world_T_camera", 0, 3, value=big)),
+        ("position-1e12", _set("views", 0, "world_T_camera", 0, 3, value=1e12)),
+        ("views-205", lambda d: d.update(views=d["views"] * 41)),
+        ("color-tolerance-1e30", _set("color_tolerance", value=big)),
+        ("cable-color-1e30", _set("cable_color", value=[big, 0, 0])),
+        ("ground-truth-1e30", _set("ground_truth_centerline", value=[[big, 0, 0], [0, 0, 0]])),
+        ("held-out-1e30", _set("views", 0, "held_out", value=big)),
+    ]
+    cases = [_mv_case(name, edit, risky=True) for name, edit in rows]
+    masks = [
+        ("masks-all-255", lambda m: np.full_like(m, 255)),
+        ("masks-half-image", lambda m: np.where(np.arange(m.shape[1]) < m.shape[1] // 2, 255, 0)
+         * np.ones_like(m)),
+        ("masks-checkerboard", lambda m: (np.indices(m.shape).sum(axis=0) % 2) * 255),
+    ]  # fmt: skip
+    cases += [_mv_case(name, folder=_edit_masks(make), risky=True) for name, make in masks]
+    # a grid of lines passes the mask checks; the views then disagree, and say so
+    grid = _edit_masks(lambda m: ((np.indices(m.shape) % 12) < 3).any(axis=0) * 255)
+    cases.append(_mv_case("masks-grid", folder=grid, expect=0, warning="disagree", risky=True))
+    # hundreds of parallel stripes: bounded work (the 16 largest pieces), a result with warnings
+    stripes = _edit_masks(
+        lambda m: (np.arange(m.shape[0]) % 3 == 0)[:, None] * np.full_like(m, 255)
+    )
+    cases.append(_mv_case("masks-stripes", folder=stripes, expect=0, warning="warning:",
+                          risky=True))  # fmt: skip
+    return cases
+
+
+def _leftover_cases() -> list[Case]:
+    """Runs stopped by SIGINT, SIGTERM or SIGKILL: their temporaries are cleaned (slow)."""
+
+    def dataset(bases: Bases, work: Path) -> list[str]:
+        return ["simulate", "dataset", "--out", str(work / "d"), "--validation", "2", "--test",
+                "2", "--jobs", "2", "--width", "64", "--height", "36", "--frames-per-period",
+                "4"]  # fmt: skip
+
+    def sequence(bases: Bases, work: Path) -> list[str]:
+        return ["simulate", "sequence", "--out", str(work / "s"), "--width", "96", "--height",
+                "54", "--frames-per-period", "6"]  # fmt: skip
+
+    cases = [
+        Case(f"simulate-dataset-sig{sig.lower()}-{to}", dataset, expect=130 if sig == "INT" else 143,
+             mode="signal", signal=(sig, to), slow=True)
+        for sig in ("INT", "TERM") for to in ("parent", "group")
+    ]  # fmt: skip
+    cases += [
+        Case("simulate-dataset-sigkill-rerun", dataset, expect=0, mode="kill-rerun",
+             no_temporaries=True, slow=True),
+        Case("simulate-sequence-sigkill-rerun", sequence, expect=0, mode="kill-rerun",
+             no_temporaries=True, slow=True),
+    ]  # fmt: skip
+    # the same left-over, made without a kill (cheap): removed by the next run, a user's kept
+    for writer, target in (("simulate-sequence", "s"), ("segment", "result"),
+                           ("reconstruct", "rec")):  # fmt: skip
+
+        def build(
+            bases: Bases, work: Path, writer: str = writer, target: str = target
+        ) -> list[str]:
+            abandoned_temporary(work / target)
+            foreign_temporary(work / target)
+            return [str(work / target) if a == "OUT" else a for a in WRITERS[writer](bases)]
+
+        cases.append(Case(f"{writer}-abandoned-temporary", build, expect=0,
+                          gone=(f".{target}.k1ll3d.tmp",), keep=(f".{target}.user.tmp/notes.txt",),
+                          no_temporaries=True))  # fmt: skip
+    return cases
+
+
+def _newer_command_cases() -> list[Case]:
+    return [
+        *_import_bag_cases(),
+        *_export_bag_cases(),
+        *_view_cases(),
+        *_mask_cases(),
+        *_train_cases(),
+        *_segment_option_cases(),
+        *_cut_png_cases(),
+        *_reconstruct_cases(),
+        *_leftover_cases(),
+    ]
+
+
 def all_cases() -> list[Case]:
     """Every case, in a stable order."""
     return [
@@ -701,6 +1185,7 @@ def all_cases() -> list[Case]:
         *_output_cases(),
         *_signal_cases(),
         *_dataset_cases(),
+        *_newer_command_cases(),
     ]
 
 
@@ -826,6 +1311,95 @@ def run_pipe(argv: list[str], cwd: Path, timeout: float = 60) -> Run:
 SIGINT_STARTED = {"segment": "segment ", "flow": "flow ", "simulate": "render"}
 
 
+def _temporaries(work: Path) -> list[Path]:
+    return sorted(work.rglob(".*.tmp"))
+
+
+def _start_when_temporary(argv: list[str], cwd: Path, timeout: float, group: bool):
+    """Start the command and wait until a temporary folder appears under ``cwd``.
+
+    Returns the process, a function joining its stderr (all of it, once every process
+    holding the pipe, the workers included, has ended) and whether one appeared.
+    """
+
+    def setup() -> None:
+        default_sigint()
+        if group:
+            os.setsid()
+
+    proc = subprocess.Popen(
+        [*cablekit_command(), *argv],
+        cwd=cwd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env=_environment(),
+        preexec_fn=setup,
+    )
+    chunks: list[bytes] = []
+
+    def read() -> None:
+        assert proc.stderr is not None
+        while block := proc.stderr.read1(4096):  # type: ignore[attr-defined]
+            chunks.append(block)
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    deadline = time.monotonic() + timeout
+    seen = False
+    while proc.poll() is None and time.monotonic() < deadline:
+        if _temporaries(cwd):
+            seen = True
+            break
+        time.sleep(0.01)
+
+    def finish() -> str:
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        reader.join(timeout)
+        return b"".join(chunks).decode(errors="replace")
+
+    return proc, finish, seen
+
+
+def run_signal(argv: list[str], cwd: Path, sig: str, to: str, timeout: float = 120) -> Run:
+    """Send ``SIG<sig>`` to the command (``to``: its process or its process group) while it
+    works in a temporary folder; the run's exit status and stderr."""
+    proc, finish, seen = _start_when_temporary(argv, cwd, timeout, group=to == "group")
+    if not seen:
+        proc.kill()
+        return Run(HUNG, finish() + "\n(no temporary folder appeared)")
+    time.sleep(0.5)
+    number = getattr(signal, f"SIG{sig}")
+    if to == "group":
+        os.killpg(proc.pid, number)
+    else:
+        proc.send_signal(number)
+    err = finish()
+    time.sleep(0.5)  # a worker's clean-up after the pipe closed
+    return Run(proc.returncode, err)
+
+
+def run_kill_rerun(argv: list[str], cwd: Path, timeout: float = 120) -> Run:
+    """SIGKILL the command once it has a temporary folder, then run it again to the end.
+
+    The rerun's exit status; both runs' stderr (a warning after the kill counts too).
+    """
+    proc, finish, seen = _start_when_temporary(argv, cwd, timeout, group=False)
+    if not seen:
+        proc.kill()
+        return Run(HUNG, finish() + "\n(no temporary folder appeared)")
+    time.sleep(0.3)
+    proc.kill()
+    first = finish()
+    if not _temporaries(cwd):
+        return Run(-998, first + "\n(the killed run left no temporary to clean: case not tested)")
+    rerun = run_subprocess(argv, cwd, timeout)
+    return Run(rerun.returncode, first + rerun.stderr, rerun.stdout)
+
+
 def execute(
     case: Case, bases: Bases, work: Path, always_subprocess: bool = False, timeout: float = 120
 ) -> tuple[Run, dict[str, bytes]]:
@@ -845,6 +1419,11 @@ def execute(
         run = run_sigint(argv, work, SIGINT_STARTED[argv[0]])
     elif case.mode == "pipe":
         run = run_pipe(argv, work)
+    elif case.mode == "signal":
+        assert case.signal is not None
+        run = run_signal(argv, work, *case.signal, timeout=timeout)
+    elif case.mode == "kill-rerun":
+        run = run_kill_rerun(argv, work, timeout)
     else:
         raise ValueError(case.mode)
     return run, kept
@@ -858,15 +1437,22 @@ def judge(case: Case, run: Run, work: Path, kept: dict[str, bytes]) -> tuple[str
         path = work / rel
         if not path.is_file() or path.read_bytes() != content:
             return "lost data", f"{rel} was deleted or changed"
-    if case.expect != 0:
-        for tmp in work.rglob(".*.tmp"):
-            return "other", f"left a temporary {tmp.relative_to(work)}"
     if run.returncode == HUNG:
         return "hang", "killed after its time limit"
+    if case.expect != 0 or case.no_temporaries:
+        users = {(work / rel).parents[0] for rel in case.keep}  # a user's look-alike folders
+        for tmp in _temporaries(work):
+            if tmp not in users:
+                return "other", f"left a temporary {tmp.relative_to(work)}"
+    for rel in case.gone:
+        if (work / rel).exists():
+            return "other", f"left {rel}"
     if run.returncode in (134, -6) or "terminate called" in err:
         return "abort", f"exit {run.returncode}"
     if "Traceback" in err or "Exception ignored" in err:
         return "traceback", lines[-1][:160] if lines else "traceback"
+    if "leaked semaphore" in err or "libpng" in err or "RuntimeWarning" in err:
+        return "other", f"a library's message on stderr: {lines[0][:120] if lines else ''}"
     if case.expect != 0 and run.returncode == 0:
         return "silent", "exit 0 on bad input"
     if case.warning is not None and case.warning not in err:
