@@ -29,6 +29,7 @@ Examples
 from __future__ import annotations
 
 import sys
+import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -332,9 +333,12 @@ def segment_folder(
     total = sum(len(s) for s in plan)
     report = None if progress is None else (lambda done: progress(done, total))
     result = _run_pipeline(sequence, estimator, config, metric, report, options)
+    t0 = time.perf_counter()
     result.prior = cable_prior(
         prior_source, sequence.target_frame().rgb, sequence_dir, sequence.name
     )
+    if result.online is not None:  # the prior of the target image also follows it
+        result.online["prior_s"] = time.perf_counter() - t0
     result.prior_source = prior_source
     fallback = fall_back_to_mcor(options, result)
     method = "mcor" if fallback is not None else method

@@ -280,11 +280,12 @@ def run(args: argparse.Namespace) -> int:
 def online_line(result) -> str:
     """The latency after the target image of an online run, and what it was spent on."""
     online, timings = result.online, result.timings
+    flowed = max(timings.frames - len(result.actions), 1)  # the references are not flowed
     return (
         f"online: result {timings.latency:.3f} s after the target image "
         f"({online['target_flows']} target->reference flows {online['target_flow_s']:.3f} s, "
-        f"mapping {online['mapping_s']:.3f} s); stage 1 "
-        f"{1e3 * timings.flow / max(timings.frames, 1):.1f} ms/frame during the motion"
+        f"mapping {online['mapping_s']:.3f} s), then the prior {online['prior_s']:.3f} s; "
+        f"stage 1 {1e3 * timings.flow / flowed:.1f} ms/frame during the motion"
     )
 
 
