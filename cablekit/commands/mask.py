@@ -17,7 +17,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description="INPUT is a PNG/JPEG image or a folder of them. Writes DIR/<stem>.png, 8-bit, "
         "255 = cable, 0 = not, at the input's size (for one image, --out FILE.png writes that "
         "file). Files in DIR that cablekit did not write are "
-        "never overwritten, and nothing is deleted.",
+        "never overwritten, and nothing is deleted. Images above 50 megapixels are refused "
+        "(about 28 bytes of memory a pixel: 1.4 GB at the limit).",
     )
     p.add_argument("input", type=Path, metavar="INPUT", help="image file or folder of images")
     p.add_argument(
