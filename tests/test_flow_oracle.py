@@ -39,11 +39,20 @@ def test_oracle_returns_the_stored_flow_and_marks_unknown_pixels(tmp_path):
     assert not valid[2, 3] and valid.sum() == 6 * 8 - 1
 
 
-def test_oracle_missing_file_names_it(tmp_path):
+def test_oracle_missing_file_says_what_to_simulate(tmp_path):
     oracle = make_flow_estimator("oracle", sequence_dir=tmp_path)
     images = np.zeros((6, 8, 3), np.uint8)
-    with pytest.raises(FormatError, match=r"ground_truth/flow_00000003\.flo"):
+    with pytest.raises(FormatError, match=r"ground_truth: no ground-truth flow files; --flow oracle"):
         oracle(images, images, index=3)
+    for index in (0, 5):
+        write_middlebury_flo(tmp_path / "ground_truth" / f"flow_{index:08d}.flo", np.zeros((6, 8, 2)))
+    with pytest.raises(FormatError) as error:
+        oracle(images, images, index=3)
+    assert str(error.value) == (
+        f"{tmp_path / 'ground_truth'}: no ground-truth flow of image 3: the sequence has it for 2 "
+        "images only (simulated with --flow-every above 1); --flow oracle needs it for every image "
+        "(cablekit simulate sequence --flow-every 1); --flow dis needs none"
+    )
 
 
 def test_oracle_needs_the_index_and_matching_sizes(tmp_path):
