@@ -24,7 +24,7 @@ from pathlib import Path
 
 #: Layers, most basic first: a module may import its own layer and those before it.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("errors", "__init__", "executor", "lazy"),
+    ("errors", "__init__", "executor", "lazy", "limits"),
     ("camera", "depth_registration"),
     ("sequence", "action_detection"),
     ("io",),
