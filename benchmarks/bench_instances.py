@@ -1,4 +1,4 @@
-"""Benchmark: per-cable instances from a mask (:func:`cablekit.detect.instances`).
+"""Benchmark: per-cable instances from a mask (:func:`cablekit.detect.cable_instances`).
 
 Test scenes, none of which the parameters were chosen on (those were drawn
 scenes of seed 1 and simulated sets of seeds 1001/1002):
@@ -56,7 +56,7 @@ from instances_scenes import (
 )
 from machine import Headline, add_arguments, machine_line, report
 
-from cablekit.detect.instances import instances
+from cablekit.detect.cable_instances import instances
 
 BUDGET_MS = 50.0
 TARGET_CLEAN, TARGET_DEFECTS = 0.98, 0.90

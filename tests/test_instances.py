@@ -1,4 +1,4 @@
-"""Per-cable instances (cablekit.detect.instances) and ``cablekit instances``."""
+"""Per-cable instances (cablekit.detect.cable_instances) and ``cablekit instances``."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from instances_scenes import HOLES_ONLY, draw_cables, perturb, random_scene, sco
 
 import cablekit.detect as detect
 from cablekit.cli import main
-from cablekit.detect.instances import InstancesConfig, instances
+from cablekit.detect.cable_instances import InstancesConfig, instances
 from cablekit.detect.instances_overlay import instances_overlay
 from cablekit.errors import InputError
 from cablekit.io.instance_outputs import INSTANCES_KIND, write_label_png

@@ -68,7 +68,7 @@ def _mask_source(args: argparse.Namespace, files: list[Path]):
 
 
 def run(args: argparse.Namespace) -> int:
-    from cablekit.detect.instances import instances
+    from cablekit.detect.cable_instances import instances
     from cablekit.detect.instances_overlay import instances_overlay
     from cablekit.io import read_image_rgb, write_image_rgb
     from cablekit.io.instance_outputs import (

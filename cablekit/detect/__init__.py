@@ -11,7 +11,7 @@ from cablekit.lazy import lazy_exports
 __getattr__, __dir__, __all__ = lazy_exports(
     __name__,
     {
-        "instances": (
+        "cable_instances": (
             "Cable",
             "CableInstances",
             "Crossing",

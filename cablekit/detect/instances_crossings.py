@@ -1,6 +1,6 @@
 """Crossings: pair the branch ends at each junction, join ends across gaps, chain cables.
 
-Part of :mod:`cablekit.detect.instances` (see its docstring for the design).
+Part of :mod:`cablekit.detect.cable_instances` (see its docstring for the design).
 Every branch end at a node gets an :class:`EndDescriptor`: where the branch
 leaves the junction's distorted middle (its *anchor*), its direction, width,
 curvature and colour there. At each junction the ends are paired by an exact

@@ -1,6 +1,6 @@
 """Skeleton graph of an all-cable mask: thinning, branches between nodes, spur pruning.
 
-Part of :mod:`cablekit.detect.instances` (see its docstring for the design).
+Part of :mod:`cablekit.detect.cable_instances` (see its docstring for the design).
 The mask is thinned to a one-pixel skeleton and cut into *branches* (paths of
 pixels with two neighbours) between *nodes*: junction clusters (pixels with
 three or more neighbours, touching ones grouped) and free ends. Everything is

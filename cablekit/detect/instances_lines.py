@@ -1,6 +1,6 @@
 """Cables from a paired skeleton graph: centre lines, splines, ends, pixel labels.
 
-Part of :mod:`cablekit.detect.instances` (see its docstring for the design).
+Part of :mod:`cablekit.detect.cable_instances` (see its docstring for the design).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from cablekit.detect.spline import (
 )
 
 if TYPE_CHECKING:
-    from cablekit.detect.instances import Cable, Crossing, InstancesConfig
+    from cablekit.detect.cable_instances import Cable, Crossing, InstancesConfig
 
 
 def describe_all(
@@ -208,7 +208,7 @@ def build_cables(
     shape: tuple[int, int],
 ) -> tuple[list[Cable], list[Crossing]]:
     """Pair, join, chain and fit: the cables (image coordinates) and the crossings."""
-    from cablekit.detect.instances import Cable
+    from cablekit.detect.cable_instances import Cable
 
     forced = split_side_by_side(
         graph,
@@ -281,7 +281,7 @@ def _dedupe(points: np.ndarray) -> np.ndarray:
 
 def _crossings(graph, partner, label_of, shift) -> list[Crossing]:
     """Junctions where two cables pass (or one passes twice), with the labels there."""
-    from cablekit.detect.instances import Crossing
+    from cablekit.detect.cable_instances import Crossing
 
     out = []
     for node, ends in enumerate(graph.incident()):

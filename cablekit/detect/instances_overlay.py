@@ -1,6 +1,6 @@
 """A picture of per-cable instances to check by eye: each cable its own colour, numbered.
 
-Part of :mod:`cablekit.detect.instances`. The image is dimmed; each cable's
+Part of :mod:`cablekit.detect.cable_instances`. The image is dimmed; each cable's
 pixels are tinted in its colour and its centre line drawn over them, with its
 number at the middle of the line; crossings are ringed in white, rejected
 pieces boxed in grey. A title bar above the image says how many cables,
@@ -13,7 +13,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from cablekit.detect.instances import CableInstances
+from cablekit.detect.cable_instances import CableInstances
 
 #: Distinct colours (RGB), cycled for cables beyond their number.
 PALETTE = np.array(

@@ -1,6 +1,6 @@
 """Junction shapes that need more than pairing: shallow crossings, self-crossing loops, side by side.
 
-Part of :mod:`cablekit.detect.instances` (see its docstring for the design).
+Part of :mod:`cablekit.detect.cable_instances` (see its docstring for the design).
 Two cables crossing at a shallow angle (or a cable crossing itself at the
 neck of a loop) thin to two three-way junctions joined by a long link; they
 are merged into one four-way node when the four other ends pair across the

@@ -87,8 +87,6 @@ over branches and nodes, of which a scene has tens. Coordinates are ``(x, y)``
 
 from __future__ import annotations
 
-import sys
-import types
 from dataclasses import dataclass, field
 
 import cv2
@@ -441,23 +439,3 @@ def _reject_blobs(
     keep = [not bad[p] for p in piece_of[: len(graph.branches)]]
     graph.branches = [b for b, k in zip(graph.branches, keep, strict=True) if k]
     return out
-
-
-class _CallableModule(types.ModuleType):
-    """This module, callable as :func:`instances`.
-
-    Importing the sub-module ``cablekit.detect.instances`` makes that name the
-    module on the package, so ``cablekit.detect.instances(mask)`` calls the
-    module: it forwards to the function of the same name.
-    """
-
-    def __call__(
-        self,
-        mask: np.ndarray,
-        image: np.ndarray | None = None,
-        config: InstancesConfig | None = None,
-    ) -> CableInstances:
-        return instances(mask, image, config)
-
-
-sys.modules[__name__].__class__ = _CallableModule
