@@ -1163,7 +1163,10 @@ def _leftover_cases() -> list[Case]:
 
 
 def _newer_command_cases() -> list[Case]:
-    return [
+    """The cases above; all risky: on a version without the bounds they start 100000
+    threads, decode 30000x30000 images or fill the memory (the report runs them as
+    subprocesses with a time limit)."""
+    cases = [
         *_import_bag_cases(),
         *_export_bag_cases(),
         *_view_cases(),
@@ -1174,6 +1177,9 @@ def _newer_command_cases() -> list[Case]:
         *_reconstruct_cases(),
         *_leftover_cases(),
     ]
+    for case in cases:
+        case.risky = True
+    return cases
 
 
 def all_cases() -> list[Case]:
