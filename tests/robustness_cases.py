@@ -1162,6 +1162,76 @@ def _leftover_cases() -> list[Case]:
     return cases
 
 
+def _instances_cases() -> list[Case]:
+    """``cablekit instances``: bad images and masks, mismatched sizes, a user's file at --out."""
+
+    def run(make: Callable[[Bases, Path], list[str]]) -> Callable[[Bases, Path], list[str]]:
+        def build(bases: Bases, work: Path) -> list[str]:
+            return ["instances", *make(bases, work), "--out", str(work / "inst")]
+
+        return build
+
+    def image(bases: Bases, work: Path) -> Path:
+        shutil.copy(bases.sequence / "rgb_00000000.png", work / "a.png")
+        return work / "a.png"
+
+    def mask(work: Path, shape: tuple[int, int], value: int = 255) -> Path:
+        import cv2
+
+        (work / "m").mkdir(exist_ok=True)
+        cv2.imwrite(str(work / "m" / "a.png"), np.full(shape, value, np.uint8))
+        return work / "m" / "a.png"
+
+    def text_image(bases: Bases, work: Path) -> list[str]:
+        (work / "a.png").write_text("not an image")
+        return [str(work / "a.png")]
+
+    def cut_mask(bases: Bases, work: Path) -> list[str]:
+        path = mask(work, (36, 64))
+        cut_end(path)
+        return [str(image(bases, work)), "--mask", str(path)]
+
+    def user_file(bases: Bases, work: Path) -> list[str]:
+        (work / "inst").mkdir()
+        (work / "inst" / "a_cables.json").write_text('{"mine": true}')
+        return [str(image(bases, work)), "--mask", str(mask(work, (36, 64), 0))]
+
+    rows = [
+        ("missing-input", run(lambda b, w: [str(w / "nothing.png")])),
+        ("text-as-image", run(text_image)),
+        ("mask-other-size", run(lambda b, w: [str(image(b, w)), "--mask", str(mask(w, (10, 10)))])),
+        ("mask-missing", run(lambda b, w: [str(image(b, w)), "--mask", str(w / "none.png")])),
+        ("image-header-30000x30000",
+         run(lambda b, w: [str(_png_header_only(w / "big.png", 30000, 30000))])),
+    ]  # fmt: skip
+    cases = [Case(f"instances-{name}", build) for name, build in rows]
+    cases.append(Case("instances-mask-truncated", run(cut_mask), mode="subprocess"))
+    cases.append(Case("instances-user-json", run(user_file), keep=("inst/a_cables.json",)))
+    return cases
+
+
+def _online_cases() -> list[Case]:
+    """``cablekit segment --online``: options it cannot take, and bad sequences."""
+
+    def seg(edit: Callable[[Path], None] | None, *extra: str) -> Callable[[Bases, Path], list[str]]:
+        def build(bases: Bases, work: Path) -> list[str]:
+            seq = copy_sequence(bases, work)
+            if edit is not None:
+                edit(seq)
+            return ["segment", str(seq), "--out", str(work / "o"), "--online", *extra]
+
+        return build
+
+    rows = [
+        ("oracle-flow", seg(None, "--flow", "oracle")),
+        ("bad-json", seg(_bad_json)),
+        ("threads-100000", seg(None, "--threads", "100000")),
+    ]
+    cases = [Case(f"segment-online-{name}", build) for name, build in rows]
+    cases.append(Case("segment-online-truncated-image", seg(_truncate_kept("rgb")), mode="subprocess"))
+    return cases
+
+
 def _newer_command_cases() -> list[Case]:
     """The cases above; all risky: on a version without the bounds they start 100000
     threads, decode 30000x30000 images or fill the memory (the report runs them as
@@ -1176,6 +1246,8 @@ def _newer_command_cases() -> list[Case]:
         *_cut_png_cases(),
         *_reconstruct_cases(),
         *_leftover_cases(),
+        *_instances_cases(),
+        *_online_cases(),
     ]
     for case in cases:
         case.risky = True
