@@ -7,6 +7,7 @@ import shutil
 
 import numpy as np
 import pytest
+from robustness_cases import abandoned_temporary
 
 from cablekit.cli import main
 from cablekit.io import CMCorDataset, read_sequence
@@ -64,8 +65,7 @@ def test_dataset_command_writes_split_layout_and_resumes(tmp_path, capsys):
 
     # an interrupted sequence leaves only a hidden temporary folder: it is redone
     jobs = dataset_jobs(DatasetConfig(validation=1, test=1, seed=2))
-    stale = out / "motion_correlation_buffers" / f".{jobs[1].name}.abc.tmp"
-    stale.mkdir()
+    stale = abandoned_temporary(out / "motion_correlation_buffers" / jobs[1].name)
     assert len(pending_jobs(out, jobs)) == 0 and not stale.exists()
     capsys.readouterr()
     assert main(args) == 0

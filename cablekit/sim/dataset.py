@@ -18,7 +18,6 @@ so a dataset never mixes, say, 320x180 and 160x90 sequences.
 from __future__ import annotations
 
 import json
-import shutil
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -33,7 +32,6 @@ from cablekit.io import (
     annotation_dir,
     is_complete_sequence,
     read_json,
-    stale_temporaries,
     write_json,
     write_multigrasp,
 )
@@ -248,14 +246,13 @@ def pending_jobs(root: Path, jobs: list[SequenceJob]) -> list[SequenceJob]:
     """Jobs still to run; removes left-overs of interrupted runs (hidden temporary folders).
 
     Left-overs are removed only in a dataset cablekit started (its :data:`SETTINGS_FILE`
-    is there): in any other folder a ``.<sequence>.*.tmp`` is not cablekit's.
-    Do not run two dataset commands on the same folder at once.
+    is there), and only those that carry the mark of a cablekit process that has ended
+    (:func:`~cablekit.io.images.remove_abandoned_temporaries`): an unmarked
+    ``.<sequence>.*.tmp``, or one a running process still fills, is left alone.
     """
     pending = [j for j in jobs if not is_job_done(root, j)]
     if _started_by_cablekit(root):
-        for job in jobs:
-            for tmp in stale_temporaries(sequence_path(root, job)):
-                shutil.rmtree(tmp, ignore_errors=True)
+        remove_abandoned_sequences(root, jobs)
     return pending
 
 
