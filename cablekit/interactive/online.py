@@ -225,11 +225,7 @@ class OnlineSegmentationSession(SegmentationSession):
 
     def set_target(self, frame: Frame) -> None:
         """Give the target image: the ``T -> R`` flows and the mapping follow (one per action)."""
-        if self._target is not None:
-            raise InputError("target: the session already has its target image")
-        rgb = np.asarray(frame.rgb)
-        if rgb.ndim != 3 or rgb.shape[2] != 3:
-            raise InputError(f"target image: expected (H, W, 3) RGB, got shape {rgb.shape}")
+        self._check_target(frame)
         self._target_at = time.perf_counter()
         for state in list(self._online.values()):
             self._close_online(state)

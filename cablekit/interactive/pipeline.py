@@ -232,11 +232,7 @@ class SegmentationSession:
 
     def set_target(self, frame: Frame) -> None:
         """Give the target image (the last one of the sequence); buffered frames start flowing."""
-        if self._target is not None:
-            raise InputError("target: the session already has its target image")
-        rgb = np.asarray(frame.rgb)
-        if rgb.ndim != 3 or rgb.shape[2] != 3:
-            raise InputError(f"target image: expected (H, W, 3) RGB, got shape {rgb.shape}")
+        self._check_target(frame)
         self._target_at = time.perf_counter()
         self._target = frame
         if self.options.threaded:
@@ -244,6 +240,14 @@ class SegmentationSession:
         ready, self._ready = self._ready, []
         for sample in ready:
             self._dispatch(sample)
+
+    def _check_target(self, frame: Frame) -> None:
+        """Raise unless ``frame`` may be the target: the first one given, with an RGB image."""
+        if self._target is not None:
+            raise InputError("target: the session already has its target image")
+        rgb = np.asarray(frame.rgb)
+        if rgb.ndim != 3 or rgb.shape[2] != 3:
+            raise InputError(f"target image: expected (H, W, 3) RGB, got shape {rgb.shape}")
 
     def add_frame(self, frame: Frame) -> bool:
         """Add the next frame; returns True when it was kept (sent on or buffered).

@@ -135,6 +135,7 @@ def png_problem(data: bytes) -> str | None:
     line on stderr above cablekit's one-line error.
     """
     pos, first, compressed = len(PNG_SIGNATURE), True, 0
+    view = memoryview(data)  # chunk slices for the CRC without copying the image data
     while True:
         if pos + 8 > len(data):
             return "truncated (it ends before the PNG's IEND chunk)"
@@ -146,7 +147,7 @@ def png_problem(data: bytes) -> str | None:
         if end > len(data):
             return f"truncated (it ends inside the PNG's {name} chunk)"
         (crc,) = struct.unpack(">I", data[end - 4 : end])
-        if zlib.crc32(data[pos + 4 : end - 4]) != crc:
+        if zlib.crc32(view[pos + 4 : end - 4]) != crc:
             return f"damaged (the PNG's {name} chunk fails its CRC check)"
         if kind == b"IDAT":
             compressed += length
