@@ -28,10 +28,19 @@ def add_masks_parser(sub: argparse._SubParsersAction) -> None:
     m.add_argument("--seed", type=int, default=0, metavar="S", help="dataset seed (default 0)")
     m.add_argument(
         "--scenes",
-        choices=("random", "board"),
+        choices=("random", "board", "harness"),
         default="random",
         help="random: domain-randomised scenes (default); board: the interaction simulator's "
-        "task-board scenes, cables settled, photo effects on half of them",
+        "task-board scenes, cables settled, photo effects on half of them; harness: bundles "
+        "of lit wires composed in 2D over a photo or texture, close up and in focus",
+    )
+    m.add_argument(
+        "--backgrounds",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="a folder of photos with SOURCES.json (tools/fetch_backgrounds.py): random scenes "
+        "texture half their surfaces with crops of them (default: procedural textures only)",
     )
     m.add_argument(
         "--jobs", type=int, default=1, metavar="N", help="parallel processes (default 1)"
@@ -52,7 +61,12 @@ def run_masks(args: argparse.Namespace) -> int:
     )
 
     config = MaskDatasetConfig(
-        count=args.count, width=args.width, height=args.height, seed=args.seed, scenes=args.scenes
+        count=args.count,
+        width=args.width,
+        height=args.height,
+        seed=args.seed,
+        scenes=args.scenes,
+        backgrounds=None if args.backgrounds is None else str(args.backgrounds),
     )
     with tqdm(total=config.count, unit="img", desc="simulate masks") as bar:
         write_mask_dataset(args.out, config, args.jobs, progress=lambda n: bar.update(n - bar.n))

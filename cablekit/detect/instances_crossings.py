@@ -135,7 +135,8 @@ def describe_end(
         anchor = centre + ((anchor - centre) @ d) * d
     colour = None
     if rgb is not None:
-        ij = np.round(seg).astype(int)
+        h, w = rgb.shape[:2]
+        ij = np.clip(np.round(seg).astype(int), 0, [w - 1, h - 1])
         colour = rgb[ij[:, 1], ij[:, 0]].astype(np.float64).mean(axis=0)
     return EndDescriptor(anchor, a, d, width, curv, colour)
 

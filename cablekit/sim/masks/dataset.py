@@ -31,7 +31,9 @@ import numpy as np
 from cablekit.errors import FormatError, InputError
 from cablekit.io.images import output_folder, read_image_rgb, read_mask
 from cablekit.io.jsonio import read_json, write_json
+from cablekit.sim.masks.backgrounds import background_photos, background_sources, photo_texture
 from cablekit.sim.masks.board import BoardSceneConfig, render_board_sample
+from cablekit.sim.masks.composite import CompositeConfig, compose_harness, composite_photos
 from cablekit.sim.masks.layout import LayoutConfig, TextureBank, random_layout
 from cablekit.sim.masks.photo import PhotoConfig, photo_effects
 from cablekit.sim.masks.renderer import MaskRenderer, MaskRenderSettings
@@ -56,7 +58,7 @@ if hasattr(cv2, "IMWRITE_PNG_FILTER"):
 DATASET_KIND = "cablekit-mask-dataset"
 #: What a mask dataset's images show: random cable scenes (:mod:`.layout`), or the
 #: interaction simulator's task-board scenes (:mod:`.board`).
-SCENE_KINDS = ("random", "board")
+SCENE_KINDS = ("random", "board", "harness")
 
 
 @dataclass(frozen=True)
@@ -74,7 +76,13 @@ class MaskDatasetConfig:
     chunk : int
         Images sharing one texture bank (the unit of work of a process).
     scenes : str
-        One of :data:`SCENE_KINDS`: ``"random"`` (``layout``) or ``"board"`` (``board``).
+        One of :data:`SCENE_KINDS`: ``"random"`` (``layout``), ``"board"`` (``board``) or
+        ``"harness"`` (:mod:`cablekit.sim.masks.composite`, ``harness``).
+    backgrounds : str or None
+        A background folder (:mod:`cablekit.sim.masks.backgrounds`): random scenes then
+        texture ``photo_share`` of their surfaces with crops of its photos.
+    photo_share : float
+        Share of the texture slots that are photos when ``backgrounds`` is set.
     """
 
     count: int = 1000
@@ -83,10 +91,13 @@ class MaskDatasetConfig:
     seed: int = 0
     chunk: int = 16
     scenes: str = "random"
+    backgrounds: str | None = None
+    photo_share: float = 0.5
     layout: LayoutConfig = field(default_factory=LayoutConfig)
     photo: PhotoConfig = field(default_factory=PhotoConfig)
     render: MaskRenderSettings = field(default_factory=MaskRenderSettings)
     board: BoardSceneConfig = field(default_factory=BoardSceneConfig)
+    harness: CompositeConfig = field(default_factory=CompositeConfig)
 
     def __post_init__(self) -> None:
         if self.scenes not in SCENE_KINDS:
@@ -99,6 +110,10 @@ class MaskDatasetConfig:
             raise InputError(f"--width/--height: expected at least 16x16, got {self.width}x{self.height}")
         if self.chunk < 1:
             raise InputError(f"chunk: expected >= 1, got {self.chunk}")
+        if not 0.0 <= self.photo_share <= 1.0:
+            raise InputError(f"photo_share: expected a value in [0, 1], got {self.photo_share}")
+        if self.backgrounds is not None:
+            background_photos(Path(self.backgrounds))
 
 
 @dataclass
@@ -115,15 +130,21 @@ class MaskSample:
 
 
 def texture_bank(config: MaskDatasetConfig, chunk: int) -> TextureBank:
-    """The texture slots of chunk ``chunk`` (seeded by ``(seed, 0, chunk)``)."""
+    """The texture slots of chunk ``chunk`` (seeded by ``(seed, 0, chunk)``; with
+    ``config.backgrounds``, photo slots replace some, drawn from ``(seed, 2, chunk)``)."""
     rng = np.random.default_rng([config.seed, 0, chunk])
     size = config.render.texture_size
-    return TextureBank(
-        [
-            ((config.seed, chunk, k), random_texture(rng, size))
-            for k in range(config.render.texture_slots)
-        ]
-    )
+    slots = [
+        ((config.seed, chunk, k), random_texture(rng, size))
+        for k in range(config.render.texture_slots)
+    ]
+    if config.backgrounds is not None:
+        photos = background_photos(Path(config.backgrounds))
+        pick = np.random.default_rng([config.seed, 2, chunk])
+        for k in range(len(slots)):
+            if pick.random() < config.photo_share:
+                slots[k] = ((config.seed, chunk, k, "photo"), photo_texture(pick, photos, size))
+    return TextureBank(slots)
 
 
 def render_sample(
@@ -133,7 +154,7 @@ def render_sample(
     rng = np.random.default_rng([config.seed, 1, index])
     layout = random_layout(rng, config.layout, config.width, config.height, bank)
     rgb, instances = renderer.render(layout)
-    return MaskSample(photo_effects(rgb, rng, config.photo), instances)
+    return MaskSample(photo_effects(rgb, rng, config.photo, instances > 0), instances)
 
 
 def board_sample(config: MaskDatasetConfig, index: int) -> MaskSample:
@@ -141,6 +162,15 @@ def board_sample(config: MaskDatasetConfig, index: int) -> MaskSample:
     rng = np.random.default_rng([config.seed, 1, index])
     return MaskSample(
         *render_board_sample(rng, config.board, config.photo, config.width, config.height)
+    )
+
+
+def harness_sample(config: MaskDatasetConfig, index: int) -> MaskSample:
+    """Composed harness image ``index`` (its generator: ``(seed, 1, index)``)."""
+    rng = np.random.default_rng([config.seed, 1, index])
+    photos = composite_photos(config.backgrounds)
+    return MaskSample(
+        *compose_harness(rng, config.width, config.height, photos, config.harness, config.photo)
     )
 
 
@@ -175,6 +205,8 @@ def generate_chunk(config: MaskDatasetConfig, chunk: int) -> list[tuple[int, Mas
     indices = range(first, min(first + config.chunk, config.count))
     if config.scenes == "board":
         return [(i, board_sample(config, i)) for i in indices]
+    if config.scenes == "harness":
+        return [(i, harness_sample(config, i)) for i in indices]
     bank = texture_bank(config, chunk)
     renderer = shared_renderer(config.width, config.height, config.render)
     return [(i, render_sample(renderer, config, bank, i)) for i in indices]
@@ -275,6 +307,9 @@ def write_mask_dataset(
             "count": config.count,
             "size": [config.width, config.height],
             "config": _config_dict(config),
+            "background_sources": (
+                None if config.backgrounds is None else background_sources(Path(config.backgrounds))
+            ),
             "cable_counts": [n for c in counts for n in c],
         }
         write_json(tmp / INDEX_FILE, index)

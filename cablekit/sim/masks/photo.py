@@ -1,9 +1,14 @@
 """Photo effects applied to a rendered image: what a real camera adds.
 
 Exposure and gamma, white balance, vignetting, defocus and motion blur,
+a shallow depth of field (the cables sharp, everything else out of focus),
 resolution loss, sensor noise and JPEG compression, each drawn from a
 ``numpy.random.Generator`` with the ranges of :class:`PhotoConfig`. The
 mask is geometry and is not changed by any of them.
+
+The depth of field draws from a stream jumped far ahead of the image's own
+(:meth:`numpy.random.PCG64.jumped`), so an image it leaves out is byte-equal
+to one rendered before it existed.
 """
 
 from __future__ import annotations
@@ -30,6 +35,8 @@ class PhotoConfig:
     noise_sigma: tuple[float, float] = (0.0, 8.0)
     jpeg_probability: float = 0.5
     jpeg_quality: tuple[int, int] = (30, 95)
+    depth_of_field_probability: float = 0.3
+    depth_of_field_sigma: tuple[float, float] = (2.0, 9.0)
 
 
 def exposure_and_white_balance(
@@ -61,6 +68,17 @@ def vignetting(image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 def defocus(image: np.ndarray, sigma: float) -> np.ndarray:
     """Gaussian defocus blur of ``sigma`` px."""
     return cv2.GaussianBlur(image, (0, 0), sigma)
+
+
+def depth_of_field(image: np.ndarray, mask: np.ndarray, sigma: float) -> np.ndarray:
+    """Cables in focus, the rest ``sigma`` px out of focus: the sharp image over the blurred
+    one where ``mask`` (``(H, W)`` bool) is set, with a one-pixel soft edge.
+
+    Real photos of cables are focused on them, and walls, windows and desks behind fall
+    into smooth blobs that a model trained only on sharp scenes takes for cable.
+    """
+    alpha = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), 0.7)[..., None]
+    return image * alpha + defocus(image, sigma) * (1.0 - alpha)
 
 
 def motion_blur(image: np.ndarray, rng: np.random.Generator, length: int) -> np.ndarray:
@@ -105,12 +123,22 @@ def jpeg(image: np.ndarray, quality: int) -> np.ndarray:
 
 
 def photo_effects(
-    rgb: np.ndarray, rng: np.random.Generator, config: PhotoConfig | None = None
+    rgb: np.ndarray,
+    rng: np.random.Generator,
+    config: PhotoConfig | None = None,
+    mask: np.ndarray | None = None,
 ) -> np.ndarray:
-    """Apply the random photo effects to an ``(H, W, 3)`` uint8 RGB image; returns uint8 RGB."""
+    """Apply the random photo effects to an ``(H, W, 3)`` uint8 RGB image; returns uint8 RGB.
+
+    ``mask`` (``(H, W)`` bool, the cables) enables the depth of field.
+    """
     config = config or PhotoConfig()
     scale = rgb.shape[1] / 512.0
     img = exposure_and_white_balance(np.ascontiguousarray(rgb, dtype=np.uint8), rng, config)
+    if mask is not None and config.depth_of_field_probability > 0:
+        focus = np.random.Generator(rng.bit_generator.jumped())
+        if focus.random() < config.depth_of_field_probability:
+            img = depth_of_field(img, mask, focus.uniform(*config.depth_of_field_sigma) * scale)
     if rng.random() < config.vignetting_probability:
         img = vignetting(img, rng)
     if rng.random() < config.defocus_probability:
