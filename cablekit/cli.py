@@ -33,6 +33,11 @@ COMMANDS = (
         "segment the grasped cable of a sequence (MCor, MSeg, no-gripper ablation)",
     ),
     (
+        "replay",
+        "replay",
+        "replay a sequence or bag into online segmentation at its recorded times",
+    ),
+    (
         "simulate",
         "simulate",
         "simulate cable interaction sequences (CMCor format, with ground truth)",

@@ -57,6 +57,9 @@ ARM_MASK_VALUES = {"auto": None, "on": True, "off": False}
 #: ``grow_occluded`` / ``grow_colour`` left at the validated value.
 VALIDATED = "validated"
 
+#: ``pipeline(sequence, flow, config, metric, progress) -> SegmentationResult`` (segment_folder).
+Pipeline = Callable[..., "SegmentationResult"]
+
 
 @dataclass(frozen=True)
 class SegmentOptions:
@@ -286,6 +289,7 @@ def segment_folder(
     options: SegmentOptions | None = None,
     progress: Callable[[int, int], None] | None = None,
     warn: Callable[[str], None] | None = None,
+    pipeline: Pipeline | None = None,
 ) -> FolderSegmentation:
     """Segment the sequence in ``sequence_dir`` as ``cablekit segment`` does.
 
@@ -299,6 +303,10 @@ def segment_folder(
         Called with the number of frames done so far and their total.
     warn : callable, optional
         Called with each warning line (unusable actions); default :func:`warnings.warn`.
+    pipeline : callable, optional
+        ``pipeline(sequence, flow, config, metric, progress) -> SegmentationResult`` runs the
+        frames through the stages (``cablekit replay`` gives them at their recorded times);
+        default :func:`~cablekit.interactive.segment_sequence`, online with ``options.online``.
 
     Returns
     -------
@@ -332,7 +340,7 @@ def segment_folder(
         warn(line)
     total = sum(len(s) for s in plan)
     report = None if progress is None else (lambda done: progress(done, total))
-    result = _run_pipeline(sequence, estimator, config, metric, report, options)
+    result = _run_pipeline(sequence, estimator, config, metric, report, options, pipeline)
     t0 = time.perf_counter()
     result.prior = cable_prior(
         prior_source, sequence.target_frame().rgb, sequence_dir, sequence.name
@@ -359,8 +367,9 @@ def segment_folder(
     )
 
 
-def _run_pipeline(sequence, estimator, config, metric, progress, options: SegmentOptions):
-    """:func:`segment_sequence` with the interpreter's switch interval shortened.
+def _run_pipeline(sequence, estimator, config, metric, progress, options, pipeline=None):
+    """:func:`segment_sequence` (or ``pipeline``) with the interpreter's switch interval
+    shortened.
 
     The two stages hand the GIL back and forth; a short switch interval keeps the flow
     thread from waiting up to 5 ms behind the correlation thread (process-wide, restored).
@@ -370,6 +379,8 @@ def _run_pipeline(sequence, estimator, config, metric, progress, options: Segmen
     previous = sys.getswitchinterval()
     sys.setswitchinterval(min(previous, 0.0005))
     try:
+        if pipeline is not None:
+            return pipeline(sequence, estimator, config, metric, progress)
         return segment_sequence(
             sequence,
             estimator,
@@ -383,12 +394,15 @@ def _run_pipeline(sequence, estimator, config, metric, progress, options: Segmen
         sys.setswitchinterval(previous)
 
 
-def write_folder_segmentation(out: str | Path, run: FolderSegmentation) -> Path:
+def write_folder_segmentation(
+    out: str | Path, run: FolderSegmentation, sections: dict | None = None
+) -> Path:
     """Write ``run`` as a result folder (:mod:`cablekit.interactive.result_folder`).
 
     The folder holds the float images of every method, ``run.method``'s masks and
     votes, the vote overlay on the target image and ``result.json`` (with how the
-    run was reached under ``extra``). A folder that is not an earlier result is refused.
+    run was reached under ``extra``, and ``sections`` as top-level blocks, such as
+    ``replay``). A folder that is not an earlier result is refused.
     """
     from cablekit.detect.prior import model_prior_settings
     from cablekit.interactive.display import vote_overlay_picture
@@ -419,4 +433,6 @@ def write_folder_segmentation(out: str | Path, run: FolderSegmentation) -> Path:
         "prior_model": model_prior_settings() if run.prior_source == "model" else None,
         "online": {"enabled": run.options.online, **(result.online or {})},
     }
-    return write_segmentation_result(out, result, run.method, overlay=overlay, extra=extra)
+    return write_segmentation_result(
+        out, result, run.method, overlay=overlay, extra=extra, sections=sections
+    )

@@ -508,6 +508,7 @@ WRITERS: dict[str, Callable[[Bases], list[str]]] = {
     "mask": lambda b: ["mask", str(b.sequence / "rgb_00000000.png"), "--out", "OUT"],
     "view": lambda b: ["view", str(b.sequence), "--save", "OUT"],
     "export-bag": lambda b: ["export-bag", str(b.sequence), "--out", "OUT"],
+    "replay": lambda b: ["replay", str(b.sequence), "--out", "OUT", "--prior", "none"],
 }  # fmt: skip
 
 #: Which writer produces a single file (the others write folders).
@@ -1232,6 +1233,98 @@ def _online_cases() -> list[Case]:
     return cases
 
 
+def _replay_cases() -> list[Case]:
+    """``cablekit replay``: bad sources and options, broken bags, import reports, interrupts."""
+
+    def replay(source: Callable[[Bases, Path], Path], *extra: str) -> Callable[[Bases, Path], list[str]]:
+        def build(bases: Bases, work: Path) -> list[str]:
+            return ["replay", str(source(bases, work)), "--out", str(work / "o"), "--prior",
+                    "none", *extra]  # fmt: skip
+
+        return build
+
+    def seq(edit: Callable[[Path], None] | None = None) -> Callable[[Bases, Path], Path]:
+        def make(bases: Bases, work: Path) -> Path:
+            path = copy_sequence(bases, work)
+            if edit is not None:
+                edit(path)
+            return path
+
+        return make
+
+    def bag(bases: Bases, work: Path) -> Path:
+        shutil.copy(bases.bag, work / "seq.mcap")
+        return work / "seq.mcap"
+
+    def written(name: str, data: bytes) -> Callable[[Bases, Path], Path]:
+        def make(bases: Bases, work: Path) -> Path:
+            (work / name).write_bytes(data(bases) if callable(data) else data)
+            return work / name
+
+        return make
+
+    def empty(bases: Bases, work: Path) -> Path:
+        (work / "empty").mkdir()
+        return work / "empty"
+
+    def report(text: str) -> Callable[[Path], None]:
+        return lambda path: (path / "import_report.json").write_text(text)
+
+    def user_out(bases: Bases, work: Path) -> list[str]:
+        (work / "o").mkdir()
+        (work / "o" / "mine.txt").write_text("user data")
+        return replay(seq())(bases, work)
+
+    def abandoned(bases: Bases, work: Path) -> list[str]:
+        abandoned_temporary(work / "o")
+        foreign_temporary(work / "o")
+        return replay(bag)(bases, work)
+
+    def long_seq(bases: Bases, work: Path) -> Path:
+        return bases.long_sequence
+
+    rows = [
+        ("missing-source", replay(lambda b, w: w / "nothing")),
+        ("empty-folder", replay(empty)),
+        ("text-file", replay(written("notes.txt", b"not a bag"))),
+        ("bag-truncated", replay(written("cut.mcap", lambda b: b.bag.read_bytes()[:1000]))),
+        ("bag-garbage", replay(written("junk.mcap", b"not a bag at all"))),
+        ("bag-empty-file", replay(written("empty.mcap", b""))),
+        ("bag-color-missing", replay(bag, "--color", "/nope")),
+        ("bag-target-time-nan", replay(bag, "--target-time", "nan")),
+        ("bag-option-on-sequence", replay(seq(), "--color", "/camera/color")),
+        ("bad-json", replay(seq(_bad_json))),
+        ("oracle-flow", replay(seq(), "--flow", "oracle")),
+        ("speed-zero", replay(seq(), "--realtime", "--speed", "0")),
+        ("speed-without-realtime", replay(seq(), "--speed", "2")),
+        ("speed-nan", replay(seq(), "--realtime", "--speed", "nan")),
+        ("speed-1e308", replay(seq(), "--realtime", "--speed", "1e308")),
+        ("frame-rate-zero", replay(seq(), "--frame-rate", "0")),
+        ("frame-rate-inf", replay(seq(), "--frame-rate", "inf")),
+        ("threads-100000", replay(seq(), "--threads", "100000")),
+    ]  # fmt: skip
+    cases = [Case(f"replay-{name}", build) for name, build in rows]
+    warned = [
+        ("import-report-not-json", report("{not json"), "import_report.json"),
+        ("import-report-short", report('{"stamps_ns": [0, 1]}'), "2 stamps for 68 images"),
+        ("import-report-backwards", report('{"stamps_ns": [5, 1]}'), "back in time"),
+    ]
+    cases += [Case(f"replay-{name}", replay(seq(edit)), expect=0, warning=text)
+              for name, edit, text in warned]  # fmt: skip
+    cases += [
+        Case("replay-out-user-file", user_out, keep=("o/mine.txt",)),
+        Case("replay-truncated-image", replay(seq(_truncate_kept("rgb"))), mode="subprocess"),
+        Case("replay-sigint-realtime", replay(long_seq, "--realtime"), expect=130, mode="sigint"),
+        Case("replay-bag-sigint", replay(bag, "--realtime"), expect=130, mode="signal",
+             signal=("INT", "parent")),
+        Case("replay-bag-abandoned-temporary", abandoned, expect=0, gone=(".o.k1ll3d.tmp",),
+             keep=(".o.user.tmp/notes.txt",), no_temporaries=True),
+        Case("replay-bag-sigkill-rerun", replay(bag, "--realtime"), expect=0, mode="kill-rerun",
+             no_temporaries=True, slow=True),
+    ]  # fmt: skip
+    return cases
+
+
 def _newer_command_cases() -> list[Case]:
     """The cases above; all risky: on a version without the bounds they start 100000
     threads, decode 30000x30000 images or fill the memory (the report runs them as
@@ -1248,6 +1341,7 @@ def _newer_command_cases() -> list[Case]:
         *_leftover_cases(),
         *_instances_cases(),
         *_online_cases(),
+        *_replay_cases(),
     ]
     for case in cases:
         case.risky = True
@@ -1386,7 +1480,7 @@ def run_pipe(argv: list[str], cwd: Path, timeout: float = 60) -> Run:
 
 
 #: What the progress bar of each interruptible command prints when it starts its work.
-SIGINT_STARTED = {"segment": "segment ", "flow": "flow ", "simulate": "render"}
+SIGINT_STARTED = {"segment": "segment ", "flow": "flow ", "simulate": "render", "replay": "replay "}
 
 
 def _temporaries(work: Path) -> list[Path]:

@@ -31,7 +31,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("flow",),
     ("interactive",),
     ("grasp", "detect", "multiview"),
-    ("sim", "evaluate", "segment"),
+    ("sim", "evaluate", "segment", "replay"),
     ("explore", "train"),
     ("viz",),
     ("commands", "cli", "__main__"),

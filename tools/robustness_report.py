@@ -3,6 +3,7 @@
 Usage (from the repository root)::
 
     PYTHONPATH=$PWD MUJOCO_GL=egl python tools/robustness_report.py [--jobs 2] [--verbose]
+    ... python tools/robustness_report.py --only replay   # the cases named replay-*
     PYTHONPATH=/other/checkout ... python tools/robustness_report.py   # another version's code
 
 The cases are those of ``tests/test_robustness.py`` (``tests/robustness_cases.py``);
@@ -57,6 +58,9 @@ def main(argv: list[str] | None = None) -> int:
         "--timeout", type=float, default=120, help="seconds a case may run (default: 120)"
     )
     parser.add_argument("--verbose", action="store_true", help="list every case not clean")
+    parser.add_argument(
+        "--only", metavar="PREFIX", help="run only the cases whose name starts with PREFIX"
+    )
     args = parser.parse_args(argv)
     import cablekit
 
@@ -65,6 +69,7 @@ def main(argv: list[str] | None = None) -> int:
         root = Path(tmp)
         bases = make_bases(root / "bases")
         cases = [c for c in all_cases() if not (c.nonroot and is_root())]
+        cases = [c for c in cases if args.only is None or c.name.startswith(args.only)]
         # Worker processes are spawned, not forked (a fork of a process that used OpenCV
         # threads can deadlock); risky cases run as subprocesses with a time limit.
         context = multiprocessing.get_context("spawn")

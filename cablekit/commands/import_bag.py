@@ -21,6 +21,7 @@ from cablekit.io.bags import DEFAULT_TYPESTORE, TYPESTORES, list_topics
 
 if TYPE_CHECKING:
     from cablekit.io.bags_info import ImportRequest
+    from cablekit.io.bags_read import ImportConfig
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -48,13 +49,27 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--out", type=Path, metavar="DIR", help="sequence folder to write (replaced if a sequence)"
     )
     p.add_argument("--list", action="store_true", help="print topics, types and counts, then exit")
-    p.add_argument(
+    add_bag_arguments(p)
+    p.set_defaults(func=run)
+
+
+def add_bag_arguments(p: argparse.ArgumentParser, segment_names: bool = False) -> None:
+    """Add how a bag is read: the type store, the topics, the TF frames, timing and actions.
+
+    ``segment_names``: the parser also takes ``segment``'s options (``cablekit replay``),
+    whose ``--depth`` and ``--arm-masks`` differ; the depth and arm-mask topics are then
+    ``--depth-topic`` and ``--arm-mask-topic``, and ``--threads`` (of the flow) is
+    segment's, not the PNG encoders'.
+    """
+    suffix = "-topic" if segment_names else ""
+    top = p.add_argument_group("a bag (as import-bag)") if segment_names else p
+    top.add_argument(
         "--typestore",
         choices=TYPESTORES,
         default=DEFAULT_TYPESTORE,
         help="message types for bags without stored definitions (default ros2_humble)",
     )
-    p.add_argument(
+    top.add_argument(
         "--ignore-export-info",
         action="store_true",
         help="treat a bag of export-bag like any recording: topics, frames and crop only from "
@@ -70,7 +85,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="sensor_msgs/CameraInfo topic (default: camera_info beside --color, when present)",
     )
     t.add_argument(
-        "--depth", metavar="TOPIC", help="depth (aligned to colour): 16UC1 in mm or 32FC1 in m"
+        f"--depth{suffix}",
+        dest="depth_topic",
+        metavar="TOPIC",
+        help="depth (aligned to colour): 16UC1 in mm or 32FC1 in m",
     )
     t.add_argument(
         "--depth-unaligned",
@@ -78,7 +96,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="the depth is not aligned to colour: register it with --depth-info and TF",
     )
     t.add_argument("--depth-info", metavar="TOPIC", help="CameraInfo of the unaligned depth camera")
-    t.add_argument("--arm-mask", metavar="TOPIC", help="robot arm mask images (mono8, > 0 = arm)")
+    t.add_argument(
+        f"--arm-mask{suffix}",
+        dest="arm_mask_topic",
+        metavar="TOPIC",
+        help="robot arm mask images (mono8, > 0 = arm)",
+    )
     t.add_argument(
         "--actions", metavar="TOPIC", help="std_msgs integer action id topic (else detected)"
     )
@@ -121,11 +144,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     s.add_argument(
         "--scale-factor", type=float, help="flow scale of the crop (default 1, or the recorded)"
     )
-    s.add_argument(
-        "--threads", type=int, default=2, help="threads encoding the PNG files (default 2)"
-    )
+    if not segment_names:
+        s.add_argument(
+            "--threads", type=int, default=2, help="threads encoding the PNG files (default 2)"
+        )
     s.add_argument("--keep-distortion", action="store_true", help="do not undistort images with D")
-    p.set_defaults(func=run)
 
 
 def _print_topics(bag: Path, typestore: str) -> None:
@@ -161,9 +184,9 @@ def _request(args: argparse.Namespace) -> ImportRequest:
     return ImportRequest(
         colour=args.color,
         camera_info=args.camera_info,
-        depth=args.depth,
+        depth=args.depth_topic,
         depth_info=args.depth_info,
-        arm_mask=args.arm_mask,
+        arm_mask=args.arm_mask_topic,
         actions=args.actions,
         gripper_pose=args.gripper_pose,
         base_frame=args.base_frame,
@@ -175,26 +198,33 @@ def _request(args: argparse.Namespace) -> ImportRequest:
     )
 
 
-def run(args: argparse.Namespace) -> int:
-    from cablekit.io.bags_import import import_bag
+def import_config(args: argparse.Namespace, bag: Path, threads: int) -> ImportConfig:
+    """The :class:`~cablekit.io.bags_read.ImportConfig` of :func:`add_bag_arguments`'s options
+    for ``bag``, with ``threads`` encoding the PNG files."""
     from cablekit.io.bags_info import resolve_import
 
-    if args.list:
-        _print_topics(args.bag, args.typestore)
-        return 0
-    if args.out is None:
-        raise InputError("--out: required (use --list to see the topics)")
-    config = resolve_import(
-        args.bag,
+    return resolve_import(
+        bag,
         _request(args),
         args.typestore,
         tolerance=args.tolerance,
         target_time=args.target_time,
         undistort=not args.keep_distortion,
         detection=ActionDetectionConfig(rest_speed=args.rest_speed),
-        threads=args.threads,
+        threads=threads,
         depth_aligned=not args.depth_unaligned,
     )
+
+
+def run(args: argparse.Namespace) -> int:
+    from cablekit.io.bags_import import import_bag
+
+    if args.list:
+        _print_topics(args.bag, args.typestore)
+        return 0
+    if args.out is None:
+        raise InputError("--out: required (use --list to see the topics)")
+    config = import_config(args, args.bag, args.threads)
     bars: dict[str, tqdm] = {}
 
     def progress(stage: str, done: int, total: int) -> None:

@@ -87,6 +87,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "All float images are stored, so thresholds can be changed later.",
     )
     p.add_argument("sequence", type=Path, metavar="SEQUENCE", help="a CMCor sequence folder")
+    add_segment_arguments(p)
+    p.add_argument(
+        "--online",
+        action="store_true",
+        help="online order, as a robot delivers it: flow each kept frame as it is read "
+        "against its action's first kept image, and the target (last) against those, one "
+        "flow per action; prints the latency after the target image (default: offline, "
+        "every frame flowed from the target)",
+    )
+    p.set_defaults(func=run)
+
+
+def add_segment_arguments(p: argparse.ArgumentParser) -> None:
+    """Add ``--out`` and every option of ``segment`` but ``--online`` (``replay`` takes them)."""
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="result folder")
     p.add_argument(
         "--method",
@@ -200,15 +214,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--sequential", action="store_true", help="run flow and correlation in one thread"
     )
-    p.add_argument(
-        "--online",
-        action="store_true",
-        help="online order, as a robot delivers it: flow each kept frame as it is read "
-        "against its action's first kept image, and the target (last) against those, one "
-        "flow per action; prints the latency after the target image (default: offline, "
-        "every frame flowed from the target)",
-    )
-    p.set_defaults(func=run)
 
 
 #: ``--arm-masks`` values.
@@ -230,7 +235,6 @@ def options_from_args(args: argparse.Namespace) -> SegmentOptions:
 
 def run(args: argparse.Namespace) -> int:
     """Segment one sequence and write its result folder; returns the exit status."""
-    from cablekit.interactive import union
     from cablekit.interactive.result_folder import check_result_directory
     from cablekit.segment import segment_folder, write_folder_segmentation
 
@@ -241,7 +245,9 @@ def run(args: argparse.Namespace) -> int:
         run = segment_folder(
             args.sequence,
             options,
-            progress=lambda done, total: _advance(bars, args.sequence.name, done, total),
+            progress=lambda done, total: advance_bar(
+                bars, f"segment {args.sequence.name}", done, total
+            ),
             warn=lambda line: print(f"cablekit segment: warning: {line}", file=sys.stderr),
         )
     except CablekitError as exc:
@@ -250,6 +256,17 @@ def run(args: argparse.Namespace) -> int:
         for bar in bars:
             bar.close()
     write_folder_segmentation(args.out, run)
+    print_summary(run, args.out)
+    if run.result.online is not None:
+        print(online_line(run.result))
+    return 0
+
+
+def print_summary(run, out: Path) -> None:
+    """Print what a :class:`~cablekit.segment.FolderSegmentation` written to ``out`` found,
+    and its warnings (the prior's fallback, a prior that removed everything) on stderr."""
+    from cablekit.interactive import union
+
     result, masks = run.result, run.masks
     timings = result.timings
     counts = ", ".join(
@@ -262,7 +279,7 @@ def run(args: argparse.Namespace) -> int:
         f"flow, arm masks {'on' if getattr(config, 'use_arm_masks', False) else 'off'}, "
         f"photometric check {photometric}, {timings.frames} frames, "
         f"{timings.frames_per_second():.1f} frames/s): {counts or 'no actions'}; "
-        f"union {int(union(run.votes).sum())} px -> {args.out}"
+        f"union {int(union(run.votes).sum())} px -> {out}"
     )
     if run.fallback is not None:
         print(
@@ -271,10 +288,7 @@ def run(args: argparse.Namespace) -> int:
             "cable), so the result is mcor's; --prior model keeps the prior",
             file=sys.stderr,
         )
-    if result.online is not None:
-        print(online_line(result))
     warn_prior_removed_everything(result, run.method, masks)
-    return 0
 
 
 def online_line(result) -> str:
@@ -289,11 +303,11 @@ def online_line(result) -> str:
     )
 
 
-def _advance(bars: list[tqdm], name: str, done: int, total: int) -> None:
+def advance_bar(bars: list[tqdm], desc: str, done: int, total: int) -> None:
     """Move the progress bar (``bars[0]``, opened on the first call) to ``done`` of
     ``total`` frames."""
     if not bars:
-        bars.append(tqdm(desc=f"segment {name}", total=total, unit="frame", file=sys.stderr))
+        bars.append(tqdm(desc=desc, total=total, unit="frame", file=sys.stderr))
     bars[0].update(done - bars[0].n)
 
 

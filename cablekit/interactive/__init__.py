@@ -12,7 +12,9 @@ The MCor paper (Holesovsky et al., RA-L 2025), Sec. III-A/B, Tables II, III, VI:
 * :class:`SegmentationSession` - the two-stage streaming pipeline (flow || correlation);
   :func:`segment_sequence` runs it on a whole :class:`~cablekit.sequence.Sequence`;
 * :class:`OnlineSegmentationSession` - the same, each frame flowed as it arrives against its
-  action's first image, the target mapped in afterwards (:mod:`~cablekit.interactive.online`).
+  action's first image, the target mapped in afterwards (:mod:`~cablekit.interactive.online`);
+  :func:`replay_sequence` feeds it a recorded sequence at its recorded times
+  (:mod:`~cablekit.interactive.replay`).
 """
 
 from cablekit.lazy import lazy_exports
@@ -52,12 +54,21 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "online": (
             "OnlineSegmentationSession",
             "OnlineTimings",
+            "StageOneProgress",
             "segment_sequence_online",
         ),
         "pipeline": (
             "SegmentationSession",
             "SessionOptions",
             "segment_sequence",
+        ),
+        "replay": (
+            "ActionReplay",
+            "Delivery",
+            "MonotonicClock",
+            "ReplayConfig",
+            "ReplayReport",
+            "replay_sequence",
         ),
         "result": (
             "ActionResult",

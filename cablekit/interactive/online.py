@@ -137,6 +137,15 @@ class OnlineTimings:
         }
 
 
+@dataclass
+class StageOneProgress:
+    """Stage 1's work on one action so far: ``frames`` handed on (its reference included)
+    and the ``seconds`` they took."""
+
+    frames: int = 0
+    seconds: float = 0.0
+
+
 @dataclass(frozen=True)
 class _ActionEnd:
     """Marker through both stages: the action's last sample was sent."""
@@ -204,6 +213,8 @@ class OnlineSegmentationSession(SegmentationSession):
             )
         super().__init__(flow, metric, config, None, plan, directions, options)
         self.online_timings = OnlineTimings()
+        #: Per action id, what stage 1 has done; read from the caller's thread while it runs.
+        self.stage1_progress: dict[int, StageOneProgress] = {}
         self._references: dict[int, Frame] = {}
         self._sent: list[int] = []
         self._last_sample = {int(s.action): int(s.indices[-1]) for s in plan or [] if len(s)}
@@ -280,6 +291,15 @@ class OnlineSegmentationSession(SegmentationSession):
             return item
         if isinstance(item, _TargetArrived):
             return self._target_flow(item)
+        t0 = time.perf_counter()
+        out = self._flow_sample(item)
+        progress = self.stage1_progress.setdefault(item.action, StageOneProgress())
+        progress.seconds += time.perf_counter() - t0
+        progress.frames += 1
+        return out
+
+    def _flow_sample(self, item: _Sample) -> _FlowSample:
+        """``psi_k`` of one kept frame against its action's reference (``R`` itself: zero)."""
         reference = self._references.get(item.action)
         if reference is None:
             self._references[item.action] = item.frame

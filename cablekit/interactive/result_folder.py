@@ -36,7 +36,9 @@ Layout (``A`` = action id, two digits or more)::
 (``{file, max, union_pixels, intersection_pixels}``), ``timings``
 (seconds per stage and frames/s), ``prior`` (``{source, file}``: where the
 cable prior came from, ``"none"`` and no file without one) and ``extra``
-(anything the writer adds).
+(anything the writer adds); ``cablekit replay`` adds ``replay``
+(:meth:`~cablekit.interactive.replay.ReplayReport.to_dict`: frames behind per
+action, the latency after the target image).
 
 Every float image of every method is stored, so thresholds can be searched
 later (``--method`` only chooses which masks are drawn). The folder is written
@@ -82,6 +84,11 @@ VOTES_FILE = "votes.png"
 VOTES_COUNTS_FILE = "votes.npz"
 OVERLAY_FILE = "overlay.png"
 PRIOR_FILE = "prior.npz"
+#: The keys of ``result.json`` the format defines (``sections`` add others).
+RESULT_KEYS = frozenset(
+    {"format", "version", "sequence", "image_size", "target_index", "method", "flow"}
+    | {"depth_mode", "parameters", "actions", "votes", "overlay", "timings", "prior", "extra"}
+)
 
 
 def action_file(action: int) -> str:
@@ -137,6 +144,7 @@ def write_segmentation_result(
     method: str,
     overlay: np.ndarray | None = None,
     extra: dict | None = None,
+    sections: dict | None = None,
 ) -> Path:
     """Write a result folder (module docstring): float images, masks, votes, overlay, JSON.
 
@@ -151,6 +159,9 @@ def write_segmentation_result(
     overlay : (H, W, 3) uint8 RGB, optional
     extra : dict, optional
         JSON-serialisable additions stored under ``extra``.
+    sections : dict, optional
+        JSON-serialisable top-level blocks of ``result.json`` (``replay``); they may not
+        replace a key of the format.
 
     Returns
     -------
@@ -158,6 +169,8 @@ def write_segmentation_result(
     """
     if method not in METHODS:
         raise InputError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    if set(sections or {}) & RESULT_KEYS:
+        raise InputError(f"sections: may not replace {sorted(set(sections) & RESULT_KEYS)}")
     directory = Path(directory)
     w, h = result.image_size
     with output_folder(directory, "segmentation") as tmp:
@@ -210,6 +223,7 @@ def write_segmentation_result(
                 "source": result.prior_source if result.prior is not None else "none",
                 "file": PRIOR_FILE if result.prior is not None else None,
             },
+            **(sections or {}),
             "extra": extra or {},
         }
         write_json(tmp / RESULT_FILE, doc, indent=2)
