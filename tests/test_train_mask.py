@@ -373,3 +373,50 @@ def test_keep_freed_memory_sets_glibc_and_is_harmless_without_it(monkeypatch):
         assert keep_freed_memory() is True  # glibc accepts both mallopt settings
     monkeypatch.setattr(ctypes.util, "find_library", lambda name: None)
     assert keep_freed_memory() is False
+
+
+def test_resumed_run_takes_the_same_steps_as_one_that_never_stopped(tmp_path):
+    """--minutes ends a run after its first step; --resume goes on to the same weights."""
+    pytest.importorskip("torch", reason="training needs PyTorch (pip install 'cablekit[train]')")
+    import onnx
+    from onnx import numpy_helper
+
+    from cablekit.errors import InputError
+    from cablekit.io.jsonio import read_json
+    from cablekit.sim.masks import MaskDatasetConfig, read_mask_dataset, write_mask_dataset
+    from cablekit.train.checkpoint import checkpoint_path
+    from cablekit.train.data import AugmentConfig
+    from cablekit.train.mask import TrainConfig, train_mask_model
+
+    data = tmp_path / "data"
+    write_mask_dataset(data, MaskDatasetConfig(count=4, width=64, height=64, seed=11))
+    sets = [read_mask_dataset(data)]
+    config = TrainConfig(
+        steps=4,
+        batch=2,
+        eval_every=4,
+        holdout=0.25,
+        widths=(4, 4, 8, 8, 8),
+        augment=AugmentConfig(crop=32),
+        precision="float32",
+    )
+    whole = tmp_path / "whole" / "m.onnx"
+    train_mask_model(sets, whole, config)
+    split = tmp_path / "split" / "m.onnx"
+    train_mask_model(sets, split, config, minutes=1e-9)  # stops after step 1
+    assert read_json(split.with_suffix(".json"))["steps_done"] == 1
+    ckpt = checkpoint_path(split)
+    train_mask_model(sets, split, TrainConfig(), resume=ckpt, minutes=1e-9)  # step 2
+    assert read_json(split.with_suffix(".json"))["steps_done"] == 2
+    record = train_mask_model(sets, split, TrainConfig(), resume=ckpt)
+    assert record["steps_done"] == 4 and [h["step"] for h in record["history"]] == [1, 2, 4]
+
+    def weights(path):
+        return [numpy_helper.to_array(t) for t in onnx.load(str(path)).graph.initializer]
+
+    for a, b in zip(weights(whole), weights(split), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6)
+    other = tmp_path / "other"
+    write_mask_dataset(other, MaskDatasetConfig(count=4, width=64, height=64, seed=12))
+    with pytest.raises(InputError, match="other datasets"):
+        train_mask_model([read_mask_dataset(other)], split, TrainConfig(), resume=ckpt)

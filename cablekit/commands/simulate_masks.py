@@ -43,6 +43,14 @@ def add_masks_parser(sub: argparse._SubParsersAction) -> None:
         "texture half their surfaces with crops of them (default: procedural textures only)",
     )
     m.add_argument(
+        "--depth-of-field",
+        type=float,
+        default=0.0,
+        metavar="P",
+        help="share of random scenes focused on their cables, everything else 2-9 px out of "
+        "focus (default: 0)",
+    )
+    m.add_argument(
         "--jobs", type=int, default=1, metavar="N", help="parallel processes (default 1)"
     )
     m.add_argument(
@@ -55,6 +63,7 @@ def run_masks(args: argparse.Namespace) -> int:
     from cablekit.io import write_image_rgb
     from cablekit.sim.masks import (
         MaskDatasetConfig,
+        PhotoConfig,
         contact_sheet,
         read_mask_dataset,
         write_mask_dataset,
@@ -67,6 +76,7 @@ def run_masks(args: argparse.Namespace) -> int:
         seed=args.seed,
         scenes=args.scenes,
         backgrounds=None if args.backgrounds is None else str(args.backgrounds),
+        photo=PhotoConfig(depth_of_field_probability=args.depth_of_field),
     )
     with tqdm(total=config.count, unit="img", desc="simulate masks") as bar:
         write_mask_dataset(args.out, config, args.jobs, progress=lambda n: bar.update(n - bar.n))

@@ -88,7 +88,25 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--init",
         type=Path,
         default=None,
-        help="continue from this exported ONNX model (same widths; batch norms frozen)",
+        help="start a new schedule from this exported ONNX model (same widths; batch norms "
+        "frozen)",
+    )
+    m.add_argument(
+        "--resume",
+        type=Path,
+        default=None,
+        metavar="CKPT",
+        help="go on with the run whose checkpoint this is (MODEL.ckpt, written at every "
+        "evaluation): its settings, weights, optimiser, schedule and random state; give the "
+        "same --data and --out",
+    )
+    m.add_argument(
+        "--minutes",
+        type=float,
+        default=None,
+        metavar="M",
+        help="end this run after about M minutes of steps (evaluated, exported, checkpointed); "
+        "--resume goes on (default: run to the last step)",
     )
     m.add_argument(
         "--threads", type=int, default=defaults.threads, help=f"torch threads (default: {defaults.threads})"
@@ -176,6 +194,12 @@ def run_mask(args: argparse.Namespace) -> int:
     datasets = [read_mask_dataset(d) for d in args.data]
     if args.init is not None and not args.init.is_file():
         raise InputError(f"--init {args.init}: no such model file")
+    if args.init is not None and args.resume is not None:
+        raise InputError("--init and --resume: give one (a checkpoint holds its own start)")
+    if args.resume is not None and not args.resume.is_file():
+        raise InputError(f"--resume {args.resume}: no such checkpoint")
+    if args.minutes is not None and not args.minutes > 0:
+        raise InputError(f"--minutes: expected a positive number, got {args.minutes}")
     base = TrainConfig()
     config = dataclasses.replace(
         base,
@@ -214,7 +238,16 @@ def run_mask(args: argparse.Namespace) -> int:
                     file=sys.stderr,
                 )
 
-        record = train_mask_model(datasets, args.out, config, report, load, init=args.init)
+        record = train_mask_model(
+            datasets,
+            args.out,
+            config,
+            report,
+            load,
+            init=args.init,
+            resume=args.resume,
+            minutes=args.minutes,
+        )
         if bar_train is not None:
             bar_train.close()
     h = record.get("holdout", {})

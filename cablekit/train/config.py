@@ -130,3 +130,12 @@ def default_steps(precision: str) -> int:
     """Steps that reach the shipped model's quality within the hour on two cores: 40000 in
     ``"bfloat16"`` (AMX or AVX-512 BF16 units), 36000 in ``"float32"`` (AVX2 only)."""
     return 40000 if precision == "bfloat16" else 36000
+
+
+def config_from_dict(values: dict) -> TrainConfig:
+    """A :class:`TrainConfig` from its ``dataclasses.asdict`` form (a training record's)."""
+    augment = AugmentConfig(
+        **{k: tuple(v) if isinstance(v, list) else v for k, v in values["augment"].items()}
+    )
+    rest = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items() if k != "augment"}
+    return TrainConfig(**rest, augment=augment)

@@ -49,10 +49,14 @@ def is_cablekit_model(out: Path) -> bool:
 
 
 def check_model_target(out: Path) -> None:
-    """Raise :class:`InputError` unless training may write ``out``, its record and its hash:
-    none of them exists, or ``out`` is a model cablekit trained (:func:`is_cablekit_model`)."""
+    """Raise :class:`InputError` unless training may write ``out``, its record, its hash and its
+    checkpoint: none of them exists, or ``out`` is a model cablekit trained
+    (:func:`is_cablekit_model`)."""
+    from cablekit.train.checkpoint import checkpoint_path
+
     out = Path(out)
-    present = [p for p in (out, record_path(out), sha256_path(out)) if p.exists()]
+    files = (out, record_path(out), sha256_path(out), checkpoint_path(out))
+    present = [p for p in files if p.exists()]
     if present and not is_cablekit_model(out):
         raise InputError(
             f"--out {out}: {present[0]} exists and is not a model cablekit trained; refusing "

@@ -14,6 +14,7 @@ from cablekit.sim.masks.dataset import (
     read_mask_dataset,
     write_mask_dataset,
 )
+from cablekit.sim.masks.photo import PhotoConfig
 from cablekit.sim.masks.sheet import contact_sheet
 
 __all__ = [
@@ -21,6 +22,7 @@ __all__ = [
     "MaskDataset",
     "MaskDatasetConfig",
     "MaskSample",
+    "PhotoConfig",
     "contact_sheet",
     "generate_chunk",
     "read_mask_dataset",

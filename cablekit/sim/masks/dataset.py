@@ -110,6 +110,11 @@ class MaskDatasetConfig:
             raise InputError(f"--width/--height: expected at least 16x16, got {self.width}x{self.height}")
         if self.chunk < 1:
             raise InputError(f"chunk: expected >= 1, got {self.chunk}")
+        if not 0.0 <= self.photo.depth_of_field_probability <= 1.0:
+            raise InputError(
+                "--depth-of-field: expected a share in [0, 1], got "
+                f"{self.photo.depth_of_field_probability}"
+            )
         if not 0.0 <= self.photo_share <= 1.0:
             raise InputError(f"photo_share: expected a value in [0, 1], got {self.photo_share}")
         if self.backgrounds is not None:

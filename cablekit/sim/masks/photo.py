@@ -6,7 +6,8 @@ resolution loss, sensor noise and JPEG compression, each drawn from a
 ``numpy.random.Generator`` with the ranges of :class:`PhotoConfig`. The
 mask is geometry and is not changed by any of them.
 
-The depth of field draws from a stream jumped far ahead of the image's own
+The depth of field is off by default (``simulate masks --depth-of-field P``)
+and draws from a stream jumped far ahead of the image's own
 (:meth:`numpy.random.PCG64.jumped`), so an image it leaves out is byte-equal
 to one rendered before it existed.
 """
@@ -35,7 +36,7 @@ class PhotoConfig:
     noise_sigma: tuple[float, float] = (0.0, 8.0)
     jpeg_probability: float = 0.5
     jpeg_quality: tuple[int, int] = (30, 95)
-    depth_of_field_probability: float = 0.3
+    depth_of_field_probability: float = 0.0
     depth_of_field_sigma: tuple[float, float] = (2.0, 9.0)
 
 
