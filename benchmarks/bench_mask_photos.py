@@ -1,4 +1,15 @@
-"""The learned cable mask on real photos that show (almost) no cable: the share of pixels it calls cable.
+"""The learned cable mask on real photos: IoU on labelled photos, false positives on photos without cable.
+
+**Labelled photos** (``--photos DIR``, default ``../shared/data/real_photos_validation``
+beside the repository: 30 real harness photos with hand-made masks, for choosing and
+reporting, never for training; skipped when absent): per photo the IoU of every model at
+threshold 0.5, their mean and pooled IoU, and where the first model is wrong
+(:mod:`cablekit.evaluate.photo_errors`: recall by cable width and colour, false positives
+by background). With ``--out`` the worst five photos of the first model go to
+``worst.png`` (photo beside its errors: green found, red false, blue missed;
+``docs/mask_validation_worst.png``).
+
+**Photos without cable**:
 
 cablekit has no labelled real photos of cables, but scikit-image ships 17 real
 photos inside its package (nothing is downloaded). Only the motorcycle garage shows
@@ -9,10 +20,10 @@ that a cable detector may be forgiven for (whiskers, a gantry's lattice, blood
 vessels, pen strokes); the table lists each photo. The photos are split: model
 choices use the validation half, and the test half is only reported.
 
-``--quick`` scores one validation and one test photo.
+``--quick`` scores one validation and one test photo without cable and three labelled photos.
 
-    .venv/bin/python benchmarks/bench_mask_photos.py [--model A.onnx B.onnx] [--out DIR]
-        [--quick] [--json FILE]
+    .venv/bin/python benchmarks/bench_mask_photos.py [--model A.onnx B.onnx] [--photos DIR]
+        [--out DIR] [--quick] [--json FILE]
 
 ``--out`` (a new or empty folder) gets, per photo, the photo beside ``cablekit mask --overlay``'s picture of it,
 and ``sheet.png``: :data:`SHEET` of them for the first model, two per row (``docs/mask_real_photos.png``).
@@ -30,6 +41,7 @@ from machine import Headline, add_arguments, machine_line, report
 
 from cablekit.detect.learned import CableMaskModel, mask_overlay
 from cablekit.detect.learned.model import MODEL_FILE
+from cablekit.evaluate.photo_errors import ErrorCounts, error_tables, read_labelled_photos
 
 #: scikit-image's bundled real photos (colour first): what in them looks most like a cable, and
 #: the split. Choices between models are made on the validation photos only; the test photos
@@ -89,10 +101,67 @@ def sheet(pictures: list[np.ndarray], height: int = 220, columns: int = 2) -> np
     return np.concatenate([np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0))) for r in rows])
 
 
+def error_picture(
+    image: np.ndarray, called: np.ndarray, truth: np.ndarray, label: str
+) -> np.ndarray:
+    """The photo beside its errors (green found, red false, blue missed), BGR, labelled."""
+    errors = image.copy()
+    errors[called & truth] = (0, 200, 0)
+    errors[called & ~truth] = (230, 0, 0)
+    errors[~called & truth] = (0, 90, 255)
+    picture = cv2.cvtColor(np.concatenate([image, errors], axis=1), cv2.COLOR_RGB2BGR)
+    cv2.putText(picture, label, (8, 28), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (255, 255, 255), 2)
+    return picture
+
+
+def iou(called: np.ndarray, truth: np.ndarray) -> float:
+    """Intersection over union of two ``(H, W)`` bool masks (1 when both are empty)."""
+    union = int((called | truth).sum())
+    return float((called & truth).sum() / union) if union else 1.0
+
+
+def labelled_table(models, names, folder: Path, out: Path | None, quick: bool) -> list[float]:
+    """Print the labelled photos' IoU table and the first model's error breakdown; returns
+    each model's mean IoU."""
+    photos = read_labelled_photos(folder)[: 3 if quick else None]
+    print(f"\n{len(photos)} labelled real photos ({folder}), threshold 0.5\n")
+    print("| photo | " + " | ".join(names) + " |")
+    print("| --- |" + " --- |" * len(models))
+    ious, pooled = [], np.zeros((len(models), 2))
+    counts = ErrorCounts.empty()
+    firsts = []
+    for p in photos:
+        called = [model.probability(p.rgb) > 0.5 for model in models]
+        ious.append([iou(c, p.truth) for c in called])
+        for k, c in enumerate(called):
+            pooled[k] += ((c & p.truth).sum(), (c | p.truth).sum())
+        counts.add(p, called[0])
+        firsts.append((ious[-1][0], p, called[0]))
+        print(f"| {p.name} | " + " | ".join(f"{v:.3f}" for v in ious[-1]) + " |", flush=True)
+    means = np.mean(ious, axis=0)
+    print("| **mean** |" + "".join(f" **{m:.3f}** |" for m in means))
+    print("| pooled |" + "".join(f" {a / b:.3f} |" for a, b in pooled))
+    print(f"\nWhere {names[0]} is wrong:\n")
+    print(error_tables(counts))
+    if out is not None:
+        worst = sorted(firsts, key=lambda t: t[0])[:5]
+        pictures = [error_picture(p.rgb, c, p.truth, f"{p.name}: IoU {v:.2f}") for v, p, c in worst]
+        cv2.imwrite(
+            str(out / "worst.png"), sheet(pictures, 256, 1), [cv2.IMWRITE_PNG_COMPRESSION, 9]
+        )
+    return [float(m) for m in means]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--model", type=Path, nargs="+", default=[MODEL_FILE], help="ONNX models")
     parser.add_argument("--out", type=Path, default=None, help="folder for overlay pictures")
+    parser.add_argument(
+        "--photos",
+        type=Path,
+        default=Path(__file__).resolve().parents[2] / "shared/data/real_photos_validation",
+        help="labelled real photos (images/, masks/); default: the shared validation photos",
+    )
     add_arguments(parser)
     args = parser.parse_args()
     machine = machine_line()
@@ -128,6 +197,23 @@ def main() -> None:
         rows = [row for row, s in zip(shares, splits, strict=True) if s == split]
         means[split] = mean = np.mean(rows, axis=0)
         print(f"| mean, {len(rows)} {split} photos | |" + "".join(f" **{m:.3f}** |" for m in mean))
+    headlines = []
+    if (args.photos / "images").is_dir():
+        labelled = labelled_table(models, names, args.photos, args.out, args.quick)
+        headlines.append(
+            Headline(
+                "mask",
+                f"learned mask ({names[0]}) on labelled real harness photos ({args.photos.name}): "
+                "mean IoU at 0.5",
+                f"{labelled[0]:.3f}",
+                labelled[0] / 0.75,
+                "the target IoU 0.75",
+                "mean IoU >= 0.75",
+                1.0,
+            )
+        )
+    else:
+        print(f"\n{args.photos}: no labelled photos there; that table is skipped")
     headline = Headline(
         "mask",
         f"learned mask ({names[0]}) on {len(photos)} real photos with (almost) no cable: share "
@@ -135,9 +221,9 @@ def main() -> None:
         f"validation {means['validation'][0]:.3f}, test {means['test'][0]:.3f}",
         None,
         "",
-        "none set (no labelled real photos: DESIGN.md's IoU >= 0.75 cannot be scored here)",
+        "none set (photos without cable)",
     )
-    report([headline], args, machine)
+    report([*headlines, headline], args, machine)
 
 
 if __name__ == "__main__":
