@@ -145,15 +145,16 @@ def backlog_table(report) -> list[str]:
     """Per action: frames, kept-frame interval, stage 1 per frame, frames behind, kept up."""
     lines = [
         "| action | frames | kept-frame interval | stage 1 per frame | max frames behind "
-        "| behind at end | kept up |",
-        "|---|---|---|---|---|---|---|",
+        "| behind at end | given late by | kept up |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for a in report.actions:
         kept_up = ("yes" if a.kept_up else "no") if report.realtime else "- (not timed)"
+        late = f"{a.late_s:.3f} s" if report.realtime else "-"
         lines.append(
             f"| {a.action} | {len(a.frames_behind)} | {1e3 * a.kept_interval_s:.1f} ms "
             f"| {1e3 * a.stage1_s_per_frame:.1f} ms | {max(a.frames_behind, default=0)} "
-            f"| {a.behind_at_end} | {kept_up} |"
+            f"| {a.behind_at_end} | {late} | {kept_up} |"
         )
     return lines
 
@@ -170,6 +171,9 @@ def latency_table(report) -> list[str]:
     ]
     if not report.realtime:
         rows.insert(0, ("waited for stage 1 before the target", t["caught_up_s"]))
+    elif t["target_late_s"] > 0.0005:  # a full queue held the frames back
+        rows.insert(0, ("target image given later than recorded by", t["target_late_s"]))
+        rows.append(("recorded target time -> result and prior", t["from_recorded_s"]))
     return ["", "| latency | s |", "|---|---|", *(f"| {k} | {v:.3f} |" for k, v in rows)]
 
 

@@ -219,10 +219,16 @@ class ReplayReport:
     target: Delivery
 
     def latency(self) -> dict[str, float | int]:
-        """The latency after the target image and its parts, s (the prior once it is known)."""
+        """The latency after the target image and its parts, s (the prior once it is known).
+
+        ``result_s`` counts from when the target was given; ``target_late_s`` is how much
+        later than its recorded time that was (a full queue held the deliveries back), so
+        ``from_recorded_s`` is the latency from the target's recorded time, prior included.
+        """
         online = self.result.online or {}
         prior = float(online.get("prior_s", 0.0))
         latency = float(self.result.timings.latency)
+        late = self.target.late_s if self.realtime else 0.0
         return {
             "result_s": latency,
             "target_flows": int(online.get("target_flows", 0)),
@@ -231,6 +237,8 @@ class ReplayReport:
             "caught_up_s": float(online.get("caught_up_s", 0.0)),
             "prior_s": prior,
             "with_prior_s": latency + prior,
+            "target_late_s": late,
+            "from_recorded_s": late + latency + prior,
         }
 
     def kept_up(self) -> bool | None:
