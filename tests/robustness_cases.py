@@ -656,6 +656,12 @@ def _dataset_cases() -> list[Case]:
     def not_a_dataset(root: Path) -> None:
         shutil.rmtree(root / "motion_correlation_buffers")
 
+    def small_instance_mask(root: Path) -> None:
+        import cv2
+
+        truth = root / "motion_correlation_buffers" / "sim_t" / "ground_truth"
+        cv2.imwrite(str(sorted(truth.glob("instance_mask_*.png"))[0]), np.zeros((10, 10), np.uint8))
+
     def mv(edit: Callable[[dict], None]) -> Callable[[Bases, Path], list[str]]:
         def build(bases: Bases, work: Path) -> list[str]:
             from cablekit.io.multiview import CAMERAS_FILE
@@ -711,6 +717,7 @@ def _dataset_cases() -> list[Case]:
         ("evaluate-sequence-in-both-splits", dataset(both_splits)),
         ("evaluate-annotation-index-differs", dataset(wrong_index)),
         ("evaluate-not-a-dataset", dataset(not_a_dataset)),
+        ("evaluate-instance-mask-wrong-size", dataset(small_instance_mask)),
         ("evaluate-photometric-off", dataset(lambda r: None, "--photometric-max", "offf")),
         ("reconstruct-color-tolerance-words", mv(lambda d: d.update(color_tolerance="a lot"))),
         ("reconstruct-version-words", mv(lambda d: d.update(version="one"))),

@@ -36,7 +36,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="evaluate MSeg / MCor / ablation on a CMCor-layout dataset",
         description="The MCor paper's evaluation protocol (Sec. V): segment every annotated "
         "sequence that is not cached yet, search the thresholds on the validation split (Table "
-        "III), evaluate the test split (Tables IV, VI) and write report.md, CSV, JSON and "
+        "III), evaluate the test split (Tables IV, V, VI) and write report.md, CSV, JSON and "
         "figures under --out. Flow validity and the prior default to cablekit segment's "
         "validated settings; --paper gives the paper's formulation.",
     )
@@ -91,6 +91,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="also score the learned mask and Sato / Frangi ridge filters on each target image "
         "against the simulator's instance masks (mask_scores.csv)",
     )
+    p.add_argument(
+        "--no-table-v",
+        dest="table_v",
+        action="store_false",
+        help="leave out the Table V analogue (the cable instance nearest the grasp point, from "
+        "the learned mask and the simulator's cable masks, beside MCor; table_v.csv)",
+    )
     panels_help = "number of Fig. 4-style panels to draw (default: every sequence)"
     p.add_argument("--panels", type=int, metavar="N", help=panels_help)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -108,6 +115,7 @@ def _command_line(args: argparse.Namespace) -> str:
     parts += ["--photometric-max", photometric]
     parts += prior_command_parts(args)
     parts += ["--score-mask"] if args.score_mask else []
+    parts += [] if args.table_v else ["--no-table-v"]
     if args.panels is not None:
         parts += ["--panels", str(args.panels)]
     return " ".join(shlex.quote(p) for p in parts)
@@ -133,6 +141,7 @@ def options_from_args(args: argparse.Namespace) -> EvaluationOptions:
         arm_masks=args.arm_masks,
         photometric_max=args.photometric_max,
         score_mask=args.score_mask,
+        table_v=args.table_v,
         panels=args.panels,
         **prior_option_values(args),
         progress=not args.quiet,

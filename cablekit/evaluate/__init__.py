@@ -7,6 +7,8 @@
 - :mod:`~cablekit.evaluate.search`: exact, fast threshold search on the validation split
   (Table III);
 - :mod:`~cablekit.evaluate.protocol`: test evaluation, Tables III, IV and VI analogues;
+- :mod:`~cablekit.evaluate.passive`: the Table V analogue, the cable instance nearest the
+  grasp point (learned mask, simulator's cable masks) beside MCor;
 - :mod:`~cablekit.evaluate.report`, :mod:`~cablekit.evaluate.figures`: report text and figures;
 - :mod:`~cablekit.evaluate.multigrasp`: multi-grasp votes, Tables VII and VIII, Fig. 5 and 6;
 - the runner, a library API: :func:`run_evaluation` with :class:`EvaluationOptions`
@@ -45,6 +47,13 @@ __getattr__, __dir__, __all__ = lazy_exports(
             "vote_threshold_confusions",
         ),
         "options": ("EvaluationOptions",),
+        "passive": (
+            "PassiveChoice",
+            "TableVRow",
+            "nearest_instance",
+            "passive_segmentation",
+            "table_v",
+        ),
         "protocol": (
             "PAPER_TABLE_III",
             "PAPER_TABLE_IV",

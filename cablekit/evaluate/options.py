@@ -95,6 +95,11 @@ class EvaluationOptions:
         every target image against the simulator's instance masks
         (:mod:`cablekit.evaluate.mask_scoring`, ``mask_scores.csv``); needs test
         sequences with ``ground_truth/instance_mask_*.png``. Not part of the cache key.
+    table_v : bool
+        The Table V analogue (:mod:`cablekit.evaluate.passive`, ``table_v.csv``): the
+        cable instance nearest the grasp point in each test target image, from the
+        learned cable mask and (on simulated sequences) from the simulator's cable
+        masks, beside MCor's rows. On by default; not part of the cache key.
     panels : int or None
         Fig. 4-style panels to draw (validation then test sequences); None: all.
     progress : bool
@@ -117,6 +122,7 @@ class EvaluationOptions:
     grow: bool = False
     objective: str = "mean"
     score_mask: bool = False
+    table_v: bool = True
     panels: int | None = None
     progress: bool = True
     command: str = ""

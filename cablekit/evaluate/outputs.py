@@ -219,10 +219,11 @@ def sample_size_caveat(counts: dict[str, int]) -> str | None:
 
 
 def summary_text(tables: dict, counts: dict[str, int], claims, beta: float, flow: str) -> str:
-    """The printed summary: Tables III, IV, VI (and VIII) analogues and the paper's claims.
+    """The printed summary: Tables III, IV, (V,) VI (and VIII) analogues and the paper's claims.
 
-    ``tables`` holds "iii", "iv", "vi", "viii" (rows); ``counts`` "validation", "test",
-    "groups" (numbers of sequences and of multi-grasp cables)."""
+    ``tables`` holds "iii", "iv", "vi", "viii" (rows) and optionally "v" (the Table V
+    section's text, :func:`~cablekit.evaluate.passive.table_v_markdown`); ``counts``
+    "validation", "test", "groups" (numbers of sequences and of multi-grasp cables)."""
     from cablekit.evaluate.multigrasp import table_viii_markdown
     from cablekit.evaluate.report import (
         table_iii_markdown,
@@ -237,6 +238,7 @@ def summary_text(tables: dict, counts: dict[str, int], claims, beta: float, flow
             "paper values in parentheses)\n\n" + table_iii_markdown(tables["iii"]),
             f"## Table IV analogue (test, {counts['test']} sequences)\n\n"
             + table_iv_markdown(tables["iv"]),
+            *([tables["v"]] if tables.get("v") else []),
             "## Table VI analogue (runtimes)\n\n" + table_vi_markdown(tables["vi"]),
             *(
                 [

@@ -9,11 +9,14 @@
    target image) and the output folder claimed (:func:`cablekit.io.outputs.claim_output_folder`);
 2. searches the thresholds on the validation split (Table III);
 3. evaluates the test split with the thresholds of every beta, union and
-   intersection (Table IV), and the runtimes per stage (Table VI);
+   intersection (Table IV), and the runtimes per stage (Table VI); with
+   ``table_v`` (the default), scores the cable instance nearest the grasp point
+   of every test target image beside MCor (Table V, :mod:`cablekit.evaluate.passive`);
 4. with ``score_mask``, scores the learned cable mask and the ridge baselines on
    every target image against the simulator's instance masks
    (:mod:`cablekit.evaluate.mask_scoring`);
-5. writes ``report.md``, ``table_iii.csv``, ``table_iv.csv``, ``per_sequence.csv``,
+5. writes ``report.md``, ``table_iii.csv``, ``table_iv.csv``, ``table_v.csv`` (with
+   ``table_v``), ``per_sequence.csv``,
    ``table_viii.csv`` (when the dataset groups sequences into multi-grasp cables),
    ``mask_scores.csv`` (with ``score_mask``),
    ``results.json`` and figures under ``figures/`` (:mod:`cablekit.evaluate.outputs`).
@@ -56,6 +59,16 @@ from cablekit.evaluate.outputs import (
     summary_figures,
     summary_text,
 )
+from cablekit.evaluate.passive import (
+    TABLE_V_FILE,
+    check_table_v,
+    remove_stale_table_v,
+    score_passive_sequence,
+    table_v,
+    table_v_csv_rows,
+    table_v_json,
+    table_v_markdown,
+)
 from cablekit.io import atomic_path, write_csv, write_json
 from cablekit.io.outputs import claim_output_folder
 
@@ -72,6 +85,7 @@ class EvaluationReport:
     claims: list[tuple[str, bool | None]]
     text: str = ""
     seconds: dict[str, float] = field(default_factory=dict)
+    table_v: list = field(default_factory=list)
 
 
 def is_evaluation_output(path: Path) -> bool:
@@ -186,6 +200,8 @@ def run_evaluation(
         raise FormatError(f"{dataset_dir}: no annotated test sequence to evaluate")
     if options.score_mask:
         check_mask_scoring(dataset, test)
+    if options.table_v:
+        check_table_v(dataset, test)
     claim_output_folder(out_dir, "evaluation", "--out", is_evaluation_output)
     seconds: dict[str, float] = {}
 
@@ -225,15 +241,23 @@ def run_evaluation(
             panels.append(sequence_panel_file(dataset, s, choices, beta, fig_dir, "validation"))
     del val_scores
     evaluations = []
+    passive = []  # Table V: the instance nearest the grasp point, per test sequence
+    passive_s = 0.0
     for name in test:
         s, result, _ = load_scores(dataset, name, out_dir, options)
         timings.append(result.timings.to_dict())
         evaluations.append(evaluate_sequence(s, choices))
+        if options.table_v:
+            t1 = time.perf_counter()
+            passive.append(score_passive_sequence(dataset, name, s.ground_truth, s.target_image))
+            passive_s += time.perf_counter() - t1
         if s.name in members:
             grasps[s.name] = (method_masks(s, "mcor", mcor.thresholds), s.ground_truth)
         if len(panels) < n_panels:
             panels.append(sequence_panel_file(dataset, s, choices, beta, fig_dir, "test"))
-    seconds["test evaluation and panels"] = time.perf_counter() - t0
+    seconds["test evaluation and panels"] = time.perf_counter() - t0 - passive_s
+    if options.table_v:
+        seconds["Table V (passive instances)"] = passive_s
 
     t0 = time.perf_counter()
     t8, n_groups = multigrasp_table(groups, grasps, beta)
@@ -248,6 +272,7 @@ def run_evaluation(
     t3 = table_iii(choices)
     t4 = table_iv(evaluations, options.betas, methods)
     t6 = table_vi(timings)
+    t5 = table_v(passive, t4, beta) if options.table_v else []
     claims = qualitative_claims(t4, beta)
     t4_dicts = [r.as_dict() for r in t4]
     summary_figs = summary_figures(counts, choices, beta, t4_dicts, fig_dir, options)
@@ -255,6 +280,10 @@ def run_evaluation(
     # files
     write_csv(out_dir / "table_iii.csv", table_iii_csv_rows(t3, options.flow))
     write_csv(out_dir / "table_iv.csv", table_iv_csv_rows(t4, options.flow))
+    if options.table_v:
+        write_csv(out_dir / TABLE_V_FILE, table_v_csv_rows(t5))
+    else:
+        remove_stale_table_v(out_dir / TABLE_V_FILE)
     t8_rows = table_viii_csv_rows(t8)
     if t8_rows:
         write_csv(out_dir / "table_viii.csv", t8_rows)
@@ -280,6 +309,7 @@ def run_evaluation(
         "test": test,
         "table_iii": t3,
         "table_iv": t4_dicts,
+        "table_v": table_v_json(t5, passive, beta) if options.table_v else None,
         "table_vi": [r.__dict__ for r in t6],
         "table_viii": t8_rows,
         "mask_scores": None if mask_report is None else mask_scores_json(mask_report),
@@ -291,6 +321,7 @@ def run_evaluation(
     write_json(out_dir / "results.json", results)
 
     tables = {"iii": t3, "iv": t4, "vi": t6, "viii": t8}
+    tables["v"] = table_v_markdown(t5, passive, beta) if options.table_v else ""
     sizes = {"validation": len(validation), "test": len(test), "groups": n_groups}
     text = summary_text(tables, sizes, claims, beta, options.flow)
     if mask_report is not None:
@@ -308,4 +339,4 @@ def run_evaluation(
     report_path = out_dir / "report.md"
     with atomic_path(report_path) as tmp:
         tmp.write_text(report_markdown(header, text, per_seq_md, rel, options))
-    return EvaluationReport(out_dir, report_path, t3, t4, t6, claims, text, seconds)
+    return EvaluationReport(out_dir, report_path, t3, t4, t6, claims, text, seconds, t5)
