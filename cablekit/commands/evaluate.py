@@ -42,28 +42,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     dataset_help = "a CMCor dataset: the folder holding motion_correlation_buffers/"
     p.add_argument("dataset_dir", type=Path, metavar="DATASET", help=dataset_help)
-    p.add_argument(
-        "--out",
-        type=Path,
-        required=True,
-        metavar="DIR",
-        help="output folder, also the segmentation cache (new, empty or an earlier evaluation)",
-    )
+    out_help = "output folder, also the segmentation cache (new, empty or an earlier evaluation)"
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help=out_help)
     flow_help = "optical flow (default: dis; oracle = simulator ground truth)"
     p.add_argument("--flow", default="dis", choices=FLOW_CHOICES, help=flow_help)
     add_executor_arguments(p)
-    p.add_argument(
-        "--methods",
-        default=",".join(METHODS),
-        metavar="LIST",
-        help=f"comma-separated subset of {','.join(METHODS)} (default: all)",
-    )
+    methods_help = f"comma-separated subset of {','.join(METHODS)} (default: all)"
+    p.add_argument("--methods", default=",".join(METHODS), metavar="LIST", help=methods_help)
     betas = ",".join(map(str, PAPER_BETAS))
     p.add_argument(
         "--betas", default=betas, metavar="LIST", help=f"F-beta weights (default: {betas})"
     )
-    depth_help = "depth of Eq. 3 (default: gripper)"
-    p.add_argument("--depth", default="gripper", choices=DEPTH_CHOICES, help=depth_help)
+    p.add_argument(
+        "--depth",
+        default="gripper",
+        choices=DEPTH_CHOICES,
+        help="depth of Eq. 3 (default: gripper)",
+    )
     p.add_argument(
         "--arm-masks",
         default=argparse.SUPPRESS,
@@ -85,21 +80,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     paper_help += "unless given (the published Tables III and IV are computed this way)"
     p.add_argument("--paper", action="store_true", help=paper_help)
     add_prior_arguments(p)
-    p.add_argument(
-        "--score-mask",
-        action="store_true",
-        help="also score the learned mask and Sato / Frangi ridge filters on each target image "
-        "against the simulator's instance masks (mask_scores.csv)",
-    )
-    p.add_argument(
-        "--no-table-v",
-        dest="table_v",
-        action="store_false",
-        help="leave out the Table V analogue (the cable instance nearest the grasp point, from "
-        "the learned mask and the simulator's cable masks, beside MCor; table_v.csv)",
-    )
-    panels_help = "number of Fig. 4-style panels to draw (default: every sequence)"
-    p.add_argument("--panels", type=int, metavar="N", help=panels_help)
+    score_help = "also score the learned mask and Sato / Frangi ridge filters on each target "
+    score_help += "image against the simulator's instance masks (mask_scores.csv)"
+    p.add_argument("--score-mask", action="store_true", help=score_help)
+    table_v_help = "leave out Table V (the cable instance nearest the grasp point, from the "
+    table_v_help += "learned and the simulator's cable masks, beside MCor; table_v.csv)"
+    p.add_argument("--no-table-v", dest="table_v", action="store_false", help=table_v_help)
+    p.add_argument("--panels", type=int, metavar="N", help="Fig. 4-style panels (default: all)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
