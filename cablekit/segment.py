@@ -16,7 +16,10 @@ thresholds (:meth:`~cablekit.interactive.SegmentationConfig.dis_mcor` /
 :meth:`~cablekit.interactive.SegmentationConfig.fused`); any other flow, or a
 ``beta``, uses that row of Table III. Where the model's prior keeps almost
 nothing of what MCor segments (the model does not see this cable), the default
-gives MCor's result and records the fallback (:func:`fall_back_to_mcor`).
+gives MCor's result and records the fallback (:func:`fall_back_to_mcor`); where it
+misses only some regions of it, the fused method keeps those regions as MCor segments
+them (:mod:`cablekit.interactive.fallback`) and the run records how many pixels
+(:func:`regional_fallback_record`).
 
 Examples
 --------
@@ -166,6 +169,8 @@ class FolderSegmentation:
     votes : (H, W) int
         Per-pixel vote count over the actions.
     options : SegmentOptions
+    regional_fallback : dict or None
+        What the fused method's regional fallback kept (:func:`regional_fallback_record`).
     """
 
     sequence_dir: Path
@@ -179,6 +184,7 @@ class FolderSegmentation:
     masks: list[np.ndarray]
     votes: np.ndarray
     options: SegmentOptions
+    regional_fallback: dict | None = None
 
 
 def takes_segment_default(options: SegmentOptions) -> bool:
@@ -284,6 +290,27 @@ def fall_back_to_mcor(options: SegmentOptions, result: SegmentationResult) -> di
     }
 
 
+def regional_fallback_record(result: SegmentationResult, method: str) -> dict | None:
+    """The regional fallback of ``mcor_prior`` (:mod:`cablekit.interactive.fallback`), for
+    ``result.json``: its share and size bounds and the pixels of MCor's mask it kept per
+    action; None for another method, no prior or no fallback in ``result.config``."""
+    from cablekit.interactive.fallback import fallback_masks
+    from cablekit.interactive.result import fallback_bounds
+
+    if method != "mcor_prior" or result.prior is None or not result.actions:
+        return None
+    bounds = fallback_bounds(result.config)
+    if bounds is None:
+        return None
+    c0, r2 = (np.stack([getattr(a, k) for a in result.actions]) for k in ("c0", "r2"))
+    kept = fallback_masks(c0, r2, result.prior, bounds)
+    return {
+        "kept_below": bounds.kept_max,
+        "min_pixels": bounds.min_pixels,
+        "pixels": [int(m.sum()) for m in kept],
+    }
+
+
 def segment_folder(
     sequence_dir: str | Path,
     options: SegmentOptions | None = None,
@@ -364,6 +391,7 @@ def segment_folder(
         masks=masks,
         votes=vote_image(masks, (height, width)),
         options=options,
+        regional_fallback=regional_fallback_record(result, method),
     )
 
 
@@ -430,6 +458,7 @@ def write_folder_segmentation(
             "thresholds": run.thresholds,
             "fallback": run.fallback,
         },
+        "regional_fallback": run.regional_fallback,
         "prior_model": model_prior_settings() if run.prior_source == "model" else None,
         "online": {"enabled": run.options.online, **(result.online or {})},
     }

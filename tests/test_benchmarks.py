@@ -51,6 +51,7 @@ TOOLS = [
     ("multiview_table", ["--quick"], ['"method": "joint"', '"method": "today"']),
     ("choose_defaults", ["--help"], ["usage: choose_defaults.py", "DATASET EVAL"]),
     ("tune_dis", ["--help"], ["usage: tune_dis.py", "--settings"]),
+    ("prior_fallback", ["--help"], ["usage: prior_fallback.py", "{drawn,segment,score}"]),
 ]
 
 

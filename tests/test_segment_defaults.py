@@ -111,7 +111,7 @@ def test_a_prior_that_sees_no_cable_warns_and_none_segments(tiny, tmp_path, caps
 def test_the_default_falls_back_to_mcor_where_the_model_does_not_see_the_cable(tmp_path, capsys):
     """Hand-made drawn cables (dashed stripes on a saturated noise board): the shipped model
     sees none of them, so the default gives MCor's result, says so and records it; an explicit
-    --prior model keeps the prior."""
+    --prior model keeps the prior method, whose regional fallback keeps MCor's regions."""
     seq = write_synthetic_sequence(tmp_path / "seq")
     moved = seq.moved
     doc = _run(seq.path, tmp_path / "a")
@@ -124,6 +124,11 @@ def test_the_default_falls_back_to_mcor_where_the_model_does_not_see_the_cable(t
     votes = read_votes(tmp_path / "a") > 0
     assert (votes & moved).sum() / moved.sum() > 0.9  # measured 0.985
     assert (votes & moved).sum() / votes.sum() > 0.85  # measured 0.948
+    assert doc["extra"]["regional_fallback"] is None  # mcor's result: no fused mask
     kept = _run(seq.path, tmp_path / "b", "--prior", "model")
     assert kept["method"] == "mcor_prior" and kept["extra"]["combination"]["fallback"] is None
-    assert kept["votes"]["union_pixels"] < 0.05 * votes.sum()
+    regional = kept["extra"]["regional_fallback"]
+    assert (regional["kept_below"], regional["min_pixels"]) == (0.35, 200)
+    assert sum(regional["pixels"]) > 0.95 * sum(a["mask_pixels"] for a in doc["actions"])
+    assert kept["votes"]["union_pixels"] > 0.95 * votes.sum()  # measured 4786 of 4790
+    assert "(regional fallback)" in capsys.readouterr().err

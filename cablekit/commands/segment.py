@@ -288,6 +288,14 @@ def print_summary(run, out: Path) -> None:
             "cable), so the result is mcor's; --prior model keeps the prior",
             file=sys.stderr,
         )
+    regional = getattr(run, "regional_fallback", None)
+    if regional is not None and sum(regional["pixels"]):
+        print(
+            f"note: the cable prior kept under {regional['kept_below']:.0%} of some regions "
+            f"that mcor segmented; their {sum(regional['pixels'])} px are mcor's "
+            "(regional fallback)",
+            file=sys.stderr,
+        )
     warn_prior_removed_everything(result, run.method, masks)
 
 

@@ -20,7 +20,9 @@ Prior sources (:func:`cable_prior`), computed once per target image:
 
 A prior that does not see the moved cable (an image unlike any the model was
 trained on) removes what MCor found; :func:`prior_keeps_mcor` tells, so that
-``cablekit segment``'s default can fall back to MCor alone.
+``cablekit segment``'s default can fall back to MCor alone. Where it misses only
+some regions of what MCor found, the fused method keeps those regions as MCor
+segments them (:mod:`cablekit.interactive.fallback`).
 """
 
 from __future__ import annotations

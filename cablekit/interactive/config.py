@@ -64,7 +64,11 @@ PHOTOMETRIC_MAX: float = 30.0
 #: ``cablekit segment --prior model`` (:meth:`SegmentationConfig.fused`). Last chosen over
 #: the 24 validation sequences of seeds 6161, 8282 and 6606, with the prior of
 #: :func:`cablekit.detect.prior.model_prior`: validation F_0.4 0.755 (0.662 with the same
-#: seeds and no growing, the defaults before).
+#: seeds and no growing, the defaults before). The regional fallback
+#: (:mod:`cablekit.interactive.fallback`; ``fallback_kept``, ``fallback_pixels``) was chosen
+#: on the 12 validation sequences of simulated seeds 5150 and 0 (unchanged for shares up to
+#: 0.45) and 12 drawn validation sequences (``tests/drawn_scenes.py``, seeds 101-112: mean
+#: F_0.4 0.532 without it, 0.778 with it; flat for shares 0.25-0.4 and 100-400 px).
 FUSED_THRESHOLDS: dict[str, float | None] = {
     "c0_min": 0.15,
     "r2_min": 0.82,
@@ -75,6 +79,8 @@ FUSED_THRESHOLDS: dict[str, float | None] = {
     "grow_occluded": 0.5,
     "grow_colour": 12.0,
     "grow_colour_share": 0.1,
+    "fallback_kept": 0.35,
+    "fallback_pixels": 200.0,
 }
 
 #: MCor's thresholds with DIS flow (arm masks, photometric check), chosen the same way.
@@ -177,6 +183,16 @@ class SegmentationConfig:
     grow_colour_share : float
         Share of the seeds a shared colour needs within ``grow_colour`` (in
         [0, 1]; default 0.05).
+    fallback_kept : float or None
+        Regional fallback of ``mcor_prior`` (:mod:`cablekit.interactive.fallback`):
+        a region of MCor's mask (at ``fallback_c0_min``, ``fallback_r2_min``) of
+        which the prior keeps less than this share (in [0, 1]) is kept as MCor
+        segments it; None (default): no fallback.
+    fallback_pixels : float
+        ... when the region has at least this many pixels (default 200).
+    fallback_c0_min, fallback_r2_min : float
+        MCor's thresholds of the fallback's regions (default
+        :data:`DIS_MCOR_THRESHOLDS`, MCor's validated ones with DIS).
     """
 
     delta_g: float = 0.001
@@ -201,6 +217,10 @@ class SegmentationConfig:
     grow_occluded: float | None = None
     grow_colour: float | None = None
     grow_colour_share: float = 0.05
+    fallback_kept: float | None = None
+    fallback_pixels: float = 200.0
+    fallback_c0_min: float = DIS_MCOR_THRESHOLDS["c0_min"]
+    fallback_r2_min: float = DIS_MCOR_THRESHOLDS["r2_min"]
 
     def __post_init__(self) -> None:
         for name in _FLAGS:
@@ -226,7 +246,7 @@ class SegmentationConfig:
                 f"delta_g: expected a positive number of metres up to {MAX_DELTA_G_M:g}, "
                 f"got {self.delta_g}"
             )
-        for name in ("r2_min", "grow_r2_min"):
+        for name in ("r2_min", "grow_r2_min", "fallback_r2_min"):
             if getattr(self, name) > 1:
                 raise InputError(f"{name}: expected a value in [0, 1], got {getattr(self, name)}")
         for name, most in (("arm_margin", MAX_ARM_MARGIN_PX), *((n, MAX_FLOW_PX) for n in _PX)):
@@ -235,7 +255,7 @@ class SegmentationConfig:
                 raise InputError(f"{name}: expected at most {most:g} pixels, got {value}")
         if self.tau_s > 1:
             raise InputError(f"tau_s: expected a value in [0, 1], got {self.tau_s}")
-        for name in ("prior_min", "grow_occluded", "grow_colour_share"):
+        for name in ("prior_min", "grow_occluded", "grow_colour_share", "fallback_kept"):
             value = getattr(self, name)
             if value is not None and value > 1:
                 raise InputError(f"{name}: expected a value in [0, 1], got {value}")
@@ -351,7 +371,9 @@ class SegmentationConfig:
 #: Fields of :class:`SegmentationConfig` that are flags, not numbers.
 _FLAGS = ("use_arm_masks", "arm_follow_flow", "prior_soft")
 #: Number fields that may be None (off).
-_OPTIONAL = ("photometric_max", "fb_max", "grow_c0_min", "grow_occluded", "grow_colour")
+_OPTIONAL = (
+    "photometric_max", "fb_max", "grow_c0_min", "grow_occluded", "grow_colour", "fallback_kept"
+)  # fmt: skip
 
 
 def _field_value(name: str, value: object) -> float | bool | None:

@@ -14,7 +14,9 @@ recomputing flow:
   ``prior_soft`` the score (``|c0|``, ``S_a``) is also multiplied by the
   probability before its threshold (:func:`soft_scores`); with growing
   (``grow_c0_min`` set) ``mcor_prior`` is grown along the prior
-  (:mod:`cablekit.interactive.grow`).
+  (:mod:`cablekit.interactive.grow`); with the regional fallback
+  (``fallback_kept`` set) the regions of MCor's mask that the prior misses are
+  kept as MCor segments them (:mod:`cablekit.interactive.fallback`).
 
 The vote image ``V(p) = sum_a M_a(p)`` (:func:`vote_image`); "union" is
 ``V >= 1`` and "intersection" ``V == A`` (:func:`union`, :func:`intersection`);
@@ -35,6 +37,7 @@ from cablekit.interactive.config import (
     PRIOR_METHODS,
     SegmentationConfig,
 )
+from cablekit.interactive.fallback import FallbackBounds, fallback_from, fallback_masks
 from cablekit.interactive.grow import GrowBounds, grow_masks, growth_from
 
 
@@ -244,6 +247,7 @@ def mcor_prior_masks(
     soft: bool = False,
     grow: GrowBounds | None = None,
     image: np.ndarray | None = None,
+    fallback: FallbackBounds | None = None,
 ) -> np.ndarray:
     """MCor gated by a cable prior: :func:`mcor_masks` and ``P > prior_min``.
 
@@ -258,21 +262,36 @@ def mcor_prior_masks(
         Grow each action's mask along the prior (:func:`~cablekit.interactive.grow.grow_seeds`).
     image : (H, W, 3) uint8, optional
         The RGB target image, for growing's colour check (``grow.colour_max``).
+    fallback : FallbackBounds, optional
+        Add, after growing, the regions of MCor's mask that the prior misses
+        (:func:`~cablekit.interactive.fallback.fallback_masks`).
+
+    Returns
+    -------
+    bool array of ``c0``'s shape.
     """
     c0_min, r2_min, prior_min = thresholds
     score = soft_scores(c0, prior) if soft else c0
     masks = mcor_masks(score, r2, c0_min, r2_min) & prior_gate(prior, prior_min)
-    if grow is None:
-        return masks
-    if masks.ndim == 2:
-        return grow_masks(masks[None], c0[None], r2[None], prior, grow, image)[0]
-    return grow_masks(masks, c0, r2, prior, grow, image)
+    if grow is not None and masks.ndim == 2:
+        masks = grow_masks(masks[None], c0[None], r2[None], prior, grow, image)[0]
+    elif grow is not None:
+        masks = grow_masks(masks, c0, r2, prior, grow, image)
+    if fallback is not None:
+        masks = masks | fallback_masks(c0, r2, prior, fallback)
+    return masks
 
 
 def grow_bounds(config: SegmentationConfig) -> GrowBounds | None:
     """The growing bounds of a config (:func:`~cablekit.interactive.grow.growth_from`;
     None when ``grow_c0_min`` and ``grow_occluded`` are both None: no growing)."""
     return growth_from(config.to_dict())
+
+
+def fallback_bounds(config: SegmentationConfig) -> FallbackBounds | None:
+    """The regional fallback's bounds of a config (:func:`~cablekit.interactive.fallback.fallback_from`;
+    None when ``fallback_kept`` is None: no fallback)."""
+    return fallback_from(config.to_dict())
 
 
 def mseg_prior_masks(
@@ -324,8 +343,8 @@ def action_mask(
         soft = bool(config.prior_soft)
         if method == "mcor_prior":
             t3 = (config.c0_min, config.r2_min, config.prior_min)
-            grow = grow_bounds(config)
-            return mcor_prior_masks(result.c0, result.r2, prior, t3, soft, grow, image)
+            grow, fallback = grow_bounds(config), fallback_bounds(config)
+            return mcor_prior_masks(result.c0, result.r2, prior, t3, soft, grow, image, fallback)
         t2 = (config.tau_s, config.prior_min)
         return mseg_prior_masks(result.mseg_count, result.n_samples, prior, t2, soft)
     if method == "mcor":
