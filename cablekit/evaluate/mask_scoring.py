@@ -31,6 +31,7 @@ import numpy as np
 from cablekit.detect.learned.scores import MaskScores, mask_scores, pooled_iou
 from cablekit.errors import FormatError, InputError
 from cablekit.evaluate.jobs import Executor, serial_map
+from cablekit.io.tables import remove_own_csv
 
 #: Mask methods scored, in table order, and their labels.
 MASK_METHODS = ("learned", "sato", "frangi")
@@ -391,10 +392,4 @@ def mask_scores_json(report: MaskScoreReport) -> dict:
 
 def remove_stale_mask_scores(path: Path) -> None:
     """Delete ``path`` (an earlier run's ``mask_scores.csv``) only when it has our header."""
-    try:
-        with open(path, newline="") as fh:
-            header = fh.readline().strip()
-    except OSError:
-        return
-    if header == ",".join(CSV_COLUMNS):
-        path.unlink()
+    remove_own_csv(path, CSV_COLUMNS)

@@ -45,6 +45,7 @@ from cablekit.evaluate.metrics import (
     metrics_from_confusion,
 )
 from cablekit.evaluate.scores import METHOD_LABELS
+from cablekit.io.tables import remove_own_csv
 
 #: Masks the passive rows take instances from, in table order.
 PASSIVE_SOURCES = ("learned", "truth")
@@ -472,10 +473,4 @@ def table_v_json(rows: list[TableVRow], sequences: list[PassiveSequence], beta: 
 
 def remove_stale_table_v(path: Path) -> None:
     """Delete ``path`` (an earlier run's ``table_v.csv``) only when it has our header."""
-    try:
-        with open(path, newline="") as fh:
-            header = fh.readline().strip()
-    except OSError:
-        return
-    if header == ",".join(CSV_COLUMNS):
-        path.unlink()
+    remove_own_csv(path, CSV_COLUMNS)

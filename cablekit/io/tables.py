@@ -21,3 +21,15 @@ def write_csv(path: Path, rows: list[dict]) -> None:
             writer = csv.DictWriter(fh, fieldnames=columns)
             writer.writeheader()
             writer.writerows(rows)
+
+
+def remove_own_csv(path: Path, columns: tuple[str, ...] | list[str]) -> None:
+    """Delete ``path`` (an earlier run's table) only when its header is ``columns``: a file
+    that another tool or the user wrote there stays."""
+    try:
+        with open(path, newline="") as fh:
+            header = fh.readline().strip()
+    except OSError:
+        return
+    if header == ",".join(columns):
+        Path(path).unlink()
