@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from cablekit.errors import InputError
+from cablekit.interactive.fallback import fallback_from
 from cablekit.interactive.grow import growth_from
 from cablekit.interactive.result import (
     PRIOR_METHODS,
@@ -148,16 +149,24 @@ def method_masks(scores: SequenceScores, method: str, thresholds: dict[str, floa
     """Per-action masks (A, H, W) bool of ``method`` at the named ``thresholds``.
 
     ``mcor_prior`` is grown along the prior when ``thresholds`` names growing
-    (:func:`~cablekit.interactive.grow.growth_from`).
+    (:func:`~cablekit.interactive.grow.growth_from`), and falls back to MCor region by
+    region when they name ``fallback_kept`` (:func:`~cablekit.interactive.fallback.fallback_from`,
+    as the fixed defaults do).
     """
     if method in PRIOR_METHODS:
         if scores.prior is None:
             raise InputError(f"{scores.name}: method {method} needs a cable prior")
         if method == "mcor_prior":
             t3 = (thresholds["c0_min"], thresholds["r2_min"], thresholds["prior_min"])
-            grow = growth_from(thresholds)
             return mcor_prior_masks(
-                scores.c0, scores.r2, scores.prior, t3, scores.prior_soft, grow, scores.target_image
+                scores.c0,
+                scores.r2,
+                scores.prior,
+                t3,
+                scores.prior_soft,
+                growth_from(thresholds),
+                scores.target_image,
+                fallback_from(thresholds),
             )
         t2 = (thresholds["tau_s"], thresholds["prior_min"])
         return mseg_prior_masks(
