@@ -484,6 +484,8 @@ def _option_cases() -> list[Case]:
                                              "--jobs", "0"]),
         ("demo-steps-unknown", lambda b, w: ["demo", "--out", str(w / "demo"), "--steps",
                                              "everything"]),
+        ("evaluate-online-oracle", lambda b, w: ["evaluate", str(b.dataset), "--out",
+                                                 str(w / "ev"), "--online", "--flow", "oracle"]),
         ("no-command-option", lambda b, w: ["--bogus"]),
     ]  # fmt: skip
     return [Case(name, build) for name, build in rows]

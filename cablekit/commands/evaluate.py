@@ -23,6 +23,7 @@ from cablekit.evaluate.options import (
     ARM_MASK_CHOICES,
     DEPTH_CHOICES,
     FLOW_CHOICES,
+    ONLINE_HELP,
     EvaluationOptions,
     protocol_defaults,
 )
@@ -86,6 +87,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     table_v_help = "leave out Table V (the cable instance nearest the grasp point, from the "
     table_v_help += "learned and the simulator's cable masks, beside MCor; table_v.csv)"
     p.add_argument("--no-table-v", dest="table_v", action="store_false", help=table_v_help)
+    p.add_argument("--online", action="store_true", help=ONLINE_HELP)
     p.add_argument("--panels", type=int, metavar="N", help="Fig. 4-style panels (default: all)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -103,6 +105,7 @@ def _command_line(args: argparse.Namespace) -> str:
     parts += prior_command_parts(args)
     parts += ["--score-mask"] if args.score_mask else []
     parts += [] if args.table_v else ["--no-table-v"]
+    parts += ["--online"] if args.online else []
     if args.panels is not None:
         parts += ["--panels", str(args.panels)]
     return " ".join(shlex.quote(p) for p in parts)
@@ -129,6 +132,7 @@ def options_from_args(args: argparse.Namespace) -> EvaluationOptions:
         photometric_max=args.photometric_max,
         score_mask=args.score_mask,
         table_v=args.table_v,
+        online=args.online,
         panels=args.panels,
         **prior_option_values(args),
         progress=not args.quiet,

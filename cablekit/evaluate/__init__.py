@@ -6,15 +6,18 @@
   of MSeg, MCor and the no-gripper ablation;
 - :mod:`~cablekit.evaluate.search`: exact, fast threshold search on the validation split
   (Table III);
-- :mod:`~cablekit.evaluate.protocol`: test evaluation, Tables III, IV and VI analogues;
+- :mod:`~cablekit.evaluate.protocol`: test evaluation, Tables III, IV and VI analogues, and
+  the latency after the target image of the offline and online orders;
 - :mod:`~cablekit.evaluate.passive`: the Table V analogue, the cable instance nearest the
   grasp point (learned mask, simulator's cable masks) beside MCor;
 - :mod:`~cablekit.evaluate.report`, :mod:`~cablekit.evaluate.figures`: report text and figures;
 - :mod:`~cablekit.evaluate.multigrasp`: multi-grasp votes, Tables VII and VIII, Fig. 5 and 6;
 - the runner, a library API: :func:`run_evaluation` with :class:`EvaluationOptions`
-  (:mod:`~cablekit.evaluate.runner`), the segmentation cache
-  (:mod:`~cablekit.evaluate.cache`), the per-sequence jobs and their executor hook
-  (:mod:`~cablekit.evaluate.jobs`), the report files (:mod:`~cablekit.evaluate.outputs`).
+  (:mod:`~cablekit.evaluate.runner`), one order's segment / search / evaluate
+  (:mod:`~cablekit.evaluate.orders`: offline and, with ``online``, online), the
+  segmentation cache (:mod:`~cablekit.evaluate.cache`), the per-sequence jobs and their
+  executor hook (:mod:`~cablekit.evaluate.jobs`), the report files
+  (:mod:`~cablekit.evaluate.outputs`).
 """
 
 from cablekit.lazy import lazy_exports
@@ -47,6 +50,11 @@ __getattr__, __dir__, __all__ = lazy_exports(
             "vote_threshold_confusions",
         ),
         "options": ("EvaluationOptions",),
+        "orders": (
+            "OrderResult",
+            "TargetPriors",
+            "evaluate_order",
+        ),
         "passive": (
             "PassiveChoice",
             "TableVRow",
@@ -57,10 +65,12 @@ __getattr__, __dir__, __all__ = lazy_exports(
         "protocol": (
             "PAPER_TABLE_III",
             "PAPER_TABLE_IV",
+            "LatencyRow",
             "SequenceEvaluation",
             "StageRuntime",
             "TableIVRow",
             "evaluate_sequence",
+            "latency_after_target",
             "table_iii",
             "table_iv",
             "table_vi",

@@ -3,9 +3,10 @@
 Every annotated sequence is segmented once (MSeg, MCor and the no-gripper
 ablation in one pass: their float images do not depend on the thresholds) and
 stored as a ``cablekit segment`` result folder under
-``OUT/segmentation/<flow>-<depth>[-arm|-armauto][-pcV][-fbE]/<sequence>/``. A cached
-folder is reused only when it was written with the same flow, depth and
-accumulation parameters and flow settings (:func:`cache_is_current`), and only
+``OUT/segmentation/<flow>-<depth>[-arm|-armauto][-pcV][-fbE][-online]/<sequence>/``
+(``-online``: segmented in the online order, :mod:`cablekit.interactive.online`). A
+cached folder is reused only when it was written with the same flow, depth and
+accumulation parameters, flow settings and order (:func:`cache_is_current`), and only
 when it can be read whole: a truncated or otherwise unreadable entry is segmented again.
 """
 
@@ -35,11 +36,13 @@ def cache_dir(
     arm_masks: str = "off",
     photometric_max: float | None = None,
     fb_max: float | None = None,
+    online: bool = False,
 ) -> Path:
     """Folder of the cached segmentation result of one sequence:
-    ``segmentation/<flow>-<depth>[-arm|-armauto][-pcV][-fbE]/<sequence>`` (``arm_masks``
-    off / on / auto; ``V`` the photometric threshold when the check is on; ``E`` the
-    forward-backward threshold when that check is on)."""
+    ``segmentation/<flow>-<depth>[-arm|-armauto][-pcV][-fbE][-online]/<sequence>``
+    (``arm_masks`` off / on / auto; ``V`` the photometric threshold when the check is on;
+    ``E`` the forward-backward threshold when that check is on; ``-online`` for the
+    online order)."""
     if arm_masks not in _ARM_MASK_SUFFIX:
         raise InputError(
             f"arm masks: expected one of {', '.join(ARM_MASK_CHOICES)}, got {arm_masks!r}"
@@ -49,11 +52,16 @@ def cache_dir(
         name += f"-pc{photometric_max:g}"
     if fb_max is not None:
         name += f"-fb{fb_max:g}"
+    if online:
+        name += "-online"
     return Path(out_dir) / "segmentation" / name / sequence
 
 
-def options_cache_dir(out_dir: Path, options: EvaluationOptions, sequence: str) -> Path:
-    """:func:`cache_dir` of one sequence under the keys of ``options``."""
+def options_cache_dir(
+    out_dir: Path, options: EvaluationOptions, sequence: str, online: bool = False
+) -> Path:
+    """:func:`cache_dir` of one sequence under the keys of ``options``, in the offline or
+    (``online``) the online order."""
     return cache_dir(
         out_dir,
         options.flow,
@@ -62,6 +70,7 @@ def options_cache_dir(out_dir: Path, options: EvaluationOptions, sequence: str) 
         options.arm_masks,
         options.photometric_max,
         options.fb_max,
+        online,
     )
 
 
@@ -77,10 +86,11 @@ def evaluation_config(
     )
 
 
-def _same_parameters(doc: dict, options: EvaluationOptions) -> bool:
+def _same_parameters(doc: dict, options: EvaluationOptions, online: bool = False) -> bool:
     """Whether a result's ``result.json`` has the flow, depth and accumulation parameters
     of ``options`` (tau_n, tau_m, delta_g, the arm mask choice and, where masks were
-    used, their margin and validity limits: the mask thresholds do not matter)."""
+    used, their margin and validity limits: the mask thresholds do not matter) and was
+    segmented in the order ``online`` asks for (``extra.online.enabled``)."""
     wanted = evaluation_config(options.arm_masks, options.photometric_max, options.fb_max)
     params = doc.get("parameters") or {}
     if not isinstance(params, dict):
@@ -106,17 +116,20 @@ def _same_parameters(doc: dict, options: EvaluationOptions) -> bool:
         return False
     extra = doc.get("extra") if isinstance(doc.get("extra"), dict) else {}
     settings = extra.get("flow_settings") or {}
+    order = extra.get("online") if isinstance(extra.get("online"), dict) else {}
     return (
         same
+        and bool(order.get("enabled")) == online
         and doc.get("flow") == options.flow
         and doc.get("depth_mode") == options.depth
         and settings == flow_settings(options.flow)
     )
 
 
-def cache_is_current(path: Path, options: EvaluationOptions) -> bool:
+def cache_is_current(path: Path, options: EvaluationOptions, online: bool = False) -> bool:
     """Whether ``path`` holds a finished, readable result of the same flow, depth and
-    accumulation parameters as ``options`` (see :func:`_same_parameters`).
+    accumulation parameters as ``options``, segmented in the order ``online`` asks for
+    (see :func:`_same_parameters`).
 
     Every file of the entry is read (``result.json`` and each ``action_AA.npz``):
     an entry with a truncated or corrupt file is not current, so it is segmented
@@ -127,7 +140,7 @@ def cache_is_current(path: Path, options: EvaluationOptions) -> bool:
     if not (Path(path) / "result.json").is_file():
         return False
     try:
-        if not _same_parameters(read_result_json(path), options):
+        if not _same_parameters(read_result_json(path), options, online):
             return False
         read_segmentation_result(path)
     except (CablekitError, OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error):
@@ -150,8 +163,12 @@ def flow_settings(flow: str) -> dict:
 
 def write_cached_result(path: Path, result: SegmentationResult) -> None:
     """Write a segmentation result folder (the ``cablekit segment`` format, MCor masks),
-    with the flow's settings (:func:`flow_settings`) under ``extra``."""
+    with the flow's settings (:func:`flow_settings`) under ``extra`` and, for a result
+    segmented online, its :class:`~cablekit.interactive.online.OnlineTimings` under
+    ``extra.online`` (with ``enabled``, as ``cablekit segment --online`` writes it)."""
     from cablekit.interactive.result_folder import write_segmentation_result
 
-    extra = {"flow_settings": flow_settings(result.flow)}
+    extra: dict = {"flow_settings": flow_settings(result.flow)}
+    if result.online is not None:
+        extra["online"] = {"enabled": True, **result.online}
     write_segmentation_result(path, result, "mcor", extra=extra)

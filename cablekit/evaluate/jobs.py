@@ -47,11 +47,14 @@ class SegmentTask:
         Its cache entry (:func:`~cablekit.evaluate.cache.cache_dir`).
     options : EvaluationOptions
         Flow, depth, arm masks and photometric check.
+    online : bool
+        Segment in the online order (:func:`~cablekit.interactive.online.segment_sequence_online`).
     """
 
     sequence_dir: Path
     out_path: Path
     options: EvaluationOptions
+    online: bool = False
 
 
 def segment_one(task: SegmentTask) -> str:
@@ -73,7 +76,7 @@ def segment_one(task: SegmentTask) -> str:
         flow = sequence_flow_estimator(options.flow, task.sequence_dir, sequence.metadata.crop)
         metric = metric_depth_for(sequence, options.depth)
         config = evaluation_config(options.arm_masks, options.photometric_max, options.fb_max)
-        result = segment_sequence(sequence, flow, config, metric=metric)
+        result = segment_sequence(sequence, flow, config, metric=metric, online=task.online)
     except (InputError, FormatError) as exc:
         if name in str(exc):
             raise
@@ -116,6 +119,7 @@ def segment_missing(
     out_dir: Path,
     options: EvaluationOptions,
     executor: Executor | None = None,
+    online: bool = False,
 ) -> int:
     """Segment every sequence of ``names`` without a current cache entry; returns how many ran.
 
@@ -129,12 +133,16 @@ def segment_missing(
     options : EvaluationOptions
     executor : callable, optional
         ``executor(fn, tasks, progress)``; default :func:`local_executor` of ``options.jobs``.
+    online : bool
+        The online order, cached apart from the offline one (:func:`options_cache_dir`).
     """
     tasks = [
-        SegmentTask(dataset.sequence_dir(n), options_cache_dir(out_dir, options, n), options)
+        SegmentTask(
+            dataset.sequence_dir(n), options_cache_dir(out_dir, options, n, online), options, online
+        )
         for n in names
     ]
-    todo = [t for t in tasks if not cache_is_current(t.out_path, options)]
+    todo = [t for t in tasks if not cache_is_current(t.out_path, options, online)]
     if not todo:
         return 0
     from tqdm import tqdm
@@ -143,7 +151,7 @@ def segment_missing(
     with tqdm(
         total=len(todo),
         unit="seq",
-        desc=f"segment ({options.flow})",
+        desc=f"segment ({options.flow}{', online' if online else ''})",
         disable=not options.progress,
         dynamic_ncols=True,
     ) as bar:

@@ -23,6 +23,16 @@ ARM_MASK_VALUES = {"off": False, "on": True, "auto": None}
 ARM_MASK_CHOICES = tuple(ARM_MASK_VALUES)
 #: Depth of Eq. 3 (``metric_depth_for``).
 DEPTH_CHOICES = ("gripper", "pixel")
+#: The orders a sequence is segmented in: offline (every flow from the target, paper 000)
+#: and online (:mod:`cablekit.interactive.online`: flowed as frames arrive).
+ORDERS = ("offline", "online")
+#: ``cablekit evaluate --online``'s help.
+ONLINE_HELP = (
+    "also segment every sequence online (each frame flowed against its action's first image "
+    "as it arrives, cablekit segment --online) and give each method's online rows beside the "
+    "offline ones: thresholds searched per order, Tables III and IV, the latency after the "
+    "target beside Table VI (the offline cache is reused)"
+)
 
 
 def protocol_defaults(paper: bool) -> dict:
@@ -100,6 +110,14 @@ class EvaluationOptions:
         cable instance nearest the grasp point in each test target image, from the
         learned cable mask and (on simulated sequences) from the simulator's cable
         masks, beside MCor's rows. On by default; not part of the cache key.
+    online : bool
+        Also segment every sequence online (:mod:`cablekit.interactive.online`: each
+        frame flowed against its action's first image as it arrives, mapped into the
+        target frame when the target arrives) and evaluate that order as rows of its
+        own beside the offline ones: thresholds searched on validation for each order,
+        Tables III and IV with an ``order`` field, the latency after the target beside
+        Table VI. The online results are cached in a folder of their own (the offline
+        cache is reused). Off by default; refused with the oracle flow.
     panels : int or None
         Fig. 4-style panels to draw (validation then test sequences); None: all.
     progress : bool
@@ -123,6 +141,7 @@ class EvaluationOptions:
     objective: str = "mean"
     score_mask: bool = False
     table_v: bool = True
+    online: bool = False
     panels: int | None = None
     progress: bool = True
     command: str = ""
@@ -162,9 +181,18 @@ class EvaluationOptions:
             raise InputError(
                 f"--objective: expected one of {', '.join(OBJECTIVES)}, got {self.objective!r}"
             )
+        if self.online and self.flow == "oracle":
+            raise InputError(
+                "--online: the oracle flow holds flows from the target image only; "
+                "use a computed flow (--flow dis)"
+            )
         if self.panels is not None and self.panels < 0:
             raise InputError(f"--panels: expected 0 or more, got {self.panels}")
         return self
+
+    def orders(self) -> tuple[str, ...]:
+        """The orders evaluated: ``("offline",)``, with ``online`` also ``"online"``."""
+        return ORDERS if self.online else ORDERS[:1]
 
     def evaluated_methods(self) -> tuple[str, ...]:
         """``methods`` plus, with a prior, ``mseg_prior`` / ``mcor_prior`` for ``mseg`` / ``mcor``."""

@@ -163,9 +163,9 @@ def multigrasp_table(
     return (table_viii(cables, beta) if cables else []), len(cables)
 
 
-def per_sequence_rows(evaluations: list) -> list[dict]:
+def per_sequence_rows(evaluations: list, order: str | None = None) -> list[dict]:
     """``per_sequence.csv``: confusion counts and metrics of every sequence, method, beta
-    and combination."""
+    and combination; with ``order`` (offline / online), an ``order`` column after ``method``."""
     rows = []
     for e in evaluations:
         for (method, beta, combine), c in e.confusions.items():
@@ -174,6 +174,7 @@ def per_sequence_rows(evaluations: list) -> list[dict]:
                 {
                     "sequence": e.name,
                     "method": method,
+                    **({"order": order} if order is not None else {}),
                     "beta": beta,
                     "combine": combine,
                     "tp": c.tp,
@@ -201,6 +202,16 @@ def per_sequence_markdown(evaluations: list, beta: float, options: EvaluationOpt
     return markdown_table(header, rows)
 
 
+#: The report's line on what ``--online`` adds and what stays offline.
+ONLINE_NOTE = (
+    "- orders: offline and online (online: each kept frame flowed against its action's first "
+    "image as it arrives, mapped into the target frame when the target arrives; "
+    "cablekit.interactive.online). Each order is segmented, searched on validation and "
+    "evaluated on its own: Tables III and IV give each method in both orders, Table VI the "
+    "latency after the target. Table V, Table VIII, the claims, the per-sequence table and the "
+    "figures are of the offline order (per_sequence.csv holds both)."
+)
+
 #: Fewer validation or test sequences than this, and the claims' verdicts are flagged as
 #: anecdotal: one sequence more or less can turn a verdict.
 CLAIM_MIN_SEQUENCES = 10
@@ -222,8 +233,10 @@ def summary_text(tables: dict, counts: dict[str, int], claims, beta: float, flow
     """The printed summary: Tables III, IV, (V,) VI (and VIII) analogues and the paper's claims.
 
     ``tables`` holds "iii", "iv", "vi", "viii" (rows) and optionally "v" (the Table V
-    section's text, :func:`~cablekit.evaluate.passive.table_v_markdown`); ``counts``
-    "validation", "test", "groups" (numbers of sequences and of multi-grasp cables)."""
+    section's text, :func:`~cablekit.evaluate.passive.table_v_markdown`) and "online" (the
+    online order's runtimes, appended to Table VI's section; with it, Tables III and IV hold
+    both orders); ``counts`` "validation", "test", "groups" (numbers of sequences and of
+    multi-grasp cables)."""
     from cablekit.evaluate.multigrasp import table_viii_markdown
     from cablekit.evaluate.report import (
         table_iii_markdown,
@@ -232,14 +245,18 @@ def summary_text(tables: dict, counts: dict[str, int], claims, beta: float, flow
     )
 
     t8 = tables["viii"]
+    online = tables.get("online") or ""
+    orders = ", each method offline and online" if online else ""
     return "\n\n".join(
         [
             f"## Table III analogue (validation, {counts['validation']} sequences, flow {flow}; "
             "paper values in parentheses)\n\n" + table_iii_markdown(tables["iii"]),
-            f"## Table IV analogue (test, {counts['test']} sequences)\n\n"
+            f"## Table IV analogue (test, {counts['test']} sequences{orders})\n\n"
             + table_iv_markdown(tables["iv"]),
             *([tables["v"]] if tables.get("v") else []),
-            "## Table VI analogue (runtimes)\n\n" + table_vi_markdown(tables["vi"]),
+            "## Table VI analogue (runtimes)\n\n"
+            + table_vi_markdown(tables["vi"])
+            + (f"\n\n{online}" if online else ""),
             *(
                 [
                     f"## Table VIII analogue (MCor multi-grasp, {counts['groups']} cables, "
@@ -276,6 +293,7 @@ def report_markdown(
         f"sequences segmented in this run: {header['ran']}",
         "- versions: " + ", ".join(f"{k} {v}" for k, v in versions.items()),
         "- seconds: " + ", ".join(f"{k} {v:.1f}" for k, v in seconds.items()),
+        *([ONLINE_NOTE] if getattr(options, "online", False) else []),
         "",
         "Metrics are per sequence on the target image, then the mean over sequences. An empty "
         "prediction (or empty ground truth) scores 0 for recall, precision, F_β and IoU; both "

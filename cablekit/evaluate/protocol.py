@@ -11,6 +11,11 @@
    :func:`table_iii` lists the chosen thresholds; :func:`table_vi` the mean
    runtime per image of each stage (Table VI).
 
+With the online order (:mod:`cablekit.interactive.online`) every method is also
+its own row online: searched, evaluated and tabled beside its offline row
+(``order``), and :func:`latency_after_target` gives what each order costs
+after the target image arrives.
+
 Table VIII (votes of several grasps of one cable) is
 :mod:`cablekit.evaluate.multigrasp`, shared with ``cablekit explore``.
 """
@@ -38,6 +43,9 @@ from cablekit.evaluate.scores import (
 )
 from cablekit.evaluate.search import ThresholdChoice
 from cablekit.interactive.config import TABLE_III
+
+#: The order whose rows the paper's numbers are for (and the only one without ``order``).
+OFFLINE = "offline"
 
 #: Ways of combining the per-action masks of one sequence.
 COMBINES = ("union", "intersection")
@@ -103,7 +111,8 @@ def evaluate_sequence(
 
 @dataclass(frozen=True)
 class TableIVRow:
-    """One row of the Table IV analogue: mean test metrics of one method, beta and combination."""
+    """One row of the Table IV analogue: mean test metrics of one method, beta and combination,
+    segmented in one ``order`` ("offline", the paper's, or "online")."""
 
     method: str
     beta: float
@@ -111,15 +120,27 @@ class TableIVRow:
     metrics: SegmentationMetrics
     n_sequences: int
     n_empty: int
+    order: str = OFFLINE
 
     @property
     def label(self) -> str:
-        return f"{METHOD_LABELS.get(self.method, self.method)} {'∪' if self.combine == 'union' else '∩'}"
+        online = " (online)" if self.order != OFFLINE else ""
+        name = METHOD_LABELS.get(self.method, self.method)
+        return f"{name}{online} {'∪' if self.combine == 'union' else '∩'}"
 
-    def as_dict(self) -> dict:
-        paper = PAPER_TABLE_IV.get((self.method, self.beta, self.combine))
+    @property
+    def paper(self) -> tuple[float, float, float, float] | None:
+        """The paper's (R, P, F_beta, IoU) of this row (it measured the offline order only)."""
+        if self.order != OFFLINE:
+            return None
+        return PAPER_TABLE_IV.get((self.method, self.beta, self.combine))
+
+    def as_dict(self, order: bool = False) -> dict:
+        """The row as JSON; with ``order``, its ``order`` field after ``method``."""
+        paper = self.paper
         return {
             "method": self.method,
+            **({"order": self.order} if order else {}),
             "beta": self.beta,
             "combine": self.combine,
             **self.metrics.as_dict(),
@@ -135,37 +156,41 @@ def table_iv(
     evaluations: list[SequenceEvaluation],
     betas: Iterable[float],
     methods: Iterable[str] = METHODS,
+    online: list[SequenceEvaluation] | None = None,
 ) -> list[TableIVRow]:
     """Table IV analogue: mean over sequences, ordered like the paper (union per beta, then
-    intersection per beta; methods MSeg, ablation, MCor within each beta)."""
+    intersection per beta; methods MSeg, ablation, MCor within each beta).
+
+    ``evaluations`` are of the offline order; with ``online`` (the evaluations of the
+    online order, with the online thresholds) each row is followed by its online row."""
     rows = []
     methods = [m for m in ALL_METHODS if m in tuple(methods)]
+    orders = {OFFLINE: evaluations, **({"online": online} if online is not None else {})}
     for combine in COMBINES:
         for beta in betas:
             for method in methods:
                 key = (method, float(beta), combine)
-                cs = [e.confusions[key] for e in evaluations if key in e.confusions]
-                if not cs:
-                    continue
-                rows.append(
-                    TableIVRow(
-                        method,
-                        float(beta),
-                        combine,
-                        mean_metrics(cs, float(beta)),
-                        len(cs),
-                        sum(c.predicted == 0 for c in cs),
-                    )
-                )
+                for order, evs in orders.items():
+                    cs = [e.confusions[key] for e in evs if key in e.confusions]
+                    if not cs:
+                        continue
+                    empty = sum(c.predicted == 0 for c in cs)
+                    metrics = mean_metrics(cs, float(beta))
+                    rows.append(TableIVRow(*key, metrics, len(cs), empty, order))
     return rows
 
 
-def table_iii(choices: dict[tuple[str, float], ThresholdChoice]) -> list[dict]:
-    """Table III analogue: per beta, the chosen thresholds of each method and the paper's values."""
+def table_iii(
+    choices: dict[tuple[str, float], ThresholdChoice], order: str | None = None
+) -> list[dict]:
+    """Table III analogue: per beta, the chosen thresholds of each method and the paper's values.
+
+    With ``order`` ("offline" or "online": the order ``choices`` were searched in) each row
+    has an ``order`` field after ``beta``; the paper's values are given for the offline order."""
     betas = sorted({beta for _, beta in choices}, reverse=True)
     rows = []
     for beta in betas:
-        row: dict = {"beta": beta}
+        row: dict = {"beta": beta, **({"order": order} if order is not None else {})}
         for method in ALL_METHODS:
             choice = choices.get((method, beta))
             if choice is None:
@@ -173,7 +198,7 @@ def table_iii(choices: dict[tuple[str, float], ThresholdChoice]) -> list[dict]:
             prefix = f"{method}_" if method not in METHODS else ""
             row.update({f"{prefix}{k}": v for k, v in choice.thresholds.items()})
             row[f"{method}_validation_f_beta"] = choice.validation.f_beta
-        paper = PAPER_TABLE_III.get(beta)
+        paper = PAPER_TABLE_III.get(beta) if order in (None, OFFLINE) else None
         row["paper"] = None if paper is None else dict(paper)
         rows.append(row)
     return rows
@@ -212,3 +237,60 @@ def table_vi(timings: list[dict]) -> list[StageRuntime]:
         total = float(sum(float(t.get(key, 0.0)) for t in timings))
         out.append(StageRuntime(label, total / images if images else 0.0, total, images))
     return out
+
+
+@dataclass(frozen=True)
+class LatencyRow:
+    """Seconds per sequence of one step after the target image arrives, in one ``order``
+    ("offline", "online", or "both" for a step either order takes)."""
+
+    order: str
+    step: str
+    mean_seconds: float
+    max_seconds: float
+    sequences: int
+
+
+def latency_after_target(
+    offline: list[dict],
+    online: list[dict],
+    online_steps: list[dict],
+    prior_seconds: list[float] | None = None,
+) -> list[LatencyRow]:
+    """What the result costs after the target image, offline and online (beside Table VI).
+
+    Parameters
+    ----------
+    offline, online : list of dict
+        Per sequence, the ``timings`` of each order's results (``latency_s``: from the
+        target image to the result; offline every flow follows the target).
+    online_steps : list of dict
+        Per sequence, the online results' :meth:`~cablekit.interactive.online.OnlineTimings.to_dict`
+        (``target_flow_s``: the ``T -> R`` flows, one per action; ``mapping_s``: the gathers).
+    prior_seconds : list of float, optional
+        Per sequence, the seconds of the cable prior of the target image (either order
+        computes it after the target); none without a prior.
+
+    Returns
+    -------
+    list of LatencyRow
+    """
+    steps = [
+        (OFFLINE, "result after the target image (every flow follows it)", offline, "latency_s"),
+        ("online", "target -> reference flows, one per action", online_steps, "target_flow_s"),
+        ("online", "gather into the target frame", online_steps, "mapping_s"),
+        ("online", "result after the target image", online, "latency_s"),
+    ]
+    rows = []
+    for order, step, dicts, key in steps:
+        values = [float(d.get(key) or 0.0) for d in dicts]
+        if values:
+            rows.append(
+                LatencyRow(order, step, sum(values) / len(values), max(values), len(values))
+            )
+    if prior_seconds:
+        p = [float(v) for v in prior_seconds]
+        rows.append(
+            LatencyRow("both", "cable prior of the target image", sum(p) / len(p), max(p), len(p))
+        )
+    return rows

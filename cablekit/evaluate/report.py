@@ -2,12 +2,19 @@
 
 Pure functions from the protocol's results to strings and row dicts; the
 ``cablekit evaluate`` command writes them to ``report.md``, ``*.csv`` and
-``results.json``.
+``results.json``. Rows with an ``order`` (``cablekit evaluate --online``) get an
+order column in the Markdown tables and an ``order`` column in the CSV files.
 """
 
 from __future__ import annotations
 
-from cablekit.evaluate.protocol import PAPER_TABLE_III, PAPER_TABLE_IV, StageRuntime, TableIVRow
+from cablekit.evaluate.protocol import (
+    OFFLINE,
+    PAPER_TABLE_III,
+    LatencyRow,
+    StageRuntime,
+    TableIVRow,
+)
 from cablekit.evaluate.scores import METHOD_LABELS, METHODS
 
 
@@ -23,9 +30,10 @@ def markdown_table(header: list[str], rows: list[list[str]]) -> str:
 
 
 def table_iii_markdown(rows: list[dict]) -> str:
-    """Table III analogue: chosen thresholds per beta, with the paper's values in parentheses."""
+    """Table III analogue: chosen thresholds per beta, with the paper's values in parentheses
+    (and, for rows of both orders, the order after β)."""
     header = [
-        "β",
+        *_beta_header(rows),
         "τ_s (MSeg)",
         "c0_min (MCor)",
         "R²_min (MCor)",
@@ -44,7 +52,7 @@ def table_iii_markdown(rows: list[dict]) -> str:
 
         std = f"{r['std_min']:.5f}" if "std_min" in r else "–"
         val = " / ".join(_fmt(r.get(f"{m}_validation_f_beta"), 3) for m in METHODS)
-        out.append([f"{r['beta']:g}", cell("tau_s"), cell("c0_min"), cell("r2_min"), std, val])
+        out.append([*_beta_cells(r), cell("tau_s"), cell("c0_min"), cell("r2_min"), std, val])
     table = markdown_table(header, out)
     prior = prior_table_iii_markdown(rows)
     return table if not prior else f"{table}\n\nWith the cable prior:\n\n{prior}"
@@ -67,14 +75,23 @@ def prior_table_iii_markdown(rows: list[dict]) -> str:
     ]
     if not any(k in r for r in rows for k, _ in keys):
         return ""
-    header = ["β", *[label for _, label in keys], "val. F_β MSeg+P / MCor+P"]
+    header = [*_beta_header(rows), *[label for _, label in keys], "val. F_β MSeg+P / MCor+P"]
     out = []
     for r in rows:
         val = " / ".join(
             _fmt(r.get(f"{m}_validation_f_beta"), 3) for m in ("mseg_prior", "mcor_prior")
         )
-        out.append([f"{r['beta']:g}", *[_fmt(r.get(k), 3) for k, _ in keys], val])
+        out.append([*_beta_cells(r), *[_fmt(r.get(k), 3) for k, _ in keys], val])
     return markdown_table(header, out)
+
+
+def _beta_header(rows: list[dict]) -> list[str]:
+    """The first columns of a Table III row: β, and the order when the rows have one."""
+    return ["β", "order"] if any("order" in r for r in rows) else ["β"]
+
+
+def _beta_cells(row: dict) -> list[str]:
+    return [f"{row['beta']:g}", *([row["order"]] if "order" in row else [])]
 
 
 def table_iv_markdown(rows: list[TableIVRow], with_paper: bool = True) -> str:
@@ -95,7 +112,7 @@ def table_iv_markdown(rows: list[TableIVRow], with_paper: bool = True) -> str:
             f"{r.n_empty}/{r.n_sequences}",
         ]
         if with_paper:
-            paper = PAPER_TABLE_IV.get((r.method, r.beta, r.combine))
+            paper = r.paper
             line.append("–" if paper is None else " / ".join(f"{v:.3f}" for v in paper))
         out.append(line)
     return markdown_table(header, out)
@@ -112,15 +129,28 @@ def table_vi_markdown(rows: list[StageRuntime]) -> str:
     )
 
 
-def table_iv_csv_rows(rows: list[TableIVRow], flow: str) -> list[dict]:
-    """Flat rows (one per Table IV line) for a CSV file."""
+def latency_markdown(rows: list[LatencyRow]) -> str:
+    """Seconds per sequence after the target image arrives, offline and online."""
+    return markdown_table(
+        ["Order", "Step after the target image", "mean s per sequence", "max s", "sequences"],
+        [
+            [r.order, r.step, f"{r.mean_seconds:.3f}", f"{r.max_seconds:.3f}", str(r.sequences)]
+            for r in rows
+        ],
+    )
+
+
+def table_iv_csv_rows(rows: list[TableIVRow], flow: str, order: bool = False) -> list[dict]:
+    """Flat rows (one per Table IV line) for a CSV file; with ``order``, an ``order`` column
+    (offline / online) after ``method``."""
     out = []
     for r in rows:
-        paper = PAPER_TABLE_IV.get((r.method, r.beta, r.combine))
+        paper = r.paper
         out.append(
             {
                 "flow": flow,
                 "method": r.method,
+                **({"order": r.order} if order else {}),
                 "label": METHOD_LABELS.get(r.method, r.method),
                 "combine": r.combine,
                 "beta": r.beta,
@@ -140,10 +170,10 @@ def table_iv_csv_rows(rows: list[TableIVRow], flow: str) -> list[dict]:
 
 
 def table_iii_csv_rows(rows: list[dict], flow: str) -> list[dict]:
-    """Flat rows (one per beta) for a CSV file."""
+    """Flat rows (one per beta, and per order when the rows have one) for a CSV file."""
     out = []
     for r in rows:
-        paper = PAPER_TABLE_III.get(r["beta"], {})
+        paper = PAPER_TABLE_III.get(r["beta"], {}) if r.get("order", OFFLINE) == OFFLINE else {}
         flat = {"flow": flow, **{k: v for k, v in r.items() if k != "paper"}}
         flat.update({f"paper_{k}": v for k, v in paper.items()})
         out.append(flat)

@@ -12,6 +12,11 @@
    intersection (Table IV), and the runtimes per stage (Table VI); with
    ``table_v`` (the default), scores the cable instance nearest the grasp point
    of every test target image beside MCor (Table V, :mod:`cablekit.evaluate.passive`);
+
+   steps 1-3 run once per order (:func:`cablekit.evaluate.orders.evaluate_order`):
+   offline and, with ``online``, online, whose rows stand beside the offline
+   ones in Tables III and IV, with its latency after the target beside Table VI
+   (Table V, Table VIII, the claims and the figures are of the offline order);
 4. with ``score_mask``, scores the learned cable mask and the ridge baselines on
    every target image against the simulator's instance masks
    (:mod:`cablekit.evaluate.mask_scoring`);
@@ -34,10 +39,9 @@ from pathlib import Path
 import numpy as np
 
 from cablekit.errors import FormatError
-from cablekit.evaluate.cache import options_cache_dir
 from cablekit.evaluate.dataset import evaluation_splits
-from cablekit.evaluate.grow_search import growth_grid_report, search_growth
-from cablekit.evaluate.jobs import Executor, segment_missing
+from cablekit.evaluate.grow_search import growth_grid_report
+from cablekit.evaluate.jobs import Executor
 from cablekit.evaluate.mask_scoring import (
     MASK_SCORES_FILE,
     check_mask_scoring,
@@ -48,6 +52,12 @@ from cablekit.evaluate.mask_scoring import (
     score_masks,
 )
 from cablekit.evaluate.options import EvaluationOptions
+from cablekit.evaluate.orders import (  # noqa: F401 (load_scores, sequence_prior: the runner's API)
+    TargetPriors,
+    evaluate_order,
+    load_scores,
+    sequence_prior,
+)
 from cablekit.evaluate.outputs import (
     multigrasp_table,
     package_versions,
@@ -86,6 +96,42 @@ class EvaluationReport:
     text: str = ""
     seconds: dict[str, float] = field(default_factory=dict)
     table_v: list = field(default_factory=list)
+    latency: list = field(default_factory=list)
+
+
+class _OfflineExtras:
+    """What the offline order adds sequence by sequence (an :func:`evaluate_order` visit):
+    the Fig. 4 panels, the MCor masks of the multi-grasp members (Table VIII) and the
+    passive instance nearest the grasp point of every test sequence (Table V)."""
+
+    def __init__(self, dataset, options: EvaluationOptions, n_sequences: int, fig_dir: Path):
+        self.dataset, self.options, self.fig_dir = dataset, options, fig_dir
+        self.beta = report_beta(options.betas)
+        self.groups = [g for g in dataset.multigrasp_groups() if len(g) >= 2]
+        self.members = {n for g in self.groups for n in g}
+        self.n_panels = options.panels if options.panels is not None else n_sequences
+        self.panels: list[Path] = []
+        # MCor masks and ground truth of the multi-grasp members, kept for Table VIII
+        self.grasps: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self.passive: list = []  # Table V: the instance nearest the grasp point, per test sequence
+        self.passive_s = 0.0
+
+    def __call__(self, split: str, s, choices: dict) -> None:
+        from cablekit.evaluate.scores import method_masks
+
+        if split == "test" and self.options.table_v:
+            t0 = time.perf_counter()
+            self.passive.append(
+                score_passive_sequence(self.dataset, s.name, s.ground_truth, s.target_image)
+            )
+            self.passive_s += time.perf_counter() - t0
+        mcor = choices.get(("mcor", self.beta))
+        if mcor is not None and s.name in self.members:
+            self.grasps[s.name] = (method_masks(s, "mcor", mcor.thresholds), s.ground_truth)
+        if len(self.panels) < self.n_panels:
+            self.panels.append(
+                sequence_panel_file(self.dataset, s, choices, self.beta, self.fig_dir, split)
+            )
 
 
 def is_evaluation_output(path: Path) -> bool:
@@ -100,50 +146,6 @@ def is_evaluation_output(path: Path) -> bool:
     if isinstance(doc, dict) and "table_iii" in doc and "versions" in doc:
         return True
     return (Path(path) / "segmentation").is_dir()
-
-
-def load_scores(dataset, name: str, out_dir: Path, options: EvaluationOptions):
-    """The cached result of one sequence as :class:`~cablekit.evaluate.SequenceScores`.
-
-    Returns the scores, the :class:`~cablekit.interactive.SegmentationResult` and the
-    annotation's image index.
-    """
-    from cablekit.evaluate.scores import scores_from_result
-    from cablekit.interactive.result_folder import read_segmentation_result
-
-    path = options_cache_dir(out_dir, options, name)
-    result = read_segmentation_result(path)
-    annotation = dataset.annotation(name)
-    if annotation is None:
-        raise FormatError(f"{dataset.root}: sequence {name} has no annotation")
-    result.sequence = name
-    prior, image = sequence_prior(dataset, name, options)
-    scores = scores_from_result(result, annotation.mask, prior, options.prior_soft, image)
-    return scores, result, annotation.index
-
-
-def sequence_prior(
-    dataset, name: str, options: EvaluationOptions
-) -> tuple[np.ndarray | None, np.ndarray | None]:
-    """The cable prior of a sequence's target image under ``options.prior`` and that
-    RGB image (growing's colour check needs it); (None, None) without a prior.
-
-    The learned model runs once per target image; "truth" reads the simulator's
-    cable masks; a folder holds ``<sequence>.png|.npy``.
-    """
-    from cablekit.detect.prior import cable_prior
-    from cablekit.errors import InputError
-
-    if options.prior == "none":
-        return None, None
-    sequence_dir = dataset.sequence_dir(name)
-    rgb = dataset.read(name).target_frame().rgb
-    try:
-        return cable_prior(options.prior, rgb, sequence_dir, name), rgb
-    except InputError as exc:
-        if name in str(exc):
-            raise
-        raise InputError(f"sequence {name}: {exc}") from None
 
 
 def run_evaluation(
@@ -168,7 +170,9 @@ def run_evaluation(
     Returns
     -------
     EvaluationReport
-        The tables, the claims check and the printed summary text.
+        The tables, the claims check and the printed summary text; with ``options.online``
+        Tables III and IV hold the rows of both orders (``order``) and ``latency`` the
+        seconds after the target image of each.
 
     Examples
     --------
@@ -177,14 +181,14 @@ def run_evaluation(
     >>> print(report.text)  # doctest: +SKIP
     """
     from cablekit.evaluate.multigrasp import table_viii_csv_rows
-    from cablekit.evaluate.protocol import evaluate_sequence, table_iii, table_iv, table_vi
+    from cablekit.evaluate.protocol import latency_after_target, table_iii, table_iv, table_vi
     from cablekit.evaluate.report import (
+        latency_markdown,
         qualitative_claims,
         table_iii_csv_rows,
         table_iv_csv_rows,
+        table_vi_markdown,
     )
-    from cablekit.evaluate.scores import method_masks
-    from cablekit.evaluate.search import search_with_counts
     from cablekit.io import CMCorDataset
 
     options = (options or EvaluationOptions()).check()
@@ -203,64 +207,27 @@ def run_evaluation(
     if options.table_v:
         check_table_v(dataset, test)
     claim_output_folder(out_dir, "evaluation", "--out", is_evaluation_output)
-    seconds: dict[str, float] = {}
 
-    t0 = time.perf_counter()
-    ran = segment_missing(dataset, validation + test, out_dir, options, executor)
-    seconds["segmentation"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    val_scores = []
-    timings = []
-    for name in validation:
-        s, result, _ = load_scores(dataset, name, out_dir, options)
-        val_scores.append(s)
-        timings.append(result.timings.to_dict())
-    methods = options.evaluated_methods()
-    choices, counts = search_with_counts(
-        val_scores, options.betas, methods, objective=options.objective
-    )
-    if options.grow:
-        choices = search_growth(val_scores, choices, options.objective)
-    seconds["threshold search"] = time.perf_counter() - t0
-
-    t0 = time.perf_counter()
-    beta = report_beta(options.betas)
-    mcor = choices.get(("mcor", beta))
-    groups = [g for g in dataset.multigrasp_groups() if len(g) >= 2] if mcor is not None else []
-    members = {n for g in groups for n in g}
-    # MCor masks and ground truth of the multi-grasp members, kept for Table VIII
-    grasps: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     fig_dir = out_dir / "figures"
-    n_panels = options.panels if options.panels is not None else len(validation) + len(test)
-    panels: list[Path] = []
-    for s in val_scores:
-        if s.name in members:
-            grasps[s.name] = (method_masks(s, "mcor", mcor.thresholds), s.ground_truth)
-        if len(panels) < n_panels:
-            panels.append(sequence_panel_file(dataset, s, choices, beta, fig_dir, "validation"))
-    del val_scores
-    evaluations = []
-    passive = []  # Table V: the instance nearest the grasp point, per test sequence
-    passive_s = 0.0
-    for name in test:
-        s, result, _ = load_scores(dataset, name, out_dir, options)
-        timings.append(result.timings.to_dict())
-        evaluations.append(evaluate_sequence(s, choices))
-        if options.table_v:
-            t1 = time.perf_counter()
-            passive.append(score_passive_sequence(dataset, name, s.ground_truth, s.target_image))
-            passive_s += time.perf_counter() - t1
-        if s.name in members:
-            grasps[s.name] = (method_masks(s, "mcor", mcor.thresholds), s.ground_truth)
-        if len(panels) < n_panels:
-            panels.append(sequence_panel_file(dataset, s, choices, beta, fig_dir, "test"))
-    seconds["test evaluation and panels"] = time.perf_counter() - t0 - passive_s
+    extras = _OfflineExtras(dataset, options, len(validation) + len(test), fig_dir)
+    priors = TargetPriors(dataset, options, keep=options.online)
+    orders = {}
+    for order in options.orders():
+        visit = extras if order == "offline" else None
+        orders[order] = evaluate_order(
+            dataset, splits, out_dir, options, order, executor, priors, visit
+        )
+    offline, online = orders["offline"], orders.get("online")
+    seconds: dict[str, float] = {}
+    for result in orders.values():
+        seconds.update(result.seconds)
+    seconds["test evaluation and panels"] -= extras.passive_s
     if options.table_v:
-        seconds["Table V (passive instances)"] = passive_s
+        seconds["Table V (passive instances)"] = extras.passive_s
 
+    beta = report_beta(options.betas)
     t0 = time.perf_counter()
-    t8, n_groups = multigrasp_table(groups, grasps, beta)
+    t8, n_groups = multigrasp_table(extras.groups, extras.grasps, beta)
     seconds["multi-grasp"] = time.perf_counter() - t0
 
     mask_report = None
@@ -269,17 +236,37 @@ def run_evaluation(
         mask_report = score_masks(dataset, validation, test, options, executor)
         seconds["mask scores"] = time.perf_counter() - t0
 
-    t3 = table_iii(choices)
-    t4 = table_iv(evaluations, options.betas, methods)
-    t6 = table_vi(timings)
-    t5 = table_v(passive, t4, beta) if options.table_v else []
-    claims = qualitative_claims(t4, beta)
-    t4_dicts = [r.as_dict() for r in t4]
-    summary_figs = summary_figures(counts, choices, beta, t4_dicts, fig_dir, options)
+    methods = options.evaluated_methods()
+    if online is None:
+        t3 = table_iii(offline.choices)
+    else:
+        t3 = table_iii(offline.choices, "offline") + table_iii(online.choices, "online")
+    t4 = table_iv(
+        offline.evaluations, options.betas, methods, online.evaluations if online else None
+    )
+    t4_offline = [r for r in t4 if r.order == "offline"]
+    t6 = table_vi(offline.timings)
+    latency, online_text = [], ""
+    if online is not None:
+        prior_s = list(priors.seconds.values()) if options.prior != "none" else []
+        latency = latency_after_target(offline.timings, online.timings, online.online, prior_s)
+        online_text = (
+            "Online order, per stage (stage 1 runs while the robot moves):\n\n"
+            + table_vi_markdown(table_vi(online.timings))
+            + "\n\nAfter the target image:\n\n"
+            + latency_markdown(latency)
+        )
+    t5 = table_v(extras.passive, t4_offline, beta) if options.table_v else []
+    claims = qualitative_claims(t4_offline, beta)
+    t4_dicts = [r.as_dict(online is not None) for r in t4]
+    offline_dicts = [r.as_dict() for r in t4_offline]
+    summary_figs = summary_figures(
+        offline.counts, offline.choices, beta, offline_dicts, fig_dir, options
+    )
 
     # files
     write_csv(out_dir / "table_iii.csv", table_iii_csv_rows(t3, options.flow))
-    write_csv(out_dir / "table_iv.csv", table_iv_csv_rows(t4, options.flow))
+    write_csv(out_dir / "table_iv.csv", table_iv_csv_rows(t4, options.flow, online is not None))
     if options.table_v:
         write_csv(out_dir / TABLE_V_FILE, table_v_csv_rows(t5))
     else:
@@ -287,7 +274,12 @@ def run_evaluation(
     t8_rows = table_viii_csv_rows(t8)
     if t8_rows:
         write_csv(out_dir / "table_viii.csv", t8_rows)
-    write_csv(out_dir / "per_sequence.csv", per_sequence_rows(evaluations))
+    if online is None:
+        per_sequence = per_sequence_rows(offline.evaluations)
+    else:
+        per_sequence = per_sequence_rows(offline.evaluations, "offline")
+        per_sequence += per_sequence_rows(online.evaluations, "online")
+    write_csv(out_dir / "per_sequence.csv", per_sequence)
     if mask_report is not None:
         write_csv(out_dir / MASK_SCORES_FILE, mask_score_rows(mask_report))
     else:
@@ -305,12 +297,23 @@ def run_evaluation(
         "grow": options.grow,
         "grow_grid": growth_grid_report() if options.grow else None,
         "objective": options.objective,
+        **({"orders": list(options.orders())} if online is not None else {}),
         "validation": validation,
         "test": test,
         "table_iii": t3,
         "table_iv": t4_dicts,
-        "table_v": table_v_json(t5, passive, beta) if options.table_v else None,
+        "table_v": table_v_json(t5, extras.passive, beta) if options.table_v else None,
         "table_vi": [r.__dict__ for r in t6],
+        **(
+            {
+                "table_vi_online": {
+                    "stages": [r.__dict__ for r in table_vi(online.timings)],
+                    "latency_after_target": [r.__dict__ for r in latency],
+                }
+            }
+            if online is not None
+            else {}
+        ),
         "table_viii": t8_rows,
         "mask_scores": None if mask_report is None else mask_scores_json(mask_report),
         "claims": [{"claim": c, "holds": h} for c, h in claims],
@@ -320,23 +323,23 @@ def run_evaluation(
     }
     write_json(out_dir / "results.json", results)
 
-    tables = {"iii": t3, "iv": t4, "vi": t6, "viii": t8}
-    tables["v"] = table_v_markdown(t5, passive, beta) if options.table_v else ""
+    tables = {"iii": t3, "iv": t4, "vi": t6, "viii": t8, "online": online_text}
+    tables["v"] = table_v_markdown(t5, extras.passive, beta) if options.table_v else ""
     sizes = {"validation": len(validation), "test": len(test), "groups": n_groups}
     text = summary_text(tables, sizes, claims, beta, options.flow)
     if mask_report is not None:
         text += "\n\n" + mask_scores_markdown(mask_report)
-    per_seq_md = per_sequence_markdown(evaluations, beta, options)
+    per_seq_md = per_sequence_markdown(offline.evaluations, beta, options)
     header = {
         "dataset": Path(dataset_dir).resolve(),
         "validation": len(validation),
         "test": len(test),
-        "ran": ran,
+        "ran": sum(r.ran for r in orders.values()),
         "versions": versions,
         "seconds": seconds,
     }
-    rel = [p.relative_to(out_dir) for p in summary_figs + panels]
+    rel = [p.relative_to(out_dir) for p in summary_figs + extras.panels]
     report_path = out_dir / "report.md"
     with atomic_path(report_path) as tmp:
         tmp.write_text(report_markdown(header, text, per_seq_md, rel, options))
-    return EvaluationReport(out_dir, report_path, t3, t4, t6, claims, text, seconds, t5)
+    return EvaluationReport(out_dir, report_path, t3, t4, t6, claims, text, seconds, t5, latency)
