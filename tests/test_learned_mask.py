@@ -25,10 +25,10 @@ from cablekit.sim.masks import MaskDatasetConfig, generate_chunk
 
 #: Held-out simulated images: this seed is never used in training.
 HELD_OUT_SEED = 4242
-#: Lower bound of the pooled IoU on them. The shipped model (cable_mask.onnx: 40000 bfloat16 steps
-#: from scratch on 2 threads, one `cablekit train mask` run; see its record) reaches 0.592 on these
-#: four images of today's generator with the default working width (the mask model before it,
-#: 47b40bf0: 0.553, the prior: 0.530); the issue's target of 0.90 is not reached yet.
+#: Lower bound of the pooled IoU on them. The shipped model (cable_mask.onnx 212a39db, fine-tuned
+#: towards real harness photos, with one horizontal mirror) reaches 0.499 on these four images of
+#: today's generator with the default working width (the previous model 782df25e, one pass: 0.592;
+#: the prior: 0.530); the issue's target of 0.90 is not reached yet.
 #: Predicting every pixel as cable gives about 0.03.
 IOU_BOUND = 0.45
 
@@ -152,7 +152,7 @@ def test_mirrors_average_the_mirrored_passes():
     rng = np.random.default_rng(8)
     rgb = rng.integers(0, 255, (96, 160, 3), dtype=np.uint8)
     cv2.line(rgb, (10, 20), (150, 70), (30, 200, 30), 4)
-    plain = CableMaskModel(config=InferenceConfig(working_width=None))
+    plain = CableMaskModel(config=InferenceConfig(working_width=None, mirrors=()))
     flipped = plain.probability(rgb[:, ::-1].copy())[:, ::-1]
     both = CableMaskModel(config=InferenceConfig(working_width=None, mirrors=("horizontal",)))
     np.testing.assert_allclose(
