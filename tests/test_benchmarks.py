@@ -52,6 +52,7 @@ TOOLS = [
     ("choose_defaults", ["--help"], ["usage: choose_defaults.py", "DATASET EVAL"]),
     ("tune_dis", ["--help"], ["usage: tune_dis.py", "--settings"]),
     ("prior_fallback", ["--help"], ["usage: prior_fallback.py", "{drawn,segment,score}"]),
+    ("grow_instance", ["--help"], ["usage: grow_instance.py", "DATASET RESULTS"]),
 ]
 
 
