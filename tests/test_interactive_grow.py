@@ -234,31 +234,3 @@ def test_the_fused_defaults_keep_a_bumped_neighbour_of_the_same_colour_out():
     assert fused.grow_c0_min is not None and fused.grow_colour is not None
     assert grown[10:15, 55:85].all() and not grown[b].any() and not grown[c & ~a].any()
     assert not grown[~(a | b | c)].any()
-
-
-def test_instance_bound_keeps_growth_off_a_crossing_neighbour_that_moved_along():
-    """Two straight cables cross at 90 degrees; cable B was dragged too, so its pixels pass the
-    motion bounds. Growing from seeds on A enters B through the crossing unless it stays on
-    A's instance."""
-    import cv2
-
-    h, w = 120, 160
-    gate = np.zeros((h, w), np.uint8)
-    cv2.line(gate, (10, 60), (150, 60), 1, 7)  # A, horizontal
-    cv2.line(gate, (80, 5), (80, 115), 1, 7)  # B, vertical
-    prior = np.where(gate > 0, 0.9, 0.05).astype(np.float32)
-    c0 = np.where(gate > 0, 0.5, 0.0).astype(np.float32)
-    r2 = np.where(gate > 0, 0.9, 0.0).astype(np.float32)
-    seeds = np.zeros((h, w), bool)
-    seeds[58:63, 20:40] = True  # on A, left of the crossing
-    free = GrowBounds(c0_min=0.1, r2_min=0.4, prior_min=0.5, crossing=np.inf)
-    on_a = GrowBounds(c0_min=0.1, r2_min=0.4, prior_min=0.5, crossing=np.inf, instance=True)
-    grown_free = grow_masks(seeds[None], c0[None], r2[None], prior, free)[0]
-    grown_a = grow_masks(seeds[None], c0[None], r2[None], prior, on_a)[0]
-    assert grown_free[10:40, 78:83].all()  # B's upper arm entered
-    assert not grown_a[10:45, 76:85].any()  # A's growth stays off B's arms
-    assert grown_a[58:63, 20:150].mean() > 0.95  # and crosses to A's far side
-    with pytest.raises(InputError, match="instance_share"):
-        GrowBounds(instance_share=1.5)
-    cfg = SegmentationConfig(grow_c0_min=0.1, grow_instance=True)
-    assert cfg.to_dict()["grow_instance"] is True

@@ -183,10 +183,6 @@ class SegmentationConfig:
     grow_colour_share : float
         Share of the seeds a shared colour needs within ``grow_colour`` (in
         [0, 1]; default 0.05).
-    grow_instance : bool
-        Grow only on the seeds' cable instances of the prior's mask
-        (:mod:`cablekit.interactive.grow`); default off (on validation it changed
-        F_0.4 by +0.005 over 10 sequences, one of them).
     fallback_kept : float or None
         Regional fallback of ``mcor_prior`` (:mod:`cablekit.interactive.fallback`):
         a region of MCor's mask (at ``fallback_c0_min``, ``fallback_r2_min``) of
@@ -221,7 +217,6 @@ class SegmentationConfig:
     grow_occluded: float | None = None
     grow_colour: float | None = None
     grow_colour_share: float = 0.05
-    grow_instance: bool = False
     fallback_kept: float | None = None
     fallback_pixels: float = 200.0
     fallback_c0_min: float = DIS_MCOR_THRESHOLDS["c0_min"]
@@ -374,7 +369,7 @@ class SegmentationConfig:
 
 
 #: Fields of :class:`SegmentationConfig` that are flags, not numbers.
-_FLAGS = ("use_arm_masks", "arm_follow_flow", "prior_soft", "grow_instance")
+_FLAGS = ("use_arm_masks", "arm_follow_flow", "prior_soft")
 #: Number fields that may be None (off).
 _OPTIONAL = (
     "photometric_max", "fb_max", "grow_c0_min", "grow_occluded", "grow_colour", "fallback_kept"

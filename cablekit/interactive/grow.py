@@ -29,14 +29,6 @@ has two), not the few seeds on the background band beside it or on a dragged
 neighbour. Seeds off the palette are dropped, and a grown pixel must match it
 (:func:`colour_matches`).
 
-With ``instance`` the growing also stays inside the seeds' cable: the prior's
-mask is split into per-cable instances (:func:`cablekit.detect.instances`,
-which resolves crossings by direction, width and colour), and a grown pixel
-must lie on an instance that holds at least ``instance_share`` of the seeds, or
-within ``1.5 t`` of one (the crossing square may belong to the other cable;
-the motion bounds keep that cable's arms out). One instance split per target
-image.
-
 The grown mask is the union of the 8-connected components of allowed pixels
 that hold a seed, plus the seeds. One distance transform and one labelling per
 action.
@@ -81,10 +73,6 @@ class GrowBounds:
     colour_share : float
         Share of the seeds a palette colour must have within ``colour_max``
         (in [0, 1]; default 0.05; 0 keeps every seed colour).
-    instance : bool
-        Grow only on the seeds' cable instances (module docstring; default off).
-    instance_share : float
-        Share of the seeds an instance must hold to be grown on (in [0, 1]).
     """
 
     c0_min: float | None = 0.1
@@ -94,23 +82,18 @@ class GrowBounds:
     occluded_min: float | None = None
     colour_max: float | None = None
     colour_share: float = 0.05
-    instance: bool = False
-    instance_share: float = 0.2
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name == "instance":
-                continue
             if value is None and f.name in ("c0_min", "occluded_min", "colour_max"):
                 continue
             if not isinstance(value, int | float) or np.isnan(value) or value < 0:
                 raise InputError(f"grow {f.name}: expected a non-negative number, got {value!r}")
-        for name in ("colour_share", "instance_share"):
-            if getattr(self, name) > 1:
-                raise InputError(
-                    f"grow {name}: expected a value in [0, 1], got {getattr(self, name)}"
-                )
+        if self.colour_share > 1:
+            raise InputError(
+                f"grow colour_share: expected a value in [0, 1], got {self.colour_share}"
+            )
 
 
 def growth_from(values: Mapping[str, object]) -> GrowBounds | None:
@@ -128,7 +111,6 @@ def growth_from(values: Mapping[str, object]) -> GrowBounds | None:
         occluded,
         values.get("grow_colour"),
         values.get("grow_colour_share", GrowBounds.colour_share),
-        bool(values.get("grow_instance", GrowBounds.instance)),
     )
 
 
@@ -229,29 +211,6 @@ def colour_matches(
     return out
 
 
-def instance_labels(gate: np.ndarray, image: np.ndarray | None) -> np.ndarray:
-    """Per-cable instance labels of the prior's mask, ``(H, W)`` int (0: none)."""
-    from cablekit.detect import instances
-
-    rgb = None if image is None else np.asarray(image)
-    if rgb is not None and rgb.dtype != np.uint8:
-        rgb = np.clip(rgb * 255.0 + 0.5, 0, 255).astype(np.uint8)
-    return instances(gate, rgb).labels.astype(np.int32)
-
-
-def seed_instances(labels: np.ndarray, seeds: np.ndarray, share: float) -> np.ndarray:
-    """The pixels of the instances holding at least ``share`` of the seeds, widened by
-    ``1.5 t`` (``t``: the seeds' typical half-width), ``(H, W)`` bool."""
-    counts = np.bincount(labels[seeds], minlength=int(labels.max()) + 1)
-    counts[0] = 0
-    chosen = counts >= max(share * int(seeds.sum()), 1)
-    region = chosen[labels]
-    typical = typical_half_width(prior_half_width(labels > 0), seeds)
-    radius = max(int(np.ceil(1.5 * typical)), 1)
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
-    return cv2.dilate(region.astype(np.uint8), kernel).astype(bool)
-
-
 def grow_seeds(
     seeds: np.ndarray,
     c0: np.ndarray,
@@ -259,7 +218,6 @@ def grow_seeds(
     prior: np.ndarray,
     bounds: GrowBounds,
     lab: np.ndarray | None = None,
-    labels: np.ndarray | None = None,
 ) -> np.ndarray:
     """Grow one action's seed mask along the prior (module docstring).
 
@@ -275,9 +233,6 @@ def grow_seeds(
     lab : (H, W, 3) float32, optional
         The target image in CIELAB (:func:`target_lab`); needed when
         ``bounds.colour_max`` is set.
-    labels : (H, W) int, optional
-        The prior mask's cable instances (:func:`instance_labels`); with
-        ``bounds.instance`` growing stays on the seeds' instances.
 
     Returns
     -------
@@ -314,8 +269,6 @@ def grow_seeds(
     candidates &= ~crossing_mask(gate, seeds, bounds.crossing)
     if palette is not None:
         candidates = colour_matches(lab, palette, candidates, bounds.colour_max)
-    if bounds.instance and labels is not None:
-        candidates &= seed_instances(labels, seeds, bounds.instance_share)
     allowed = candidates | seeds
     n, labels = cv2.connectedComponents(allowed.astype(np.uint8), connectivity=8)
     keep = np.zeros(n, bool)
@@ -344,12 +297,6 @@ def grow_masks(
                 f"target image: expected size {np.shape(prior)}, got {np.shape(image)[:2]}"
             )
         lab = target_lab(image)
-    labels = None
-    if bounds.instance:
-        labels = instance_labels(np.asarray(prior) > np.float32(bounds.prior_min), image)
     return np.stack(
-        [
-            grow_seeds(s, c, r, prior, bounds, lab, labels)
-            for s, c, r in zip(seeds, c0, r2, strict=True)
-        ]
+        [grow_seeds(s, c, r, prior, bounds, lab) for s, c, r in zip(seeds, c0, r2, strict=True)]
     )
