@@ -31,8 +31,11 @@ def test_method_follows_the_flow_and_can_be_chosen():
     assert plain.segmentation.c0_min == 0.18 and plain.segmentation.grow_c0_min is None
     assert default_method("dis") == "mcor_prior" and default_method("oracle") == "mcor"
     assert default_segmentation("mcor").r2_min == 0.86
-    # the prior is part of the fused run's fingerprint only
-    assert "prior" in dis.fingerprint() and "prior" not in oracle.fingerprint()
+    # the prior is part of the fingerprint of a run that reads it: the fused method's, the
+    # checked sampler's (the default); MCor with the paper's sampler reads none
+    assert "prior" in dis.fingerprint() and "prior" in oracle.fingerprint()
+    paper = ExploreConfig(cables=1, flow="oracle", proposal_sampler="paper")
+    assert "prior" not in paper.fingerprint()
     assert dis.fingerprint()["method"] == "mcor_prior"
     with pytest.raises(InputError, match="method: expected one of mcor, mcor_prior"):
         ExploreConfig(cables=1, method="mseg")

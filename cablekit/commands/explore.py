@@ -4,7 +4,10 @@ Builds one random task-board scene per explored cable, grasps the initial
 segment, runs both actions, segments (``--method``: with ``--flow dis`` the fused
 ``mcor_prior`` with the model's cable prior by default, with ``--flow oracle``
 MCor), proposes the next grasp with
-Algorithm 1 over the accumulated votes, checks reachability and repeats
+Algorithm 1 over the accumulated votes (``--sampler checked``, the default: each
+proposal checked against the target image's cable prior, instances and colour,
+and moved onto the explored cable or dropped; ``--sampler paper``: as published),
+checks reachability and repeats
 (:mod:`cablekit.explore`). ``DIR`` becomes a CMCor dataset (one sequence per
 grasp, annotations, ``multigrasp_sequences.json``) with ``exploration/``
 records and a ``report/`` (Tables VII, VIII, Fig. 5 and Fig. 6 analogues).
@@ -21,7 +24,12 @@ from tqdm import tqdm
 
 from cablekit.commands.common import add_executor_arguments, executor_from_args
 from cablekit.errors import InputError
-from cablekit.explore.names import EXPLORATION_KIND, EXPLORE_METHODS, EXPLORE_PRIORS
+from cablekit.explore.names import (
+    EXPLORATION_KIND,
+    EXPLORE_METHODS,
+    EXPLORE_PRIORS,
+    EXPLORE_SAMPLERS,
+)
 from cablekit.io.outputs import claim_output_folder
 
 
@@ -73,8 +81,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--prior",
         choices=EXPLORE_PRIORS,
         default="model",
-        help="cable prior of mcor_prior: the shipped learned model or the simulator's cable "
-        "masks (truth) (default: model)",
+        help="cable prior of mcor_prior and of the checked sampler: the shipped learned model "
+        "or the simulator's cable masks (truth) (default: model)",
+    )
+    p.add_argument(
+        "--sampler",
+        choices=EXPLORE_SAMPLERS,
+        default=EXPLORE_SAMPLERS[0],
+        help="grasp proposals: Algorithm 1 with each proposal checked against the target "
+        "image's cable prior, instances and colour, moved onto the explored cable or dropped "
+        "(checked), or Algorithm 1 as published (paper) (default: checked)",
     )
     p.add_argument(
         "--frames-per-period",
@@ -115,6 +131,7 @@ def _config(args: argparse.Namespace):
         flow=args.flow,
         method=args.method,
         prior=args.prior,
+        proposal_sampler=args.sampler,
         interaction=InteractionConfig(frames_per_period=args.frames_per_period),
         max_proposals=args.max_proposals,
     )
@@ -124,7 +141,8 @@ def _print_summary(summary: dict) -> None:
     rows = {(r["grasps"], r["threshold"]): r for r in summary["table_viii"]}
     print(
         f"explored {summary['cables']} cables ({summary['hoses']} hoses, {summary['ropes']} "
-        f"ropes), {summary['grasps']} grasps; segmented with {summary['method']}"
+        f"ropes), {summary['grasps']} grasps; segmented with {summary['method']}, "
+        f"{summary.get('sampler', 'paper')} sampler"
     )
     for key, label in ((("first", 1), "1st grasp @ 1"), (("all", 2), "all grasps @ 2")):
         if key in rows:
@@ -139,6 +157,9 @@ def _print_summary(summary: dict) -> None:
         f"correct & unreachable {t['correct_unreachable']}, wrong cable {t['wrong_cable']}, "
         f"background {t['background']})"
     )
+    checks = summary.get("proposal_checks") or {}
+    if checks:
+        print("  checked proposals: " + ", ".join(f"{k} {v}" for k, v in checks.items()))
     s = summary["spline"]
     print(f"  spline endpoints matched: {s['matched']} of {s['checked']} cables with >= 3 grasps")
     print(f"  report: {summary['report_dir']}/multigrasp.md")

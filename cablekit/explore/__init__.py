@@ -5,6 +5,9 @@ One job per module:
 - :mod:`~cablekit.explore.config`: :class:`ExploreConfig`, the scene of each cable;
 - :mod:`~cablekit.explore.reachability`: the arm's workspace and a collision-free approach;
 - :mod:`~cablekit.explore.loop`: grasp, act, segment with MCor, propose (Algorithm 1), repeat;
+- :mod:`~cablekit.explore.propose`: the proposal step, until a proposal is reachable;
+- :mod:`~cablekit.explore.proposals`: proposals checked against the target image (the default),
+  seen through :mod:`~cablekit.explore.cable_view`;
 - :mod:`~cablekit.explore.runner`: many cables, resumable, through the executor (:func:`explore`);
 - :mod:`~cablekit.explore.records`: what is recorded per cable, and its JSON;
 - :mod:`~cablekit.explore.votes`: the votes read back, aligned between grasps;
@@ -28,11 +31,24 @@ __getattr__, __dir__, __all__ = lazy_exports(
             "EXPLORE_FLOWS",
             "EXPLORE_METHODS",
             "EXPLORE_PRIORS",
+            "EXPLORE_SAMPLERS",
             "EXPLORE_SPLIT",
         ),
-        "loop": (
-            "explore_cable",
+        "cable_view": (
+            "CHECK_REASONS",
+            "ProposalCheckConfig",
+            "TargetView",
+            "target_view",
+        ),
+        "proposals": (
+            "CHECK_OUTCOMES",
+            "ProposalChecker",
+            "check_counts",
+        ),
+        "loop": ("explore_cable",),
+        "propose": (
             "plan_grasp",
+            "propose_reachable",
         ),
         "reachability": (
             "Reachability",

@@ -15,7 +15,8 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from cablekit.errors import InputError
-from cablekit.explore.names import EXPLORE_FLOWS, EXPLORE_METHODS, EXPLORE_PRIORS
+from cablekit.explore.cable_view import ProposalCheckConfig
+from cablekit.explore.names import EXPLORE_FLOWS, EXPLORE_METHODS, EXPLORE_PRIORS, EXPLORE_SAMPLERS
 from cablekit.explore.reachability import ReachabilityConfig
 from cablekit.grasp import GraspSamplerConfig
 from cablekit.interactive import SegmentationConfig
@@ -79,8 +80,8 @@ class ExploreConfig:
         (:func:`default_method`: the fused method with DIS, MCor with the oracle).
         Resolved on construction, so records and reports hold the method used.
     prior : str
-        Cable prior of ``mcor_prior``: ``"model"`` (the shipped learned model, what a
-        user gets; default) or ``"truth"`` (the simulator's cable masks).
+        Cable prior of ``mcor_prior`` and of the checked sampler: ``"model"`` (the shipped
+        learned model, what a user gets; default) or ``"truth"`` (the simulator's cable masks).
     cable_counts : tuple of int
         Cables per scene, drawn uniformly.
     interaction : InteractionConfig
@@ -91,6 +92,12 @@ class ExploreConfig:
         beta 0.4 for MCor, the validated fused defaults for ``mcor_prior``).
     sampler : GraspSamplerConfig or None
         None: the defaults scaled to the image width (:func:`scaled_sampler_config`).
+    proposal_sampler : str
+        ``"checked"`` (default): Algorithm 1's proposals checked against the target image and
+        moved onto the explored cable or dropped (:mod:`cablekit.explore.proposals`);
+        ``"paper"``: Algorithm 1 as published (:data:`EXPLORE_SAMPLERS`).
+    proposal_check : ProposalCheckConfig
+        The checked sampler's thresholds.
     reach : ReachabilityConfig
     ground_truth : GroundTruthConfig or None
         None: every flow file with the oracle, every 10th with DIS.
@@ -117,6 +124,8 @@ class ExploreConfig:
     )
     segmentation: SegmentationConfig | None = None
     sampler: GraspSamplerConfig | None = None
+    proposal_sampler: str = "checked"
+    proposal_check: ProposalCheckConfig = field(default_factory=ProposalCheckConfig)
     reach: ReachabilityConfig = field(default_factory=ReachabilityConfig)
     ground_truth: GroundTruthConfig | None = None
     max_proposals: int = 30
@@ -140,6 +149,11 @@ class ExploreConfig:
             raise InputError(
                 f"prior: expected one of {', '.join(EXPLORE_PRIORS)}, got {self.prior!r}"
             )
+        if self.proposal_sampler not in EXPLORE_SAMPLERS:
+            raise InputError(
+                f"sampler: expected one of {', '.join(EXPLORE_SAMPLERS)}, "
+                f"got {self.proposal_sampler!r}"
+            )
         if self.segmentation is None:
             object.__setattr__(self, "segmentation", default_segmentation(self.method))
         if not self.cable_counts or min(self.cable_counts) < 1 or max(self.cable_counts) > 6:
@@ -156,11 +170,18 @@ class ExploreConfig:
         return GroundTruthConfig(flow_every=1 if self.flow == "oracle" else 10)
 
     def fingerprint(self) -> dict:
-        """What a cable's result depends on (a resumed run reuses a cable only when it matches)."""
+        """What a cable's result depends on (a resumed run reuses a cable only when it matches).
+
+        With the paper's sampler it is what it was before the checked sampler existed (no
+        sampler keys), so such explorations resume and read as ``"paper"``.
+        """
         d = asdict(self)
         d.pop("cables")
-        if self.method != "mcor_prior":
-            d.pop("prior")  # only the fused method reads a prior
+        if self.proposal_sampler == "paper":
+            d.pop("proposal_sampler")
+            d.pop("proposal_check")
+            if self.method != "mcor_prior":
+                d.pop("prior")  # only the fused method and the checked sampler read a prior
         return json.loads(json.dumps(d, default=str))
 
 

@@ -13,9 +13,14 @@ The robot explores one cable at a time on a fresh task-board scene:
    on validation: :meth:`~cablekit.interactive.SegmentationConfig.fused`);
 3. add each action's mask as a unit vote to the cable's vote image;
 4. ask :class:`~cablekit.grasp.GraspSampler` (Algorithm 1) for proposals over
-   the vote image and the previous grasps until one is reachable
-   (:func:`check_reachability`: the arm's workspace and a collision-free
-   straight approach); unreachable proposals are recorded and blacklisted;
+   the vote image and the previous grasps until one is reachable (the arm's
+   workspace and a collision-free straight approach,
+   :mod:`cablekit.explore.reachability`); unreachable proposals are recorded and
+   blacklisted (:mod:`cablekit.explore.propose`). With
+   the checked sampler (``proposal_sampler="checked"``, the default) every
+   proposal is first checked against the target image's cable prior, instances
+   and colour, and moved onto the explored cable or dropped
+   (:mod:`cablekit.explore.proposals`);
 5. execute it and repeat, up to ``max_grasps`` grasps or until no proposal is left.
 
 Each cable's sequences form one group of ``multigrasp_sequences.json``, as in
@@ -32,13 +37,13 @@ pre-grasp pose in frame 0); a proposal is executed at the free cable vertex
 nearest its pose centre, so a proposal on another cable grasps that cable,
 and one with no cable within ``grasp_snap`` counts as unreachable.
 
-Reachability: :mod:`cablekit.explore.reachability`; records: :mod:`cablekit.explore.records`.
+The proposal step: :mod:`cablekit.explore.propose`; reachability:
+:mod:`cablekit.explore.reachability`; records: :mod:`cablekit.explore.records`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -48,45 +53,24 @@ from cablekit.detect.prior import cable_prior
 from cablekit.errors import InputError
 from cablekit.explore.config import ExploreConfig, cable_scene_config
 from cablekit.explore.names import EXPLORE_SPLIT
-from cablekit.explore.reachability import Reachability, check_reachability
+from cablekit.explore.propose import CableState, GraspTarget, plan_grasp, propose_reachable
 from cablekit.explore.records import (
     CableExploration,
     CablePaths,
     GraspRecord,
-    ProposalRecord,
     action_mask_file,
     remove_cable_outputs,
     write_cable_record,
 )
 from cablekit.flow import sequence_flow_estimator
-from cablekit.grasp import GraspSampler, SegmentPose, categorize_proposal, segment_pose
+from cablekit.grasp import SegmentPose, segment_pose
 from cablekit.interactive import PRIOR_METHODS, SessionOptions, segment_sequence
 from cablekit.io import read_sequence, write_mask
 from cablekit.sim.ground_truth import grasped_segment_mask
-from cablekit.sim.interaction import Grasp, grasp_at_point, record_interaction
+from cablekit.sim.interaction import Grasp, record_interaction
 from cablekit.sim.scene import GripperPose, SceneConfig, TaskBoardScene, build_scene
 from cablekit.sim.scene_layout import PlacementError
 from cablekit.sim.writer import write_recording
-
-
-def plan_grasp(
-    scene: TaskBoardScene,
-    pose: SegmentPose,
-    config: ExploreConfig,
-) -> tuple[Grasp | None, Reachability]:
-    """The executable grasp nearest a proposed pose, and whether it is reachable.
-
-    The gripper goes to the free cable vertex nearest the pose centre (the
-    fingers close on whatever cable is there, right or wrong); no vertex within
-    ``config.grasp_snap`` means there is nothing to grasp.
-    """
-    try:
-        grasp = grasp_at_point(
-            scene, pose.center, config.interaction.actions, max_distance=config.grasp_snap
-        )
-    except InputError:
-        return None, Reachability(False, "no cable at the proposed grasp")
-    return grasp, check_reachability(scene, grasp, config.reach, config.interaction)
 
 
 def park_arm(scene: TaskBoardScene) -> None:
@@ -129,25 +113,20 @@ def initial_grasp(
     return None
 
 
-def _instance_labels(scene: TaskBoardScene) -> np.ndarray:
-    """Ground-truth labels of the current state, 0 = background, cable ``i`` -> ``i + 1``."""
-    images = scene.render()
-    return (images.cable_ids + 1).astype(np.int32)
-
-
 def execute_grasp(
     scene: TaskBoardScene, grasp: Grasp, paths: CablePaths, sequence: str, config: ExploreConfig
-) -> tuple[list[np.ndarray], np.ndarray]:
+) -> tuple[list[np.ndarray], GraspTarget]:
     """Record one grasp, write it as a CMCor sequence, segment it with ``config.method``.
 
     MCor (``"mcor"``) or the fused method (``"mcor_prior"``: MCor gated by the target
-    image's cable prior ``config.prior``, computed once, and grown along it).
+    image's cable prior ``config.prior``, computed once, and grown along it). The checked
+    sampler reuses that prior (with MCor it is computed here, once).
 
     Returns
     -------
     masks : list of (H, W) bool arrays, one mask per action (also written
         to the cable's exploration folder).
-    depth : (H, W) float32 array, the target image's depth as written (metres).
+    target : GraspTarget, the target image, its depth as written and its prior.
     """
     recording = record_interaction(scene, grasp, config.interaction)
     directory = paths.buffers / sequence
@@ -161,15 +140,21 @@ def execute_grasp(
     seq = read_sequence(directory)
     flow = sequence_flow_estimator(config.flow, directory, seq.metadata.crop)
     result = segment_sequence(seq, flow, config.segmentation, options=SessionOptions())
+    rgb = seq.target_frame().rgb
+    prior = None
+    if config.method in PRIOR_METHODS or config.proposal_sampler == "checked":
+        prior = cable_prior(config.prior, rgb, directory, sequence)
     if config.method in PRIOR_METHODS:
-        result.prior = cable_prior(config.prior, seq.target_frame().rgb, directory, sequence)
+        result.prior = prior
         result.prior_source = config.prior
     masks = result.masks(config.method, config.segmentation)
     paths.folder.mkdir(parents=True, exist_ok=True)
     for a, m in enumerate(masks):
         write_mask(paths.folder / action_mask_file(sequence, a), m)
-    depth = seq.target_frame().depth
-    return masks, depth
+    grasped = seq.grasped_segment
+    if grasped is not None and seq[0].arm_mask is not None:
+        grasped = grasped & ~seq[0].arm_mask
+    return masks, GraspTarget(rgb, seq.target_frame().depth, prior, seq[0].rgb, grasped)
 
 
 def _grasp_record(
@@ -214,74 +199,6 @@ def _scene_with_initial_grasp(
     )
 
 
-@dataclass
-class _CableState:
-    """What the loop carries from grasp to grasp on one cable.
-
-    ``votes`` (H, W) uint16 counts the MCor masks per pixel; ``blacklist`` (H, W) bool
-    marks the segments of unreachable proposals.
-    """
-
-    record: CableExploration
-    paths: CablePaths
-    votes: np.ndarray
-    blacklist: np.ndarray
-
-
-def propose_reachable(
-    scene: TaskBoardScene,
-    state: _CableState,
-    depth: np.ndarray,
-    config: ExploreConfig,
-    rng: np.random.Generator,
-    step: int,
-) -> tuple[tuple[Grasp, SegmentPose] | None, str]:
-    """Ask Algorithm 1 for proposals until one is reachable; record every proposal.
-
-    Each proposal is categorised against the ground truth of the current
-    (target) state (Table VII) and its segment saved; an unreachable one is
-    blacklisted for the rest of the cable's exploration.
-
-    Returns
-    -------
-    ((grasp, pose) or None, why nothing was chosen: "no proposal left" or "proposal limit")
-    """
-    record, paths = state.record, state.paths
-    labels = _instance_labels(scene)
-    previous = np.array([g.aim for g in record.grasps])
-    sampler = GraspSampler(
-        state.votes, depth, scene.camera, previous, config.sampler_config(), rng, state.blacklist
-    )
-    for _ in range(config.max_proposals):
-        proposal = sampler.next_proposal()
-        if proposal is None:
-            return None, "no proposal left"
-        segment = proposal.full_mask(state.votes.shape)
-        planned, reach = plan_grasp(scene, proposal.pose, config)
-        category = categorize_proposal(segment, reach.reachable, labels, record.target_cable + 1)
-        mask_file = f"proposal_{len(record.proposals):03d}.png"
-        write_mask(paths.folder / mask_file, proposal.mask)
-        record.proposals.append(
-            ProposalRecord(
-                step=step,
-                pixel=[int(proposal.pixel[0]), int(proposal.pixel[1])],
-                bbox=[int(x) for x in proposal.bbox],
-                vote_level=int(proposal.vote_level),
-                center=[float(x) for x in proposal.pose.center],
-                axis=[float(x) for x in proposal.pose.axis],
-                reachable=bool(reach.reachable),
-                reason=reach.reason,
-                category=category.value,
-                executed=bool(reach.reachable),
-                mask_file=mask_file,
-            )
-        )
-        if reach.reachable and planned is not None:
-            return (planned, proposal.pose), ""
-        state.blacklist |= segment
-    return None, "proposal limit"
-
-
 def explore_cable(
     root: Path,
     index: int,
@@ -324,19 +241,20 @@ def explore_cable(
         grasp, pose = first
         source = "initial"
         shape = (config.height, config.width)
-        state = _CableState(record, paths, np.zeros(shape, np.uint16), np.zeros(shape, bool))
+        state = CableState(record, paths, np.zeros(shape, np.uint16), np.zeros(shape, bool))
         for step in range(config.max_grasps):
             sequence = f"{paths.name}_g{step}"
-            masks, depth = execute_grasp(scene, grasp, paths, sequence, config)
+            masks, target = execute_grasp(scene, grasp, paths, sequence, config)
             record.grasps.append(_grasp_record(scene, sequence, source, grasp, pose))
             for m in masks:
                 state.votes += m
+            state.segmentation = np.logical_or.reduce(masks)
             if progress is not None:
                 progress(f"{sequence}: {int(np.count_nonzero(state.votes))} px voted")
             if step == config.max_grasps - 1:
                 record.stop_reason = "grasp limit"
                 break
-            chosen, why = propose_reachable(scene, state, depth, config, rng, step + 1)
+            chosen, why = propose_reachable(scene, state, target, config, rng, step + 1)
             if chosen is None:
                 record.stop_reason = why
                 break

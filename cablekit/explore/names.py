@@ -14,3 +14,7 @@ EXPLORE_FLOWS = ("dis", "oracle")
 EXPLORE_METHODS = ("mcor", "mcor_prior")
 #: Cable priors of the fused method in the loop (:mod:`cablekit.detect.prior`).
 EXPLORE_PRIORS = ("model", "truth")
+#: Grasp proposers: Algorithm 1 with every proposal checked against the target image's cable
+#: prior, instances and colour (:mod:`cablekit.explore.proposals`; default), or Algorithm 1
+#: as published (``"paper"``, Table VII as the paper made it).
+EXPLORE_SAMPLERS = ("checked", "paper")

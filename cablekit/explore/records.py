@@ -80,6 +80,12 @@ class ProposalRecord:
     executed : bool
     mask_file : str
         The segment mask (cropped to ``bbox``), relative to the cable's folder.
+    check : str
+        The checked sampler's outcome, ``"kept"``, ``"kept: other instance"`` or ``"moved:
+        <reason>"`` (:data:`~cablekit.explore.proposals.CHECK_OUTCOMES`); ``""`` with the
+        paper's sampler.
+    moved_from : list of 2 ints or None
+        ``(u, v)`` of Algorithm 1's pixel when the proposal was moved.
     """
 
     step: int
@@ -93,6 +99,8 @@ class ProposalRecord:
     category: str
     executed: bool
     mask_file: str
+    check: str = ""
+    moved_from: list[int] | None = None
 
 
 @dataclass
@@ -113,6 +121,9 @@ class CableExploration:
         Background, mount, number of cables.
     grasps : list of GraspRecord
     proposals : list of ProposalRecord
+    dropped : list of dict
+        Proposals the checked sampler dropped: ``step``, ``pixel`` ``(u, v)``, ``outcome``
+        (``"dropped: <reason>"``); never tried by the robot, not in ``proposals``.
     stop_reason : str
         Why exploration ended.
     config : dict
@@ -126,6 +137,7 @@ class CableExploration:
     scene: dict
     grasps: list[GraspRecord] = field(default_factory=list)
     proposals: list[ProposalRecord] = field(default_factory=list)
+    dropped: list[dict] = field(default_factory=list)
     stop_reason: str = ""
     config: dict = field(default_factory=dict)
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from cablekit.errors import FormatError, InputError
 from cablekit.explore.names import EXPLORATION_DIR
+from cablekit.explore.proposals import check_counts
 from cablekit.explore.records import CableExploration, load_exploration
 from cablekit.explore.votes import (
     aligned_vote_images,
@@ -68,7 +69,9 @@ class ReportConfig:
     register: bool = True
 
 
-def _proposal_objects(root: Path, record: CableExploration) -> list:
+def proposal_objects(root: Path, record: CableExploration) -> list:
+    """The recorded proposals of a cable as :class:`~cablekit.grasp.GraspProposal` (pixel,
+    bbox, segment mask, pose, vote level; the sampler's scores are NaN)."""
     from cablekit.grasp import GraspProposal
 
     folder = Path(root) / EXPLORATION_DIR / record.name
@@ -115,7 +118,7 @@ def multigrasp_picture(
         last_target,
         cable.votes(),
         pixels,
-        _proposal_objects(root, record),
+        proposal_objects(root, record),
         None if check is None else check.spline,
     )
     if cable.true_endpoints is not None:
@@ -194,6 +197,8 @@ def exploration_summary(
         "grasps_per_cable": [c.n_grasps for c in cables],
         "stop_reasons": [r.stop_reason for r in records],
         "unreachable_reasons": unreachable_reasons(records),
+        "sampler": records[0].config.get("proposal_sampler", "paper"),
+        "proposal_checks": check_counts(records),
         "table_vii": {k: asdict(v) for k, v in tables.table_vii.items()},
         "table_viii": mg.table_viii_json_rows(tables.table_viii),
         "fig5": mg.grasp_curve_json_rows(curve),
@@ -245,6 +250,7 @@ def exploration_markdown(
         + (", ".join(f"{k}: {v}" for k, v in sorted(reasons.items())) or "none")
         + ".",
         "",
+        *_check_lines(summary),
         "### Segmentation from multiple grasps (Table VIII)",
         "",
         mg.table_viii_markdown(tables.table_viii),
@@ -290,6 +296,21 @@ def exploration_markdown(
         "",
     ]
     return "\n".join(text)
+
+
+def _check_lines(summary: dict) -> list[str]:
+    """The sampler paragraph of ``multigrasp.md``: which sampler, and the checked sampler's
+    outcomes (dropped proposals were never tried and are not in Table VII)."""
+    if summary["sampler"] != "checked":
+        return ["Proposals by Algorithm 1 as published (`--sampler paper`).", ""]
+    checks = summary["proposal_checks"]
+    counts = ", ".join(f"{k}: {v}" for k, v in checks.items()) or "none"
+    return [
+        "Proposals checked against the target image's cable prior, instances and colour "
+        f"(`--sampler checked`): {counts}. Dropped proposals were never tried and are not "
+        "counted above.",
+        "",
+    ]
 
 
 def check_report_folder(report_dir: Path) -> None:
