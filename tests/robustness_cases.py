@@ -1438,15 +1438,16 @@ def _text(data: bytes | None) -> str:
     return (data or b"").decode(errors="replace")
 
 
-def run_sigint(argv: list[str], cwd: Path, started: str, timeout: float = 120) -> Run:
-    """Start the command, send SIGINT once stderr shows ``started`` (its progress bar)."""
+def _spawn_reading_stderr(argv: list[str], cwd: Path, stdout, preexec):
+    """Start the command; a thread collects its stderr as it comes. Returns the process, the
+    list of stderr chunks (growing) and the reader thread."""
     proc = subprocess.Popen(
         [*cablekit_command(), *argv],
         cwd=cwd,
-        stdout=subprocess.PIPE,
+        stdout=stdout,
         stderr=subprocess.PIPE,
         env=_environment(),
-        preexec_fn=default_sigint,
+        preexec_fn=preexec,
     )
     chunks: list[bytes] = []
 
@@ -1457,6 +1458,12 @@ def run_sigint(argv: list[str], cwd: Path, started: str, timeout: float = 120) -
 
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
+    return proc, chunks, reader
+
+
+def run_sigint(argv: list[str], cwd: Path, started: str, timeout: float = 120) -> Run:
+    """Start the command, send SIGINT once stderr shows ``started`` (its progress bar)."""
+    proc, chunks, reader = _spawn_reading_stderr(argv, cwd, subprocess.PIPE, default_sigint)
     deadline = time.monotonic() + timeout
     sent = False
     while proc.poll() is None and time.monotonic() < deadline:
@@ -1512,23 +1519,7 @@ def _start_when_temporary(argv: list[str], cwd: Path, timeout: float, group: boo
         if group:
             os.setsid()
 
-    proc = subprocess.Popen(
-        [*cablekit_command(), *argv],
-        cwd=cwd,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        env=_environment(),
-        preexec_fn=setup,
-    )
-    chunks: list[bytes] = []
-
-    def read() -> None:
-        assert proc.stderr is not None
-        while block := proc.stderr.read1(4096):  # type: ignore[attr-defined]
-            chunks.append(block)
-
-    reader = threading.Thread(target=read, daemon=True)
-    reader.start()
+    proc, chunks, reader = _spawn_reading_stderr(argv, cwd, subprocess.DEVNULL, setup)
     deadline = time.monotonic() + timeout
     seen = False
     while proc.poll() is None and time.monotonic() < deadline:

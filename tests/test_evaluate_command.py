@@ -31,9 +31,12 @@ def _shift_band(layer, rows, du, dv):
     return cv2.warpAffine(band, m, (W, H)), cv2.warpAffine(alpha, m, (W, H))
 
 
-def write_sequence(root, name, split, rng):
+def write_sequence(root, name, split, rng, neighbour_rests_first=False):
     """Grasped band (rows 20-27) follows the gripper 1:1 in both actions; a second band
-    (rows 44-51) jiggles randomly with the same amplitude (a perturbed neighbour)."""
+    (rows 44-51) jiggles randomly with the same amplitude (a perturbed neighbour).
+
+    ``neighbour_rests_first``: the neighbour is at rest in each action's first image, so that
+    image equals the target image pixel for pixel (the online order's reference)."""
     background = _texture(rng, H, W, 40, 120)
     cables = _texture(rng, H, W, 150, 255)
     grasped, other = slice(20, 28), slice(44, 52)
@@ -47,11 +50,12 @@ def write_sequence(root, name, split, rng):
     )
     frames = []
     for action, axis in ((0, 0), (1, 1)):
-        for d in path:
+        for k, d in enumerate(path):
             g = np.zeros(3)
             g[axis] = d
-            frames.append((action, g, d * FOCAL if axis == 0 else 0.0, d * FOCAL if axis else 0.0))
-    frames.append((-1, np.zeros(3), 0.0, 0.0))  # target image
+            du, dv = (d * FOCAL if axis == 0 else 0.0, d * FOCAL if axis else 0.0)
+            frames.append((action, k, g, du, dv))
+    frames.append((-1, 0, np.zeros(3), 0.0, 0.0))  # target image
     meta = SequenceMetadata(
         image_size=(W, H),
         camera_matrix=np.array([[FOCAL, 0, W / 2], [0, FOCAL, H / 2], [0, 0, 1]]),
@@ -61,8 +65,9 @@ def write_sequence(root, name, split, rng):
     with SequenceWriter(seq_dir, meta) as writer:
         gt_dir = writer.directory / "ground_truth"
         gt_dir.mkdir()
-        for i, (action, g, du, dv) in enumerate(frames):
-            jig = rng.uniform(-6, 6, 2) if action >= 0 else np.zeros(2)
+        for i, (action, k, g, du, dv) in enumerate(frames):
+            moves = action >= 0 and not (neighbour_rests_first and k == 0)
+            jig = rng.uniform(-6, 6, 2) if moves else np.zeros(2)
             img = background.astype(np.float32)
             flow = np.zeros((H, W, 2), np.float32)
             for rows, (u, v) in ((grasped, (du, dv)), (other, tuple(jig))):

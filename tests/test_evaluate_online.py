@@ -14,7 +14,7 @@ import json
 
 import numpy as np
 import pytest
-from test_evaluate_command import FOCAL, H, W, _shift_band, _texture
+from test_evaluate_command import H, W
 from test_evaluate_command import write_sequence as write_moved_sequence
 
 from cablekit.cli import main
@@ -24,8 +24,6 @@ from cablekit.evaluate.jobs import serial_map
 from cablekit.evaluate.metrics import SegmentationMetrics
 from cablekit.evaluate.protocol import TableIVRow, latency_after_target, table_iii
 from cablekit.evaluate.report import table_iv_csv_rows, table_iv_markdown
-from cablekit.io import SequenceWriter, write_annotation
-from cablekit.sequence import Frame, SequenceMetadata
 
 FAST = ["--flow", "dis", "--quiet", "--panels", "0", "--betas", "0.4", "--prior", "none"]
 #: table_iv.csv's columns without --online (as before the online order existed).
@@ -38,36 +36,7 @@ OFFLINE_COLUMNS = (
 def write_coinciding_sequence(root, name, split, rng):
     """The scene of ``test_evaluate_command.write_sequence`` with the neighbour band at rest
     in each action's first image: every action's first image equals the target."""
-    background = _texture(rng, H, W, 40, 120)
-    cables = _texture(rng, H, W, 150, 255)
-    grasped, other = slice(20, 28), slice(44, 52)
-    path = np.concatenate(
-        [np.arange(0, 0.02, 0.002), np.arange(0.02, -0.02, -0.002), np.arange(-0.02, 1e-9, 0.002)]
-    )
-    meta = SequenceMetadata(
-        image_size=(W, H),
-        camera_matrix=np.array([[FOCAL, 0, W / 2], [0, FOCAL, H / 2], [0, 0, 1]]),
-        gripper_depth=1.0,
-    )
-    frames = [(a, k, d) for a in (0, 1) for k, d in enumerate(path)] + [(-1, 0, 0.0)]
-    with SequenceWriter(root / "motion_correlation_buffers" / name, meta) as writer:
-        for i, (action, k, d) in enumerate(frames):
-            g = np.zeros(3)
-            if action >= 0:
-                g[action] = d
-            shift = (d * FOCAL, 0.0) if action == 0 else (0.0, d * FOCAL)
-            jig = rng.uniform(-6, 6, 2) if action >= 0 and k > 0 else np.zeros(2)
-            img = background.astype(np.float32)
-            for rows, (u, v) in ((grasped, shift), (other, tuple(jig))):
-                band, alpha = _shift_band(cables, rows, u, v)
-                img = img * (1 - alpha[..., None]) + band * alpha[..., None]
-            writer.add(Frame(i, img.astype(np.uint8), gripper_position=g, action=action))
-        mask = np.zeros((H, W), bool)
-        mask[grasped, 40:50] = True
-        writer.set_grasped_segment(mask)
-    gt = np.zeros((H, W), bool)
-    gt[grasped] = True
-    write_annotation(root, split, name, len(frames) - 1, gt)
+    write_moved_sequence(root, name, split, rng, neighbour_rests_first=True)
 
 
 def _dataset(root, writer):
