@@ -39,7 +39,7 @@ import numpy as np
 import skimage.data
 from machine import Headline, add_arguments, machine_line, report
 
-from cablekit.detect.learned import CableMaskModel, mask_overlay
+from cablekit.detect.learned import CableMaskModel, mask_overlay, mask_scores, pooled_iou
 from cablekit.detect.learned.model import MODEL_FILE
 from cablekit.evaluate.photo_errors import ErrorCounts, error_tables, read_labelled_photos
 
@@ -114,12 +114,6 @@ def error_picture(
     return picture
 
 
-def iou(called: np.ndarray, truth: np.ndarray) -> float:
-    """Intersection over union of two ``(H, W)`` bool masks (1 when both are empty)."""
-    union = int((called | truth).sum())
-    return float((called & truth).sum() / union) if union else 1.0
-
-
 def labelled_table(models, names, folder: Path, out: Path | None, quick: bool) -> list[float]:
     """Print the labelled photos' IoU table and the first model's error breakdown; returns
     each model's mean IoU."""
@@ -127,20 +121,19 @@ def labelled_table(models, names, folder: Path, out: Path | None, quick: bool) -
     print(f"\n{len(photos)} labelled real photos ({folder}), threshold 0.5\n")
     print("| photo | " + " | ".join(names) + " |")
     print("| --- |" + " --- |" * len(models))
-    ious, pooled = [], np.zeros((len(models), 2))
+    scores: list[list] = []  # per photo, per model
     counts = ErrorCounts.empty()
     firsts = []
     for p in photos:
         called = [model.probability(p.rgb) > 0.5 for model in models]
-        ious.append([iou(c, p.truth) for c in called])
-        for k, c in enumerate(called):
-            pooled[k] += ((c & p.truth).sum(), (c | p.truth).sum())
+        scores.append([mask_scores(c, p.truth) for c in called])
         counts.add(p, called[0])
-        firsts.append((ious[-1][0], p, called[0]))
-        print(f"| {p.name} | " + " | ".join(f"{v:.3f}" for v in ious[-1]) + " |", flush=True)
-    means = np.mean(ious, axis=0)
+        firsts.append((scores[-1][0].iou, p, called[0]))
+        print(f"| {p.name} | " + " | ".join(f"{s.iou:.3f}" for s in scores[-1]) + " |", flush=True)
+    means = np.mean([[s.iou for s in row] for row in scores], axis=0)
     print("| **mean** |" + "".join(f" **{m:.3f}** |" for m in means))
-    print("| pooled |" + "".join(f" {a / b:.3f} |" for a, b in pooled))
+    pooled = [pooled_iou([row[k] for row in scores]) for k in range(len(models))]
+    print("| pooled |" + "".join(f" {v:.3f} |" for v in pooled))
     print(f"\nWhere {names[0]} is wrong:\n")
     print(error_tables(counts))
     if out is not None:

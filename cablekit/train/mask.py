@@ -119,11 +119,10 @@ def _learning_rate(config: TrainConfig, step: int) -> float:
     return config.learning_rate * (0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * t)))
 
 
-def new_record(config, datasets, train_sets, held_sets, precision, model, init) -> dict:
+def new_record(torch, config, datasets, train_sets, held_sets, precision, model, init) -> dict:
     """The training record of a new run (its history empty)."""
     from cablekit.train.network import conv_flops
 
-    torch = require_torch()
     return {
         "kind": MODEL_KIND,
         "config": dataclasses.asdict(config),
@@ -207,7 +206,7 @@ def train_mask_model(
     optimiser = torch.optim.AdamW(
         model.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay
     )
-    record = new_record(config, datasets, train_sets, held_sets, precision, model, init)
+    record = new_record(torch, config, datasets, train_sets, held_sets, precision, model, init)
     first = 0
     if state is not None:
         check_same_data(state, record["data"], Path(resume))

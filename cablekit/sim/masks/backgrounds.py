@@ -44,32 +44,47 @@ def background_photos(folder: Path) -> list[Path]:
     FormatError
         When ``SOURCES.json`` is not a list of objects with a ``file`` that exists.
     """
-    folder = Path(folder)
-    index = folder / SOURCES_FILE
+    return list(_checked_folder(*_index_key(folder))[0])
+
+
+def background_sources(folder: Path) -> list[dict]:
+    """``SOURCES.json`` of a background folder (its photos' packages and licences)."""
+    return json.loads(_checked_folder(*_index_key(folder))[1])
+
+
+def _index_key(folder: Path) -> tuple[str, int]:
+    """The folder and its ``SOURCES.json``'s modification time (0 when missing): a changed
+    index is read again."""
+    try:
+        return str(Path(folder)), (Path(folder) / SOURCES_FILE).stat().st_mtime_ns
+    except OSError:
+        return str(Path(folder)), 0
+
+
+@functools.lru_cache(maxsize=4)
+def _checked_folder(folder: str, mtime_ns: int) -> tuple[tuple[Path, ...], str]:
+    """A background folder's photos and ``SOURCES.json`` text, read and checked once per
+    version of the index (every chunk of a dataset and every harness image asks for them)."""
+    index = Path(folder) / SOURCES_FILE
     if not index.is_file():
         raise InputError(
             f"{folder}: not a background folder (no {SOURCES_FILE}; "
             "make one with tools/fetch_backgrounds.py)"
         )
     try:
-        rows = json.loads(index.read_text())
+        text = index.read_text()
+        rows = json.loads(text)
     except (OSError, ValueError) as exc:
         raise FormatError(f"{index}: cannot read it ({exc})") from None
     if not isinstance(rows, list) or not all(isinstance(r, dict) and "file" in r for r in rows):
         raise FormatError(f"{index}: expected a list of objects with a 'file'")
-    photos = sorted(folder / str(r["file"]) for r in rows)
+    photos = tuple(sorted(Path(folder) / str(r["file"]) for r in rows))
     missing = [p.name for p in photos if not p.is_file()]
     if missing:
         raise FormatError(f"{index}: lists {len(missing)} missing files, e.g. {missing[0]}")
     if not photos:
         raise InputError(f"{index}: lists no photo")
-    return photos
-
-
-def background_sources(folder: Path) -> list[dict]:
-    """``SOURCES.json`` of a background folder (its photos' packages and licences)."""
-    background_photos(folder)
-    return json.loads((Path(folder) / SOURCES_FILE).read_text())
+    return photos, text
 
 
 @functools.lru_cache(maxsize=8)

@@ -31,7 +31,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from cablekit.sim.masks.backgrounds import background_photos, photo_texture
+from cablekit.sim.masks.backgrounds import photo_texture
 from cablekit.sim.masks.photo import PhotoConfig, photo_effects
 from cablekit.sim.masks.textures import random_texture
 
@@ -254,8 +254,3 @@ def compose_harness(
     rgb = np.clip(canvas, 0, 255).astype(np.uint8)
     effects = photo or PhotoConfig()
     return photo_effects(rgb, rng, effects), instances
-
-
-def composite_photos(backgrounds: str | None) -> list[Path] | None:
-    """The photos of a background folder, or None without one."""
-    return None if backgrounds is None else background_photos(Path(backgrounds))

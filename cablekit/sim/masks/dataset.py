@@ -33,7 +33,7 @@ from cablekit.io.images import output_folder, read_image_rgb, read_mask
 from cablekit.io.jsonio import read_json, write_json
 from cablekit.sim.masks.backgrounds import background_photos, background_sources, photo_texture
 from cablekit.sim.masks.board import BoardSceneConfig, render_board_sample
-from cablekit.sim.masks.composite import CompositeConfig, compose_harness, composite_photos
+from cablekit.sim.masks.composite import CompositeConfig, compose_harness
 from cablekit.sim.masks.layout import LayoutConfig, TextureBank, random_layout
 from cablekit.sim.masks.photo import PhotoConfig, photo_effects
 from cablekit.sim.masks.renderer import MaskRenderer, MaskRenderSettings
@@ -173,7 +173,7 @@ def board_sample(config: MaskDatasetConfig, index: int) -> MaskSample:
 def harness_sample(config: MaskDatasetConfig, index: int) -> MaskSample:
     """Composed harness image ``index`` (its generator: ``(seed, 1, index)``)."""
     rng = np.random.default_rng([config.seed, 1, index])
-    photos = composite_photos(config.backgrounds)
+    photos = None if config.backgrounds is None else background_photos(Path(config.backgrounds))
     return MaskSample(
         *compose_harness(rng, config.width, config.height, photos, config.harness, config.photo)
     )
