@@ -215,6 +215,7 @@ def open_bag_writer(path: Path, storage: str) -> Iterator[BagWriter]:
             yield BagWriter(raw, store, ros1)
         finally:
             raw.close()
+        check_bag_target(path)  # still new or our own after the write: only then replaced
         move_into_place(target / f"{target.name}.mcap" if single_mcap else target, path)
     finally:
         shutil.rmtree(stage, ignore_errors=True)
